@@ -1,0 +1,60 @@
+#pragma once
+// Every option of a run, as one plain struct with defaults; the CLI fills it, the libraries read it.
+#include "core/grid.h"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace vox
+{
+
+enum class Mode
+{
+    None, // plain rasterization: one voxel per covered pixel centre (crack-prone baseline)
+    Msaa, // MSAA coverage, approximate
+    Edge, // conservative by edge expansion + exact per-voxel tests (Schwarz & Seidel 2010)
+    Hw,   // VK_EXT_conservative_rasterization + the same exact per-voxel tests
+    Auto, // Hw where the device has it, else Edge
+};
+
+enum class Surface
+{
+    Conservative, // 26-separating: every voxel the triangle touches
+    Thin,         // 6-separating
+};
+
+enum class Format
+{
+    Vdb,
+    Raw, // .raw + .nhdr
+    Ply,
+};
+
+const char* toString(Mode m);
+const char* toString(Surface s);
+const char* toString(Format f);
+
+struct Settings
+{
+    std::vector<std::string> inputs;
+    std::string output;
+    std::optional<Format> format; // else from the output extension
+    GridRequest grid;
+    Mode mode = Mode::Auto;
+    Surface surface = Surface::Conservative;
+    bool reference = false;      // exact CPU voxelizer, no Vulkan
+    std::string device;          // index or name substring; empty = first discrete GPU, else first device
+    bool validation = false;     // enable the Khronos validation layer (tests)
+    uint64_t maxRawBytes = uint64_t(4) << 30;
+};
+
+// Key/value metadata stored in every output, in this order.
+struct Metadata
+{
+    std::vector<std::pair<std::string, std::string>> entries;
+    void set(const std::string& key, const std::string& value);
+    const std::string* find(const std::string& key) const;
+};
+
+} // namespace vox

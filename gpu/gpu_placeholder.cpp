@@ -1,0 +1,3 @@
+namespace vox::gpu
+{
+} // namespace vox::gpu

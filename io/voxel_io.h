@@ -1,0 +1,34 @@
+#pragma once
+// Voxel outputs: OpenVDB .vdb, raw 3D texture .raw + NRRD .nhdr, binary PLY point cloud; and readers for
+// all three (voxelize info / compare).
+#include "core/settings.h"
+#include "core/voxel_set.h"
+
+#include <optional>
+#include <string>
+
+namespace vox::io
+{
+
+// .vdb, .raw, .nhdr, .ply (case-insensitive); nullopt for anything else.
+std::optional<Format> formatFromPath(const std::string& path);
+
+// Writes `set` with its grid and metadata. Files are written under a temporary name in the same folder and
+// renamed into place only when complete, so a failure never leaves a partial file or clobbers an existing
+// one. For Format::Raw, `path` may end in .raw or .nhdr: both files are written (the header names the raw
+// file relative to itself). Throws IoError, or UsageError when a raw file would exceed maxRawBytes.
+void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
+                 uint64_t maxRawBytes = uint64_t(4) << 30);
+
+struct VoxelFile
+{
+    Format format = Format::Vdb;
+    VoxelSet set;
+    Metadata meta;
+};
+
+// Reads any file writeVoxels produces (a .raw is read through its .nhdr beside it).
+// Throws IoError or InputError naming the file.
+VoxelFile readVoxels(const std::string& path);
+
+} // namespace vox::io

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Installs every build, run and test dependency of voxelize from Debian 12 packages.
+# Idempotent: apt-get skips what is already installed. Run as root (or through sudo).
+set -euo pipefail
+
+packages=(
+    # toolchain
+    build-essential cmake ninja-build pkg-config
+    # Vulkan: loader + headers, Mesa's lavapipe (CPU driver), shader compiler, validation layers for tests
+    libvulkan-dev mesa-vulkan-drivers glslang-tools vulkan-validationlayers vulkan-tools
+    # mesh loaders
+    libtinygltf-dev nlohmann-json3-dev libtinyobjloader-dev
+    # OpenVDB and what its headers need
+    libopenvdb-dev libboost-dev libboost-iostreams-dev libtbb-dev libblosc-dev libimath-dev zlib1g-dev
+    # command line, logging, tests
+    libcli11-dev libspdlog-dev libfmt-dev libgtest-dev
+    # real OBJ/glTF models used by tests
+    assimp-testmodels
+)
+
+missing=()
+for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+    echo "install-deps: all ${#packages[@]} packages already installed"
+    exit 0
+fi
+
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO=sudo
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+echo "install-deps: installed ${missing[*]}"

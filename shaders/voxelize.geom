@@ -1,0 +1,2 @@
+#version 450
+layout(points) in; layout(points, max_vertices = 1) out; void main() {}

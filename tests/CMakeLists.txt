@@ -1,0 +1,28 @@
+include(GoogleTest)
+
+# One GoogleTest executable per library; a test file joins by its prefix (core_*_test.cpp, ...).
+function(voxelize_test_suite name libs)
+    file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}_*_test.cpp)
+    if(NOT sources)
+        return()
+    endif()
+    add_executable(${name}_tests ${sources} test_support.cpp)
+    target_include_directories(${name}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+    target_link_libraries(${name}_tests PRIVATE ${libs} GTest::gtest GTest::gtest_main)
+    target_compile_definitions(${name}_tests PRIVATE
+        VOXELIZE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+        VOXELIZE_BINARY="$<TARGET_FILE:voxelize>")
+    add_dependencies(${name}_tests voxelize)
+    gtest_discover_tests(${name}_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${name})
+endfunction()
+
+voxelize_test_suite(core "voxcore")
+voxelize_test_suite(io "voxio;voxcore")
+voxelize_test_suite(gpu "voxgpu;voxcore")
+voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore")
+
+# Golden command-line cases: tests/golden/cases.txt, checked by tests/golden/run_golden.sh.
+add_test(NAME golden
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/golden/run_golden.sh $<TARGET_FILE:voxelize>
+                 ${CMAKE_CURRENT_SOURCE_DIR}/golden ${CMAKE_CURRENT_BINARY_DIR}/golden_work)
+set_tests_properties(golden PROPERTIES LABELS golden)

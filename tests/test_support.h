@@ -1,0 +1,20 @@
+#pragma once
+// Helpers shared by the test suites: scratch folders and small generated meshes.
+#include "core/mesh.h"
+
+#include <filesystem>
+#include <string>
+
+namespace vox::test
+{
+
+// A fresh, empty folder under the build tree, unique per test (named after the running test).
+std::filesystem::path scratchDir();
+
+// Writes `text` to `path` (binary, exact bytes) and returns the path.
+std::filesystem::path writeFile(const std::filesystem::path& path, const std::string& text);
+
+// An axis-aligned box [lo, hi] as 12 triangles, outward-facing.
+Mesh boxMesh(const Vec3f& lo, const Vec3f& hi);
+
+} // namespace vox::test
