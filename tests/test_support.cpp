@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 
 namespace vox::test
@@ -39,6 +40,54 @@ Mesh boxMesh(const Vec3f& lo, const Vec3f& hi)
         m.triangles.push_back({f[0], f[1], f[2]});
         m.triangles.push_back({f[0], f[2], f[3]});
     }
+    return m;
+}
+
+Mesh sphereMesh(const Vec3f& centre, float radius, int rings)
+{
+    Mesh m;
+    const int seg = 2 * rings;
+    for (int i = 0; i <= rings; ++i)
+    {
+        const double th = M_PI * i / rings;
+        for (int j = 0; j < seg; ++j)
+        {
+            const double ph = 2 * M_PI * j / seg;
+            m.positions.push_back({centre[0] + float(radius * std::sin(th) * std::cos(ph)),
+                                   centre[1] + float(radius * std::sin(th) * std::sin(ph)),
+                                   centre[2] + float(radius * std::cos(th))});
+        }
+    }
+    for (int i = 0; i < rings; ++i)
+        for (int j = 0; j < seg; ++j)
+        {
+            const uint32_t a = i * seg + j, b = i * seg + (j + 1) % seg, c = a + seg, d = b + seg;
+            m.triangles.push_back({a, c, b}); // degenerate at the poles: sanitize() drops those
+            m.triangles.push_back({b, c, d});
+        }
+    return m;
+}
+
+Mesh torusMesh(const Vec3f& centre, float major, float minor, int segments)
+{
+    Mesh m;
+    const int n = segments, k = segments / 2;
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < k; ++j)
+        {
+            const double u = 2 * M_PI * i / n, v = 2 * M_PI * j / k;
+            const double r = major + minor * std::cos(v);
+            m.positions.push_back({centre[0] + float(r * std::cos(u)), centre[1] + float(r * std::sin(u)),
+                                   centre[2] + float(minor * std::sin(v))});
+        }
+    for (int i = 0; i < n; ++i)
+        for (int j = 0; j < k; ++j)
+        {
+            const uint32_t a = i * k + j, b = ((i + 1) % n) * k + j, c = i * k + (j + 1) % k,
+                           d = ((i + 1) % n) * k + (j + 1) % k;
+            m.triangles.push_back({a, b, d});
+            m.triangles.push_back({a, d, c});
+        }
     return m;
 }
 

@@ -17,4 +17,10 @@ std::filesystem::path writeFile(const std::filesystem::path& path, const std::st
 // An axis-aligned box [lo, hi] as 12 triangles, outward-facing.
 Mesh boxMesh(const Vec3f& lo, const Vec3f& hi);
 
+// A UV sphere with `rings` latitude bands and 2*rings longitude segments.
+Mesh sphereMesh(const Vec3f& centre, float radius, int rings);
+
+// A torus around the z axis.
+Mesh torusMesh(const Vec3f& centre, float major, float minor, int segments);
+
 } // namespace vox::test

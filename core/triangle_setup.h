@@ -1,0 +1,89 @@
+#pragma once
+// Per-triangle setup of the exact triangle/voxel overlap test (Schwarz & Seidel 2010, "Fast parallel
+// surface and solid voxelization on GPUs", sec. 3), computed once on the CPU in double precision and
+// rounded to float. The CPU reference and the fragment shader read the same records and evaluate the same
+// float expressions in the same order (no FMA contraction on either side: -ffp-contract=off here,
+// 'precise' in GLSL), so the GPU modes and --reference agree bit for bit, ties included.
+//
+// Everything is in grid-local voxel units relative to the triangle's base voxel `lo` (the low corner of
+// its voxel bounding box), so the per-voxel arithmetic works on small integers and keeps float precision
+// far from the origin.
+//
+// Tie-breaking (documented in the README): the bounding-box test is half-open, as the grid convention
+// (voxel i is [i, i+1)); the plane and edge tests are closed (a triangle touching a voxel's boundary on a
+// non-axis-aligned separating plane counts as overlapping).
+#include "core/grid.h"
+#include "core/mesh.h"
+#include "core/settings.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace vox
+{
+
+// std430 twin of `struct TriSetup` in shaders/voxelize_common.glsl. 16 vec4 = 256 bytes.
+struct alignas(16) TriSetup
+{
+    int32_t lo[4];    // xyz: first voxel of the bounding box (clamped to the grid); w: dominant axis 0/1/2
+    int32_t hi[4];    // xyz: last voxel (inclusive, clamped); w: unused
+    float normal[4];  // xyz: plane normal, largest component +-1; w: d1
+    float plane[4];   // x: d2; y: n . r0 (plane offset for depth); zw: unused
+    float vert[3][4]; // vertices relative to lo, voxel units (xyz)
+    float edge[9][4]; // per projection (xy, yz, zx) and edge i: (ne.a, ne.b, de, 0); test ne.a*qa + ne.b*qb + de >= 0
+};
+static_assert(sizeof(TriSetup) == 256);
+static_assert(offsetof(TriSetup, normal) == 32);
+static_assert(offsetof(TriSetup, plane) == 48);
+static_assert(offsetof(TriSetup, vert) == 64);
+static_assert(offsetof(TriSetup, edge) == 112);
+
+struct SetupResult
+{
+    std::vector<TriSetup> tris;
+    uint64_t outside = 0; // triangles entirely outside the grid (possible with --bounds)
+};
+
+// Builds the records for every triangle of a sanitized mesh.
+SetupResult setupTriangles(const Mesh& mesh, const GridSpec& grid, Surface surface);
+
+// The exact test of voxel (x,y,z) (absolute grid indices) against a record: bounding box, plane, and the
+// three edge projections. Defined inline so the reference and unit tests share one definition.
+inline bool overlaps(const TriSetup& t, int x, int y, int z)
+{
+    if (x < t.lo[0] || y < t.lo[1] || z < t.lo[2] || x > t.hi[0] || y > t.hi[1] || z > t.hi[2])
+        return false;
+    const float qx = float(x - t.lo[0]);
+    const float qy = float(y - t.lo[1]);
+    const float qz = float(z - t.lo[2]);
+    const float np = t.normal[0] * qx + t.normal[1] * qy + t.normal[2] * qz;
+    const float a = np + t.normal[3];
+    const float b = np + t.plane[0];
+    if (!((a <= 0.0f && b >= 0.0f) || (a >= 0.0f && b <= 0.0f)))
+        return false;
+    const float qa[3] = {qx, qy, qz}; // projection p uses axes (p, p+1 mod 3): xy, yz, zx
+    const float qb[3] = {qy, qz, qx};
+    for (int p = 0; p < 3; ++p)
+        for (int i = 0; i < 3; ++i)
+        {
+            const float* e = t.edge[p * 3 + i];
+            if (e[0] * qa[p] + e[1] * qb[p] + e[2] < 0.0f)
+                return false;
+        }
+    return true;
+}
+
+// Range of depth voxels [k0, k1] (absolute, clamped to the record's box) that the triangle's plane can
+// cross in the column of pixel (u, v) of its dominant projection; a superset (margin `slack` voxels) of
+// the voxels that can pass overlaps(). Returns false when empty.
+bool depthRange(const TriSetup& t, int u, int v, float slack, int& k0, int& k1);
+
+// Axis permutation of a dominant axis w: (u, v, w), so that (u, v) is the projection plane.
+inline void projectionAxes(int w, int& u, int& v)
+{
+    u = (w + 1) % 3;
+    v = (w + 2) % 3;
+}
+
+} // namespace vox

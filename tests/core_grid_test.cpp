@@ -1,0 +1,235 @@
+#include "core/error.h"
+#include "core/grid.h"
+#include "core/mesh.h"
+#include "core/reference.h"
+#include "core/tiling.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using namespace vox;
+
+namespace
+{
+Aabb box(double x0, double y0, double z0, double x1, double y1, double z1)
+{
+    return Aabb{{x0, y0, z0}, {x1, y1, z1}};
+}
+
+VoxelSet reference(Mesh mesh, const GridSpec& grid, Surface surface = Surface::Conservative)
+{
+    sanitize(mesh);
+    return voxelizeReference(setupTriangles(mesh, grid, surface).tris, grid);
+}
+
+GridSpec unitGrid(int n)
+{
+    GridSpec g;
+    g.origin = {0, 0, 0};
+    g.voxelSize = 1;
+    g.dims = {n, n, n};
+    return g;
+}
+} // namespace
+
+TEST(GridPlacement, ResolutionIsVoxelsAlongLongestAxis)
+{
+    GridRequest req;
+    req.resolution = 64;
+    const GridSpec g = placeGrid(box(-1, 0, 2, 3, 1, 3), req);
+    EXPECT_EQ(g.dims[0], 64);
+    EXPECT_EQ(g.dims[1], 16); // extent 1 of 4: floor(16 / (1 + 2^-16)) + 1
+    EXPECT_EQ(g.dims[2], 16);
+    EXPECT_DOUBLE_EQ(g.origin[0], -1);
+    // The far face x = 3 falls inside voxel 63, not a voxel past the grid.
+    EXPECT_LT(std::floor(g.toVoxel(3.0, 0)), 64);
+}
+
+TEST(GridPlacement, VoxelSizeAndPad)
+{
+    GridRequest req;
+    req.voxelSize = 0.5;
+    req.pad = 2;
+    const GridSpec g = placeGrid(box(0, 0, 0, 2, 1, 0), req);
+    EXPECT_EQ(g.dims[0], 5 + 4); // cells holding [0, 2]: 0..4
+    EXPECT_EQ(g.dims[1], 3 + 4);
+    EXPECT_EQ(g.dims[2], 1 + 4); // flat mesh: one layer
+    EXPECT_DOUBLE_EQ(g.origin[0], -1.0);
+}
+
+TEST(GridPlacement, FixedBoundsAreHalfOpen)
+{
+    GridRequest req;
+    req.voxelSize = 1;
+    req.bounds = box(0, 0, 0, 4, 4, 2);
+    const GridSpec g = placeGrid(box(0, 0, 0, 1, 1, 1), req);
+    EXPECT_EQ(g.dims, (Vec3i{4, 4, 2}));
+}
+
+TEST(GridPlacement, RejectsAbsurdRequests)
+{
+    GridRequest req;
+    req.voxelSize = 0;
+    EXPECT_THROW(placeGrid(box(0, 0, 0, 1, 1, 1), req), UsageError);
+    req.voxelSize = -1;
+    EXPECT_THROW(placeGrid(box(0, 0, 0, 1, 1, 1), req), UsageError);
+    req.voxelSize = std::nan("");
+    EXPECT_THROW(placeGrid(box(0, 0, 0, 1, 1, 1), req), UsageError);
+    req.voxelSize = 1e-9;
+    EXPECT_THROW(placeGrid(box(0, 0, 0, 1, 1, 1), req), UsageError);
+    GridRequest r2;
+    r2.resolution = 0;
+    EXPECT_THROW(placeGrid(box(0, 0, 0, 1, 1, 1), r2), UsageError);
+    GridRequest r3;
+    r3.bounds = box(0, 0, 0, 1, -1, 1);
+    EXPECT_THROW(placeGrid(box(0, 0, 0, 1, 1, 1), r3), UsageError);
+}
+
+TEST(Sanitize, DropsDegenerateAndNonFinite)
+{
+    Mesh m = test::boxMesh({0, 0, 0}, {1, 1, 1});
+    m.positions.push_back({NAN, 0, 0});
+    const auto nan = uint32_t(m.positions.size() - 1);
+    m.triangles.push_back({0, 1, nan});
+    m.triangles.push_back({0, 0, 1}); // repeated vertex
+    m.positions.push_back({2, 0, 0});
+    m.triangles.push_back({0, 1, uint32_t(m.positions.size() - 1)}); // collinear
+    const SanitizeStats s = sanitize(m);
+    EXPECT_EQ(s.trianglesRead, 15u);
+    EXPECT_EQ(s.nonFinite, 1u);
+    EXPECT_EQ(s.degenerate, 2u);
+    EXPECT_EQ(m.triangleCount(), 12u);
+}
+
+TEST(Reference, GridAlignedBoxIsOneVoxelThick)
+{
+    // Faces on grid planes mark the voxels on their positive side only: x = 0 -> voxel 0, x = 4 -> voxel 4.
+    const VoxelSet s = reference(test::boxMesh({0, 0, 0}, {4, 4, 4}), unitGrid(5));
+    EXPECT_EQ(s.count(), uint64_t(5 * 5 * 5 - 3 * 3 * 3));
+    EXPECT_TRUE(s.contains(0, 2, 2));
+    EXPECT_TRUE(s.contains(4, 2, 2));
+    EXPECT_FALSE(s.contains(2, 2, 2));
+}
+
+TEST(Reference, TriangleOnGridPlaneMarksOneSide)
+{
+    Mesh m;
+    m.positions = {{0.25f, 0.25f, 2.0f}, {3.5f, 0.25f, 2.0f}, {0.25f, 3.5f, 2.0f}};
+    m.triangles = {{0, 1, 2}};
+    const VoxelSet s = reference(m, unitGrid(4));
+    s.forEach([](int, int, int z) { EXPECT_EQ(z, 2); });
+    // Voxels whose square the triangle touches: x + y <= 3.75 - 0.25 region over 4x4 columns.
+    EXPECT_EQ(s.count(), 10u);
+}
+
+TEST(Reference, TinyTriangleInsideOneVoxel)
+{
+    Mesh m;
+    m.positions = {{1.1f, 1.2f, 1.3f}, {1.2f, 1.25f, 1.31f}, {1.15f, 1.4f, 1.33f}};
+    m.triangles = {{0, 1, 2}};
+    const VoxelSet s = reference(m, unitGrid(4));
+    EXPECT_EQ(s.count(), 1u);
+    EXPECT_TRUE(s.contains(1, 1, 1));
+}
+
+TEST(Reference, MatchesBruteForceOnRandomSoup)
+{
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> pos(0.0f, 24.0f), off(-3.0f, 3.0f);
+    Mesh m;
+    for (int i = 0; i < 300; ++i)
+    {
+        const Vec3f a{pos(rng), pos(rng), pos(rng)};
+        const auto base = uint32_t(m.positions.size());
+        m.positions.push_back(a);
+        m.positions.push_back({a[0] + off(rng), a[1] + off(rng), a[2] + off(rng)});
+        // Every third triangle a sliver: the third vertex almost on the first edge.
+        if (i % 3 == 0)
+            m.positions.push_back({a[0] + 0.5f * (m.positions[base + 1][0] - a[0]) + 1e-3f,
+                                   a[1] + 0.5f * (m.positions[base + 1][1] - a[1]), m.positions[base + 1][2]});
+        else
+            m.positions.push_back({a[0] + off(rng), a[1] + off(rng), a[2] + off(rng)});
+        m.triangles.push_back({base, base + 1, base + 2});
+    }
+    sanitize(m);
+    const GridSpec grid = unitGrid(27);
+    for (Surface surface : {Surface::Conservative, Surface::Thin})
+    {
+        const auto setup = setupTriangles(m, grid, surface);
+        std::vector<Vec3i> brute;
+        for (const auto& t : setup.tris)
+            voxelizeTriangleBruteForce(t, brute);
+        const VoxelSet expected = VoxelSet::fromVoxels(grid, brute);
+        const VoxelSet got = voxelizeReference(setup.tris, grid);
+        const SetDiff d = diff(expected, got);
+        EXPECT_EQ(d.onlyA, 0u) << toString(surface);
+        EXPECT_EQ(d.onlyB, 0u) << toString(surface);
+        EXPECT_GT(d.both, 1000u);
+    }
+}
+
+TEST(Reference, ThinIsSubsetOfConservative)
+{
+    GridRequest req;
+    req.resolution = 40;
+    Mesh m = test::sphereMesh({0.1f, 0.2f, 0.3f}, 1.7f, 24);
+    const GridSpec g = placeGrid(bounds(m), req);
+    const SetDiff d = diff(reference(m, g, Surface::Thin), reference(m, g, Surface::Conservative));
+    EXPECT_EQ(d.onlyA, 0u);
+    EXPECT_GT(d.onlyB, 0u);
+}
+
+TEST(Tiling, TiledReferenceEqualsOneTile)
+{
+    // planTiles/binTriangles with tiny tiles against one tile holding everything.
+    Mesh m = test::boxMesh({0.3f, 0.7f, 1.1f}, {29.6f, 17.2f, 40.9f});
+    sanitize(m);
+    GridRequest req;
+    req.resolution = 45;
+    const GridSpec g = placeGrid(bounds(m), req);
+    const auto setup = setupTriangles(m, g, Surface::Conservative);
+    const auto tiles = planTiles(g, {16, 8, 24});
+    EXPECT_EQ(tiles.size(), 18u); // 3 x 3 x 2
+    const auto bins = binTriangles(setup.tris, tiles);
+    std::vector<Brick> bricks;
+    for (size_t i = 0; i < tiles.size(); ++i)
+    {
+        std::vector<Vec3i> vox;
+        for (uint32_t t : bins[i])
+        {
+            std::vector<Vec3i> all;
+            voxelizeTriangleBruteForce(setup.tris[t], all);
+            for (const auto& v : all)
+            {
+                bool in = true;
+                for (int a = 0; a < 3; ++a)
+                    in = in && v[a] >= tiles[i].origin[a] && v[a] < tiles[i].origin[a] + tiles[i].dims[a];
+                if (in)
+                    vox.push_back(v);
+            }
+        }
+        const VoxelSet part = VoxelSet::fromVoxels(g, vox);
+        bricks.insert(bricks.end(), part.bricks().begin(), part.bricks().end());
+    }
+    VoxelSet tiled(g);
+    tiled.mutableBricks() = bricks;
+    tiled.canonicalize();
+    const SetDiff d = diff(tiled, voxelizeReference(setup.tris, g));
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+}
+
+TEST(VoxelSetTest, CanonicalOrderAndHash)
+{
+    GridSpec g = unitGrid(32);
+    const VoxelSet a = VoxelSet::fromVoxels(g, {{9, 1, 1}, {1, 2, 3}, {1, 2, 3}, {31, 0, 8}});
+    const VoxelSet b = VoxelSet::fromVoxels(g, {{31, 0, 8}, {1, 2, 3}, {9, 1, 1}});
+    EXPECT_EQ(a.count(), 3u);
+    EXPECT_EQ(voxelHash(a), voxelHash(b));
+    std::vector<Vec3i> order;
+    a.forEach([&](int x, int y, int z) { order.push_back({x, y, z}); });
+    EXPECT_EQ(order, (std::vector<Vec3i>{{1, 2, 3}, {9, 1, 1}, {31, 0, 8}}));
+    EXPECT_NE(voxelHash(a), voxelHash(VoxelSet::fromVoxels(g, {{1, 2, 3}})));
+}
