@@ -13,7 +13,7 @@ option(VOXELIZE_BUILD_TESTS "Build the GoogleTest suites" ON)
 
 # The exact voxel tests are evaluated identically on the CPU and in the shaders: no fused
 # multiply-add contraction on the CPU side (the shaders mark the same expressions 'precise').
-add_compile_options(-Wall -Wextra -ffp-contract=off)
+add_compile_options(-Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
 
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 

@@ -1,6 +1,7 @@
 # GLSL -> SPIR-V at build time; each module becomes a header with a uint32_t array (glslangValidator --vn),
 # so nothing is looked up beside the executable at run time.
 set(SHADER_SOURCES voxelize.vert voxelize.geom voxelize.frag)
+set(SHADER_INCLUDES ${CMAKE_CURRENT_SOURCE_DIR}/voxelize_common.glsl)
 set(SHADER_HEADERS)
 set(SHADER_OUT ${CMAKE_CURRENT_BINARY_DIR}/spirv)
 file(MAKE_DIRECTORY ${SHADER_OUT})
@@ -11,7 +12,7 @@ foreach(src ${SHADER_SOURCES})
         OUTPUT ${out}
         COMMAND ${GLSLANG_VALIDATOR} -V --target-env vulkan1.2 --quiet
                 --vn k_${var} --depfile ${out}.d -o ${out} ${CMAKE_CURRENT_SOURCE_DIR}/${src}
-        DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${src}
+        DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${src} ${SHADER_INCLUDES}
         DEPFILE ${out}.d
         COMMENT "glslangValidator ${src}"
         VERBATIM)

@@ -1,2 +1,6 @@
 #version 450
-void main() {}
+// Attribute-less: one point per triangle; the geometry stage pulls the triangle's record itself.
+void main()
+{
+    gl_Position = vec4(0.0);
+}

@@ -1,0 +1,469 @@
+#include "gpu/context.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cstring>
+
+namespace vox::gpu
+{
+
+const char* resultName(VkResult r)
+{
+    switch (r)
+    {
+#define VOX_CASE(x)                                                                                                    \
+    case x: return #x;
+        VOX_CASE(VK_SUCCESS)
+        VOX_CASE(VK_NOT_READY)
+        VOX_CASE(VK_TIMEOUT)
+        VOX_CASE(VK_INCOMPLETE)
+        VOX_CASE(VK_ERROR_OUT_OF_HOST_MEMORY)
+        VOX_CASE(VK_ERROR_OUT_OF_DEVICE_MEMORY)
+        VOX_CASE(VK_ERROR_INITIALIZATION_FAILED)
+        VOX_CASE(VK_ERROR_DEVICE_LOST)
+        VOX_CASE(VK_ERROR_MEMORY_MAP_FAILED)
+        VOX_CASE(VK_ERROR_LAYER_NOT_PRESENT)
+        VOX_CASE(VK_ERROR_EXTENSION_NOT_PRESENT)
+        VOX_CASE(VK_ERROR_FEATURE_NOT_PRESENT)
+        VOX_CASE(VK_ERROR_INCOMPATIBLE_DRIVER)
+        VOX_CASE(VK_ERROR_TOO_MANY_OBJECTS)
+        VOX_CASE(VK_ERROR_FORMAT_NOT_SUPPORTED)
+        VOX_CASE(VK_ERROR_FRAGMENTED_POOL)
+        VOX_CASE(VK_ERROR_OUT_OF_POOL_MEMORY)
+        VOX_CASE(VK_ERROR_UNKNOWN)
+#undef VOX_CASE
+    default: return "VK_ERROR_(unnamed)";
+    }
+}
+
+void throwVkError(const char* call, const char* file, int line, VkResult r)
+{
+    const ExitCode code = r == VK_ERROR_OUT_OF_DEVICE_MEMORY ? ExitCode::Unsupported : ExitCode::Runtime;
+    throw Error(code, std::string("Vulkan call failed: ") + call + " returned " + resultName(r) + " (" + file + ":" +
+                          std::to_string(line) + ")");
+}
+
+VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
+                                             VkDebugUtilsMessageTypeFlagsEXT,
+                                             const VkDebugUtilsMessengerCallbackDataEXT* data, void* user)
+{
+    auto* ctx = static_cast<Context*>(user);
+    if (severity & VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT)
+    {
+        ++ctx->mValidationErrors;
+        spdlog::error("validation: {}", data->pMessage);
+    }
+    else
+        spdlog::warn("validation: {}", data->pMessage);
+    return VK_FALSE;
+}
+
+namespace
+{
+std::string lower(std::string s)
+{
+    for (char& c : s)
+        c = char(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+const char* typeName(VkPhysicalDeviceType t)
+{
+    switch (t)
+    {
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return "discrete";
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return "integrated";
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return "virtual";
+    case VK_PHYSICAL_DEVICE_TYPE_CPU: return "cpu";
+    default: return "other";
+    }
+}
+
+std::string versionString(uint32_t v)
+{
+    return std::to_string(VK_API_VERSION_MAJOR(v)) + "." + std::to_string(VK_API_VERSION_MINOR(v)) + "." +
+           std::to_string(VK_API_VERSION_PATCH(v));
+}
+
+bool hasExtension(VkPhysicalDevice pd, const char* name)
+{
+    uint32_t n = 0;
+    vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, nullptr);
+    std::vector<VkExtensionProperties> exts(n);
+    vkEnumerateDeviceExtensionProperties(pd, nullptr, &n, exts.data());
+    return std::any_of(exts.begin(), exts.end(), [&](const auto& e) { return std::strcmp(e.extensionName, name) == 0; });
+}
+
+DeviceInfo describe(VkPhysicalDevice pd, uint32_t index)
+{
+    VkPhysicalDeviceDriverProperties driver{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_DRIVER_PROPERTIES};
+    VkPhysicalDeviceProperties2 props2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &driver};
+    vkGetPhysicalDeviceProperties2(pd, &props2);
+    const VkPhysicalDeviceProperties& p = props2.properties;
+    VkPhysicalDeviceFeatures f{};
+    vkGetPhysicalDeviceFeatures(pd, &f);
+    VkPhysicalDeviceMemoryProperties mem{};
+    vkGetPhysicalDeviceMemoryProperties(pd, &mem);
+    VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
+    VkPhysicalDeviceProperties2 props3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &m3};
+    vkGetPhysicalDeviceProperties2(pd, &props3);
+
+    DeviceInfo info;
+    info.index = index;
+    info.name = p.deviceName;
+    info.type = typeName(p.deviceType);
+    info.apiVersion = versionString(p.apiVersion);
+    info.driver = std::string(driver.driverName) + " " + driver.driverInfo;
+    info.conservativeRaster = hasExtension(pd, VK_EXT_CONSERVATIVE_RASTERIZATION_EXTENSION_NAME);
+    info.geometryShader = f.geometryShader;
+    info.fragmentStoresAndAtomics = f.fragmentStoresAndAtomics;
+    info.noAttachmentSamples = p.limits.framebufferNoAttachmentsSampleCounts;
+    for (uint32_t s : {8u, 4u, 2u, 1u})
+        if (info.noAttachmentSamples & s)
+        {
+            info.maxMsaaSamples = s;
+            break;
+        }
+    info.maxStorageBufferRange = p.limits.maxStorageBufferRange;
+    info.maxFramebufferSize = std::min({p.limits.maxFramebufferWidth, p.limits.maxFramebufferHeight,
+                                        p.limits.maxViewportDimensions[0], p.limits.maxViewportDimensions[1]});
+    for (uint32_t i = 0; i < mem.memoryHeapCount; ++i)
+        if (mem.memoryHeaps[i].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT)
+            info.deviceLocalBytes = std::max<uint64_t>(info.deviceLocalBytes, mem.memoryHeaps[i].size);
+    info.maxAllocation = m3.maxMemoryAllocationSize;
+    info.standardSampleLocations = p.limits.standardSampleLocations;
+    info.timestampPeriodNs = p.limits.timestampPeriod;
+    info.timestamps = p.limits.timestampComputeAndGraphics;
+    return info;
+}
+
+VkInstance createInstance(bool validation)
+{
+    VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
+    app.pApplicationName = "voxelize";
+    app.apiVersion = VK_API_VERSION_1_2;
+    std::vector<const char*> layers, exts;
+    if (validation)
+    {
+        layers.push_back("VK_LAYER_KHRONOS_validation");
+        exts.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+    }
+    VkInstanceCreateInfo ci{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
+    ci.pApplicationInfo = &app;
+    ci.enabledLayerCount = uint32_t(layers.size());
+    ci.ppEnabledLayerNames = layers.data();
+    ci.enabledExtensionCount = uint32_t(exts.size());
+    ci.ppEnabledExtensionNames = exts.data();
+    VkInstance instance = VK_NULL_HANDLE;
+    const VkResult r = vkCreateInstance(&ci, nullptr, &instance);
+    if (r == VK_ERROR_INCOMPATIBLE_DRIVER || r == VK_ERROR_INITIALIZATION_FAILED)
+        throw UnsupportedError("no Vulkan driver found (install mesa-vulkan-drivers for lavapipe, or use --reference)");
+    if (r == VK_ERROR_LAYER_NOT_PRESENT)
+        throw UnsupportedError("the Vulkan validation layer is not installed (package vulkan-validationlayers)");
+    VOX_VK_CHECK(r);
+    return instance;
+}
+
+std::vector<VkPhysicalDevice> physicalDevices(VkInstance instance)
+{
+    uint32_t n = 0;
+    VOX_VK_CHECK(vkEnumeratePhysicalDevices(instance, &n, nullptr));
+    std::vector<VkPhysicalDevice> devices(n);
+    VOX_VK_CHECK(vkEnumeratePhysicalDevices(instance, &n, devices.data()));
+    return devices;
+}
+} // namespace
+
+std::vector<DeviceInfo> Context::enumerate()
+{
+    VkInstance instance = createInstance(false);
+    std::vector<DeviceInfo> out;
+    const auto devices = physicalDevices(instance);
+    for (uint32_t i = 0; i < devices.size(); ++i)
+        out.push_back(describe(devices[i], i));
+    vkDestroyInstance(instance, nullptr);
+    return out;
+}
+
+Context::Context(const ContextOptions& options)
+{
+    mInstance = createInstance(options.validation);
+    try
+    {
+        if (options.validation)
+        {
+            VkDebugUtilsMessengerCreateInfoEXT mi{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
+            mi.messageSeverity =
+                VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+            mi.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
+                             VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
+                             VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
+            mi.pfnUserCallback = debugCallback;
+            mi.pUserData = this;
+            auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
+                vkGetInstanceProcAddr(mInstance, "vkCreateDebugUtilsMessengerEXT"));
+            if (create)
+                VOX_VK_CHECK(create(mInstance, &mi, nullptr, &mMessenger));
+        }
+
+        const auto devices = physicalDevices(mInstance);
+        if (devices.empty())
+            throw UnsupportedError("no Vulkan device found (install mesa-vulkan-drivers for lavapipe, or use --reference)");
+        std::vector<DeviceInfo> infos;
+        for (uint32_t i = 0; i < devices.size(); ++i)
+            infos.push_back(describe(devices[i], i));
+        int chosen = -1;
+        if (options.device.empty())
+        {
+            for (const char* want : {"discrete", "integrated", "virtual", "other", "cpu"})
+                for (const auto& d : infos)
+                    if (chosen < 0 && d.type == want)
+                        chosen = int(d.index);
+        }
+        else if (std::all_of(options.device.begin(), options.device.end(), ::isdigit))
+        {
+            const unsigned long idx = std::stoul(options.device);
+            if (idx < infos.size())
+                chosen = int(idx);
+        }
+        else
+        {
+            for (const auto& d : infos)
+                if (chosen < 0 && lower(d.name).find(lower(options.device)) != std::string::npos)
+                    chosen = int(d.index);
+        }
+        if (chosen < 0)
+        {
+            std::string names;
+            for (const auto& d : infos)
+                names += (names.empty() ? "" : ", ") + std::to_string(d.index) + ": " + d.name;
+            throw UsageError("--device '" + options.device + "' matches no Vulkan device (have " + names +
+                             "); see 'voxelize --list-devices'");
+        }
+        mPhysical = devices[size_t(chosen)];
+        mInfo = infos[size_t(chosen)];
+        vkGetPhysicalDeviceMemoryProperties(mPhysical, &mMemory);
+
+        if (!mInfo.geometryShader || !mInfo.fragmentStoresAndAtomics)
+            throw UnsupportedError("device '" + mInfo.name +
+                                   "' lacks geometryShader or fragmentStoresAndAtomics, which voxelization needs");
+
+        uint32_t nq = 0;
+        vkGetPhysicalDeviceQueueFamilyProperties(mPhysical, &nq, nullptr);
+        std::vector<VkQueueFamilyProperties> families(nq);
+        vkGetPhysicalDeviceQueueFamilyProperties(mPhysical, &nq, families.data());
+        bool found = false;
+        for (uint32_t i = 0; i < nq && !found; ++i)
+            if (families[i].queueFlags & VK_QUEUE_GRAPHICS_BIT)
+            {
+                mQueueFamily = i;
+                found = true;
+            }
+        if (!found)
+            throw UnsupportedError("device '" + mInfo.name + "' has no graphics queue");
+
+        const float priority = 1.0f;
+        VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+        qi.queueFamilyIndex = mQueueFamily;
+        qi.queueCount = 1;
+        qi.pQueuePriorities = &priority;
+        VkPhysicalDeviceFeatures features{};
+        features.geometryShader = VK_TRUE;
+        features.fragmentStoresAndAtomics = VK_TRUE;
+        std::vector<const char*> exts;
+        if (mInfo.conservativeRaster)
+            exts.push_back(VK_EXT_CONSERVATIVE_RASTERIZATION_EXTENSION_NAME);
+        VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+        di.queueCreateInfoCount = 1;
+        di.pQueueCreateInfos = &qi;
+        di.pEnabledFeatures = &features;
+        di.enabledExtensionCount = uint32_t(exts.size());
+        di.ppEnabledExtensionNames = exts.data();
+        VOX_VK_CHECK(vkCreateDevice(mPhysical, &di, nullptr, &mDevice));
+        vkGetDeviceQueue(mDevice, mQueueFamily, 0, &mQueue);
+
+        VkCommandPoolCreateInfo pi{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+        pi.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+        pi.queueFamilyIndex = mQueueFamily;
+        VOX_VK_CHECK(vkCreateCommandPool(mDevice, &pi, nullptr, &mPool));
+        VkCommandBufferAllocateInfo ai{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+        ai.commandPool = mPool;
+        ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+        ai.commandBufferCount = 1;
+        VOX_VK_CHECK(vkAllocateCommandBuffers(mDevice, &ai, &mCmd));
+        VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+        VOX_VK_CHECK(vkCreateFence(mDevice, &fi, nullptr, &mFence));
+    }
+    catch (...)
+    {
+        destroy();
+        throw;
+    }
+}
+
+Context::~Context()
+{
+    destroy();
+}
+
+void Context::destroy()
+{
+    if (mDevice)
+    {
+        vkDeviceWaitIdle(mDevice);
+        if (mFence)
+            vkDestroyFence(mDevice, mFence, nullptr);
+        if (mPool)
+            vkDestroyCommandPool(mDevice, mPool, nullptr);
+        vkDestroyDevice(mDevice, nullptr);
+        mDevice = VK_NULL_HANDLE;
+    }
+    if (mMessenger)
+    {
+        auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
+            vkGetInstanceProcAddr(mInstance, "vkDestroyDebugUtilsMessengerEXT"));
+        if (destroy)
+            destroy(mInstance, mMessenger, nullptr);
+        mMessenger = VK_NULL_HANDLE;
+    }
+    if (mInstance)
+    {
+        vkDestroyInstance(mInstance, nullptr);
+        mInstance = VK_NULL_HANDLE;
+    }
+}
+
+uint32_t Context::memoryType(uint32_t typeBits, VkMemoryPropertyFlags want, VkMemoryPropertyFlags avoid) const
+{
+    for (int pass = 0; pass < 2; ++pass)
+        for (uint32_t i = 0; i < mMemory.memoryTypeCount; ++i)
+        {
+            const VkMemoryPropertyFlags f = mMemory.memoryTypes[i].propertyFlags;
+            if ((typeBits & (1u << i)) && (f & want) == want && (pass == 1 || (f & avoid) == 0))
+                return i;
+        }
+    throw UnsupportedError("device '" + mInfo.name + "' has no suitable memory type");
+}
+
+void Context::begin()
+{
+    VOX_VK_CHECK(vkResetCommandBuffer(mCmd, 0));
+    VkCommandBufferBeginInfo bi{VK_STRUCTURE_TYPE_COMMAND_BUFFER_BEGIN_INFO};
+    bi.flags = VK_COMMAND_BUFFER_USAGE_ONE_TIME_SUBMIT_BIT;
+    VOX_VK_CHECK(vkBeginCommandBuffer(mCmd, &bi));
+}
+
+void Context::endAndWait()
+{
+    VOX_VK_CHECK(vkEndCommandBuffer(mCmd));
+    VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
+    si.commandBufferCount = 1;
+    si.pCommandBuffers = &mCmd;
+    VOX_VK_CHECK(vkResetFences(mDevice, 1, &mFence));
+    VOX_VK_CHECK(vkQueueSubmit(mQueue, 1, &si, mFence));
+    VOX_VK_CHECK(vkWaitForFences(mDevice, 1, &mFence, VK_TRUE, UINT64_MAX));
+}
+
+Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, MemoryIntent intent)
+    : mDevice(ctx.device()), mSize(size)
+{
+    VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+    bi.size = std::max<VkDeviceSize>(size, 4);
+    bi.usage = usage;
+    bi.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
+    VOX_VK_CHECK(vkCreateBuffer(mDevice, &bi, nullptr, &mBuffer));
+    VkMemoryRequirements req;
+    vkGetBufferMemoryRequirements(mDevice, mBuffer, &req);
+    VkMemoryPropertyFlags want = 0, avoid = 0;
+    switch (intent)
+    {
+    case MemoryIntent::DeviceLocal: want = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT; break;
+    case MemoryIntent::Upload:
+        want = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT;
+        avoid = VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
+        break;
+    case MemoryIntent::Readback: want = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT; break;
+    }
+    uint32_t type;
+    try
+    {
+        type = ctx.memoryType(req.memoryTypeBits, want, avoid);
+    }
+    catch (const Error&)
+    {
+        type = ctx.memoryType(req.memoryTypeBits, want & ~VK_MEMORY_PROPERTY_HOST_CACHED_BIT);
+    }
+    VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+    ai.allocationSize = req.size;
+    ai.memoryTypeIndex = type;
+    const VkResult r = vkAllocateMemory(mDevice, &ai, nullptr, &mMemory);
+    if (r != VK_SUCCESS)
+    {
+        release();
+        if (r == VK_ERROR_OUT_OF_DEVICE_MEMORY || r == VK_ERROR_OUT_OF_HOST_MEMORY)
+            throw UnsupportedError("out of memory allocating " + std::to_string(req.size) + " bytes on '" +
+                                   ctx.info().name + "'");
+        throwVkError("vkAllocateMemory", __FILE__, __LINE__, r);
+    }
+    VOX_VK_CHECK(vkBindBufferMemory(mDevice, mBuffer, mMemory, 0));
+    if (intent != MemoryIntent::DeviceLocal)
+    {
+        VOX_VK_CHECK(vkMapMemory(mDevice, mMemory, 0, VK_WHOLE_SIZE, 0, &mMapped));
+        VkPhysicalDeviceMemoryProperties mp;
+        vkGetPhysicalDeviceMemoryProperties(ctx.physicalDevice(), &mp);
+        mCoherent = mp.memoryTypes[type].propertyFlags & VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
+    }
+}
+
+Buffer& Buffer::operator=(Buffer&& o) noexcept
+{
+    if (this != &o)
+    {
+        release();
+        std::swap(mDevice, o.mDevice);
+        std::swap(mBuffer, o.mBuffer);
+        std::swap(mMemory, o.mMemory);
+        std::swap(mSize, o.mSize);
+        std::swap(mMapped, o.mMapped);
+        std::swap(mCoherent, o.mCoherent);
+    }
+    return *this;
+}
+
+Buffer::~Buffer()
+{
+    release();
+}
+
+void Buffer::release()
+{
+    if (mBuffer)
+        vkDestroyBuffer(mDevice, mBuffer, nullptr);
+    if (mMemory)
+        vkFreeMemory(mDevice, mMemory, nullptr);
+    mBuffer = VK_NULL_HANDLE;
+    mMemory = VK_NULL_HANDLE;
+    mMapped = nullptr;
+}
+
+void Buffer::flush() const
+{
+    if (mMapped && !mCoherent)
+    {
+        VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE, nullptr, mMemory, 0, VK_WHOLE_SIZE};
+        VOX_VK_CHECK(vkFlushMappedMemoryRanges(mDevice, 1, &r));
+    }
+}
+
+void Buffer::invalidate() const
+{
+    if (mMapped && !mCoherent)
+    {
+        VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE, nullptr, mMemory, 0, VK_WHOLE_SIZE};
+        VOX_VK_CHECK(vkInvalidateMappedMemoryRanges(mDevice, 1, &r));
+    }
+}
+
+} // namespace vox::gpu

@@ -1,0 +1,126 @@
+#pragma once
+// Headless Vulkan: instance, one device and queue, buffers by intent, one-shot submit-and-wait.
+// Small move-only owners destroy every handle in reverse creation order.
+#include "gpu/vk.h"
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace vox::gpu
+{
+
+// What a device offers the voxelization modes.
+struct DeviceInfo
+{
+    uint32_t index = 0;
+    std::string name;
+    std::string type; // discrete, integrated, virtual, cpu, other
+    std::string apiVersion;
+    std::string driver;
+    bool conservativeRaster = false; // VK_EXT_conservative_rasterization
+    bool geometryShader = false;
+    bool fragmentStoresAndAtomics = false;
+    VkSampleCountFlags noAttachmentSamples = 0;
+    uint32_t maxMsaaSamples = 1; // largest of noAttachmentSamples, up to 8
+    uint64_t maxStorageBufferRange = 0;
+    uint32_t maxFramebufferSize = 0; // min(maxFramebufferWidth, maxFramebufferHeight, viewport)
+    uint64_t deviceLocalBytes = 0;
+    uint64_t maxAllocation = 0;
+    bool standardSampleLocations = false;
+    float timestampPeriodNs = 0;
+    bool timestamps = false;
+};
+
+enum class MemoryIntent
+{
+    DeviceLocal, // GPU-only working memory
+    Upload,      // host-visible, written by the CPU once
+    Readback,    // host-visible and cached, read by the CPU
+};
+
+class Context;
+
+class Buffer
+{
+public:
+    Buffer() = default;
+    Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, MemoryIntent intent);
+    Buffer(Buffer&& o) noexcept { *this = std::move(o); }
+    Buffer& operator=(Buffer&& o) noexcept;
+    ~Buffer();
+
+    VkBuffer handle() const { return mBuffer; }
+    VkDeviceSize size() const { return mSize; }
+    void* mapped() const { return mMapped; } // host-visible intents only
+    // Makes host writes visible (non-coherent memory) / device writes visible to the host.
+    void flush() const;
+    void invalidate() const;
+
+private:
+    void release();
+    VkDevice mDevice = VK_NULL_HANDLE;
+    VkBuffer mBuffer = VK_NULL_HANDLE;
+    VkDeviceMemory mMemory = VK_NULL_HANDLE;
+    VkDeviceSize mSize = 0;
+    void* mMapped = nullptr;
+    bool mCoherent = true;
+};
+
+struct ContextOptions
+{
+    std::string device; // index, or a case-insensitive substring of the name; empty = first GPU, else first device
+    bool validation = false;
+};
+
+class Context
+{
+public:
+    explicit Context(const ContextOptions& options);
+    ~Context();
+    Context(const Context&) = delete;
+    Context& operator=(const Context&) = delete;
+
+    VkDevice device() const { return mDevice; }
+    VkPhysicalDevice physicalDevice() const { return mPhysical; }
+    const DeviceInfo& info() const { return mInfo; }
+    uint32_t memoryType(uint32_t typeBits, VkMemoryPropertyFlags want, VkMemoryPropertyFlags avoid = 0) const;
+
+    // Records with `record`, submits, waits. The command buffer is reset before each use.
+    template <class F> void submit(F&& record)
+    {
+        begin();
+        record(mCmd);
+        endAndWait();
+    }
+    // Validation messages of severity error seen so far (always 0 without validation).
+    uint32_t validationErrors() const { return mValidationErrors; }
+
+    // Lists every device of a fresh instance.
+    static std::vector<DeviceInfo> enumerate();
+
+private:
+    void begin();
+    void endAndWait();
+    void destroy();
+
+    VkInstance mInstance = VK_NULL_HANDLE;
+    VkDebugUtilsMessengerEXT mMessenger = VK_NULL_HANDLE;
+    VkPhysicalDevice mPhysical = VK_NULL_HANDLE;
+    VkDevice mDevice = VK_NULL_HANDLE;
+    VkQueue mQueue = VK_NULL_HANDLE;
+    uint32_t mQueueFamily = 0;
+    VkCommandPool mPool = VK_NULL_HANDLE;
+    VkCommandBuffer mCmd = VK_NULL_HANDLE;
+    VkFence mFence = VK_NULL_HANDLE;
+    DeviceInfo mInfo;
+    VkPhysicalDeviceMemoryProperties mMemory{};
+    uint32_t mValidationErrors = 0;
+
+    friend VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBitsEXT,
+                                                        VkDebugUtilsMessageTypeFlagsEXT,
+                                                        const VkDebugUtilsMessengerCallbackDataEXT*, void*);
+};
+
+} // namespace vox::gpu

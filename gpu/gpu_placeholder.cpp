@@ -1,3 +1,0 @@
-namespace vox::gpu
-{
-} // namespace vox::gpu

@@ -1,0 +1,431 @@
+#include "gpu/voxelizer.h"
+
+#include "core/tiling.h"
+
+#include "spirv/voxelize_frag.h"
+#include "spirv/voxelize_geom.h"
+#include "spirv/voxelize_vert.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+
+namespace vox::gpu
+{
+
+namespace
+{
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0)
+{
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// Values of the shaders' kMode specialization constant (voxelize_common.glsl).
+int shaderMode(Mode m)
+{
+    switch (m)
+    {
+    case Mode::None: return 0;
+    case Mode::Msaa: return 1;
+    case Mode::Edge: return 2;
+    case Mode::Hw: return 3;
+    default: return 2;
+    }
+}
+
+// Device-side working set kept well under lavapipe's 2 GiB so tiles, records and lists fit together.
+constexpr uint64_t kTileBudgetBytes = uint64_t(512) << 20;
+
+// A Vulkan handle destroyed with its device when the owner goes out of scope.
+template <class T, void (*Destroy)(VkDevice, T, const VkAllocationCallbacks*)> class Handle
+{
+public:
+    explicit Handle(VkDevice d) : mDevice(d) {}
+    ~Handle()
+    {
+        if (mHandle)
+            Destroy(mDevice, mHandle, nullptr);
+    }
+    Handle(const Handle&) = delete;
+    Handle& operator=(const Handle&) = delete;
+    T* out() { return &mHandle; }
+    T get() const { return mHandle; }
+
+private:
+    VkDevice mDevice;
+    T mHandle = VK_NULL_HANDLE;
+};
+
+using ShaderModule = Handle<VkShaderModule, vkDestroyShaderModule>;
+using RenderPass = Handle<VkRenderPass, vkDestroyRenderPass>;
+using Framebuffer = Handle<VkFramebuffer, vkDestroyFramebuffer>;
+using SetLayout = Handle<VkDescriptorSetLayout, vkDestroyDescriptorSetLayout>;
+using PipelineLayout = Handle<VkPipelineLayout, vkDestroyPipelineLayout>;
+using Pipeline = Handle<VkPipeline, vkDestroyPipeline>;
+using DescriptorPool = Handle<VkDescriptorPool, vkDestroyDescriptorPool>;
+using QueryPool = Handle<VkQueryPool, vkDestroyQueryPool>;
+
+struct PushConstants
+{
+    int32_t tileOrigin[4];
+    int32_t tileDims[4]; // w: viewport size
+    uint32_t listBase;
+    uint32_t triBase;
+};
+static_assert(sizeof(PushConstants) == 40);
+
+void createModule(VkDevice dev, const uint32_t* code, size_t bytes, ShaderModule& out)
+{
+    VkShaderModuleCreateInfo ci{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
+    ci.codeSize = bytes;
+    ci.pCode = code;
+    VOX_VK_CHECK(vkCreateShaderModule(dev, &ci, nullptr, out.out()));
+}
+
+// Tile dimensions: the padded grid, halving the longest axis until one tile's bits fit the budget, the
+// storage-buffer range and the framebuffer.
+Vec3i chooseTileDims(const GridSpec& grid, const DeviceInfo& info, int maxTileDim)
+{
+    const uint64_t maxBytes = std::min<uint64_t>({info.maxStorageBufferRange, info.maxAllocation, kTileBudgetBytes});
+    int cap = int(std::min<uint32_t>(info.maxFramebufferSize, 1u << 15)) / kBrickDim * kBrickDim;
+    if (maxTileDim > 0)
+        cap = std::min(cap, std::max(kBrickDim, maxTileDim / kBrickDim * kBrickDim));
+    Vec3i d;
+    for (int a = 0; a < 3; ++a)
+        d[a] = std::min(cap, (grid.dims[a] + kBrickDim - 1) / kBrickDim * kBrickDim);
+    auto bytes = [&] { return uint64_t(d[0]) * d[1] * d[2] / 8; };
+    while (bytes() > maxBytes)
+    {
+        const int a = int(std::max_element(d.begin(), d.end()) - d.begin());
+        d[a] = std::max(kBrickDim, (d[a] / 2 + kBrickDim - 1) / kBrickDim * kBrickDim);
+    }
+    return d;
+}
+} // namespace
+
+std::string availableModes(const DeviceInfo& info)
+{
+    std::string s = "none, msaa (" + std::to_string(info.maxMsaaSamples) + "x), edge";
+    if (info.conservativeRaster)
+        s += ", hw";
+    return s;
+}
+
+Mode resolveMode(Mode mode, const DeviceInfo& info)
+{
+    if (mode == Mode::Auto)
+        return info.conservativeRaster ? Mode::Hw : Mode::Edge;
+    if (mode == Mode::Hw && !info.conservativeRaster)
+        throw UnsupportedError("--conservative hw needs VK_EXT_conservative_rasterization, which device '" + info.name +
+                               "' does not have; its modes: " + availableModes(info) +
+                               " (auto picks edge here)");
+    if (mode == Mode::Msaa && info.maxMsaaSamples < 2)
+        throw UnsupportedError("--conservative msaa: device '" + info.name +
+                               "' supports no multisampling without attachments; its modes: " + availableModes(info));
+    return mode;
+}
+
+GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options)
+{
+    const auto tStart = Clock::now();
+    ContextOptions co;
+    co.device = options.device;
+    co.validation = options.validation;
+    Context ctx(co);
+    const DeviceInfo& info = ctx.info();
+    VkDevice dev = ctx.device();
+
+    GpuResult result;
+    result.mode = resolveMode(options.mode, info);
+    result.samples = result.mode == Mode::Msaa ? info.maxMsaaSamples : 1;
+    result.deviceName = info.name;
+    result.deviceDriver = info.driver;
+    if (result.mode == Mode::Msaa && !info.standardSampleLocations)
+        throw UnsupportedError("device '" + info.name + "' has no standard sample locations, which msaa mode needs");
+    spdlog::info("device: {} ({}), mode {}{}", info.name, info.driver, toString(result.mode),
+                 result.mode == Mode::Msaa ? " with " + std::to_string(result.samples) + " samples" : "");
+
+    // ---- tiles and triangle batches
+    const Vec3i tileDims = chooseTileDims(grid, info, options.maxTileDim);
+    const std::vector<Tile> tiles = planTiles(grid, tileDims);
+    const auto bins = binTriangles(tris, tiles);
+    const uint64_t batchTris = std::max<uint64_t>(1, info.maxStorageBufferRange / sizeof(TriSetup));
+    result.tiles = uint32_t(tiles.size());
+    const uint64_t recordBytes = std::max<uint64_t>(tris.size(), 1) * sizeof(TriSetup);
+    if (recordBytes > info.maxAllocation)
+        throw UnsupportedError(std::to_string(tris.size()) + " triangles need " + std::to_string(recordBytes >> 20) +
+                               " MiB of records, over the " + std::to_string(info.maxAllocation >> 20) +
+                               " MiB one allocation of '" + info.name + "' may hold");
+
+    struct Draw
+    {
+        uint32_t listBase, count, batch;
+    };
+    std::vector<uint32_t> list;
+    std::vector<std::vector<Draw>> draws(tiles.size());
+    for (size_t i = 0; i < tiles.size(); ++i)
+    {
+        const auto& bin = bins[i];
+        size_t s = 0;
+        while (s < bin.size())
+        {
+            const auto batch = uint32_t(bin[s] / batchTris);
+            size_t e = s;
+            while (e < bin.size() && bin[e] / batchTris == batch)
+                ++e;
+            draws[i].push_back({uint32_t(list.size()), uint32_t(e - s), batch});
+            list.insert(list.end(), bin.begin() + long(s), bin.begin() + long(e));
+            s = e;
+        }
+    }
+    if (list.size() * 4 > info.maxStorageBufferRange)
+        throw UnsupportedError("the tile lists need " + std::to_string(list.size() * 4 >> 20) + " MiB, over the " +
+                               std::to_string(info.maxStorageBufferRange >> 20) + " MiB storage range of '" +
+                               info.name + "'");
+
+    // ---- pipeline
+    ShaderModule vs(dev), gs(dev), fs(dev);
+    createModule(dev, k_voxelize_vert, sizeof(k_voxelize_vert), vs);
+    createModule(dev, k_voxelize_geom, sizeof(k_voxelize_geom), gs);
+    createModule(dev, k_voxelize_frag, sizeof(k_voxelize_frag), fs);
+
+    VkDescriptorSetLayoutBinding bindings[3]{};
+    const VkDescriptorType types[3] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+                                       VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
+    for (uint32_t b = 0; b < 3; ++b)
+    {
+        bindings[b].binding = b;
+        bindings[b].descriptorType = types[b];
+        bindings[b].descriptorCount = 1;
+        bindings[b].stageFlags = b == 2 ? VK_SHADER_STAGE_FRAGMENT_BIT
+                                        : VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
+    }
+    SetLayout setLayout(dev);
+    VkDescriptorSetLayoutCreateInfo sli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+    sli.bindingCount = 3;
+    sli.pBindings = bindings;
+    VOX_VK_CHECK(vkCreateDescriptorSetLayout(dev, &sli, nullptr, setLayout.out()));
+    VkPushConstantRange pcr{VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(PushConstants)};
+    PipelineLayout layout(dev);
+    VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+    pli.setLayoutCount = 1;
+    VkDescriptorSetLayout sl = setLayout.get();
+    pli.pSetLayouts = &sl;
+    pli.pushConstantRangeCount = 1;
+    pli.pPushConstantRanges = &pcr;
+    VOX_VK_CHECK(vkCreatePipelineLayout(dev, &pli, nullptr, layout.out()));
+
+    VkSubpassDescription subpass{};
+    subpass.pipelineBindPoint = VK_PIPELINE_BIND_POINT_GRAPHICS;
+    RenderPass renderPass(dev);
+    VkRenderPassCreateInfo rpi{VK_STRUCTURE_TYPE_RENDER_PASS_CREATE_INFO};
+    rpi.subpassCount = 1;
+    rpi.pSubpasses = &subpass;
+    VOX_VK_CHECK(vkCreateRenderPass(dev, &rpi, nullptr, renderPass.out()));
+
+    const uint32_t view = uint32_t(std::max({tileDims[0], tileDims[1], tileDims[2]}));
+    const int32_t specData[2] = {shaderMode(result.mode), int32_t(result.samples)};
+    const VkSpecializationMapEntry specEntries[2] = {{0, 0, 4}, {1, 4, 4}};
+    VkSpecializationInfo spec{2, specEntries, sizeof(specData), specData};
+    VkPipelineShaderStageCreateInfo stages[3]{};
+    const VkShaderStageFlagBits stageBits[3] = {VK_SHADER_STAGE_VERTEX_BIT, VK_SHADER_STAGE_GEOMETRY_BIT,
+                                                VK_SHADER_STAGE_FRAGMENT_BIT};
+    const VkShaderModule modules[3] = {vs.get(), gs.get(), fs.get()};
+    for (int i = 0; i < 3; ++i)
+    {
+        stages[i].sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+        stages[i].stage = stageBits[i];
+        stages[i].module = modules[i];
+        stages[i].pName = "main";
+        stages[i].pSpecializationInfo = &spec;
+    }
+    VkPipelineVertexInputStateCreateInfo vin{VK_STRUCTURE_TYPE_PIPELINE_VERTEX_INPUT_STATE_CREATE_INFO};
+    VkPipelineInputAssemblyStateCreateInfo ia{VK_STRUCTURE_TYPE_PIPELINE_INPUT_ASSEMBLY_STATE_CREATE_INFO};
+    ia.topology = VK_PRIMITIVE_TOPOLOGY_POINT_LIST;
+    VkViewport viewport{0, 0, float(view), float(view), 0, 1};
+    VkRect2D scissor{{0, 0}, {view, view}};
+    VkPipelineViewportStateCreateInfo vp{VK_STRUCTURE_TYPE_PIPELINE_VIEWPORT_STATE_CREATE_INFO};
+    vp.viewportCount = 1;
+    vp.pViewports = &viewport;
+    vp.scissorCount = 1;
+    vp.pScissors = &scissor;
+    VkPipelineRasterizationStateCreateInfo rs{VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_STATE_CREATE_INFO};
+    rs.polygonMode = VK_POLYGON_MODE_FILL;
+    rs.cullMode = VK_CULL_MODE_NONE;
+    rs.lineWidth = 1.0f;
+    VkPipelineRasterizationConservativeStateCreateInfoEXT cons{
+        VK_STRUCTURE_TYPE_PIPELINE_RASTERIZATION_CONSERVATIVE_STATE_CREATE_INFO_EXT};
+    if (result.mode == Mode::Hw)
+    {
+        cons.conservativeRasterizationMode = VK_CONSERVATIVE_RASTERIZATION_MODE_OVERESTIMATE_EXT;
+        cons.extraPrimitiveOverestimationSize = 0.0f;
+        rs.pNext = &cons;
+    }
+    VkPipelineMultisampleStateCreateInfo ms{VK_STRUCTURE_TYPE_PIPELINE_MULTISAMPLE_STATE_CREATE_INFO};
+    ms.rasterizationSamples = VkSampleCountFlagBits(result.samples);
+    VkGraphicsPipelineCreateInfo gpi{VK_STRUCTURE_TYPE_GRAPHICS_PIPELINE_CREATE_INFO};
+    gpi.stageCount = 3;
+    gpi.pStages = stages;
+    gpi.pVertexInputState = &vin;
+    gpi.pInputAssemblyState = &ia;
+    gpi.pViewportState = &vp;
+    gpi.pRasterizationState = &rs;
+    gpi.pMultisampleState = &ms;
+    gpi.layout = layout.get();
+    gpi.renderPass = renderPass.get();
+    Pipeline pipeline(dev);
+    VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, VK_NULL_HANDLE, 1, &gpi, nullptr, pipeline.out()));
+
+    Framebuffer framebuffer(dev);
+    VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
+    fbi.renderPass = renderPass.get();
+    fbi.width = view;
+    fbi.height = view;
+    fbi.layers = 1;
+    VOX_VK_CHECK(vkCreateFramebuffer(dev, &fbi, nullptr, framebuffer.out()));
+
+    QueryPool queries(dev);
+    const bool timestamps = info.timestamps;
+    if (timestamps)
+    {
+        VkQueryPoolCreateInfo qi{VK_STRUCTURE_TYPE_QUERY_POOL_CREATE_INFO};
+        qi.queryType = VK_QUERY_TYPE_TIMESTAMP;
+        qi.queryCount = 2;
+        VOX_VK_CHECK(vkCreateQueryPool(dev, &qi, nullptr, queries.out()));
+    }
+    result.timings.startupMs = msSince(tStart);
+
+    // ---- upload
+    const auto tUpload = Clock::now();
+    const VkDeviceSize tileBytes = VkDeviceSize(tileDims[0]) * tileDims[1] * tileDims[2] / 8;
+    const VkDeviceSize batchBytes = std::min<VkDeviceSize>(recordBytes, batchTris * sizeof(TriSetup));
+    Buffer records(ctx, recordBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                   MemoryIntent::DeviceLocal);
+    Buffer lists(ctx, std::max<VkDeviceSize>(list.size(), 1) * 4,
+                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::DeviceLocal);
+    {
+        Buffer staging(ctx, recordBytes + lists.size(), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+        auto* dst = static_cast<char*>(staging.mapped());
+        if (!tris.empty())
+            std::memcpy(dst, tris.data(), tris.size() * sizeof(TriSetup));
+        if (!list.empty())
+            std::memcpy(dst + recordBytes, list.data(), list.size() * 4);
+        staging.flush();
+        ctx.submit([&](VkCommandBuffer cmd) {
+            VkBufferCopy a{0, 0, recordBytes};
+            vkCmdCopyBuffer(cmd, staging.handle(), records.handle(), 1, &a);
+            VkBufferCopy b{recordBytes, 0, lists.size()};
+            vkCmdCopyBuffer(cmd, staging.handle(), lists.handle(), 1, &b);
+        });
+    }
+    Buffer bits(ctx, tileBytes,
+                VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                MemoryIntent::DeviceLocal);
+    Buffer readback(ctx, tileBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+
+    DescriptorPool pool(dev);
+    VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC, 1},
+                                     {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
+    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    dpi.maxSets = 1;
+    dpi.poolSizeCount = 2;
+    dpi.pPoolSizes = sizes;
+    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, pool.out()));
+    VkDescriptorSet set = VK_NULL_HANDLE;
+    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    dsa.descriptorPool = pool.get();
+    dsa.descriptorSetCount = 1;
+    dsa.pSetLayouts = &sl;
+    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &set));
+    VkDescriptorBufferInfo bufInfo[3] = {
+        {records.handle(), 0, batchBytes}, {lists.handle(), 0, VK_WHOLE_SIZE}, {bits.handle(), 0, VK_WHOLE_SIZE}};
+    VkWriteDescriptorSet writes[3]{};
+    for (uint32_t b = 0; b < 3; ++b)
+    {
+        writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+        writes[b].dstSet = set;
+        writes[b].dstBinding = b;
+        writes[b].descriptorCount = 1;
+        writes[b].descriptorType = types[b];
+        writes[b].pBufferInfo = &bufInfo[b];
+    }
+    vkUpdateDescriptorSets(dev, 3, writes, 0, nullptr);
+    result.timings.uploadMs = msSince(tUpload);
+
+    // ---- tile passes
+    result.set = VoxelSet(grid);
+    auto& bricks = result.set.mutableBricks();
+    for (size_t i = 0; i < tiles.size(); ++i)
+    {
+        if (draws[i].empty())
+            continue;
+        ++result.tilesDrawn;
+        const Tile& tile = tiles[i];
+        const VkDeviceSize bytes = tile.brickCount() * 64;
+        const auto tPass = Clock::now();
+        ctx.submit([&](VkCommandBuffer cmd) {
+            if (timestamps)
+            {
+                vkCmdResetQueryPool(cmd, queries.get(), 0, 2);
+                vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries.get(), 0);
+            }
+            vkCmdFillBuffer(cmd, bits.handle(), 0, bytes, 0);
+            VkMemoryBarrier clear{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
+                                  VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT};
+            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, 0, 1,
+                                 &clear, 0, nullptr, 0, nullptr);
+            VkRenderPassBeginInfo rbi{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
+            rbi.renderPass = renderPass.get();
+            rbi.framebuffer = framebuffer.get();
+            rbi.renderArea = {{0, 0}, {view, view}};
+            vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline.get());
+            for (const Draw& d : draws[i])
+            {
+                const auto offset = uint32_t(uint64_t(d.batch) * batchTris * sizeof(TriSetup));
+                vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, layout.get(), 0, 1, &set, 1, &offset);
+                PushConstants pc{{tile.origin[0], tile.origin[1], tile.origin[2], 0},
+                                 {tile.dims[0], tile.dims[1], tile.dims[2], int32_t(view)},
+                                 d.listBase,
+                                 uint32_t(uint64_t(d.batch) * batchTris)};
+                vkCmdPushConstants(cmd, layout.get(), pcr.stageFlags, 0, sizeof pc, &pc);
+                vkCmdDraw(cmd, d.count, 1, 0, 0);
+            }
+            vkCmdEndRenderPass(cmd);
+            VkMemoryBarrier done{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
+                                 VK_ACCESS_TRANSFER_READ_BIT};
+            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1,
+                                 &done, 0, nullptr, 0, nullptr);
+            if (timestamps)
+                vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, queries.get(), 1);
+            VkBufferCopy copy{0, 0, bytes};
+            vkCmdCopyBuffer(cmd, bits.handle(), readback.handle(), 1, &copy);
+            VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
+                                 VK_ACCESS_HOST_READ_BIT};
+            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0,
+                                 nullptr, 0, nullptr);
+        });
+        result.timings.voxelizeMs += msSince(tPass);
+        if (timestamps)
+        {
+            uint64_t ts[2] = {0, 0};
+            VOX_VK_CHECK(vkGetQueryPoolResults(dev, queries.get(), 0, 2, sizeof ts, ts, sizeof(uint64_t),
+                                               VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
+            result.timings.gpuMs += double(ts[1] - ts[0]) * info.timestampPeriodNs * 1e-6;
+        }
+        const auto tRead = Clock::now();
+        readback.invalidate();
+        appendBricks(static_cast<const uint64_t*>(readback.mapped()), tile, bricks);
+        result.timings.readbackMs += msSince(tRead);
+    }
+    const auto tRead = Clock::now();
+    result.set.canonicalize();
+    result.timings.readbackMs += msSince(tRead);
+    result.validationErrors = ctx.validationErrors();
+    return result;
+}
+
+} // namespace vox::gpu

@@ -1,0 +1,57 @@
+#pragma once
+// GPU voxelization by rasterization (the method of the seed article): each triangle is projected along its
+// dominant axis onto an attachment-less render pass whose viewport is that face of the tile, and the
+// fragment shader writes bit-packed occupancy. Large grids are split into tiles that fit the device.
+#include "core/settings.h"
+#include "core/triangle_setup.h"
+#include "core/voxel_set.h"
+#include "gpu/context.h"
+
+#include <string>
+#include <vector>
+
+namespace vox::gpu
+{
+
+struct GpuOptions
+{
+    Mode mode = Mode::Auto;
+    std::string device;
+    bool validation = false;
+    // Upper bound on a tile's voxels per axis (0 = as large as the device allows). Tests use small tiles.
+    int maxTileDim = 0;
+};
+
+struct GpuTimings
+{
+    double startupMs = 0;   // instance, device, pipelines
+    double uploadMs = 0;    // triangle records and tile lists to the device
+    double voxelizeMs = 0;  // host wall time of the tile passes (clear, draw, copy)
+    double gpuMs = 0;       // GPU timestamps around the draws (0 if the device has no timestamps)
+    double readbackMs = 0;  // brick extraction from the read-back tiles
+};
+
+struct GpuResult
+{
+    VoxelSet set;
+    Mode mode = Mode::Edge; // the mode actually run (Auto resolved)
+    uint32_t samples = 1;
+    std::string deviceName;
+    std::string deviceDriver;
+    uint32_t tiles = 0;      // tiles in the grid
+    uint32_t tilesDrawn = 0; // tiles with at least one triangle
+    uint32_t validationErrors = 0;
+    GpuTimings timings;
+};
+
+// Throws UnsupportedError when the mode or grid cannot run on the device, RuntimeError on Vulkan failures.
+GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options);
+
+// Resolves Auto and checks that `mode` can run on `info`; throws UnsupportedError naming the device and
+// the modes it has otherwise.
+Mode resolveMode(Mode mode, const DeviceInfo& info);
+
+// "none, msaa (4x), edge" for a device.
+std::string availableModes(const DeviceInfo& info);
+
+} // namespace vox::gpu

@@ -1,0 +1,187 @@
+// GPU modes on the default device (lavapipe in CI) against exactly known sets and the CPU reference,
+// with the validation layer on: any validation error fails the test.
+#include "core/error.h"
+#include "core/reference.h"
+#include "gpu/voxelizer.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+using namespace vox;
+
+namespace
+{
+struct Prepared
+{
+    GridSpec grid;
+    std::vector<TriSetup> tris;
+};
+
+Prepared prepare(Mesh mesh, int resolution, Surface surface = Surface::Conservative, int pad = 1)
+{
+    sanitize(mesh);
+    GridRequest req;
+    req.resolution = resolution;
+    req.pad = pad;
+    Prepared p;
+    p.grid = placeGrid(bounds(mesh), req);
+    p.tris = setupTriangles(mesh, p.grid, surface).tris;
+    return p;
+}
+
+gpu::GpuResult runGpu(const Prepared& p, Mode mode, int maxTile = 0)
+{
+    gpu::GpuOptions o;
+    o.mode = mode;
+    o.validation = true;
+    o.maxTileDim = maxTile;
+    gpu::GpuResult r = gpu::voxelize(p.tris, p.grid, o);
+    EXPECT_EQ(r.validationErrors, 0u);
+    return r;
+}
+
+void expectEqualToReference(const Prepared& p, Mode mode, int maxTile = 0)
+{
+    const VoxelSet ref = voxelizeReference(p.tris, p.grid);
+    const gpu::GpuResult r = runGpu(p, mode, maxTile);
+    const SetDiff d = diff(ref, r.set);
+    EXPECT_EQ(d.onlyA, 0u) << "voxels the GPU (" << toString(mode) << ") missed";
+    EXPECT_EQ(d.onlyB, 0u) << "voxels the GPU (" << toString(mode) << ") added";
+    EXPECT_GT(d.both, 0u);
+}
+
+Mesh quad(float x0, float y0, float x1, float y1, float z)
+{
+    Mesh m;
+    m.positions = {{x0, y0, z}, {x1, y0, z}, {x1, y1, z}, {x0, y1, z}};
+    m.triangles = {{0, 1, 2}, {0, 2, 3}};
+    return m;
+}
+} // namespace
+
+TEST(GpuNone, AxisAlignedQuadOffGridIsExact)
+{
+    // Edges strictly between voxel centres and faces: plain rasterization hits every touched voxel.
+    Mesh m = quad(0.25f, 0.25f, 5.75f, 3.75f, 2.5f);
+    GridSpec g;
+    g.dims = {8, 8, 8};
+    Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
+    const auto r = runGpu(p, Mode::None);
+    EXPECT_EQ(r.set.count(), 6u * 4u);
+    r.set.forEach([](int x, int y, int z) {
+        EXPECT_LT(x, 6);
+        EXPECT_LT(y, 4);
+        EXPECT_EQ(z, 2);
+    });
+    EXPECT_EQ(diff(r.set, voxelizeReference(p.tris, g)).onlyB, 0u);
+}
+
+TEST(GpuNone, QuadOnGridPlaneMarksPositiveSide)
+{
+    Mesh m = quad(1.25f, 1.25f, 3.75f, 2.75f, 4.0f);
+    GridSpec g;
+    g.dims = {8, 8, 8};
+    Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
+    const auto r = runGpu(p, Mode::None);
+    EXPECT_EQ(r.set.count(), 3u * 2u);
+    r.set.forEach([](int, int, int z) { EXPECT_EQ(z, 4); });
+}
+
+TEST(GpuEdge, BoxEqualsReference)
+{
+    expectEqualToReference(prepare(test::boxMesh({0.3f, 0.1f, 0.7f}, {9.1f, 5.3f, 7.7f}), 37), Mode::Edge);
+}
+
+TEST(GpuEdge, GridAlignedBoxEqualsReference)
+{
+    Mesh m = test::boxMesh({0, 0, 0}, {4, 4, 4});
+    sanitize(m);
+    GridSpec g;
+    g.dims = {5, 5, 5};
+    Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
+    const auto r = runGpu(p, Mode::Edge);
+    EXPECT_EQ(r.set.count(), 98u);
+    expectEqualToReference(p, Mode::Edge);
+}
+
+TEST(GpuEdge, SphereAndTorusEqualReference)
+{
+    expectEqualToReference(prepare(test::sphereMesh({1, 2, 3}, 5, 20), 48), Mode::Edge);
+    expectEqualToReference(prepare(test::torusMesh({-3, 0, 1}, 4, 1.3f, 32), 61), Mode::Edge);
+}
+
+TEST(GpuEdge, ThinSurfaceEqualsReference)
+{
+    expectEqualToReference(prepare(test::sphereMesh({0, 0, 0}, 3, 16), 40, Surface::Thin), Mode::Edge);
+}
+
+TEST(GpuEdge, RandomSoupWithSliversEqualsReference)
+{
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> pos(0.0f, 30.0f), off(-6.0f, 6.0f), tiny(-0.01f, 0.01f);
+    Mesh m;
+    for (int i = 0; i < 400; ++i)
+    {
+        const Vec3f a{pos(rng), pos(rng), pos(rng)};
+        const Vec3f b{a[0] + off(rng), a[1] + off(rng), a[2] + off(rng)};
+        Vec3f c{a[0] + off(rng), a[1] + off(rng), a[2] + off(rng)};
+        if (i % 4 == 0) // needle: c almost on segment ab
+            c = {0.5f * (a[0] + b[0]) + tiny(rng), 0.5f * (a[1] + b[1]) + tiny(rng), 0.5f * (a[2] + b[2])};
+        const auto base = uint32_t(m.positions.size());
+        m.positions.insert(m.positions.end(), {a, b, c});
+        m.triangles.push_back({base, base + 1, base + 2});
+    }
+    expectEqualToReference(prepare(m, 64), Mode::Edge);
+}
+
+TEST(GpuEdge, TiledEqualsSinglePass)
+{
+    const Prepared p = prepare(test::torusMesh({0, 0, 0}, 4, 1.5f, 40), 70);
+    const auto single = runGpu(p, Mode::Edge);
+    const auto tiled = runGpu(p, Mode::Edge, 24);
+    EXPECT_EQ(single.tiles, 1u);
+    EXPECT_GT(tiled.tiles, 8u);
+    const SetDiff d = diff(single.set, tiled.set);
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+}
+
+TEST(GpuMsaa, MissesFewerThanNone)
+{
+    const Prepared p = prepare(test::sphereMesh({0, 0, 0}, 4, 24), 64);
+    const VoxelSet ref = voxelizeReference(p.tris, p.grid);
+    const auto none = runGpu(p, Mode::None);
+    const auto msaa = runGpu(p, Mode::Msaa);
+    EXPECT_GE(msaa.samples, 2u);
+    const SetDiff dn = diff(ref, none.set), dm = diff(ref, msaa.set);
+    EXPECT_EQ(dn.onlyB, 0u); // plain samples lie on the triangle: never outside the exact set
+    EXPECT_EQ(dm.onlyB, 0u);
+    EXPECT_LT(dm.onlyA, dn.onlyA);
+    EXPECT_GT(dn.onlyA, 0u);
+}
+
+TEST(GpuModes, HwWithoutExtensionIsUnsupported)
+{
+    const Prepared p = prepare(test::boxMesh({0, 0, 0}, {1, 1, 1}), 8);
+    gpu::GpuOptions o;
+    o.mode = Mode::Hw;
+    try
+    {
+        const auto r = gpu::voxelize(p.tris, p.grid, o);
+        // A device with the extension (a real GPU): then hw must be exact too.
+        EXPECT_EQ(diff(r.set, voxelizeReference(p.tris, p.grid)).onlyA, 0u);
+    }
+    catch (const Error& e)
+    {
+        EXPECT_EQ(e.code(), ExitCode::Unsupported);
+        EXPECT_NE(std::string(e.what()).find("VK_EXT_conservative_rasterization"), std::string::npos);
+    }
+}
+
+TEST(GpuModes, AutoResolvesToEdgeOrHw)
+{
+    const Prepared p = prepare(test::boxMesh({0, 0, 0}, {1, 1, 1}), 8);
+    const auto r = runGpu(p, Mode::Auto);
+    EXPECT_TRUE(r.mode == Mode::Edge || r.mode == Mode::Hw);
+}
