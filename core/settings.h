@@ -49,7 +49,7 @@ struct Settings
     uint64_t maxRawBytes = uint64_t(4) << 30;
 };
 
-// Key/value metadata stored in every output, in this order.
+// Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).
 struct Metadata
 {
     std::vector<std::pair<std::string, std::string>> entries;

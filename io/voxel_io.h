@@ -16,7 +16,9 @@ std::optional<Format> formatFromPath(const std::string& path);
 // Writes `set` with its grid and metadata. Files are written under a temporary name in the same folder and
 // renamed into place only when complete, so a failure never leaves a partial file or clobbers an existing
 // one. For Format::Raw, `path` may end in .raw or .nhdr: both files are written (the header names the raw
-// file relative to itself). Throws IoError, or UsageError when a raw file would exceed maxRawBytes.
+// file relative to itself). Throws IoError, UsageError when a raw file would exceed maxRawBytes or a
+// metadata key is reserved (grid_*, OpenVDB's own names) or unsafe in a header line, RuntimeError for a
+// voxel outside the grid.
 void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
                  uint64_t maxRawBytes = uint64_t(4) << 30);
 
@@ -27,7 +29,8 @@ struct VoxelFile
     Metadata meta;
 };
 
-// Reads any file writeVoxels produces (a .raw is read through its .nhdr beside it).
+// Reads any file writeVoxels produces, detecting the format from the content (a .raw is read through its
+// .nhdr beside it). .vdb metadata comes back sorted by key (OpenVDB keeps a sorted map).
 // Throws IoError or InputError naming the file.
 VoxelFile readVoxels(const std::string& path);
 

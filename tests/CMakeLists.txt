@@ -9,15 +9,13 @@ function(voxelize_test_suite name libs)
     add_executable(${name}_tests ${sources} test_support.cpp)
     target_include_directories(${name}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(${name}_tests PRIVATE ${libs} GTest::gtest GTest::gtest_main)
-    target_compile_definitions(${name}_tests PRIVATE
-        VOXELIZE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
-        VOXELIZE_BINARY="$<TARGET_FILE:voxelize>")
-    add_dependencies(${name}_tests voxelize)
+    target_compile_definitions(${name}_tests PRIVATE VOXELIZE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
     gtest_discover_tests(${name}_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${name})
 endfunction()
 
 voxelize_test_suite(core "voxcore")
-voxelize_test_suite(io "voxio;voxcore")
+# io_voxel_io_test.cpp opens outputs with plain OpenVDB to check them independently of our reader.
+voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb")
 voxelize_test_suite(gpu "voxgpu;voxcore")
 voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore")
 

@@ -1,0 +1,196 @@
+#include "io/atomic_file.h"
+
+#include "core/error.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+
+#include <fcntl.h>
+#include <stdlib.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace vox::io
+{
+
+namespace
+{
+
+constexpr size_t kBufferSize = size_t(1) << 20;
+
+std::string errnoText(int err)
+{
+    return std::strerror(err);
+}
+
+// The process umask, read from /proc so that no other thread ever sees a temporarily changed umask (the
+// umask(0)/umask(old) dance would); falls back to that dance only where /proc is missing.
+mode_t processUmask()
+{
+    static mode_t mask = 022;
+    static std::once_flag once;
+    std::call_once(once,
+                   []
+                   {
+                       std::ifstream status("/proc/self/status");
+                       std::string line;
+                       while (std::getline(status, line))
+                           if (line.rfind("Umask:", 0) == 0)
+                           {
+                               mask = mode_t(std::strtoul(line.c_str() + 6, nullptr, 8)) & 0777;
+                               return;
+                           }
+                       const mode_t old = ::umask(022);
+                       ::umask(old);
+                       mask = old & 0777;
+                   });
+    return mask;
+}
+
+std::string folderOf(const std::string& path)
+{
+    std::string dir = std::filesystem::path(path).parent_path().string();
+    return dir.empty() ? std::string(".") : dir;
+}
+
+} // namespace
+
+AtomicFile::AtomicFile(std::string path) : mPath(std::move(path))
+{
+    const std::filesystem::path p(mPath);
+    const std::string dir = folderOf(mPath);
+    const std::string name = p.filename().string();
+    if (name.empty() || name == "." || name == "..")
+        throw IoError(mPath + ": not a file name");
+
+    std::string pattern = (std::filesystem::path(dir) / ("." + name + ".tmp.XXXXXX")).string();
+    std::vector<char> buf(pattern.begin(), pattern.end());
+    buf.push_back('\0');
+    mFd = ::mkostemp(buf.data(), O_CLOEXEC);
+    if (mFd < 0)
+    {
+        const int err = errno;
+        throw IoError(mPath + ": cannot create a file in '" + dir + "': " + errnoText(err));
+    }
+    mTempPath.assign(buf.data());
+
+    // mkstemp creates 0600; the result should look like any other file the user writes, and replacing a file
+    // should not change who may read it.
+    struct stat st
+    {
+    };
+    const mode_t mode =
+        (::stat(mPath.c_str(), &st) == 0 && S_ISREG(st.st_mode)) ? (st.st_mode & 07777) : (0666 & ~processUmask());
+    if (::fchmod(mFd, mode) != 0)
+    {
+        const int err = errno;
+        closeQuietly();
+        ::unlink(mTempPath.c_str());
+        throw IoError(mPath + ": cannot set permissions of '" + mTempPath + "': " + errnoText(err));
+    }
+    mBuffer.resize(kBufferSize);
+}
+
+AtomicFile::~AtomicFile()
+{
+    closeQuietly();
+    if (!mCommitted && !mTempPath.empty())
+        ::unlink(mTempPath.c_str());
+}
+
+void AtomicFile::closeQuietly()
+{
+    if (mFd >= 0)
+    {
+        ::close(mFd);
+        mFd = -1;
+    }
+}
+
+void AtomicFile::flushBuffer()
+{
+    const char* p = mBuffer.data();
+    size_t left = mUsed;
+    while (left > 0)
+    {
+        const ssize_t n = ::write(mFd, p, left);
+        if (n < 0)
+        {
+            if (errno == EINTR)
+                continue;
+            const int err = errno;
+            throw IoError(mPath + ": write failed: " + errnoText(err));
+        }
+        p += n;
+        left -= size_t(n);
+    }
+    mUsed = 0;
+}
+
+void AtomicFile::write(const void* data, size_t size)
+{
+    if (mFd < 0 || mFinished)
+        throw IoError(mPath + ": write after the file was closed");
+    const char* p = static_cast<const char*>(data);
+    while (size > 0)
+    {
+        const size_t n = std::min(size, mBuffer.size() - mUsed);
+        std::memcpy(mBuffer.data() + mUsed, p, n);
+        mUsed += n;
+        p += n;
+        size -= n;
+        if (mUsed == mBuffer.size())
+            flushBuffer();
+    }
+}
+
+void AtomicFile::finish()
+{
+    if (mFinished)
+        return;
+    if (mFd < 0)
+        throw IoError(mPath + ": file is not open");
+    flushBuffer();
+    // fsync before rename: otherwise a crash soon after the rename can leave an empty file under the final name
+    // on file systems that delay allocation.
+    if (::fsync(mFd) != 0 && errno != EINVAL)
+    {
+        const int err = errno;
+        throw IoError(mPath + ": write failed: " + errnoText(err));
+    }
+    const int fd = mFd;
+    mFd = -1;
+    if (::close(fd) != 0)
+    {
+        const int err = errno;
+        throw IoError(mPath + ": write failed: " + errnoText(err));
+    }
+    mFinished = true;
+    mBuffer.clear();
+    mBuffer.shrink_to_fit();
+}
+
+void AtomicFile::commit()
+{
+    finish();
+    if (::rename(mTempPath.c_str(), mPath.c_str()) != 0)
+    {
+        const int err = errno;
+        throw IoError(mPath + ": cannot rename '" + mTempPath + "' into place: " + errnoText(err));
+    }
+    mCommitted = true;
+    // Make the rename itself durable; a failure here cannot undo the write, so it is not an error.
+    const int dirFd = ::open(folderOf(mPath).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dirFd >= 0)
+    {
+        ::fsync(dirFd);
+        ::close(dirFd);
+    }
+}
+
+} // namespace vox::io

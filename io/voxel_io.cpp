@@ -1,0 +1,345 @@
+#include "io/voxel_io.h"
+
+#include "io/voxel_io_internal.h"
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <vector>
+
+#include <sys/stat.h>
+
+namespace vox::io
+{
+
+namespace detail
+{
+
+bool isGridKey(std::string_view key)
+{
+    return key == kGridOriginKey || key == kGridVoxelSizeKey || key == kGridDimsKey;
+}
+
+std::string formatDouble(double v)
+{
+    char buf[64];
+    const auto res = std::to_chars(buf, buf + sizeof(buf), v);
+    return std::string(buf, res.ptr);
+}
+
+bool parseDouble(std::string_view text, double& v)
+{
+    const char* end = text.data() + text.size();
+    const auto res = std::from_chars(text.data(), end, v);
+    return res.ec == std::errc() && res.ptr == end && !text.empty();
+}
+
+bool parseInt64(std::string_view text, int64_t& v)
+{
+    const char* end = text.data() + text.size();
+    const auto res = std::from_chars(text.data(), end, v);
+    return res.ec == std::errc() && res.ptr == end && !text.empty();
+}
+
+std::string gridOriginText(const GridSpec& grid)
+{
+    return formatDouble(grid.origin[0]) + " " + formatDouble(grid.origin[1]) + " " + formatDouble(grid.origin[2]);
+}
+
+std::string gridVoxelSizeText(const GridSpec& grid)
+{
+    return formatDouble(grid.voxelSize);
+}
+
+std::string gridDimsText(const GridSpec& grid)
+{
+    return std::to_string(grid.dims[0]) + " " + std::to_string(grid.dims[1]) + " " + std::to_string(grid.dims[2]);
+}
+
+namespace
+{
+
+// Splits on runs of spaces/tabs.
+std::vector<std::string_view> splitWords(std::string_view s)
+{
+    std::vector<std::string_view> words;
+    size_t i = 0;
+    while (i < s.size())
+    {
+        while (i < s.size() && (s[i] == ' ' || s[i] == '\t'))
+            ++i;
+        size_t j = i;
+        while (j < s.size() && s[j] != ' ' && s[j] != '\t')
+            ++j;
+        if (j > i)
+            words.push_back(s.substr(i, j - i));
+        i = j;
+    }
+    return words;
+}
+
+} // namespace
+
+GridSpec parseGridSpec(const std::string& path, const std::string& origin, const std::string& voxelSize,
+                       const std::string& dims)
+{
+    GridSpec grid;
+    const auto o = splitWords(origin);
+    if (o.size() != 3 || !parseDouble(o[0], grid.origin[0]) || !parseDouble(o[1], grid.origin[1]) ||
+        !parseDouble(o[2], grid.origin[2]))
+        throw InputError(path + ": malformed " + std::string(kGridOriginKey) + " '" + origin + "'");
+    if (!parseDouble(trim(voxelSize), grid.voxelSize))
+        throw InputError(path + ": malformed " + std::string(kGridVoxelSizeKey) + " '" + voxelSize + "'");
+    const auto d = splitWords(dims);
+    int64_t n[3];
+    if (d.size() != 3 || !parseInt64(d[0], n[0]) || !parseInt64(d[1], n[1]) || !parseInt64(d[2], n[2]))
+        throw InputError(path + ": malformed " + std::string(kGridDimsKey) + " '" + dims + "'");
+    for (int i = 0; i < 3; ++i)
+    {
+        if (n[i] < 0 || n[i] > kMaxGridDim)
+            throw InputError(path + ": " + std::string(kGridDimsKey) + " '" + dims + "' out of range");
+        grid.dims[i] = int32_t(n[i]);
+    }
+    validateGrid(path, grid);
+    return grid;
+}
+
+void validateGrid(const std::string& path, const GridSpec& grid)
+{
+    for (int i = 0; i < 3; ++i)
+    {
+        if (!std::isfinite(grid.origin[i]))
+            throw InputError(path + ": grid origin is not finite");
+        if (grid.dims[i] < 0 || grid.dims[i] > kMaxGridDim)
+            throw InputError(path + ": grid dimensions out of range");
+    }
+    if (!std::isfinite(grid.voxelSize) || !(grid.voxelSize > 0))
+        throw InputError(path + ": voxel size " + formatDouble(grid.voxelSize) + " is not positive and finite");
+}
+
+std::string escapeValue(std::string_view value)
+{
+    std::string out;
+    out.reserve(value.size());
+    for (char c : value)
+    {
+        if (c == '\\')
+            out += "\\\\";
+        else if (c == '\n')
+            out += "\\n";
+        else if (c == '\r')
+            out += "\\r";
+        else
+            out += c;
+    }
+    return out;
+}
+
+std::string unescapeValue(std::string_view value)
+{
+    std::string out;
+    out.reserve(value.size());
+    for (size_t i = 0; i < value.size(); ++i)
+    {
+        if (value[i] == '\\' && i + 1 < value.size())
+        {
+            const char n = value[i + 1];
+            if (n == '\\' || n == 'n' || n == 'r')
+            {
+                out += n == '\\' ? '\\' : n == 'n' ? '\n' : '\r';
+                ++i;
+                continue;
+            }
+        }
+        out += value[i];
+    }
+    return out;
+}
+
+void checkMetadataKeys(const std::string& path, const Metadata& meta, std::span<const std::string_view> reserved)
+{
+    for (const auto& [key, value] : meta.entries)
+    {
+        bool printable = !key.empty() && key.front() != ' ' && key.back() != ' ';
+        for (unsigned char c : key)
+            printable = printable && c >= 0x20 && c < 0x7f && c != '=';
+        // ":=" and ": " would end a NRRD key early, '#' would start a NRRD comment, '=' would end a PLY key.
+        if (!printable || key.front() == '#' || key.find(":=") != std::string::npos ||
+            key.find(": ") != std::string::npos)
+            throw UsageError(path + ": metadata key '" + escapeValue(key) +
+                             "' must be printable ASCII without '=', ':=', ': ', a leading '#' or outer spaces");
+        bool clash = isGridKey(key);
+        for (std::string_view r : reserved)
+            clash = clash || key == r;
+        if (clash)
+            throw UsageError(path + ": metadata key '" + key + "' is reserved by the file format");
+    }
+}
+
+void checkInsideGrid(const std::string& path, const VoxelSet& set)
+{
+    const Vec3i& dims = set.grid().dims;
+    for (const Brick& b : set.bricks())
+    {
+        bool inside = true;
+        for (int a = 0; a < 3; ++a)
+            inside = inside && b.coord[a] >= 0 && int64_t(b.coord[a]) * kBrickDim + kBrickDim <= dims[a];
+        if (inside)
+            continue;
+        for (int x = 0; x < kBrickDim; ++x)
+            for (int y = 0; y < kBrickDim; ++y)
+                for (int z = 0; z < kBrickDim; ++z)
+                {
+                    if (!b.test(x, y, z))
+                        continue;
+                    const int64_t v[3] = {int64_t(b.coord[0]) * kBrickDim + x, int64_t(b.coord[1]) * kBrickDim + y,
+                                          int64_t(b.coord[2]) * kBrickDim + z};
+                    for (int a = 0; a < 3; ++a)
+                        if (v[a] < 0 || v[a] >= dims[a])
+                            throw RuntimeError(path + ": voxel (" + std::to_string(v[0]) + ", " + std::to_string(v[1]) +
+                                               ", " + std::to_string(v[2]) + ") lies outside the grid " +
+                                               gridDimsText(set.grid()));
+                }
+    }
+}
+
+std::string_view trim(std::string_view s)
+{
+    while (!s.empty() && (s.front() == ' ' || s.front() == '\t'))
+        s.remove_prefix(1);
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\t'))
+        s.remove_suffix(1);
+    return s;
+}
+
+bool endsWithNoCase(std::string_view s, std::string_view suffix)
+{
+    if (s.size() < suffix.size())
+        return false;
+    const std::string_view tail = s.substr(s.size() - suffix.size());
+    for (size_t i = 0; i < suffix.size(); ++i)
+    {
+        const char a = tail[i] >= 'A' && tail[i] <= 'Z' ? char(tail[i] - 'A' + 'a') : tail[i];
+        const char b = suffix[i] >= 'A' && suffix[i] <= 'Z' ? char(suffix[i] - 'A' + 'a') : suffix[i];
+        if (a != b)
+            return false;
+    }
+    return true;
+}
+
+InFile::InFile(const std::string& path) : mPath(path)
+{
+    mFile = std::fopen(path.c_str(), "rb");
+    if (!mFile)
+    {
+        const int err = errno;
+        throw IoError(path + ": cannot open: " + std::strerror(err));
+    }
+    struct stat st
+    {
+    };
+    if (::fstat(::fileno(mFile), &st) != 0)
+    {
+        const int err = errno;
+        std::fclose(mFile);
+        throw IoError(path + ": cannot stat: " + std::strerror(err));
+    }
+    if (S_ISDIR(st.st_mode))
+    {
+        std::fclose(mFile);
+        throw IoError(path + ": is a directory");
+    }
+    mSize = uint64_t(st.st_size);
+}
+
+InFile::~InFile()
+{
+    if (mFile)
+        std::fclose(mFile);
+}
+
+size_t InFile::readSome(void* data, size_t size)
+{
+    const size_t n = std::fread(data, 1, size, mFile);
+    if (n < size && std::ferror(mFile))
+    {
+        const int err = errno;
+        throw IoError(mPath + ": read failed: " + std::strerror(err));
+    }
+    return n;
+}
+
+void InFile::read(void* data, size_t size)
+{
+    if (readSome(data, size) != size)
+        throw InputError(mPath + ": unexpected end of file (truncated?)");
+}
+
+std::string readWholeFile(const std::string& path)
+{
+    InFile in(path);
+    std::string bytes(size_t(in.size()), '\0');
+    const size_t n = in.readSome(bytes.data(), bytes.size());
+    bytes.resize(n);
+    return bytes;
+}
+
+} // namespace detail
+
+std::optional<Format> formatFromPath(const std::string& path)
+{
+    using detail::endsWithNoCase;
+    if (endsWithNoCase(path, ".vdb"))
+        return Format::Vdb;
+    if (endsWithNoCase(path, ".raw") || endsWithNoCase(path, ".nhdr"))
+        return Format::Raw;
+    if (endsWithNoCase(path, ".ply"))
+        return Format::Ply;
+    return std::nullopt;
+}
+
+void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
+                 uint64_t maxRawBytes)
+{
+    switch (format)
+    {
+    case Format::Vdb:
+        detail::writeVdb(path, set, meta);
+        return;
+    case Format::Raw:
+        detail::writeRaw(path, set, meta, maxRawBytes);
+        return;
+    case Format::Ply:
+        detail::writePly(path, set, meta);
+        return;
+    }
+    throw UsageError(path + ": unknown output format");
+}
+
+VoxelFile readVoxels(const std::string& path)
+{
+    // A .raw holds no signature, so its name decides; everything else is recognised by its first bytes, which
+    // also reads a file whose extension was overridden with --format.
+    if (detail::endsWithNoCase(path, ".raw"))
+        return detail::readRaw(path);
+
+    unsigned char head[8] = {};
+    size_t n = 0;
+    {
+        detail::InFile in(path);
+        n = in.readSome(head, sizeof(head));
+    }
+    // OPENVDB_MAGIC (0x56444220) as a little-endian int64.
+    static const unsigned char kVdbMagic[8] = {0x20, 0x42, 0x44, 0x56, 0, 0, 0, 0};
+    if (n == 8 && std::memcmp(head, kVdbMagic, 8) == 0)
+        return detail::readVdb(path);
+    if (n >= 4 && std::memcmp(head, "ply", 3) == 0 && (head[3] == '\n' || head[3] == '\r'))
+        return detail::readPly(path);
+    if (n >= 4 && std::memcmp(head, "NRRD", 4) == 0)
+        return detail::readRaw(path);
+    throw InputError(path + ": not a voxel file written by voxelize (expected .vdb, .nhdr/.raw or .ply content)");
+}
+
+} // namespace vox::io

@@ -1,0 +1,95 @@
+#pragma once
+// Shared by the voxel writers and readers (voxel_io.cpp, vdb_io.cpp, raw_io.cpp, ply_io.cpp); not installed.
+#include "core/error.h"
+#include "io/voxel_io.h"
+
+#include <cstdint>
+#include <cstdio>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+
+namespace vox::io::detail
+{
+
+// Every format stores the exact GridSpec under these keys (text, numbers in shortest round-trip form), so a
+// reader recovers it bit for bit instead of re-deriving it from rounded centres. Readers strip them from the
+// Metadata they return; writers refuse a Metadata entry using one.
+inline constexpr std::string_view kGridOriginKey = "grid_origin";        // "x y z", world corner of voxel (0,0,0)
+inline constexpr std::string_view kGridVoxelSizeKey = "grid_voxel_size"; // "s", world units
+inline constexpr std::string_view kGridDimsKey = "grid_dims";            // "X Y Z", voxels
+
+bool isGridKey(std::string_view key);
+
+// Shortest text that parses back to the same double (std::to_chars: locale-independent, like "%.17g" in the C
+// locale but without the noise digits: 0.1, not 0.10000000000000001).
+std::string formatDouble(double v);
+// Whole-string parses, locale-independent; false on junk, overflow or trailing characters.
+bool parseDouble(std::string_view text, double& v);
+bool parseInt64(std::string_view text, int64_t& v);
+
+std::string gridOriginText(const GridSpec& grid);
+std::string gridVoxelSizeText(const GridSpec& grid);
+std::string gridDimsText(const GridSpec& grid);
+// Parses the three grid_* values; throws InputError naming `path` when one is malformed or out of range.
+GridSpec parseGridSpec(const std::string& path, const std::string& origin, const std::string& voxelSize,
+                       const std::string& dims);
+// Throws InputError naming `path` unless the grid is usable (finite origin, positive finite size, dims in
+// [0, kMaxGridDim]).
+void validateGrid(const std::string& path, const GridSpec& grid);
+
+// Header-line escaping of metadata values (the NRRD key/value convention): backslash, newline and carriage
+// return become \\, \n and \r.
+std::string escapeValue(std::string_view value);
+std::string unescapeValue(std::string_view value);
+
+// Throws UsageError unless every key is non-empty printable ASCII without '=', ":=", ": ", a leading '#' or outer
+// spaces (each would break a PLY comment or NRRD key/value line), and neither a grid_* key nor one of `reserved`
+// (format-specific names such as OpenVDB's "name").
+void checkMetadataKeys(const std::string& path, const Metadata& meta, std::span<const std::string_view> reserved = {});
+
+// Throws RuntimeError naming `path` if a voxel lies outside [0, dims): formats with a dense extent cannot
+// store it, and the file would not read back as the same set.
+void checkInsideGrid(const std::string& path, const VoxelSet& set);
+
+// Trims spaces and tabs at both ends.
+std::string_view trim(std::string_view s);
+bool endsWithNoCase(std::string_view s, std::string_view suffix);
+
+// Read-only file with errno-based errors: the constructor throws IoError naming the path and strerror.
+class InFile
+{
+public:
+    explicit InFile(const std::string& path);
+    ~InFile();
+    InFile(const InFile&) = delete;
+    InFile& operator=(const InFile&) = delete;
+
+    uint64_t size() const { return mSize; }
+    // Reads exactly `size` bytes; throws InputError (truncated) or IoError (read error).
+    void read(void* data, size_t size);
+    // Reads up to `size` bytes, returns the count; throws IoError on a read error.
+    size_t readSome(void* data, size_t size);
+    std::FILE* handle() { return mFile; }
+
+private:
+    std::string mPath;
+    std::FILE* mFile = nullptr;
+    uint64_t mSize = 0;
+};
+
+// The whole file; IoError when it cannot be read.
+std::string readWholeFile(const std::string& path);
+
+void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta);
+VoxelFile readVdb(const std::string& path);
+
+void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta, uint64_t maxRawBytes);
+// `path` may be the .nhdr or the .raw beside it.
+VoxelFile readRaw(const std::string& path);
+
+void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta);
+VoxelFile readPly(const std::string& path);
+
+} // namespace vox::io::detail

@@ -1,0 +1,871 @@
+// Voxel writers and readers: round trips, exact header layouts, determinism, atomic replacement and the
+// failure paths (missing folder, size limit, truncation).
+#include "core/error.h"
+#include "io/atomic_file.h"
+#include "io/voxel_io.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+#include <openvdb/io/File.h>
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <csignal>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <sys/resource.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace
+{
+
+using namespace vox;
+namespace fs = std::filesystem;
+
+GridSpec testGrid()
+{
+    GridSpec g;
+    g.origin = {-1.25, 3.5, 0.125};
+    g.voxelSize = 0.1;
+    g.dims = {37, 21, 13}; // not a multiple of 8: partial bricks on every far face
+    return g;
+}
+
+// A few hundred voxels over many bricks, including the grid corners, from a fixed LCG.
+VoxelSet testSet(const GridSpec& g = testGrid())
+{
+    std::vector<Vec3i> voxels = {{0, 0, 0},
+                                 {g.dims[0] - 1, g.dims[1] - 1, g.dims[2] - 1},
+                                 {g.dims[0] - 1, 0, 0},
+                                 {0, g.dims[1] - 1, 0},
+                                 {0, 0, g.dims[2] - 1},
+                                 {8, 8, 8},
+                                 {7, 7, 7}};
+    uint32_t state = 12345;
+    auto next = [&](int n)
+    {
+        state = state * 1664525u + 1013904223u;
+        return int((state >> 8) % uint32_t(n));
+    };
+    for (int i = 0; i < 400; ++i)
+        voxels.push_back({next(g.dims[0]), next(g.dims[1]), next(g.dims[2])});
+    return VoxelSet::fromVoxels(g, voxels);
+}
+
+Metadata testMeta()
+{
+    Metadata m;
+    m.set("voxelize:version", "0.1.0");
+    m.set("mode", "edge");
+    m.set("inputs", "a b.obj\nc\\d.gltf"); // newline and backslash must survive header escaping
+    m.set("empty", "");
+    return m;
+}
+
+std::string readBytes(const fs::path& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    std::ostringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+std::vector<std::string> listDir(const fs::path& dir)
+{
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir))
+        names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+bool hasTemporaries(const fs::path& dir)
+{
+    for (const auto& name : listDir(dir))
+        if (name.find(".tmp.") != std::string::npos)
+            return true;
+    return false;
+}
+
+void expectSameSet(const VoxelSet& expected, const VoxelSet& actual)
+{
+    EXPECT_EQ(expected.grid(), actual.grid());
+    const SetDiff d = diff(expected, actual);
+    EXPECT_EQ(d.onlyA, 0u);
+    EXPECT_EQ(d.onlyB, 0u);
+    EXPECT_EQ(d.both, expected.count());
+    EXPECT_EQ(voxelHash(expected), voxelHash(actual));
+    EXPECT_EQ(expected.bricks().size(), actual.bricks().size());
+}
+
+std::vector<std::pair<std::string, std::string>> sorted(std::vector<std::pair<std::string, std::string>> v)
+{
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+template <typename E, typename F> std::string expectThrows(F&& f)
+{
+    try
+    {
+        f();
+    }
+    catch (const E& e)
+    {
+        return e.what();
+    }
+    catch (const std::exception& e)
+    {
+        ADD_FAILURE() << "wrong exception type: " << e.what();
+        return {};
+    }
+    ADD_FAILURE() << "no exception";
+    return {};
+}
+
+struct FormatCase
+{
+    Format format;
+    const char* name; // file the test writes
+};
+const FormatCase kFormats[] = {{Format::Vdb, "out.vdb"}, {Format::Raw, "out.nhdr"}, {Format::Ply, "out.ply"}};
+
+// ---- formatFromPath and dispatch ----
+
+TEST(VoxelIoTest, FormatFromPath)
+{
+    EXPECT_EQ(io::formatFromPath("a/b.vdb"), Format::Vdb);
+    EXPECT_EQ(io::formatFromPath("B.VDB"), Format::Vdb);
+    EXPECT_EQ(io::formatFromPath("x.raw"), Format::Raw);
+    EXPECT_EQ(io::formatFromPath("x.NHDR"), Format::Raw);
+    EXPECT_EQ(io::formatFromPath("x.Ply"), Format::Ply);
+    EXPECT_EQ(io::formatFromPath("x.obj"), std::nullopt);
+    EXPECT_EQ(io::formatFromPath("vdb"), std::nullopt);
+    EXPECT_EQ(io::formatFromPath(""), std::nullopt);
+}
+
+TEST(VoxelIoTest, RoundTripEveryFormat)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    ASSERT_GT(set.count(), 300u);
+    ASSERT_GT(set.bricks().size(), 10u);
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        const std::string path = (dir / fc.name).string();
+        io::writeVoxels(path, fc.format, set, testMeta());
+        const io::VoxelFile file = io::readVoxels(path);
+        EXPECT_EQ(file.format, fc.format);
+        expectSameSet(set, file.set);
+        if (fc.format == Format::Vdb) // OpenVDB metadata is a std::map: sorted by key
+            EXPECT_EQ(sorted(file.meta.entries), sorted(testMeta().entries));
+        else
+            EXPECT_EQ(file.meta.entries, testMeta().entries);
+    }
+    EXPECT_FALSE(hasTemporaries(dir));
+    EXPECT_EQ(listDir(dir), (std::vector<std::string>{"out.nhdr", "out.ply", "out.raw", "out.vdb"}));
+}
+
+TEST(VoxelIoTest, EmptySetRoundTrips)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet empty(testGrid());
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        const std::string path = (dir / fc.name).string();
+        io::writeVoxels(path, fc.format, empty, Metadata());
+        const io::VoxelFile file = io::readVoxels(path);
+        EXPECT_EQ(file.set.count(), 0u);
+        EXPECT_TRUE(file.set.bricks().empty());
+        EXPECT_EQ(file.set.grid(), testGrid());
+        EXPECT_TRUE(file.meta.entries.empty());
+    }
+}
+
+TEST(VoxelIoTest, SameInputGivesSameBytes)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        const fs::path a = dir / "a" / fc.name;
+        const fs::path b = dir / "b" / fc.name;
+        fs::create_directories(a.parent_path());
+        fs::create_directories(b.parent_path());
+        io::writeVoxels(a.string(), fc.format, set, testMeta());
+        io::writeVoxels(b.string(), fc.format, set, testMeta());
+        EXPECT_EQ(readBytes(a), readBytes(b));
+        if (fc.format == Format::Raw)
+        {
+            EXPECT_EQ(readBytes(fs::path(a).replace_extension(".raw")),
+                      readBytes(fs::path(b).replace_extension(".raw")));
+        }
+    }
+}
+
+TEST(VoxelIoTest, FormatIsDetectedByContent)
+{
+    // --format overrides the extension; reading must still work from the bytes.
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    const std::string vdb = (dir / "grid.dat").string();
+    const std::string ply = (dir / "cloud.bin").string();
+    io::writeVoxels(vdb, Format::Vdb, set, testMeta());
+    io::writeVoxels(ply, Format::Ply, set, testMeta());
+    EXPECT_EQ(io::readVoxels(vdb).format, Format::Vdb);
+    EXPECT_EQ(io::readVoxels(ply).format, Format::Ply);
+    expectSameSet(set, io::readVoxels(vdb).set);
+    expectSameSet(set, io::readVoxels(ply).set);
+
+    // A raw with another extension gets "<path>.nhdr" beside it.
+    const std::string raw = (dir / "vol.bin").string();
+    io::writeVoxels(raw, Format::Raw, set, testMeta());
+    EXPECT_TRUE(fs::exists(raw + ".nhdr"));
+    expectSameSet(set, io::readVoxels(raw + ".nhdr").set);
+}
+
+TEST(VoxelIoTest, MissingFileIsIoError)
+{
+    const auto dir = test::scratchDir();
+    for (const char* name : {"none.vdb", "none.ply", "none.nhdr", "none.raw"})
+    {
+        const std::string path = (dir / name).string();
+        const std::string msg = expectThrows<IoError>([&] { io::readVoxels(path); });
+        EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
+    }
+}
+
+TEST(VoxelIoTest, UnknownContentIsInputError)
+{
+    const auto dir = test::scratchDir();
+    const auto path = test::writeFile(dir / "junk.vdb", "this is not a voxel file");
+    const std::string msg = expectThrows<InputError>([&] { io::readVoxels(path.string()); });
+    EXPECT_EQ(msg.rfind(path.string(), 0), 0u) << msg;
+    test::writeFile(dir / "empty.ply", "");
+    expectThrows<InputError>([&] { io::readVoxels((dir / "empty.ply").string()); });
+}
+
+TEST(VoxelIoTest, MissingFolderIsIoErrorAndCreatesNothing)
+{
+    const auto dir = test::scratchDir();
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        const std::string path = (dir / "no" / "such" / fc.name).string();
+        const std::string msg = expectThrows<IoError>([&] { io::writeVoxels(path, fc.format, testSet(), testMeta()); });
+        EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
+        EXPECT_NE(msg.find("No such file or directory"), std::string::npos) << msg;
+    }
+    EXPECT_TRUE(listDir(dir).empty());
+
+    // A "folder" that is a file.
+    const auto file = test::writeFile(dir / "file", "x");
+    const std::string path = (file / "out.vdb").string();
+    const std::string msg = expectThrows<IoError>([&] { io::writeVoxels(path, Format::Vdb, testSet(), testMeta()); });
+    EXPECT_NE(msg.find("Not a directory"), std::string::npos) << msg;
+    EXPECT_EQ(listDir(dir), std::vector<std::string>{"file"});
+}
+
+TEST(VoxelIoTest, UnwritableFolderIsIoError)
+{
+    if (::geteuid() == 0)
+        GTEST_SKIP() << "root ignores folder permissions";
+    const auto dir = test::scratchDir() / "ro";
+    fs::create_directories(dir);
+    fs::permissions(dir, fs::perms::owner_read | fs::perms::owner_exec);
+    const std::string path = (dir / "out.vdb").string();
+    const std::string msg = expectThrows<IoError>([&] { io::writeVoxels(path, Format::Vdb, testSet(), testMeta()); });
+    fs::permissions(dir, fs::perms::owner_all);
+    EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
+    EXPECT_NE(msg.find("Permission denied"), std::string::npos) << msg;
+    EXPECT_TRUE(listDir(dir).empty());
+}
+
+TEST(VoxelIoTest, ReplacesExistingFilesCompletely)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet small = VoxelSet::fromVoxels(testGrid(), {{1, 2, 3}});
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        const std::string path = (dir / fc.name).string();
+        io::writeVoxels(path, fc.format, testSet(), testMeta());
+        io::writeVoxels(path, fc.format, small, Metadata());
+        expectSameSet(small, io::readVoxels(path).set);
+    }
+    EXPECT_FALSE(hasTemporaries(dir));
+}
+
+TEST(VoxelIoTest, FailedWriteKeepsExistingFile)
+{
+    // A file size limit makes write() fail part way (EFBIG), like a full disk would.
+    const auto dir = test::scratchDir();
+    const VoxelSet small = VoxelSet::fromVoxels(testGrid(), {{1, 2, 3}});
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        const std::string path = (dir / fc.name).string();
+        io::writeVoxels(path, fc.format, small, Metadata());
+        const std::string before = readBytes(path);
+
+        rlimit old{};
+        ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &old), 0);
+        const auto oldHandler = std::signal(SIGXFSZ, SIG_IGN);
+        rlimit limited = old;
+        limited.rlim_cur = 1000;
+        ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &limited), 0);
+        std::string msg;
+        try
+        {
+            io::writeVoxels(path, fc.format, testSet(), testMeta());
+        }
+        catch (const IoError& e)
+        {
+            msg = e.what();
+        }
+        ::setrlimit(RLIMIT_FSIZE, &old);
+        std::signal(SIGXFSZ, oldHandler);
+
+        EXPECT_NE(msg.find("File too large"), std::string::npos) << msg;
+        EXPECT_EQ(readBytes(path), before);
+        expectSameSet(small, io::readVoxels(path).set);
+        EXPECT_FALSE(hasTemporaries(dir));
+    }
+}
+
+TEST(VoxelIoTest, ReservedOrUnsafeMetadataKeysAreRefused)
+{
+    const auto dir = test::scratchDir();
+    for (const auto& fc : kFormats)
+        for (const char* key : {"grid_origin", "grid_dims", "", "a=b", "a:=b", "a: b", "#x", "new\nline"})
+        {
+            SCOPED_TRACE(std::string(fc.name) + " key '" + key + "'");
+            Metadata m;
+            m.set(key, "v");
+            expectThrows<UsageError>([&] { io::writeVoxels((dir / fc.name).string(), fc.format, testSet(), m); });
+        }
+    Metadata name;
+    name.set("name", "clobbers the grid name");
+    expectThrows<UsageError>([&] { io::writeVoxels((dir / "n.vdb").string(), Format::Vdb, testSet(), name); });
+    EXPECT_TRUE(listDir(dir).empty());
+}
+
+TEST(VoxelIoTest, VoxelOutsideGridIsRefused)
+{
+    const auto dir = test::scratchDir();
+    GridSpec g = testGrid();
+    VoxelSet set = VoxelSet::fromVoxels(g, {{g.dims[0], 0, 0}});
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        expectThrows<RuntimeError>([&] { io::writeVoxels((dir / fc.name).string(), fc.format, set, Metadata()); });
+    }
+    EXPECT_TRUE(listDir(dir).empty());
+}
+
+// ---- .vdb ----
+
+TEST(VdbIoTest, OpensWithPlainOpenVdb)
+{
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "out.vdb").string();
+    const VoxelSet set = testSet();
+    io::writeVoxels(path, Format::Vdb, set, testMeta());
+
+    openvdb::initialize();
+    openvdb::io::File file(path);
+    file.open(false);
+    const openvdb::GridPtrVecPtr grids = file.getGrids();
+    file.close();
+    ASSERT_EQ(grids->size(), 1u);
+    const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>((*grids)[0]);
+    ASSERT_TRUE(grid);
+    EXPECT_EQ(grid->getName(), "density");
+    EXPECT_EQ(grid->getGridClass(), openvdb::GRID_FOG_VOLUME);
+    EXPECT_EQ(grid->background(), 0.0f);
+    EXPECT_EQ(grid->activeVoxelCount(), openvdb::Index64(set.count()));
+    EXPECT_EQ(grid->tree().leafCount(), openvdb::Index32(set.bricks().size()));
+    EXPECT_FALSE(grid->tree().hasActiveTiles());
+
+    const auto acc = grid->getConstAccessor();
+    set.forEach(
+        [&](int x, int y, int z)
+        {
+            ASSERT_TRUE(acc.isValueOn(openvdb::Coord(x, y, z)));
+            ASSERT_EQ(acc.getValue(openvdb::Coord(x, y, z)), 1.0f);
+        });
+    ASSERT_FALSE(set.contains(1, 1, 1));
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(1, 1, 1)));
+    EXPECT_EQ(acc.getValue(openvdb::Coord(1, 1, 1)), 0.0f);
+
+    // Index (i,j,k) maps to the world centre of voxel (i,j,k).
+    const GridSpec g = set.grid();
+    const auto& xf = grid->transform();
+    EXPECT_TRUE(xf.isLinear());
+    for (const Vec3i& v : {Vec3i{0, 0, 0}, Vec3i{36, 20, 12}, Vec3i{5, 17, 3}})
+    {
+        const openvdb::Vec3d w = xf.indexToWorld(openvdb::Coord(v[0], v[1], v[2]));
+        for (int a = 0; a < 3; ++a)
+            EXPECT_NEAR(w[a], g.origin[a] + (v[a] + 0.5) * g.voxelSize, 1e-12);
+    }
+    EXPECT_NEAR(xf.voxelSize()[0], 0.1, 1e-15);
+
+    for (const auto& [key, value] : testMeta().entries)
+        EXPECT_EQ(grid->metaValue<std::string>(key), value) << key;
+    EXPECT_EQ(grid->metaValue<std::string>("grid_origin"), "-1.25 3.5 0.125");
+    EXPECT_EQ(grid->metaValue<std::string>("grid_voxel_size"), "0.1");
+    EXPECT_EQ(grid->metaValue<std::string>("grid_dims"), "37 21 13");
+}
+
+TEST(VdbIoTest, UuidIsDerivedFromContent)
+{
+    const auto dir = test::scratchDir();
+    const std::string a = (dir / "a.vdb").string();
+    const std::string b = (dir / "b.vdb").string();
+    io::writeVoxels(a, Format::Vdb, testSet(), testMeta());
+    io::writeVoxels(b, Format::Vdb, VoxelSet::fromVoxels(testGrid(), {{1, 2, 3}}), testMeta());
+    const std::string bytesA = readBytes(a);
+    const std::string bytesB = readBytes(b);
+    ASSERT_GT(bytesA.size(), 57u);
+
+    // Header: int64 magic, uint32 file version, uint32 x2 library version, char hasGridOffsets, 36-char UUID.
+    int64_t magic = 0;
+    uint32_t fileVersion = 0, major = 0;
+    std::memcpy(&magic, bytesA.data(), 8);
+    std::memcpy(&fileVersion, bytesA.data() + 8, 4);
+    std::memcpy(&major, bytesA.data() + 12, 4);
+    EXPECT_EQ(magic, int64_t(openvdb::OPENVDB_MAGIC));
+    EXPECT_EQ(fileVersion, uint32_t(openvdb::OPENVDB_FILE_VERSION));
+    EXPECT_EQ(major, uint32_t(openvdb::OPENVDB_LIBRARY_MAJOR_VERSION));
+    EXPECT_EQ(bytesA[20], 1) << "written with grid offsets, like io::File";
+    const std::string uuid = bytesA.substr(21, 36);
+    for (size_t i = 0; i < uuid.size(); ++i)
+    {
+        if (i == 8 || i == 13 || i == 18 || i == 23)
+            EXPECT_EQ(uuid[i], '-');
+        else
+            EXPECT_TRUE(std::isxdigit(uint8_t(uuid[i]))) << uuid;
+    }
+    EXPECT_NE(uuid, bytesB.substr(21, 36));
+
+    // OpenVDB reads back the UUID we wrote.
+    openvdb::initialize();
+    openvdb::io::File file(a);
+    file.open(false);
+    EXPECT_EQ(file.getUniqueTag(), uuid);
+    file.close();
+}
+
+TEST(VdbIoTest, MatchesIoFileExceptUuid)
+{
+    // Rewriting our file with plain io::File gives the same bytes but for the random UUID at [21, 57): the
+    // in-memory writer produces exactly io::File's layout (grid offsets, compression, stats metadata).
+    const auto dir = test::scratchDir();
+    const std::string ours = (dir / "ours.vdb").string();
+    const std::string theirs = (dir / "theirs.vdb").string();
+    io::writeVoxels(ours, Format::Vdb, testSet(), testMeta());
+    openvdb::initialize();
+    openvdb::io::File in(ours);
+    in.open(false);
+    const openvdb::GridPtrVecPtr grids = in.getGrids();
+    in.close();
+    openvdb::io::File out(theirs);
+    out.write(*grids);
+    out.close();
+    const std::string a = readBytes(ours);
+    const std::string b = readBytes(theirs);
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(a.substr(0, 21), b.substr(0, 21));
+    EXPECT_EQ(a.substr(57), b.substr(57));
+    EXPECT_NE(a.substr(21, 36), b.substr(21, 36));
+}
+
+TEST(VdbIoTest, TruncatedFileIsInputError)
+{
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "out.vdb").string();
+    io::writeVoxels(path, Format::Vdb, testSet(), testMeta());
+    const std::string bytes = readBytes(path);
+    const std::string cut = (dir / "cut.vdb").string();
+    const size_t step = bytes.size() > 4000 ? 7 : 1;
+    for (size_t n = 0; n < bytes.size(); n += (n < 200 ? 1 : step))
+    {
+        test::writeFile(cut, bytes.substr(0, n));
+        try
+        {
+            io::readVoxels(cut);
+            ADD_FAILURE() << "no error at length " << n << " of " << bytes.size();
+        }
+        catch (const InputError& e)
+        {
+            EXPECT_EQ(std::string(e.what()).rfind(cut, 0), 0u) << e.what();
+        }
+        catch (const std::exception& e)
+        {
+            ADD_FAILURE() << "length " << n << ": " << e.what();
+        }
+    }
+}
+
+TEST(VdbIoTest, ReadsGridWrittenByOtherTools)
+{
+    // No grid_* metadata: the grid is the active bounding box, placed by the transform (centres on indices).
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "foreign.vdb").string();
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("smoke");
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+    grid->transform().postTranslate(openvdb::Vec3d(1.0, 2.0, 3.0));
+    auto acc = grid->getAccessor();
+    acc.setValue(openvdb::Coord(-3, 5, 10), 0.7f);
+    acc.setValue(openvdb::Coord(4, 6, 10), 1.0f);
+    acc.setValue(openvdb::Coord(0, 9, 12), 2.0f);
+    openvdb::io::File out(path);
+    out.write(openvdb::GridPtrVec{grid});
+    out.close();
+
+    const io::VoxelFile file = io::readVoxels(path);
+    const GridSpec& g = file.set.grid();
+    EXPECT_EQ(g.voxelSize, 0.5);
+    EXPECT_EQ(g.dims, (Vec3i{8, 5, 3}));
+    EXPECT_DOUBLE_EQ(g.origin[0], 1.0 - 3 * 0.5 - 0.25);
+    EXPECT_DOUBLE_EQ(g.origin[1], 2.0 + 5 * 0.5 - 0.25);
+    EXPECT_DOUBLE_EQ(g.origin[2], 3.0 + 10 * 0.5 - 0.25);
+    EXPECT_EQ(file.set.count(), 3u);
+    EXPECT_TRUE(file.set.contains(0, 0, 0));
+    EXPECT_TRUE(file.set.contains(7, 1, 0));
+    EXPECT_TRUE(file.set.contains(3, 4, 2));
+}
+
+// ---- .raw + .nhdr ----
+
+TEST(RawIoTest, HeaderLayout)
+{
+    const auto dir = test::scratchDir();
+    io::writeVoxels((dir / "vol.raw").string(), Format::Raw, testSet(), testMeta());
+    EXPECT_EQ(listDir(dir), (std::vector<std::string>{"vol.nhdr", "vol.raw"}));
+    EXPECT_EQ(readBytes(dir / "vol.nhdr"), "NRRD0004\n"
+                                           "# voxelize occupancy volume: 255 = occupied voxel, 0 = empty; x fastest, "
+                                           "then y, then z\n"
+                                           "type: uint8\n"
+                                           "dimension: 3\n"
+                                           "space dimension: 3\n"
+                                           "sizes: 37 21 13\n"
+                                           "space directions: (0.1,0,0) (0,0.1,0) (0,0,0.1)\n"
+                                           "kinds: domain domain domain\n"
+                                           "encoding: raw\n"
+                                           "space origin: (-1.2,3.55,0.175)\n"
+                                           "grid_origin:=-1.25 3.5 0.125\n"
+                                           "grid_voxel_size:=0.1\n"
+                                           "grid_dims:=37 21 13\n"
+                                           "voxelize:version:=0.1.0\n"
+                                           "mode:=edge\n"
+                                           "inputs:=a b.obj\\nc\\\\d.gltf\n"
+                                           "empty:=\n"
+                                           "data file: vol.raw\n");
+}
+
+TEST(RawIoTest, RawBytesAreXFastest)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    io::writeVoxels((dir / "vol.nhdr").string(), Format::Raw, set, Metadata());
+    const std::string raw = readBytes(dir / "vol.raw");
+    const Vec3i d = set.grid().dims;
+    ASSERT_EQ(raw.size(), size_t(d[0]) * d[1] * d[2]);
+    uint64_t occupied = 0;
+    for (int z = 0; z < d[2]; ++z)
+        for (int y = 0; y < d[1]; ++y)
+            for (int x = 0; x < d[0]; ++x)
+            {
+                const uint8_t b = uint8_t(raw[size_t(x) + size_t(d[0]) * (size_t(y) + size_t(d[1]) * size_t(z))]);
+                ASSERT_EQ(b, set.contains(x, y, z) ? 255 : 0) << x << " " << y << " " << z;
+                occupied += b != 0;
+            }
+    EXPECT_EQ(occupied, set.count());
+}
+
+TEST(RawIoTest, ReadsThroughEitherFile)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    io::writeVoxels((dir / "vol.nhdr").string(), Format::Raw, set, testMeta());
+    expectSameSet(set, io::readVoxels((dir / "vol.raw").string()).set);
+    expectSameSet(set, io::readVoxels((dir / "vol.nhdr").string()).set);
+    EXPECT_EQ(io::readVoxels((dir / "vol.raw").string()).meta.entries, testMeta().entries);
+}
+
+TEST(RawIoTest, OverLimitIsRefusedBeforeTouchingFiles)
+{
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "vol.raw").string();
+    const VoxelSet set = testSet();
+    io::writeVoxels(path, Format::Raw, set, testMeta());
+    const std::string rawBefore = readBytes(dir / "vol.raw");
+    const std::string hdrBefore = readBytes(dir / "vol.nhdr");
+
+    const uint64_t bytes = set.grid().voxelCount();
+    const std::string msg = expectThrows<UsageError>(
+        [&] { io::writeVoxels(path, Format::Raw, VoxelSet(testGrid()), Metadata(), bytes - 1); });
+    EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
+    EXPECT_NE(msg.find(std::to_string(bytes) + " bytes"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("GiB"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("--max-raw-bytes"), std::string::npos) << msg;
+    EXPECT_EQ(readBytes(dir / "vol.raw"), rawBefore);
+    EXPECT_EQ(readBytes(dir / "vol.nhdr"), hdrBefore);
+    EXPECT_EQ(listDir(dir), (std::vector<std::string>{"vol.nhdr", "vol.raw"}));
+
+    // Exactly at the limit is fine.
+    io::writeVoxels(path, Format::Raw, set, testMeta(), bytes);
+
+    // Default limit is 4 GiB.
+    GridSpec huge = testGrid();
+    huge.dims = {2048, 2048, 1025};
+    const std::string big = (dir / "big.raw").string();
+    const std::string hugeMsg =
+        expectThrows<UsageError>([&] { io::writeVoxels(big, Format::Raw, VoxelSet(huge), Metadata()); });
+    EXPECT_NE(hugeMsg.find("4.00 GiB"), std::string::npos) << hugeMsg;
+    EXPECT_EQ(listDir(dir), (std::vector<std::string>{"vol.nhdr", "vol.raw"}));
+}
+
+TEST(RawIoTest, WrongRawSizeIsInputError)
+{
+    const auto dir = test::scratchDir();
+    io::writeVoxels((dir / "vol.raw").string(), Format::Raw, testSet(), testMeta());
+    const std::string raw = readBytes(dir / "vol.raw");
+    for (size_t n : {size_t(0), size_t(1), raw.size() / 2, raw.size() - 1, raw.size() + 1})
+    {
+        SCOPED_TRACE(n);
+        test::writeFile(dir / "vol.raw", n <= raw.size() ? raw.substr(0, n) : raw + "x");
+        const std::string msg = expectThrows<InputError>([&] { io::readVoxels((dir / "vol.nhdr").string()); });
+        EXPECT_EQ(msg.rfind((dir / "vol.raw").string(), 0), 0u) << msg;
+    }
+    fs::remove(dir / "vol.raw");
+    expectThrows<IoError>([&] { io::readVoxels((dir / "vol.nhdr").string()); });
+}
+
+TEST(RawIoTest, MalformedHeaderIsInputError)
+{
+    const auto dir = test::scratchDir();
+    test::writeFile(dir / "v.raw", std::string(8, '\0'));
+    const std::string good = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\n";
+    EXPECT_EQ(io::readVoxels(test::writeFile(dir / "v.nhdr", good).string()).set.grid().dims, (Vec3i{2, 2, 2}));
+    const char* bad[] = {
+        "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\n",
+        "NRRD0004\ntype: uint8\ndimension: 2\nsizes: 2 4\nencoding: raw\ndata file: v.raw\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\ndata file: v.raw\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 x\nencoding: raw\ndata file: v.raw\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\ndata file: v.raw\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\ngrid_dims:=2 2 3\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\ngrid_voxel_size:=0\n",
+        "NRRD0004\ntype: uint8\nnonsense line\n",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\nattached data",
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nspace directions: (1,0,0) (0,2,0) (0,0,1)\n"
+        "encoding: raw\ndata file: v.raw\n",
+        "NRRD9\n",
+    };
+    for (const char* text : bad)
+    {
+        SCOPED_TRACE(text);
+        const auto path = test::writeFile(dir / "v.nhdr", text);
+        const std::string msg = expectThrows<InputError>([&] { io::readVoxels(path.string()); });
+        EXPECT_EQ(msg.rfind(path.string(), 0), 0u) << msg;
+    }
+}
+
+TEST(RawIoTest, ReadsHeaderWithoutGridKeys)
+{
+    // From another tool: the grid comes from space directions and the centre of the first sample.
+    const auto dir = test::scratchDir();
+    std::string raw(2 * 3 * 4, '\0');
+    raw[1 + 2 * (2 + 3 * 3)] = char(1); // voxel (1,2,3); any nonzero byte is occupied
+    test::writeFile(dir / "v.raw", raw);
+    const auto hdr = test::writeFile(dir / "v.nhdr", "NRRD0005\n# comment\ntype: unsigned char\ndimension: 3\n"
+                                                     "space: left-posterior-superior\nsizes: 2 3 4\n"
+                                                     "space directions: (0.5,0,0) (0,0.5,0) (0,0,0.5)\n"
+                                                     "encoding: raw\nspace origin: (10,20,30)\ndata file: v.raw\n");
+    const io::VoxelFile file = io::readVoxels(hdr.string());
+    EXPECT_EQ(file.set.grid().dims, (Vec3i{2, 3, 4}));
+    EXPECT_EQ(file.set.grid().voxelSize, 0.5);
+    EXPECT_EQ(file.set.grid().origin, (Vec3d{9.75, 19.75, 29.75}));
+    EXPECT_EQ(file.set.count(), 1u);
+    EXPECT_TRUE(file.set.contains(1, 2, 3));
+}
+
+// ---- .ply ----
+
+TEST(PlyIoTest, HeaderLayoutAndVertices)
+{
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    io::writeVoxels((dir / "out.ply").string(), Format::Ply, set, testMeta());
+    const std::string bytes = readBytes(dir / "out.ply");
+    const std::string header = "ply\n"
+                               "format binary_little_endian 1.0\n"
+                               "comment voxelize point cloud: one vertex per occupied voxel, at its centre\n"
+                               "comment grid_origin=-1.25 3.5 0.125\n"
+                               "comment grid_voxel_size=0.1\n"
+                               "comment grid_dims=37 21 13\n"
+                               "comment voxelize:version=0.1.0\n"
+                               "comment mode=edge\n"
+                               "comment inputs=a b.obj\\nc\\\\d.gltf\n"
+                               "comment empty=\n"
+                               "element vertex " +
+                               std::to_string(set.count()) +
+                               "\n"
+                               "property float x\n"
+                               "property float y\n"
+                               "property float z\n"
+                               "end_header\n";
+    ASSERT_EQ(bytes.substr(0, header.size()), header);
+    ASSERT_EQ(bytes.size(), header.size() + 12 * set.count());
+
+    // Vertices in canonical order at the float world centres.
+    const GridSpec& g = set.grid();
+    size_t at = header.size();
+    set.forEach(
+        [&](int x, int y, int z)
+        {
+            const int v[3] = {x, y, z};
+            for (int a = 0; a < 3; ++a)
+            {
+                float f;
+                std::memcpy(&f, bytes.data() + at, 4); // the test host is little-endian
+                at += 4;
+                ASSERT_EQ(f, float(g.origin[a] + (v[a] + 0.5) * g.voxelSize));
+            }
+        });
+}
+
+TEST(PlyIoTest, FarFromOriginFallsBackToDouble)
+{
+    // float cannot tell 1e6 + 0.0005 from 1e6 + 0.0015: double keeps the indices exact.
+    const auto dir = test::scratchDir();
+    GridSpec g;
+    g.origin = {1e6, -2e6, 0.5};
+    g.voxelSize = 0.001;
+    g.dims = {64, 64, 64};
+    const VoxelSet set = testSet(g);
+    const std::string path = (dir / "far.ply").string();
+    io::writeVoxels(path, Format::Ply, set, Metadata());
+    EXPECT_NE(readBytes(path).find("property double x\n"), std::string::npos);
+    expectSameSet(set, io::readVoxels(path).set);
+}
+
+TEST(PlyIoTest, TruncatedOrInconsistentFileIsInputError)
+{
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "out.ply").string();
+    io::writeVoxels(path, Format::Ply, testSet(), testMeta());
+    const std::string bytes = readBytes(path);
+    const std::string cut = (dir / "cut.ply").string();
+    for (size_t n = 0; n < bytes.size(); n += (n < 600 ? 1 : 5))
+    {
+        test::writeFile(cut, bytes.substr(0, n));
+        try
+        {
+            io::readVoxels(cut);
+            ADD_FAILURE() << "no error at length " << n;
+        }
+        catch (const InputError& e)
+        {
+            EXPECT_EQ(std::string(e.what()).rfind(cut, 0), 0u) << e.what();
+        }
+    }
+    test::writeFile(cut, bytes + "xyz");
+    expectThrows<InputError>([&] { io::readVoxels(cut); });
+
+    // A vertex off the voxel centres, or outside the grid.
+    const size_t body = bytes.find("end_header\n") + 11;
+    for (float bad : {-10.0f, 1000.0f, -1.15f})
+    {
+        std::string broken = bytes;
+        std::memcpy(broken.data() + body, &bad, 4);
+        test::writeFile(cut, broken);
+        expectThrows<InputError>([&] { io::readVoxels(cut); });
+    }
+    const std::string ascii = "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\n"
+                              "property float z\nend_header\n";
+    test::writeFile(cut, ascii);
+    expectThrows<InputError>([&] { io::readVoxels(cut); });
+}
+
+// ---- AtomicFile ----
+
+TEST(AtomicFileTest, CommitReplacesAndUncommittedLeavesDestinationAlone)
+{
+    const auto dir = test::scratchDir();
+    const auto path = test::writeFile(dir / "f.txt", "old");
+    {
+        io::AtomicFile f(path.string());
+        f.write("new contents");
+        EXPECT_EQ(fs::path(f.tempPath()).parent_path(), dir);
+        EXPECT_EQ(fs::path(f.tempPath()).filename().string().rfind(".f.txt.tmp.", 0), 0u);
+        EXPECT_TRUE(fs::exists(f.tempPath()));
+        EXPECT_EQ(readBytes(path), "old");
+        // Destroyed without commit, as when an exception unwinds a writer.
+    }
+    EXPECT_EQ(readBytes(path), "old");
+    EXPECT_EQ(listDir(dir), std::vector<std::string>{"f.txt"});
+    {
+        io::AtomicFile f(path.string());
+        std::string big(3 << 20, 'x'); // larger than the write buffer
+        f.write(big);
+        f.commit();
+        EXPECT_EQ(readBytes(path), big);
+    }
+    EXPECT_EQ(listDir(dir), std::vector<std::string>{"f.txt"});
+}
+
+TEST(AtomicFileTest, FileModeFollowsUmaskOrExistingFile)
+{
+    const auto dir = test::scratchDir();
+    const mode_t mask = ::umask(022);
+    ::umask(mask);
+    {
+        io::AtomicFile f((dir / "a").string());
+        f.commit();
+    }
+    EXPECT_EQ(fs::status(dir / "a").permissions(), fs::perms(0666 & ~mask));
+    const auto b = test::writeFile(dir / "b", "x");
+    fs::permissions(b, fs::perms::owner_read | fs::perms::owner_write);
+    {
+        io::AtomicFile f(b.string());
+        f.commit();
+    }
+    EXPECT_EQ(fs::status(b).permissions(), fs::perms::owner_read | fs::perms::owner_write);
+}
+
+TEST(AtomicFileTest, RenameOntoFolderFailsCleanly)
+{
+    const auto dir = test::scratchDir();
+    fs::create_directories(dir / "taken" / "child");
+    io::AtomicFile f((dir / "taken").string());
+    f.write("x");
+    const std::string msg = expectThrows<IoError>([&] { f.commit(); });
+    EXPECT_EQ(msg.rfind((dir / "taken").string(), 0), 0u) << msg;
+}
+
+TEST(AtomicFileTest, NoTemporaryRemainsAfterFailedRename)
+{
+    const auto dir = test::scratchDir();
+    fs::create_directories(dir / "taken" / "child");
+    {
+        io::AtomicFile f((dir / "taken").string());
+        EXPECT_THROW(f.commit(), IoError);
+    }
+    EXPECT_EQ(listDir(dir), std::vector<std::string>{"taken"});
+}
+
+} // namespace
