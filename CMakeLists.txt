@@ -31,6 +31,7 @@ add_subdirectory(shaders)
 add_subdirectory(gpu)
 add_subdirectory(io)
 add_subdirectory(cli)
+add_subdirectory(scripts/peers)
 
 if(VOXELIZE_BUILD_TESTS)
     enable_testing()

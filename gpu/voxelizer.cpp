@@ -1,6 +1,7 @@
 #include "gpu/voxelizer.h"
 
 #include "core/tiling.h"
+#include "gpu/pipeline_cache.h"
 
 #include "spirv/voxelize_frag.h"
 #include "spirv/voxelize_geom.h"
@@ -277,7 +278,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     gpi.layout = layout.get();
     gpi.renderPass = renderPass.get();
     Pipeline pipeline(dev);
-    VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, VK_NULL_HANDLE, 1, &gpi, nullptr, pipeline.out()));
+    PipelineCache cache(ctx);
+    VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, cache.handle(), 1, &gpi, nullptr, pipeline.out()));
 
     Framebuffer framebuffer(dev);
     VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};

@@ -89,35 +89,52 @@ TEST(GpuNone, QuadOnGridPlaneMarksPositiveSide)
     r.set.forEach([](int, int, int z) { EXPECT_EQ(z, 4); });
 }
 
-TEST(GpuEdge, BoxEqualsReference)
+// The exact modes: edge everywhere, hw where the device has VK_EXT_conservative_rasterization.
+class GpuExact : public ::testing::TestWithParam<Mode>
 {
-    expectEqualToReference(prepare(test::boxMesh({0.3f, 0.1f, 0.7f}, {9.1f, 5.3f, 7.7f}), 37), Mode::Edge);
+protected:
+    void SetUp() override
+    {
+        if (GetParam() == Mode::Hw)
+        {
+            bool have = false;
+            for (const auto& d : gpu::Context::enumerate())
+                have = have || d.conservativeRaster;
+            if (!have)
+                GTEST_SKIP() << "no device with VK_EXT_conservative_rasterization (lavapipe has none)";
+        }
+    }
+};
+
+TEST_P(GpuExact, BoxEqualsReference)
+{
+    expectEqualToReference(prepare(test::boxMesh({0.3f, 0.1f, 0.7f}, {9.1f, 5.3f, 7.7f}), 37), GetParam());
 }
 
-TEST(GpuEdge, GridAlignedBoxEqualsReference)
+TEST_P(GpuExact, GridAlignedBoxEqualsReference)
 {
     Mesh m = test::boxMesh({0, 0, 0}, {4, 4, 4});
     sanitize(m);
     GridSpec g;
     g.dims = {5, 5, 5};
     Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
-    const auto r = runGpu(p, Mode::Edge);
+    const auto r = runGpu(p, GetParam());
     EXPECT_EQ(r.set.count(), 98u);
-    expectEqualToReference(p, Mode::Edge);
+    expectEqualToReference(p, GetParam());
 }
 
-TEST(GpuEdge, SphereAndTorusEqualReference)
+TEST_P(GpuExact, SphereAndTorusEqualReference)
 {
-    expectEqualToReference(prepare(test::sphereMesh({1, 2, 3}, 5, 20), 48), Mode::Edge);
-    expectEqualToReference(prepare(test::torusMesh({-3, 0, 1}, 4, 1.3f, 32), 61), Mode::Edge);
+    expectEqualToReference(prepare(test::sphereMesh({1, 2, 3}, 5, 20), 48), GetParam());
+    expectEqualToReference(prepare(test::torusMesh({-3, 0, 1}, 4, 1.3f, 32), 61), GetParam());
 }
 
-TEST(GpuEdge, ThinSurfaceEqualsReference)
+TEST_P(GpuExact, ThinSurfaceEqualsReference)
 {
-    expectEqualToReference(prepare(test::sphereMesh({0, 0, 0}, 3, 16), 40, Surface::Thin), Mode::Edge);
+    expectEqualToReference(prepare(test::sphereMesh({0, 0, 0}, 3, 16), 40, Surface::Thin), GetParam());
 }
 
-TEST(GpuEdge, RandomSoupWithSliversEqualsReference)
+TEST_P(GpuExact, RandomSoupWithSliversEqualsReference)
 {
     std::mt19937 rng(11);
     std::uniform_real_distribution<float> pos(0.0f, 30.0f), off(-6.0f, 6.0f), tiny(-0.01f, 0.01f);
@@ -133,19 +150,47 @@ TEST(GpuEdge, RandomSoupWithSliversEqualsReference)
         m.positions.insert(m.positions.end(), {a, b, c});
         m.triangles.push_back({base, base + 1, base + 2});
     }
-    expectEqualToReference(prepare(m, 64), Mode::Edge);
+    expectEqualToReference(prepare(m, 64), GetParam());
 }
 
-TEST(GpuEdge, TiledEqualsSinglePass)
+TEST_P(GpuExact, HugeAndTinyTrianglesFarFromOrigin)
+{
+    // A few triangles spanning the whole grid plus tiny ones inside single voxels, all offset far from
+    // the world origin: the setup works in grid-local voxel units.
+    Mesh m;
+    const float o = 1.0e5f;
+    m.positions = {{o, o, o}, {o + 100, o + 3, o + 50}, {o + 7, o + 100, o + 100}, {o + 100, o + 100, o},
+                   {o + 50.1f, o + 50.2f, o + 50.3f}, {o + 50.2f, o + 50.25f, o + 50.31f}, {o + 50.15f, o + 50.4f, o + 50.33f}};
+    m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 3, 2}, {4, 5, 6}};
+    expectEqualToReference(prepare(m, 80), GetParam());
+}
+
+TEST_P(GpuExact, TrianglesOnGridPlanes)
+{
+    // Axis-aligned and slanted triangles whose vertices and edges lie on voxel faces.
+    Mesh m;
+    m.positions = {{0, 0, 2}, {8, 0, 2}, {0, 8, 2}, {3, 0, 0}, {3, 8, 0}, {3, 0, 8}, {0, 0, 0}, {8, 8, 8}, {8, 0, 8}};
+    m.triangles = {{0, 1, 2}, {3, 4, 5}, {6, 7, 8}};
+    GridSpec g;
+    g.dims = {10, 10, 10};
+    Mesh s = m;
+    sanitize(s);
+    expectEqualToReference(Prepared{g, setupTriangles(s, g, Surface::Conservative).tris}, GetParam());
+}
+
+TEST_P(GpuExact, TiledEqualsSinglePass)
 {
     const Prepared p = prepare(test::torusMesh({0, 0, 0}, 4, 1.5f, 40), 70);
-    const auto single = runGpu(p, Mode::Edge);
-    const auto tiled = runGpu(p, Mode::Edge, 24);
+    const auto single = runGpu(p, GetParam());
+    const auto tiled = runGpu(p, GetParam(), 24);
     EXPECT_EQ(single.tiles, 1u);
     EXPECT_GT(tiled.tiles, 8u);
     const SetDiff d = diff(single.set, tiled.set);
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
 }
+
+INSTANTIATE_TEST_SUITE_P(Modes, GpuExact, ::testing::Values(Mode::Edge, Mode::Hw),
+                         [](const auto& info) { return std::string(toString(info.param)); });
 
 TEST(GpuMsaa, MissesFewerThanNone)
 {

@@ -1,0 +1,816 @@
+// glTF 2.0: .gltf (JSON with external or data: buffers) and .glb, through tinygltf (Debian's 2.7.0).
+//
+// tinygltf parses the JSON and loads the buffers, but checks almost nothing it does not need itself: no accessor or
+// bufferView range, no index range, no node graph, and it neither applies sparse accessors nor refuses required
+// extensions. Everything read here is validated first, so bad input is an InputError and never an out-of-bounds read.
+#include "core/error.h"
+#include "io/loaders_internal.h"
+
+// The same configuration as io/extern.cpp, which compiles the implementation: TinyGLTF's default members name the
+// stb image callbacks unless these are defined, and every translation unit must see the same class.
+#define TINYGLTF_NO_STB_IMAGE
+#define TINYGLTF_NO_STB_IMAGE_WRITE
+#define TINYGLTF_NO_EXTERNAL_IMAGE
+#include <tiny_gltf.h>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+
+namespace vox::io::detail
+{
+
+namespace
+{
+
+static_assert(std::endian::native == std::endian::little, "GLB headers and buffers are read as little-endian");
+
+constexpr uint32_t kGlbMagic = 0x46546C67; // "glTF"
+constexpr uint32_t kChunkJson = 0x4E4F534A;
+constexpr uint32_t kMaxVertices = std::numeric_limits<uint32_t>::max();
+// An accessor without a bufferView starts as zeros and costs no bytes in the file, so its count alone could ask for
+// any amount of memory. 2^26 elements is far beyond any real sparse-only accessor.
+constexpr size_t kMaxZeroFilledElements = size_t(1) << 26;
+
+// Extensions that may be required without changing the geometry read here: materials, textures, lights, metadata.
+// Anything else that is required (KHR_draco_mesh_compression, EXT_meshopt_compression, EXT_mesh_gpu_instancing,
+// unknown ones) is refused: ignoring it would voxelize the wrong shape or none.
+constexpr std::string_view kGeometryNeutralExtensions[] = {
+    "KHR_materials_anisotropy",
+    "KHR_materials_clearcoat",
+    "KHR_materials_diffuse_transmission",
+    "KHR_materials_dispersion",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_iridescence",
+    "KHR_materials_pbrSpecularGlossiness",
+    "KHR_materials_sheen",
+    "KHR_materials_specular",
+    "KHR_materials_transmission",
+    "KHR_materials_unlit",
+    "KHR_materials_variants",
+    "KHR_materials_volume",
+    "KHR_techniques_webgl",
+    "KHR_technique_webgl", // the draft's name, still found in files (assimp's BoxTextured-glTF-techniqueWebGL)
+    "KHR_texture_basisu",
+    "KHR_texture_transform",
+    "EXT_texture_avif",
+    "EXT_texture_webp",
+    "MSFT_texture_dds",
+    "KHR_lights_punctual",
+    "EXT_lights_image_based",
+    "KHR_xmp",
+    "KHR_xmp_json_ld",
+};
+constexpr std::string_view kDecodedExtensions[] = {"KHR_mesh_quantization"};
+
+using Mat4 = std::array<double, 16>; // column-major, as glTF stores it
+constexpr Mat4 kIdentity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+
+Mat4 multiply(const Mat4& a, const Mat4& b)
+{
+    Mat4 r{};
+    for (int col = 0; col < 4; ++col)
+        for (int row = 0; row < 4; ++row)
+        {
+            double sum = 0;
+            for (int k = 0; k < 4; ++k)
+                sum += a[k * 4 + row] * b[col * 4 + k];
+            r[col * 4 + row] = sum;
+        }
+    return r;
+}
+
+double determinant3(const Mat4& m)
+{
+    return m[0] * (m[5] * m[10] - m[9] * m[6]) - m[4] * (m[1] * m[10] - m[9] * m[2]) +
+           m[8] * (m[1] * m[6] - m[5] * m[2]);
+}
+
+bool skipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*)
+{
+    return true; // geometry only: images are never decoded
+}
+
+// tinygltf looks for an external file in base_dir and then in the working directory. Only the former is where the
+// glTF file is, so anything else is reported missing rather than silently read from wherever voxelize runs.
+bool fileExistsInFolder(const std::string& candidate, void* folderPrefix)
+{
+    const auto& prefix = *static_cast<const std::string*>(folderPrefix);
+    return candidate.compare(0, prefix.size(), prefix) == 0 && tinygltf::FileExists(candidate, nullptr);
+}
+
+int componentSize(int componentType)
+{
+    switch (componentType)
+    {
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return 1;
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+        return 2;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+        return 4;
+    default:
+        return 0; // INT and DOUBLE exist in tinygltf but not in glTF 2.0
+    }
+}
+
+const char* componentName(int componentType)
+{
+    switch (componentType)
+    {
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+        return "BYTE";
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return "UNSIGNED_BYTE";
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+        return "SHORT";
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+        return "UNSIGNED_SHORT";
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+        return "UNSIGNED_INT";
+    case TINYGLTF_COMPONENT_TYPE_FLOAT:
+        return "FLOAT";
+    default:
+        return "an invalid component type";
+    }
+}
+
+int componentCount(int type)
+{
+    switch (type)
+    {
+    case TINYGLTF_TYPE_SCALAR:
+        return 1;
+    case TINYGLTF_TYPE_VEC2:
+        return 2;
+    case TINYGLTF_TYPE_VEC3:
+        return 3;
+    case TINYGLTF_TYPE_VEC4:
+    case TINYGLTF_TYPE_MAT2:
+        return 4;
+    case TINYGLTF_TYPE_MAT3:
+        return 9;
+    case TINYGLTF_TYPE_MAT4:
+        return 16;
+    default:
+        return 0;
+    }
+}
+
+const char* typeName(int type)
+{
+    switch (type)
+    {
+    case TINYGLTF_TYPE_SCALAR:
+        return "SCALAR";
+    case TINYGLTF_TYPE_VEC2:
+        return "VEC2";
+    case TINYGLTF_TYPE_VEC3:
+        return "VEC3";
+    case TINYGLTF_TYPE_VEC4:
+        return "VEC4";
+    case TINYGLTF_TYPE_MAT2:
+        return "MAT2";
+    case TINYGLTF_TYPE_MAT3:
+        return "MAT3";
+    case TINYGLTF_TYPE_MAT4:
+        return "MAT4";
+    default:
+        return "an invalid type";
+    }
+}
+
+// Dequantization as the glTF 2.0 spec and KHR_mesh_quantization define it: normalized signed values map
+// to [-1, 1] with the most negative one clamped, unsigned ones to [0, 1]; others are plain numbers.
+double readComponent(const uint8_t* p, int componentType, bool normalized)
+{
+    switch (componentType)
+    {
+    case TINYGLTF_COMPONENT_TYPE_BYTE:
+    {
+        int8_t c;
+        std::memcpy(&c, p, 1);
+        return normalized ? std::max(c / 127.0, -1.0) : double(c);
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return normalized ? *p / 255.0 : double(*p);
+    case TINYGLTF_COMPONENT_TYPE_SHORT:
+    {
+        int16_t c;
+        std::memcpy(&c, p, 2);
+        return normalized ? std::max(c / 32767.0, -1.0) : double(c);
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+    {
+        uint16_t c;
+        std::memcpy(&c, p, 2);
+        return normalized ? c / 65535.0 : double(c);
+    }
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
+    {
+        uint32_t c;
+        std::memcpy(&c, p, 4);
+        return normalized ? c / 4294967295.0 : double(c);
+    }
+    default:
+    {
+        float c;
+        std::memcpy(&c, p, 4);
+        return double(c);
+    }
+    }
+}
+
+uint32_t readIndex(const uint8_t* p, int componentType)
+{
+    switch (componentType)
+    {
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return *p;
+    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
+    {
+        uint16_t c;
+        std::memcpy(&c, p, 2);
+        return c;
+    }
+    default:
+    {
+        uint32_t c;
+        std::memcpy(&c, p, 4);
+        return c;
+    }
+    }
+}
+
+bool isIndexComponent(int componentType)
+{
+    return componentType == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE ||
+           componentType == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT ||
+           componentType == TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
+}
+
+// POSITION and its morph displacements: float, or (KHR_mesh_quantization) 8- and 16-bit integers, normalized or not.
+bool isPositionComponent(int componentType)
+{
+    return componentType == TINYGLTF_COMPONENT_TYPE_FLOAT || componentType == TINYGLTF_COMPONENT_TYPE_BYTE ||
+           componentType == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE || componentType == TINYGLTF_COMPONENT_TYPE_SHORT ||
+           componentType == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT;
+}
+
+// first + length <= limit, without overflow.
+bool fits(size_t first, size_t length, size_t limit)
+{
+    return first <= limit && length <= limit - first;
+}
+
+std::string bytes(size_t n)
+{
+    return std::to_string(n) + (n == 1 ? " byte" : " bytes");
+}
+
+// A checked window of an accessor's elements: element i starts at data + i * stride; data is null when the accessor
+// has no bufferView (its values start as zeros).
+struct ElementView
+{
+    const uint8_t* data = nullptr;
+    size_t stride = 0;
+    size_t count = 0;
+};
+
+class GltfReader
+{
+public:
+    GltfReader(const std::string& path, const tinygltf::Model& model, Warnings& warnings)
+        : mPath(path), mModel(model), mWarnings(warnings)
+    {
+    }
+
+    Mesh run();
+
+private:
+    [[noreturn]] void fail(const std::string& message) const { throwInput(mPath, message); }
+
+    const tinygltf::Accessor& accessor(int index, const std::string& user) const;
+    // The bytes [first, first + length) of a bufferView, checked against the view and its buffer.
+    const uint8_t* viewBytes(int viewIndex, size_t first, size_t length, const std::string& what) const;
+    ElementView elements(int index, const tinygltf::Accessor& a) const;
+    // Calls apply(element, valueBytes) for each sparse substitution, after checking every index and range.
+    template <typename Apply> void forEachSparse(int index, const tinygltf::Accessor& a, Apply apply) const;
+
+    std::vector<Vec3d> readVec3(int index, const std::string& user) const;
+    std::vector<uint32_t> readIndices(int index, const std::string& user) const;
+
+    Mat4 localMatrix(int nodeIndex) const;
+    void placeMesh(int nodeIndex, const Mat4& world, Mesh& out);
+    void placePrimitive(const tinygltf::Primitive& primitive, const std::string& name,
+                        const std::vector<double>& weights, const Mat4& world, Mesh& out);
+    std::vector<int> rootNodes() const;
+
+    const std::string& mPath;
+    const tinygltf::Model& mModel;
+    Warnings& mWarnings;
+    uint64_t mSkippedPoints = 0;
+    uint64_t mSkippedSegments = 0;
+};
+
+const tinygltf::Accessor& GltfReader::accessor(int index, const std::string& user) const
+{
+    if (index < 0 || size_t(index) >= mModel.accessors.size())
+        fail(user + " uses accessor " + std::to_string(index) + ", which does not exist (the file has " +
+             std::to_string(mModel.accessors.size()) + ")");
+    return mModel.accessors[size_t(index)];
+}
+
+const uint8_t* GltfReader::viewBytes(int viewIndex, size_t first, size_t length, const std::string& what) const
+{
+    if (viewIndex < 0 || size_t(viewIndex) >= mModel.bufferViews.size())
+        fail(what + " uses bufferView " + std::to_string(viewIndex) + ", which does not exist (the file has " +
+             std::to_string(mModel.bufferViews.size()) + ")");
+    const tinygltf::BufferView& view = mModel.bufferViews[size_t(viewIndex)];
+    const std::string viewName = "bufferView " + std::to_string(viewIndex);
+    if (view.buffer < 0 || size_t(view.buffer) >= mModel.buffers.size())
+        fail(viewName + " uses buffer " + std::to_string(view.buffer) + ", which does not exist (the file has " +
+             std::to_string(mModel.buffers.size()) + ")");
+    const std::vector<unsigned char>& data = mModel.buffers[size_t(view.buffer)].data;
+    if (!fits(view.byteOffset, view.byteLength, data.size()))
+        fail(viewName + " (" + bytes(view.byteLength) + " at offset " + std::to_string(view.byteOffset) +
+             ") reads past the end of buffer " + std::to_string(view.buffer) + " (" + bytes(data.size()) + ")");
+    if (!fits(first, length, view.byteLength))
+        fail(what + " (" + bytes(length) + " at offset " + std::to_string(first) + ") reads past the end of " +
+             viewName + " (" + bytes(view.byteLength) + ")");
+    return data.data() + view.byteOffset + first;
+}
+
+ElementView GltfReader::elements(int index, const tinygltf::Accessor& a) const
+{
+    const std::string name = "accessor " + std::to_string(index);
+    const size_t elementSize = size_t(componentSize(a.componentType)) * size_t(componentCount(a.type));
+    ElementView view;
+    view.count = a.count;
+    if (a.count > kMaxVertices)
+        fail(name + " has " + std::to_string(a.count) + " elements; at most 4294967295 are supported");
+    if (a.bufferView < 0)
+    {
+        if (a.count > kMaxZeroFilledElements)
+            fail(name + " has no bufferView and " + std::to_string(a.count) + " elements; at most " +
+                 std::to_string(kMaxZeroFilledElements) + " are supported for zero-filled accessors");
+        return view;
+    }
+    if (size_t(a.bufferView) >= mModel.bufferViews.size())
+        fail(name + " uses bufferView " + std::to_string(a.bufferView) + ", which does not exist (the file has " +
+             std::to_string(mModel.bufferViews.size()) + ")");
+    const tinygltf::BufferView& bufferView = mModel.bufferViews[size_t(a.bufferView)];
+    view.stride = bufferView.byteStride != 0 ? bufferView.byteStride : elementSize;
+    if (view.stride < elementSize)
+        fail("bufferView " + std::to_string(a.bufferView) + " has byteStride " + std::to_string(view.stride) +
+             ", less than the " + bytes(elementSize) + " of each element of " + name);
+    if (a.count == 0)
+        return view;
+    // The spec's bound: byteOffset + stride * (count - 1) + elementSize must fit in the bufferView (the last element
+    // needs no full stride after it).
+    size_t span = 0;
+    if (__builtin_mul_overflow(view.stride, a.count - 1, &span) || __builtin_add_overflow(span, elementSize, &span))
+        fail(name + " is too large (" + std::to_string(a.count) + " elements of stride " + std::to_string(view.stride) +
+             ")");
+    view.data = viewBytes(a.bufferView, a.byteOffset, span, name);
+    return view;
+}
+
+template <typename Apply> void GltfReader::forEachSparse(int index, const tinygltf::Accessor& a, Apply apply) const
+{
+    if (!a.sparse.isSparse)
+        return;
+    const std::string name = "accessor " + std::to_string(index);
+    const auto& sparse = a.sparse;
+    if (sparse.count < 1 || size_t(sparse.count) > a.count)
+        fail(name + " has a sparse count of " + std::to_string(sparse.count) + ", but only " + std::to_string(a.count) +
+             " elements");
+    if (!isIndexComponent(sparse.indices.componentType))
+        fail(name + ": sparse indices are " + componentName(sparse.indices.componentType) +
+             "; they must be UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+    if (sparse.indices.byteOffset < 0 || sparse.values.byteOffset < 0)
+        fail(name + ": a sparse byteOffset is negative");
+    const size_t count = size_t(sparse.count);
+    const size_t indexSize = size_t(componentSize(sparse.indices.componentType));
+    const size_t valueSize = size_t(componentSize(a.componentType)) * size_t(componentCount(a.type));
+    // Sparse indices and values are tightly packed whatever the bufferView's byteStride says.
+    const uint8_t* indices = viewBytes(sparse.indices.bufferView, size_t(sparse.indices.byteOffset), count * indexSize,
+                                       name + "'s sparse indices");
+    const uint8_t* values = viewBytes(sparse.values.bufferView, size_t(sparse.values.byteOffset), count * valueSize,
+                                      name + "'s sparse values");
+    for (size_t i = 0; i < count; ++i)
+    {
+        const uint32_t element = readIndex(indices + i * indexSize, sparse.indices.componentType);
+        if (element >= a.count)
+            fail(name + ": sparse index " + std::to_string(element) + " is out of range (the accessor has " +
+                 std::to_string(a.count) + " elements)");
+        apply(element, values + i * valueSize);
+    }
+}
+
+std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) const
+{
+    const tinygltf::Accessor& a = accessor(index, user);
+    if (a.type != TINYGLTF_TYPE_VEC3 || !isPositionComponent(a.componentType))
+        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
+             componentName(a.componentType) +
+             "; it must be VEC3 of FLOAT, or (KHR_mesh_quantization) of BYTE, "
+             "UNSIGNED_BYTE, SHORT or UNSIGNED_SHORT");
+    const ElementView view = elements(index, a);
+    const size_t size = size_t(componentSize(a.componentType));
+    auto read = [&](const uint8_t* p) -> Vec3d
+    {
+        return {readComponent(p, a.componentType, a.normalized), readComponent(p + size, a.componentType, a.normalized),
+                readComponent(p + 2 * size, a.componentType, a.normalized)};
+    };
+    std::vector<Vec3d> out(view.count, Vec3d{0, 0, 0});
+    if (view.data)
+        for (size_t i = 0; i < view.count; ++i)
+            out[i] = read(view.data + i * view.stride);
+    forEachSparse(index, a, [&](uint32_t element, const uint8_t* value) { out[element] = read(value); });
+    return out;
+}
+
+std::vector<uint32_t> GltfReader::readIndices(int index, const std::string& user) const
+{
+    const tinygltf::Accessor& a = accessor(index, user);
+    if (a.type != TINYGLTF_TYPE_SCALAR || !isIndexComponent(a.componentType))
+        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
+             componentName(a.componentType) +
+             " for indices; they must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+    const ElementView view = elements(index, a);
+    std::vector<uint32_t> out(view.count, 0);
+    if (view.data)
+        for (size_t i = 0; i < view.count; ++i)
+            out[i] = readIndex(view.data + i * view.stride, a.componentType);
+    forEachSparse(index, a,
+                  [&](uint32_t element, const uint8_t* value) { out[element] = readIndex(value, a.componentType); });
+    return out;
+}
+
+Mat4 GltfReader::localMatrix(int nodeIndex) const
+{
+    const tinygltf::Node& node = mModel.nodes[size_t(nodeIndex)];
+    const std::string name = "node " + std::to_string(nodeIndex);
+    auto requireSize = [&](const std::vector<double>& values, size_t expected, const char* property)
+    {
+        if (!values.empty() && values.size() != expected)
+            fail(name + ": " + property + " has " + std::to_string(values.size()) + " numbers, not " +
+                 std::to_string(expected));
+    };
+    requireSize(node.matrix, 16, "matrix");
+    if (!node.matrix.empty())
+    {
+        Mat4 m;
+        std::copy(node.matrix.begin(), node.matrix.end(), m.begin());
+        return m;
+    }
+    requireSize(node.translation, 3, "translation");
+    requireSize(node.rotation, 4, "rotation");
+    requireSize(node.scale, 3, "scale");
+    const std::vector<double> t = node.translation.empty() ? std::vector<double>{0, 0, 0} : node.translation;
+    const std::vector<double> s = node.scale.empty() ? std::vector<double>{1, 1, 1} : node.scale;
+    double x = 0, y = 0, z = 0, w = 1;
+    if (!node.rotation.empty())
+    {
+        // Exporters round unit quaternions; normalizing keeps the rotation a rotation.
+        const double length = std::sqrt(node.rotation[0] * node.rotation[0] + node.rotation[1] * node.rotation[1] +
+                                        node.rotation[2] * node.rotation[2] + node.rotation[3] * node.rotation[3]);
+        if (length == 0.0)
+            fail(name + ": rotation is the zero quaternion");
+        x = node.rotation[0] / length;
+        y = node.rotation[1] / length;
+        z = node.rotation[2] / length;
+        w = node.rotation[3] / length;
+    }
+    const double r[3][3] = {{1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)},
+                            {2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)},
+                            {2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)}};
+    // M = T * R * S (glTF 2.0 spec, "Transformations").
+    Mat4 m = kIdentity;
+    for (int col = 0; col < 3; ++col)
+        for (int row = 0; row < 3; ++row)
+            m[col * 4 + row] = r[row][col] * s[size_t(col)];
+    m[12] = t[0];
+    m[13] = t[1];
+    m[14] = t[2];
+    return m;
+}
+
+void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std::string& name,
+                                const std::vector<double>& weights, const Mat4& world, Mesh& out)
+{
+    const int mode = primitive.mode;
+    if (mode < TINYGLTF_MODE_POINTS || mode > TINYGLTF_MODE_TRIANGLE_FAN)
+        fail(name + " has mode " + std::to_string(mode) + "; glTF defines modes 0 to 6");
+    const auto position = primitive.attributes.find("POSITION");
+
+    size_t elementCount = 0; // vertices, or indices when indexed
+    if (primitive.indices >= 0)
+        elementCount = accessor(primitive.indices, name).count;
+    else if (position != primitive.attributes.end())
+        elementCount = accessor(position->second, name + "'s POSITION").count;
+
+    if (mode < TINYGLTF_MODE_TRIANGLES)
+    {
+        const uint64_t n = elementCount;
+        if (mode == TINYGLTF_MODE_POINTS)
+            mSkippedPoints += n;
+        else if (mode == TINYGLTF_MODE_LINE)
+            mSkippedSegments += n / 2;
+        else if (mode == TINYGLTF_MODE_LINE_LOOP)
+            mSkippedSegments += n >= 2 ? n : 0;
+        else
+            mSkippedSegments += n >= 2 ? n - 1 : 0;
+        return;
+    }
+    if (position == primitive.attributes.end())
+    {
+        mWarnings.add(name + " has no POSITION attribute; skipped");
+        return;
+    }
+
+    std::vector<Vec3d> local = readVec3(position->second, name + "'s POSITION");
+    // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
+    // static pose, which is what a viewer shows before any animation.
+    for (size_t t = 0; t < primitive.targets.size() && t < weights.size(); ++t)
+    {
+        const auto displacement = primitive.targets[t].find("POSITION");
+        if (weights[t] == 0.0 || displacement == primitive.targets[t].end())
+            continue;
+        const std::string user = name + "'s morph target " + std::to_string(t);
+        const std::vector<Vec3d> d = readVec3(displacement->second, user);
+        if (d.size() != local.size())
+            fail(user + " has " + std::to_string(d.size()) + " POSITION displacements for " +
+                 std::to_string(local.size()) + " vertices");
+        for (size_t i = 0; i < local.size(); ++i)
+            for (int k = 0; k < 3; ++k)
+                local[i][size_t(k)] += weights[t] * d[i][size_t(k)];
+    }
+
+    std::vector<uint32_t> indices;
+    if (primitive.indices >= 0)
+    {
+        indices = readIndices(primitive.indices, name);
+        for (size_t i = 0; i < indices.size(); ++i)
+            if (indices[i] >= local.size())
+                fail(name + ": index " + std::to_string(indices[i]) + " (element " + std::to_string(i) +
+                     " of accessor " + std::to_string(primitive.indices) + ") is out of range: POSITION has " +
+                     std::to_string(local.size()) + " vertices");
+    }
+    const size_t n = primitive.indices >= 0 ? indices.size() : local.size();
+    auto vertex = [&](size_t i) { return primitive.indices >= 0 ? indices[i] : uint32_t(i); };
+
+    if (local.size() > kMaxVertices - out.positions.size())
+        fail("more than 4294967295 vertices in all");
+    const auto base = uint32_t(out.positions.size());
+    // A mirroring transform turns counter-clockwise faces clockwise; the glTF spec ("Meshes") keeps their front side by
+    // flipping the winding rule, so flip the triangles to keep world-space winding counter-clockwise.
+    const bool mirrored = determinant3(world) < 0;
+    auto emit = [&](uint32_t a, uint32_t b, uint32_t c)
+    {
+        if (mirrored)
+            std::swap(b, c);
+        out.triangles.push_back({base + a, base + b, base + c});
+    };
+    // Topology per the glTF spec ("Topology Types"): strips p_i = {v_i, v_(i + 1 + i % 2), v_(i + 2 - i % 2)}, fans
+    // p_i = {v_(i + 1), v_(i + 2), v_0}.
+    if (mode == TINYGLTF_MODE_TRIANGLES)
+    {
+        for (size_t i = 0; i + 2 < n; i += 3)
+            emit(vertex(i), vertex(i + 1), vertex(i + 2));
+        if (n % 3 != 0)
+            mWarnings.add(name + " has " + std::to_string(n) + (primitive.indices >= 0 ? " indices" : " vertices") +
+                          ", not a multiple of 3; the last " + std::to_string(n % 3) + " are ignored");
+    }
+    else if (mode == TINYGLTF_MODE_TRIANGLE_STRIP)
+    {
+        for (size_t i = 0; i + 2 < n; ++i)
+            emit(vertex(i), vertex(i + 1 + i % 2), vertex(i + 2 - i % 2));
+    }
+    else
+    {
+        for (size_t i = 0; i + 2 < n; ++i)
+            emit(vertex(i + 1), vertex(i + 2), vertex(0));
+    }
+
+    out.positions.reserve(out.positions.size() + local.size());
+    for (const Vec3d& p : local)
+    {
+        const Mat4& m = world;
+        out.positions.push_back({float(m[0] * p[0] + m[4] * p[1] + m[8] * p[2] + m[12]),
+                                 float(m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13]),
+                                 float(m[2] * p[0] + m[6] * p[1] + m[10] * p[2] + m[14])});
+    }
+}
+
+void GltfReader::placeMesh(int nodeIndex, const Mat4& world, Mesh& out)
+{
+    const tinygltf::Node& node = mModel.nodes[size_t(nodeIndex)];
+    if (node.mesh < 0)
+        return;
+    if (size_t(node.mesh) >= mModel.meshes.size())
+        fail("node " + std::to_string(nodeIndex) + " uses mesh " + std::to_string(node.mesh) +
+             ", which does not exist (the file has " + std::to_string(mModel.meshes.size()) + ")");
+    const tinygltf::Mesh& mesh = mModel.meshes[size_t(node.mesh)];
+    if (mesh.primitives.empty())
+        mWarnings.add("mesh " + std::to_string(node.mesh) + " has no (valid) primitives");
+    const std::vector<double>& weights = node.weights.empty() ? mesh.weights : node.weights;
+    for (size_t p = 0; p < mesh.primitives.size(); ++p)
+        placePrimitive(mesh.primitives[p], "mesh " + std::to_string(node.mesh) + " primitive " + std::to_string(p),
+                       weights, world, out);
+}
+
+// Without a default scene, everything that is no node's child: a viewer's best guess, and what the issue asks for.
+std::vector<int> GltfReader::rootNodes() const
+{
+    std::vector<bool> isChild(mModel.nodes.size(), false);
+    for (size_t n = 0; n < mModel.nodes.size(); ++n)
+        for (int child : mModel.nodes[n].children)
+        {
+            if (child < 0 || size_t(child) >= mModel.nodes.size())
+                fail("node " + std::to_string(n) + " has child " + std::to_string(child) +
+                     ", which does not exist (the file has " + std::to_string(mModel.nodes.size()) + " nodes)");
+            isChild[size_t(child)] = true;
+        }
+    std::vector<int> roots;
+    for (size_t n = 0; n < mModel.nodes.size(); ++n)
+        if (!isChild[n])
+            roots.push_back(int(n));
+    return roots;
+}
+
+Mesh GltfReader::run()
+{
+    std::vector<int> roots;
+    if (mModel.defaultScene >= 0)
+    {
+        if (size_t(mModel.defaultScene) >= mModel.scenes.size())
+            fail("the default scene " + std::to_string(mModel.defaultScene) + " does not exist (the file has " +
+                 std::to_string(mModel.scenes.size()) + " scenes)");
+        roots = mModel.scenes[size_t(mModel.defaultScene)].nodes;
+    }
+    else
+        roots = rootNodes();
+
+    // Depth-first, without recursion (a deep chain must not exhaust the stack). glTF node graphs are forests: a
+    // node reached a second time is either its own ancestor (a cycle, which recursion would never leave) or has two
+    // parents; both are refused, which also bounds the work by the number of nodes.
+    const size_t nodeCount = mModel.nodes.size();
+    std::vector<int> parent(nodeCount, -1);
+    std::vector<bool> visited(nodeCount, false);
+    std::vector<Mat4> world(nodeCount);
+    std::vector<std::pair<int, int>> stack; // (node, parent)
+    for (auto it = roots.rbegin(); it != roots.rend(); ++it)
+        stack.push_back({*it, -1});
+    Mesh out;
+    while (!stack.empty())
+    {
+        const auto [node, from] = stack.back();
+        stack.pop_back();
+        if (node < 0 || size_t(node) >= nodeCount)
+            fail((from < 0 ? std::string("the scene") : "node " + std::to_string(from)) + " refers to node " +
+                 std::to_string(node) + ", which does not exist (the file has " + std::to_string(nodeCount) +
+                 " nodes)");
+        if (visited[size_t(node)])
+        {
+            std::string chain = std::to_string(node);
+            bool cycle = false;
+            for (int up = from; up >= 0; up = parent[size_t(up)])
+            {
+                chain = std::to_string(up) + " -> " + chain;
+                if (up == node)
+                {
+                    cycle = true;
+                    break;
+                }
+            }
+            if (cycle)
+                fail("node hierarchy has a cycle: " + chain);
+            fail("node " + std::to_string(node) +
+                 " is reached twice (it has two parents, or the scene lists it twice)");
+        }
+        visited[size_t(node)] = true;
+        parent[size_t(node)] = from;
+        const Mat4 local = localMatrix(node);
+        world[size_t(node)] = from < 0 ? local : multiply(world[size_t(from)], local);
+        placeMesh(node, world[size_t(node)], out);
+        const std::vector<int>& children = mModel.nodes[size_t(node)].children;
+        for (auto it = children.rbegin(); it != children.rend(); ++it)
+            stack.push_back({*it, node});
+    }
+    noteSkipped(out, mWarnings, mSkippedPoints, mSkippedSegments);
+    return out;
+}
+
+void checkExtensions(const std::string& path, const tinygltf::Model& model, Warnings& warnings)
+{
+    auto listed = [](auto& list, const std::string& name)
+    { return std::find(std::begin(list), std::end(list), name) != std::end(list); };
+    for (const std::string& name : model.extensionsRequired)
+        if (!listed(kDecodedExtensions, name) && !listed(kGeometryNeutralExtensions, name))
+            throwInput(path, "requires the glTF extension " + name +
+                                 ", which voxelize cannot decode; re-export the file without it");
+    if (listed(model.extensionsUsed, "EXT_mesh_gpu_instancing"))
+        warnings.add("uses EXT_mesh_gpu_instancing, which is not decoded: each instanced mesh is placed once, at its "
+                     "node");
+}
+
+// tinygltf checks the GLB header but lets the BIN chunk end up to 8 bytes past the file; check it all here.
+// Returns the length to parse (the header's, when the file has trailing bytes).
+size_t checkGlbHeader(const std::string& path, const std::string& data, Warnings& warnings)
+{
+    auto u32 = [&](size_t at)
+    {
+        uint32_t v;
+        std::memcpy(&v, data.data() + at, 4);
+        return v;
+    };
+    if (data.size() < 12)
+        throwInput(path, "truncated binary glTF: " + bytes(data.size()) + ", the header alone takes 12");
+    if (u32(4) != 2)
+        throwInput(path, "binary glTF version " + std::to_string(u32(4)) + " is not supported (only version 2)");
+    const size_t length = u32(8);
+    if (length > data.size())
+        throwInput(path, "truncated binary glTF: the header says " + bytes(length) + ", the file has " +
+                             std::to_string(data.size()));
+    if (length < data.size())
+        warnings.add("ignored " + bytes(data.size() - length) + " after the end of the binary glTF");
+    if (length < 20)
+        throwInput(path, "truncated binary glTF: no room for the JSON chunk header");
+    const size_t jsonLength = u32(12);
+    if (u32(16) != kChunkJson)
+        throwInput(path, "binary glTF: the first chunk is not JSON");
+    if (!fits(20, jsonLength, length))
+        throwInput(path, "truncated binary glTF: the JSON chunk (" + bytes(jsonLength) + ") runs past the end");
+    const size_t binAt = 20 + jsonLength;
+    if (binAt < length)
+    {
+        if (!fits(binAt, 8, length))
+            throwInput(path, "truncated binary glTF: no room for the BIN chunk header");
+        if (!fits(binAt + 8, u32(binAt), length))
+            throwInput(path, "truncated binary glTF: the BIN chunk (" + bytes(u32(binAt)) + ") runs past the end");
+    }
+    return length;
+}
+
+} // namespace
+
+Mesh loadGltf(const std::string& path, const std::string& data)
+{
+    Warnings warnings(path);
+    if (data.size() > std::numeric_limits<uint32_t>::max())
+        throwInput(path, "larger than 4 GiB, which tinygltf cannot read");
+    const bool binary = data.compare(0, 4, "glTF") == 0;
+    const size_t length = binary ? checkGlbHeader(path, data, warnings) : data.size();
+
+    std::string folder = std::filesystem::path(path).parent_path().string();
+    if (folder.empty())
+        folder = ".";
+    std::string folderPrefix = folder.back() == '/' ? folder : folder + "/";
+
+    tinygltf::TinyGLTF loader;
+    loader.SetImageLoader(&skipImage, nullptr);
+    loader.SetFsCallbacks({&fileExistsInFolder, &tinygltf::ExpandFilePath, &tinygltf::ReadWholeFile,
+                           &tinygltf::WriteWholeFile, &folderPrefix});
+    tinygltf::Model model;
+    std::string err;
+    std::string warn;
+    bool ok = false;
+    try
+    {
+        if (binary)
+            ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(data.data()),
+                                             unsigned(length), folder);
+        else
+            ok = loader.LoadASCIIFromString(&model, &err, &warn, data.data(), unsigned(length), folder);
+    }
+    catch (const std::exception& e)
+    {
+        // tinygltf catches the JSON parser's exceptions itself; this is for anything else it lets through.
+        throwInput(path, std::string("tinygltf: ") + e.what());
+    }
+    warnings.addLines(warn);
+    // tinygltf fills extensionsRequired before it loads buffers or meshes, so even when it failed (a Draco
+    // file's accessors have no bufferView, which it rejects) the real reason can be named.
+    checkExtensions(path, model, warnings);
+    if (!ok)
+        throwInput(path, err.empty() ? std::string("tinygltf failed without a message") : err);
+    warnings.addLines(err); // problems tinygltf noted without failing
+
+    if (model.asset.version.empty() || model.asset.version[0] != '2' ||
+        (model.asset.version.size() > 1 && model.asset.version[1] != '.'))
+        throwInput(path, "glTF version " + model.asset.version + " is not supported (only 2.x)");
+
+    return GltfReader(path, model, warnings).run();
+}
+
+} // namespace vox::io::detail

@@ -1,0 +1,66 @@
+#pragma once
+// Internal to io/: the per-format mesh loaders behind loadMesh() and the little they share.
+// Not installed and not included outside io/ (and io_loader_test.cpp, which tests the helpers).
+#include "core/mesh.h"
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace vox::io::detail
+{
+
+// Throws InputError("<path>: <message>"), the message flattened to one line.
+[[noreturn]] void throwInput(const std::string& path, std::string_view message);
+
+// Joins the lines of a library's multi-line message with "; " and trims it, so that every error stays one line.
+std::string oneLine(std::string_view text);
+
+// A loader's warnings, logged with spdlog::warn as "<path>: <message>" when flushed or destroyed (also when the
+// load fails: they may explain the error). Identical messages are logged once with a repeat count, in the order
+// first seen, so 10000 faces that use a missing material give one line rather than 10000.
+class Warnings
+{
+public:
+    explicit Warnings(std::string path) : mPath(std::move(path)) {}
+    Warnings(const Warnings&) = delete;
+    Warnings& operator=(const Warnings&) = delete;
+    ~Warnings() { flush(); }
+
+    void add(std::string message);
+    // Adds each non-empty line of a library's warning text as its own warning.
+    void addLines(std::string_view text);
+    void flush();
+
+private:
+    struct Entry
+    {
+        std::string message;
+        uint64_t count = 0;
+    };
+    std::string mPath;
+    std::vector<Entry> mEntries;
+};
+
+// Points and line segments are not voxelized: one warning for the file, and the count goes to
+// Mesh::skippedPrimitives. A "primitive" here is one point or one line segment (a polyline of n vertices is n - 1
+// segments, a glTF LINE_LOOP of n vertices is n), the same unit for OBJ and glTF.
+void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments);
+
+// Triangulates one planar-ish polygon given by `count` 3D points (ear clipping in the plane of its Newell normal,
+// so concave faces come out right and convex ones as the fan (0, i, i + 1)). Appends triangles of local corner
+// numbers 0..count-1 to `out`, wound like the polygon. Returns false if the polygon is self-intersecting or
+// folded so that no ear was left; the rest is then fanned, which keeps every corner but may overlap.
+bool triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out);
+
+// `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Never throws IoError: the caller read
+// the file already.
+Mesh loadObj(const std::string& path, std::string text);
+
+// `bytes` is the whole file: binary glTF when it starts with the "glTF" magic, else JSON. External buffers are
+// read relative to the file's folder.
+Mesh loadGltf(const std::string& path, const std::string& bytes);
+
+} // namespace vox::io::detail

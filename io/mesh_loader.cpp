@@ -1,0 +1,188 @@
+// loadMesh(): reads the file once, picks the format and hands the bytes to the OBJ or glTF loader.
+#include "io/mesh_loader.h"
+
+#include "core/error.h"
+#include "io/loaders_internal.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+
+namespace vox::io
+{
+
+namespace detail
+{
+
+void throwInput(const std::string& path, std::string_view message)
+{
+    throw InputError(path + ": " + oneLine(message));
+}
+
+std::string oneLine(std::string_view text)
+{
+    std::string out;
+    size_t begin = 0;
+    while (begin <= text.size())
+    {
+        size_t end = text.find_first_of("\r\n", begin);
+        if (end == std::string_view::npos)
+            end = text.size();
+        std::string_view line = text.substr(begin, end - begin);
+        const size_t first = line.find_first_not_of(" \t");
+        if (first != std::string_view::npos)
+        {
+            line = line.substr(first, line.find_last_not_of(" \t") - first + 1);
+            if (!out.empty())
+                out += "; ";
+            out += line;
+        }
+        begin = end + 1;
+    }
+    return out;
+}
+
+void Warnings::add(std::string message)
+{
+    for (Entry& entry : mEntries)
+        if (entry.message == message)
+        {
+            ++entry.count;
+            return;
+        }
+    mEntries.push_back({std::move(message), 1});
+}
+
+void Warnings::addLines(std::string_view text)
+{
+    size_t begin = 0;
+    while (begin < text.size())
+    {
+        size_t end = text.find_first_of("\r\n", begin);
+        if (end == std::string_view::npos)
+            end = text.size();
+        std::string_view line = text.substr(begin, end - begin);
+        // tinyobjloader 2.0rc10 ends one warning with "\n." ("Degenerated face found\n."), which would glue a stray
+        // '.' to the start of the next line.
+        const size_t first = line.find_first_not_of(" \t.");
+        if (first != std::string_view::npos)
+            add(std::string(line.substr(first, line.find_last_not_of(" \t") - first + 1)));
+        begin = end + 1;
+    }
+}
+
+void Warnings::flush()
+{
+    for (const Entry& entry : mEntries)
+    {
+        if (entry.count == 1)
+            spdlog::warn("{}: {}", mPath, entry.message);
+        else
+            spdlog::warn("{}: {} ({} times)", mPath, entry.message, entry.count);
+    }
+    mEntries.clear();
+}
+
+void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments)
+{
+    if (points == 0 && segments == 0)
+        return;
+    std::string what;
+    if (points != 0)
+        what = std::to_string(points) + (points == 1 ? " point" : " points");
+    if (segments != 0)
+        what += (what.empty() ? "" : " and ") + std::to_string(segments) +
+                (segments == 1 ? " line segment" : " line segments");
+    warnings.add("skipped " + what + ": only triangles are voxelized");
+    mesh.skippedPrimitives += points + segments;
+}
+
+} // namespace detail
+
+namespace
+{
+
+enum class Format
+{
+    Obj,
+    Gltf, // .gltf or .glb: the glTF loader tells JSON from binary by the magic
+};
+
+std::string lowerExtension(const std::string& path)
+{
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char& c : ext)
+        if (c >= 'A' && c <= 'Z')
+            c = char(c - 'A' + 'a');
+    return ext;
+}
+
+// Reads the whole file. Everything that goes wrong here is an IoError: the content is not looked at yet.
+std::string readWholeFile(const std::string& path)
+{
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec))
+        throw IoError(path + ": is a directory, not a mesh file");
+    std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
+    if (!file)
+        throw IoError(path + ": cannot open: " + std::strerror(errno));
+    std::string bytes;
+    if (const auto size = std::filesystem::file_size(path, ec); !ec)
+        bytes.reserve(size);
+    char chunk[1 << 16];
+    for (;;)
+    {
+        const size_t n = std::fread(chunk, 1, sizeof(chunk), file.get());
+        bytes.append(chunk, n);
+        if (n < sizeof(chunk))
+        {
+            if (std::ferror(file.get()))
+                throw IoError(path + ": read error: " + std::strerror(errno));
+            break;
+        }
+    }
+    return bytes;
+}
+
+// Unknown extensions: a GLB starts with its magic, glTF JSON with '{' (after an optional UTF-8 byte order mark and
+// white space); anything else is taken for OBJ, the one text format without a signature.
+Format sniff(const std::string& bytes)
+{
+    if (bytes.compare(0, 4, "glTF") == 0)
+        return Format::Gltf;
+    size_t i = bytes.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0;
+    while (i < bytes.size() && (bytes[i] == ' ' || bytes[i] == '\t' || bytes[i] == '\r' || bytes[i] == '\n'))
+        ++i;
+    return i < bytes.size() && bytes[i] == '{' ? Format::Gltf : Format::Obj;
+}
+
+} // namespace
+
+Mesh loadMesh(const std::string& path)
+{
+    std::string bytes = readWholeFile(path);
+    if (bytes.empty())
+        detail::throwInput(path, "empty file");
+
+    const std::string ext = lowerExtension(path);
+    Format format;
+    if (ext == ".obj")
+        format = Format::Obj;
+    else if (ext == ".gltf" || ext == ".glb")
+        format = Format::Gltf;
+    else
+        format = sniff(bytes);
+
+    if (ext == ".glb" && sniff(bytes) != Format::Gltf)
+        detail::throwInput(path, "not a binary glTF file: it does not start with the 'glTF' magic");
+
+    if (format == Format::Obj)
+        return detail::loadObj(path, std::move(bytes));
+    return detail::loadGltf(path, bytes);
+}
+
+} // namespace vox::io

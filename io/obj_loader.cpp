@@ -1,0 +1,418 @@
+// Wavefront OBJ. tinyobjloader (Debian's 2.0rc10) parses; this file validates every index and triangulates.
+//
+// tinyobjloader's own triangulation is not used: in rc10 it drops quads with a bad index (only a warning says so),
+// passes bad triangle indices through unchecked, and its ear clipping for 5+ corners tests convexity against the
+// origin rather than the polygon, so concave faces can come out wrong. With triangulate=false every face arrives
+// with its raw indices, which are checked here, and polygons are ear-clipped below.
+#include "core/error.h"
+#include "io/loaders_internal.h"
+
+#include <tiny_obj_loader.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <numeric>
+#include <streambuf>
+
+namespace vox::io::detail
+{
+
+namespace
+{
+
+// An istream over the file already in memory, so the text is not copied again.
+class MemoryStreamBuf : public std::streambuf
+{
+public:
+    explicit MemoryStreamBuf(std::string& text)
+    {
+        char* begin = text.data();
+        setg(begin, begin, begin + text.size());
+    }
+};
+
+// Reads "mtllib" files from the OBJ's folder only. tinyobjloader's MaterialFileReader splits its search path at ':'
+// (a folder with a colon in its name breaks it) and falls back to the working directory. Materials do not matter
+// for voxelization; they are read only so that "usemtl" lines do not each warn about an unknown material.
+class FolderMaterialReader : public tinyobj::MaterialReader
+{
+public:
+    explicit FolderMaterialReader(std::filesystem::path folder) : mFolder(std::move(folder)) {}
+
+    bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
+                    std::map<std::string, int>* materialMap, std::string* warn, std::string* err) override
+    {
+        std::ifstream in(mFolder / name, std::ios::binary);
+        if (!in)
+        {
+            if (warn)
+                *warn += "material library '" + name + "' not found (materials are not needed for voxelization)\n";
+            return false;
+        }
+        tinyobj::LoadMtl(materialMap, materials, &in, warn, err);
+        return true;
+    }
+
+private:
+    std::filesystem::path mFolder;
+};
+
+void appendUtf8(std::string& out, uint32_t c)
+{
+    if (c < 0x80)
+        out += char(c);
+    else if (c < 0x800)
+    {
+        out += char(0xC0 | (c >> 6));
+        out += char(0x80 | (c & 0x3F));
+    }
+    else if (c < 0x10000)
+    {
+        out += char(0xE0 | (c >> 12));
+        out += char(0x80 | ((c >> 6) & 0x3F));
+        out += char(0x80 | (c & 0x3F));
+    }
+    else
+    {
+        out += char(0xF0 | (c >> 18));
+        out += char(0x80 | ((c >> 12) & 0x3F));
+        out += char(0x80 | ((c >> 6) & 0x3F));
+        out += char(0x80 | (c & 0x3F));
+    }
+}
+
+// tinyobjloader reads bytes. Windows tools also write OBJ as UTF-16 with a byte order mark (assimp keeps such a file,
+// box_UTF16BE.obj) or as UTF-8 with one, which would hide the first line's keyword: convert to plain UTF-8.
+void normalizeEncoding(std::string& text)
+{
+    if (text.compare(0, 3, "\xEF\xBB\xBF") == 0)
+    {
+        text.erase(0, 3);
+        return;
+    }
+    const bool bigEndian = text.compare(0, 2, "\xFE\xFF") == 0;
+    if (!bigEndian && text.compare(0, 2, "\xFF\xFE") != 0)
+        return;
+    auto unit = [&](size_t i)
+    {
+        const uint32_t a = uint8_t(text[i]);
+        const uint32_t b = uint8_t(text[i + 1]);
+        return bigEndian ? (a << 8 | b) : (b << 8 | a);
+    };
+    std::string out;
+    out.reserve(text.size() / 2);
+    for (size_t i = 2; i + 1 < text.size(); i += 2)
+    {
+        uint32_t c = unit(i);
+        if (c >= 0xD800 && c < 0xDC00 && i + 3 < text.size() && unit(i + 2) >= 0xDC00 && unit(i + 2) < 0xE000)
+        {
+            c = 0x10000 + ((c - 0xD800) << 10) + (unit(i + 2) - 0xDC00);
+            i += 2;
+        }
+        else if (c >= 0xD800 && c < 0xE000)
+            c = 0xFFFD; // unpaired surrogate
+        appendUtf8(out, c);
+    }
+    text.swap(out);
+}
+
+// What a plain pass over the text finds, following tinyobjloader's line rules ("\n", "\r\n" or a lone "\r" ends a
+// line; a NUL ends its content; vertex references are separated by spaces, tabs or "\r").
+struct ObjScan
+{
+    // Corner counts of the faces with three or more corners, in file order (tinyobjloader drops the others with a
+    // warning), and their line numbers. tinyobjloader stores the count in an unsigned char, so a face with more
+    // than 255 corners would misalign all its indices; the exact count is taken from here instead.
+    std::vector<uint32_t> faceSizes;
+    std::vector<uint64_t> faceLines;
+    // Counted here because rc10 exports the point and line groups again at every material change, duplicating them.
+    uint64_t points = 0;
+    uint64_t segments = 0;
+    // Vertices with a coordinate spelled nan or inf (any case, optional sign): tinyobjloader reads those as 0,
+    // which would silently move the vertex; they become NaN/inf here so core::sanitize skips and counts
+    // their triangles. (vertex index, coordinate mask)
+    std::vector<std::pair<uint64_t, uint32_t>> nonFinite;
+};
+
+// A coordinate token that strtod would read as NaN or infinity.
+bool nonFiniteToken(std::string_view t)
+{
+    if (!t.empty() && (t[0] == '+' || t[0] == '-'))
+        t.remove_prefix(1);
+    if (t.size() < 3)
+        return false;
+    const auto lower = [](char c) { return char(c | 0x20); };
+    const std::string head{lower(t[0]), lower(t[1]), lower(t[2])};
+    return head == "nan" || head == "inf";
+}
+
+ObjScan scanElements(const std::string& text)
+{
+    ObjScan scan;
+    uint64_t lineNumber = 0;
+    uint64_t vertices = 0;
+    size_t pos = 0;
+    while (pos < text.size())
+    {
+        size_t end = text.find_first_of("\r\n", pos);
+        if (end == std::string::npos)
+            end = text.size();
+        ++lineNumber;
+        std::string_view line(text.data() + pos, end - pos);
+        line = line.substr(0, line.find('\0'));
+        pos = end + (text.compare(end, 2, "\r\n") == 0 ? 2 : 1);
+
+        const size_t first = line.find_first_not_of(" \t");
+        if (first == std::string_view::npos || first + 1 >= line.size())
+            continue;
+        const char keyword = line[first];
+        if (keyword == 'v' && (line[first + 1] == ' ' || line[first + 1] == '\t'))
+        {
+            uint32_t mask = 0;
+            size_t i = first + 2;
+            for (int c = 0; c < 3; ++c)
+            {
+                i = line.find_first_not_of(" \t\r", i);
+                if (i == std::string_view::npos)
+                    break;
+                const size_t e = std::min(line.find_first_of(" \t\r", i), line.size());
+                if (nonFiniteToken(line.substr(i, e - i)))
+                    mask |= 1u << c;
+                i = e;
+            }
+            if (mask)
+                scan.nonFinite.emplace_back(vertices, mask);
+            ++vertices;
+            continue;
+        }
+        if ((keyword != 'f' && keyword != 'p' && keyword != 'l') || (line[first + 1] != ' ' && line[first + 1] != '\t'))
+            continue;
+        uint64_t tokens = 0;
+        size_t i = first + 2;
+        while (true)
+        {
+            i = line.find_first_not_of(" \t\r", i);
+            if (i == std::string_view::npos)
+                break;
+            ++tokens;
+            i = line.find_first_of(" \t\r", i);
+        }
+        if (keyword == 'f' && tokens >= 3)
+        {
+            scan.faceSizes.push_back(uint32_t(std::min<uint64_t>(tokens, std::numeric_limits<uint32_t>::max())));
+            scan.faceLines.push_back(lineNumber);
+        }
+        else if (keyword == 'p')
+            scan.points += tokens;
+        else if (keyword == 'l' && tokens >= 2)
+            scan.segments += tokens - 1;
+    }
+    return scan;
+}
+
+[[noreturn]] void throwMismatch(const std::string& path)
+{
+    throwInput(path, "tinyobjloader's faces do not match the file's 'f' lines (a loader bug; please report it)");
+}
+
+} // namespace
+
+bool triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out)
+{
+    std::vector<uint32_t> ring(count);
+    std::iota(ring.begin(), ring.end(), 0u);
+    auto fan = [&]
+    {
+        for (size_t k = 1; k + 1 < ring.size(); ++k)
+            out.push_back({ring[0], ring[k], ring[k + 1]});
+    };
+    if (count <= 3)
+    {
+        fan();
+        return true;
+    }
+
+    // Newell's normal: the polygon's area vector, well defined for non-planar and concave polygons alike.
+    double normal[3] = {0, 0, 0};
+    for (uint32_t i = 0; i < count; ++i)
+    {
+        const Vec3f& a = points[i];
+        const Vec3f& b = points[(i + 1) % count];
+        normal[0] += (double(a[1]) - b[1]) * (double(a[2]) + b[2]);
+        normal[1] += (double(a[2]) - b[2]) * (double(a[0]) + b[0]);
+        normal[2] += (double(a[0]) - b[0]) * (double(a[1]) + b[1]);
+    }
+    int axis = 0;
+    for (int k = 1; k < 3; ++k)
+        if (std::fabs(normal[k]) > std::fabs(normal[axis]))
+            axis = k;
+    if (!std::isfinite(normal[0]) || !std::isfinite(normal[1]) || !std::isfinite(normal[2]) || normal[axis] == 0.0)
+    {
+        // No area (collinear corners) or non-finite coordinates: every split is as good, and core::sanitize drops
+        // and counts the resulting triangles.
+        fan();
+        return true;
+    }
+
+    // Project along the dominant axis; with (u, v) = (axis + 1, axis + 2) the Newell component along `axis` is twice
+    // the signed 2D area, so its sign says which way the polygon turns.
+    const int u = (axis + 1) % 3;
+    const int v = (axis + 2) % 3;
+    const double turn = normal[axis] > 0 ? 1.0 : -1.0;
+    auto orient = [&](uint32_t a, uint32_t b, uint32_t c)
+    {
+        const double abx = double(points[b][u]) - points[a][u];
+        const double aby = double(points[b][v]) - points[a][v];
+        const double acx = double(points[c][u]) - points[a][u];
+        const double acy = double(points[c][v]) - points[a][v];
+        return turn * (abx * acy - aby * acx);
+    };
+    auto samePoint = [&](uint32_t a, uint32_t b)
+    { return points[a][u] == points[b][u] && points[a][v] == points[b][v]; };
+    auto isEar = [&](size_t at)
+    {
+        const size_t m = ring.size();
+        const uint32_t p = ring[(at + m - 1) % m];
+        const uint32_t c = ring[at];
+        const uint32_t n = ring[(at + 1) % m];
+        if (orient(p, c, n) <= 0)
+            return false; // reflex or straight corner
+        for (uint32_t q : ring)
+        {
+            if (q == p || q == c || q == n || samePoint(q, p) || samePoint(q, c) || samePoint(q, n))
+                continue;
+            if (orient(p, c, q) >= 0 && orient(c, n, q) >= 0 && orient(n, p, q) >= 0)
+                return false; // another corner inside or on the candidate triangle
+        }
+        return true;
+    };
+
+    // Clip at `at`, which then holds the next corner: a convex polygon comes out as the fan (0, i, i + 1).
+    size_t at = 1;
+    size_t misses = 0;
+    while (ring.size() > 3)
+    {
+        const size_t m = ring.size();
+        if (isEar(at))
+        {
+            out.push_back({ring[(at + m - 1) % m], ring[at], ring[(at + 1) % m]});
+            ring.erase(ring.begin() + ptrdiff_t(at));
+            if (at == ring.size())
+                at = 0;
+            misses = 0;
+        }
+        else
+        {
+            at = (at + 1) % m;
+            if (++misses >= m)
+            {
+                fan(); // no ear left: self-intersecting or folded
+                return false;
+            }
+        }
+    }
+    fan();
+    return true;
+}
+
+Mesh loadObj(const std::string& path, std::string text)
+{
+    Warnings warnings(path);
+    normalizeEncoding(text);
+    const ObjScan scan = scanElements(text);
+
+    tinyobj::attrib_t attrib;
+    std::vector<tinyobj::shape_t> shapes;
+    std::vector<tinyobj::material_t> materials;
+    std::string warn;
+    std::string err;
+    MemoryStreamBuf buffer(text);
+    std::istream in(&buffer);
+    FolderMaterialReader materialReader(std::filesystem::path(path).parent_path());
+    const bool ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &in, &materialReader,
+                                     /*triangulate=*/false, /*default_vcols_fallback=*/false);
+    warnings.addLines(warn);
+    if (!ok)
+        throwInput(path, err.empty() ? std::string("tinyobjloader failed without a message") : err);
+    warnings.addLines(err); // material library errors, with the geometry loaded
+
+    const size_t vertexCount = attrib.vertices.size() / 3;
+    if (vertexCount > std::numeric_limits<uint32_t>::max())
+        throwInput(path, "more than 4294967295 vertices");
+    Mesh mesh;
+    mesh.positions.resize(vertexCount);
+    for (size_t i = 0; i < vertexCount; ++i)
+        mesh.positions[i] = {float(attrib.vertices[3 * i]), float(attrib.vertices[3 * i + 1]),
+                             float(attrib.vertices[3 * i + 2])};
+    for (const auto& [index, mask] : scan.nonFinite)
+        if (index < vertexCount)
+            for (int c = 0; c < 3; ++c)
+                if (mask & (1u << c))
+                    mesh.positions[index][c] = std::numeric_limits<float>::quiet_NaN();
+
+    size_t face = 0;
+    uint64_t tangled = 0;
+    std::vector<Vec3f> corners;
+    std::vector<std::array<uint32_t, 3>> local;
+    for (const tinyobj::shape_t& shape : shapes)
+    {
+        const std::vector<tinyobj::index_t>& indices = shape.mesh.indices;
+        size_t offset = 0;
+        for (const unsigned char storedSize : shape.mesh.num_face_vertices)
+        {
+            if (face >= scan.faceSizes.size() || uint8_t(scan.faceSizes[face]) != storedSize)
+                throwMismatch(path);
+            const uint32_t size = scan.faceSizes[face];
+            if (size > indices.size() - offset)
+                throwMismatch(path);
+            const tinyobj::index_t* corner = indices.data() + offset;
+            for (uint32_t k = 0; k < size; ++k)
+            {
+                // tinyobjloader has already resolved relative (negative) references against the vertices above the
+                // face, so a negative result points before the first vertex and one past the end can only come
+                // from a positive reference.
+                const int index = corner[k].vertex_index;
+                if (index < 0)
+                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) +
+                                         ": a relative vertex reference points before the first vertex");
+                if (size_t(index) >= vertexCount)
+                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) + ": face refers to vertex " +
+                                         std::to_string(int64_t(index) + 1) + ", but the file defines only " +
+                                         std::to_string(vertexCount) + " vertices");
+            }
+            if (size == 3)
+                mesh.triangles.push_back({uint32_t(corner[0].vertex_index), uint32_t(corner[1].vertex_index),
+                                          uint32_t(corner[2].vertex_index)});
+            else
+            {
+                corners.resize(size);
+                for (uint32_t k = 0; k < size; ++k)
+                    corners[k] = mesh.positions[size_t(corner[k].vertex_index)];
+                local.clear();
+                if (!triangulatePolygon(corners.data(), size, local))
+                    ++tangled;
+                for (const auto& t : local)
+                    mesh.triangles.push_back({uint32_t(corner[t[0]].vertex_index), uint32_t(corner[t[1]].vertex_index),
+                                              uint32_t(corner[t[2]].vertex_index)});
+            }
+            offset += size;
+            ++face;
+        }
+        if (offset != indices.size())
+            throwMismatch(path);
+    }
+    if (face != scan.faceSizes.size())
+        throwMismatch(path);
+
+    if (tangled != 0)
+        warnings.add(std::to_string(tangled) + (tangled == 1 ? " polygon is" : " polygons are") +
+                     " self-intersecting or folded; fanned, so the triangles may overlap");
+    noteSkipped(mesh, warnings, scan.points, scan.segments);
+    return mesh;
+}
+
+} // namespace vox::io::detail

@@ -1,0 +1,138 @@
+"""Driver of scripts/bench.sh: runs voxelize and its peers, prints one Markdown table.
+
+Every figure is the median of --reps runs; peak RSS is the child's ru_maxrss. Ratios are peer time over
+our time for the voxelization stage (GPU timestamps where the device has them), so > 1 means we are faster.
+"""
+import argparse
+import json
+import math
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+
+
+def run(cmd):
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()[:300]}")
+    return p.stdout
+
+
+def run_rss(cmd):
+    """Peak RSS of exactly this command, via a fresh python child that waits for it."""
+    code = ("import resource,subprocess,sys;"
+            "p=subprocess.run(sys.argv[1:],stdout=subprocess.PIPE,stderr=subprocess.PIPE,text=True);"
+            "sys.stdout.write(p.stdout);sys.stderr.write(p.stderr);"
+            "print('\\nRSS_KIB',resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss);sys.exit(p.returncode)")
+    p = subprocess.run([sys.executable, "-c", code] + cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()[:300]}")
+    out, _, rss = p.stdout.rpartition("RSS_KIB")
+    return out, int(rss.strip()) / 1024.0
+
+
+def write_obj(path, verts, tris):
+    with open(path, "w") as f:
+        f.write("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in verts))
+        f.write("".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in tris))
+
+
+def gen_sphere(path, target_tris):
+    rings = int(math.sqrt(target_tris / 4))
+    seg = 2 * rings
+    verts = [(math.sin(math.pi * i / rings) * math.cos(2 * math.pi * j / seg),
+              math.sin(math.pi * i / rings) * math.sin(2 * math.pi * j / seg),
+              math.cos(math.pi * i / rings)) for i in range(rings + 1) for j in range(seg)]
+    tris = []
+    for i in range(rings):
+        for j in range(seg):
+            a, b = i * seg + j, i * seg + (j + 1) % seg
+            tris += [(a, a + seg, b), (b, a + seg, b + seg)]
+    write_obj(path, verts, tris)
+    return len(tris)
+
+
+def gen_huge(path):
+    # Four triangles spanning the whole box diagonally, plus a tiny one to pin the bounds.
+    verts = [(0, 0, 0), (1, 0.1, 1), (0.1, 1, 0.9), (1, 1, 0), (0, 1, 1), (1, 0, 0.2)]
+    tris = [(0, 1, 2), (0, 3, 4), (1, 3, 5), (2, 4, 5)]
+    write_obj(path, verts, tris)
+    return len(tris)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", required=True)
+    ap.add_argument("--peer", required=True)
+    ap.add_argument("--res", default="256 512 1024")
+    ap.add_argument("--modes", default="auto")
+    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("meshes", nargs="*")
+    a = ap.parse_args()
+
+    tmp = tempfile.mkdtemp(prefix="voxbench.")
+    meshes = a.meshes
+    if not meshes:
+        bunny = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "testdata", "stanford-bunny.obj")
+        if os.path.exists(bunny):
+            meshes.append(os.path.normpath(bunny))
+        sphere = os.path.join(tmp, "sphere-1m.obj")
+        gen_sphere(sphere, 1_000_000)
+        meshes.append(sphere)
+        huge = os.path.join(tmp, "huge-triangles.obj")
+        gen_huge(huge)
+        meshes.append(huge)
+        engine = "/usr/share/assimp/models/glTF2/2CylinderEngine-glTF-Binary/2CylinderEngine.glb"
+        if os.path.exists(engine):
+            meshes.append(engine)
+
+    dev = subprocess.run([a.bin, "--list-devices"], stdout=subprocess.PIPE, text=True).stdout.splitlines()
+    print(f"device: {dev[0] if dev else 'none'}; cores: {os.cpu_count()}; reps: {a.reps} (median)\n")
+    cols = ["mesh", "tris", "N", "mode", "occupied", "startup", "load", "upload", "voxelize", "readback", "write",
+            "total", "Mvox/s", "Mtri/s", "RSS MiB", "reference", "ref/ours", "vdb udf", "udf/ours"]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    out = os.path.join(tmp, "out.vdb")
+    for mesh in meshes:
+        for n in a.res.split():
+            ref_ms = udf_ms = None
+            if not a.no_peers:
+                ref = []
+                for _ in range(a.reps):
+                    s = run([a.bin, mesh, "-r", n, "--reference", "-q", "-o", out, "--stats", "json"])
+                    ref.append(json.loads(s)["ms"]["voxelize"])
+                ref_ms = statistics.median(ref)
+                udf = []
+                for _ in range(a.reps):
+                    s = run([a.peer, mesh, "-r", n])
+                    udf.append(json.loads(s)["ms"])
+                udf_ms = statistics.median(udf)
+            for mode in a.modes.split():
+                rows = []
+                for _ in range(a.reps):
+                    s, rss = run_rss([a.bin, mesh, "-r", n, "--conservative", mode, "-q", "-o", out, "--stats", "json"])
+                    j = json.loads(s)
+                    j["rss"] = rss
+                    rows.append(j)
+                med = lambda k: statistics.median(r["ms"].get(k, 0.0) for r in rows)
+                j = rows[0]
+                vox = med("gpu") or med("voxelize")
+                occ, tris = j["occupied"], j["triangles_read"]
+                cells = [os.path.basename(mesh), str(tris), n, j["mode"], str(occ),
+                         f"{med('startup'):.0f}", f"{med('load'):.0f}", f"{med('upload'):.1f}", f"{vox:.1f}",
+                         f"{med('readback'):.1f}", f"{med('write'):.0f}", f"{med('total'):.0f}",
+                         f"{occ / vox / 1e3:.1f}", f"{tris / vox / 1e3:.2f}",
+                         f"{statistics.median(r['rss'] for r in rows):.0f}",
+                         f"{ref_ms:.1f}" if ref_ms else "", f"{ref_ms / vox:.2f}" if ref_ms else "",
+                         f"{udf_ms:.0f}" if udf_ms else "", f"{udf_ms / vox:.1f}" if udf_ms else ""]
+                print("| " + " | ".join(cells) + " |", flush=True)
+    print("\nms per stage; voxelize = GPU timestamps of the tile passes (host wall time for --reference);"
+          " total = whole process as measured inside it (start-up included).")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Speed and memory benchmark: mesh x resolution x mode -> ms per stage, occupied voxels, voxels/s,
+# triangles/s, peak RSS, side by side with the peers timed in the same run (--reference, and OpenVDB's
+# meshToUnsignedDistanceField with a 1-voxel band on the same grid). Prints a Markdown table.
+#   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers] [MESH...]
+# Default meshes: the Stanford bunny from ../shared/testdata when present, a generated 1M-triangle mesh,
+# a generated mesh of a few huge triangles spanning the grid, and a glTF scene from assimp-testmodels.
+set -euo pipefail
+build=build
+args=()
+while [ $# -gt 0 ]; do
+    case "$1" in
+    --build) build=$2; shift 2 ;;
+    *) args+=("$1"); shift ;;
+    esac
+done
+cmake --build "$build" --target voxelize vdb_udf >/dev/null
+exec python3 "$(dirname "$0")/bench.py" --bin "$build/cli/voxelize" --peer "$build/scripts/peers/vdb_udf" "${args[@]+"${args[@]}"}"
