@@ -233,3 +233,73 @@ TEST(VoxelSetTest, CanonicalOrderAndHash)
     EXPECT_EQ(order, (std::vector<Vec3i>{{1, 2, 3}, {9, 1, 1}, {31, 0, 8}}));
     EXPECT_NE(voxelHash(a), voxelHash(VoxelSet::fromVoxels(g, {{1, 2, 3}})));
 }
+
+namespace
+{
+// Empty voxels reachable from the grid's boundary through 6-connected steps.
+std::vector<char> outside6(const VoxelSet& s)
+{
+    const Vec3i d = s.grid().dims;
+    std::vector<char> seen(size_t(d[0]) * d[1] * d[2], 0);
+    auto idx = [&](int x, int y, int z) { return (size_t(z) * d[1] + y) * d[0] + x; };
+    std::vector<Vec3i> stack;
+    for (int z = 0; z < d[2]; ++z)
+        for (int y = 0; y < d[1]; ++y)
+            for (int x = 0; x < d[0]; ++x)
+                if ((x == 0 || y == 0 || z == 0 || x == d[0] - 1 || y == d[1] - 1 || z == d[2] - 1) &&
+                    !s.contains(x, y, z))
+                {
+                    seen[idx(x, y, z)] = 1;
+                    stack.push_back({x, y, z});
+                }
+    const int step[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    while (!stack.empty())
+    {
+        const Vec3i v = stack.back();
+        stack.pop_back();
+        for (const auto& st : step)
+        {
+            const int x = v[0] + st[0], y = v[1] + st[1], z = v[2] + st[2];
+            if (x < 0 || y < 0 || z < 0 || x >= d[0] || y >= d[1] || z >= d[2] || seen[idx(x, y, z)] ||
+                s.contains(x, y, z))
+                continue;
+            seen[idx(x, y, z)] = 1;
+            stack.push_back({x, y, z});
+        }
+    }
+    return seen;
+}
+} // namespace
+
+TEST(Reference, ThinSurfaceIsSixSeparating)
+{
+    // Closed meshes: no 6-connected path of empty voxels leads from outside to a voxel inside, and the thin
+    // surface has no voxel the conservative one lacks.
+    struct Case
+    {
+        Mesh mesh;
+        Vec3d inside;
+        int n;
+    };
+    std::vector<Case> cases;
+    cases.push_back({test::sphereMesh({0.2f, -0.1f, 0.3f}, 2.0f, 40), {0.2, -0.1, 0.3}, 48});
+    cases.push_back({test::torusMesh({0, 0, 0}, 3.0f, 1.2f, 64), {3.0, 0.0, 0.0}, 64});
+    cases.push_back({test::boxMesh({0.13f, 0.21f, 0.37f}, {2.9f, 1.7f, 2.2f}), {1.5, 1.0, 1.2}, 33});
+    for (auto& c : cases)
+    {
+        GridRequest req;
+        req.resolution = c.n;
+        req.pad = 1;
+        sanitize(c.mesh);
+        const GridSpec g = placeGrid(bounds(c.mesh), req);
+        const VoxelSet thin = reference(c.mesh, g, Surface::Thin);
+        const VoxelSet full = reference(c.mesh, g, Surface::Conservative);
+        EXPECT_EQ(diff(thin, full).onlyA, 0u);
+        EXPECT_LE(thin.count(), full.count()); // equal for the axis-aligned box
+        const auto seen = outside6(thin);
+        const int x = int(g.toVoxel(c.inside[0], 0)), y = int(g.toVoxel(c.inside[1], 1)),
+                  z = int(g.toVoxel(c.inside[2], 2));
+        ASSERT_FALSE(thin.contains(x, y, z));
+        EXPECT_FALSE(seen[(size_t(z) * g.dims[1] + y) * g.dims[0] + x]) << "6-connected leak into the inside";
+    }
+}

@@ -1,0 +1,83 @@
+// The command line in-process (cli::run): the three formats of one run hold the same voxels, and stdout
+// carries only the --stats JSON.
+#include "cli/cli.h"
+#include "core/voxel_set.h"
+#include "io/voxel_io.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace
+{
+int runCli(std::vector<std::string> args)
+{
+    args.insert(args.begin(), "voxelize");
+    std::vector<char*> argv;
+    for (auto& a : args)
+        argv.push_back(a.data());
+    return vox::cli::run(int(argv.size()), argv.data());
+}
+
+std::string writeTorusObj(const std::filesystem::path& dir)
+{
+    const vox::Mesh m = vox::test::torusMesh({0.5f, -1.0f, 2.0f}, 2.0f, 0.7f, 36);
+    std::ostringstream obj;
+    for (const auto& p : m.positions)
+        obj << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+    for (const auto& t : m.triangles)
+        obj << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+    return vox::test::writeFile(dir / "torus.obj", obj.str()).string();
+}
+} // namespace
+
+TEST(CliRun, AllFormatsHoldTheSameVoxels)
+{
+    const auto dir = vox::test::scratchDir();
+    const std::string mesh = writeTorusObj(dir);
+    for (const char* ext : {"vdb", "nhdr", "ply"})
+        ASSERT_EQ(runCli({mesh, "-r", "40", "-q", "-o", (dir / (std::string("t.") + ext)).string()}), 0) << ext;
+    const auto vdb = vox::io::readVoxels((dir / "t.vdb").string());
+    const auto raw = vox::io::readVoxels((dir / "t.raw").string());
+    const auto ply = vox::io::readVoxels((dir / "t.ply").string());
+    EXPECT_GT(vdb.set.count(), 1000u);
+    EXPECT_EQ(vdb.set.grid(), raw.set.grid());
+    EXPECT_EQ(vdb.set.grid(), ply.set.grid());
+    EXPECT_EQ(vox::voxelHash(vdb.set), vox::voxelHash(raw.set));
+    EXPECT_EQ(vox::voxelHash(vdb.set), vox::voxelHash(ply.set));
+    EXPECT_EQ(*vdb.meta.find("voxelize:mode"), *ply.meta.find("voxelize:mode"));
+}
+
+TEST(CliRun, ReferenceAndEdgeAgreeAndCompareSaysSo)
+{
+    const auto dir = vox::test::scratchDir();
+    const std::string mesh = writeTorusObj(dir);
+    ASSERT_EQ(runCli({mesh, "-r", "50", "-q", "--reference", "-o", (dir / "ref.vdb").string()}), 0);
+    ASSERT_EQ(runCli({mesh, "-r", "50", "-q", "--conservative", "edge", "-o", (dir / "edge.vdb").string()}), 0);
+    ASSERT_EQ(runCli({mesh, "-r", "50", "-q", "--conservative", "none", "-o", (dir / "none.vdb").string()}), 0);
+    testing::internal::CaptureStdout();
+    EXPECT_EQ(runCli({"compare", (dir / "ref.vdb").string(), (dir / "edge.vdb").string()}), 0);
+    EXPECT_EQ(runCli({"compare", (dir / "ref.vdb").string(), (dir / "none.vdb").string()}), 7);
+    const std::string out = testing::internal::GetCapturedStdout();
+    EXPECT_NE(out.find("only_a: 0"), std::string::npos);
+}
+
+TEST(CliRun, StatsJsonIsTheOnlyStdout)
+{
+    const auto dir = vox::test::scratchDir();
+    const std::string mesh = writeTorusObj(dir);
+    testing::internal::CaptureStdout();
+    ASSERT_EQ(runCli({mesh, "-r", "16", "-o", (dir / "s.vdb").string(), "--stats", "json"}), 0);
+    const std::string out = testing::internal::GetCapturedStdout();
+    ASSERT_FALSE(out.empty());
+    EXPECT_EQ(out.front(), '{');
+    for (const char* key : {"\"triangles_read\"", "\"dims\"", "\"voxel_size\"", "\"origin\"", "\"occupied\"",
+                            "\"mode\"", "\"samples\"", "\"load\"", "\"upload\"", "\"voxelize\"", "\"readback\"",
+                            "\"write\""})
+        EXPECT_NE(out.find(key), std::string::npos) << key;
+}
