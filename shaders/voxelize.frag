@@ -47,29 +47,38 @@ void setVoxel(ivec3 p)
     atomicOr(bits[brick * 16u + (bit >> 5)], 1u << (bit & 31u));
 }
 
-bool overlaps(uint t, ivec3 p)
+// The exact test of vox::overlaps() (core/triangle_setup.h), split in two: the edge test of the dominant
+// projection depends on the pixel alone and runs once per fragment (it also culls the dilation's extra
+// pixels); the rest runs per depth candidate. Each float expression is the CPU's, in the CPU's order.
+bool edgesPass(uint t, int pr, float a, float b)
+{
+    for (int i = 0; i < 3; ++i)
+    {
+        const vec4 e = tris[t].edge[pr * 3 + i];
+        precise float f = e.x * a + e.y * b + e.z;
+        if (f < 0.0)
+            return false;
+    }
+    return true;
+}
+
+bool overlapsInColumn(uint t, ivec3 p, int w, vec3 q)
 {
     const ivec4 lo = tris[t].lo;
-    const ivec4 hi = tris[t].hi;
-    if (any(lessThan(p, lo.xyz)) || any(greaterThan(p, hi.xyz)))
+    if (p[w] < lo[w] || p[w] > tris[t].hi[w])
         return false;
-    const vec3 q = vec3(p - lo.xyz);
     const vec4 n = tris[t].normal;
     precise float np = n.x * q.x + n.y * q.y + n.z * q.z;
     precise float a = np + n.w;
     precise float b = np + tris[t].plane.x;
     if (!((a <= 0.0 && b >= 0.0) || (a >= 0.0 && b <= 0.0)))
         return false;
+    // Projections (xy, yz, zx) = 0, 1, 2; the dominant one, along w, is (w + 1) % 3 and already passed.
     const float qa[3] = float[](q.x, q.y, q.z);
     const float qb[3] = float[](q.y, q.z, q.x);
     for (int pr = 0; pr < 3; ++pr)
-        for (int i = 0; i < 3; ++i)
-        {
-            const vec4 e = tris[t].edge[pr * 3 + i];
-            precise float f = e.x * qa[pr] + e.y * qb[pr] + e.z;
-            if (f < 0.0)
-                return false;
-        }
+        if (pr != (w + 1) % 3 && !edgesPass(t, pr, qa[pr], qb[pr]))
+            return false;
     return true;
 }
 
@@ -115,6 +124,9 @@ void main()
         return;
     }
 
+    // Dominant projection (u, v) = axes (w+1, w+2) is projection number (w+1) % 3 with (a, b) = (u, v).
+    if (!edgesPass(t, (w + 1) % 3, pu, pv))
+        return;
     const float dLo = d0 + min(0.0, du) + min(0.0, dv) - kSlack;
     const float dHi = d0 + max(0.0, du) + max(0.0, dv) + kSlack;
     const int k0 = max(lo[w], lo[w] + int(floor(max(dLo, -1.0))));
@@ -122,7 +134,7 @@ void main()
     for (int k = k0; k <= k1; ++k)
     {
         p[w] = k;
-        if (overlaps(t, p))
+        if (overlapsInColumn(t, p, w, vec3(p - lo.xyz)))
             setVoxel(p);
     }
 }

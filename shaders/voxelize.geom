@@ -13,6 +13,7 @@ layout(location = 0) flat out uint oTri;
 // Half a pixel, plus margin for the rasterizer's vertex snapping (8 sub-pixel bits on lavapipe and NVIDIA):
 // extra pixels cost a few culled fragments, missing ones would cost voxels.
 const float kHalf = 0.5 + 1.0 / 64.0;
+const float kSpike = 3.0;
 
 vec2 toClip(vec2 p)
 {
@@ -76,6 +77,27 @@ void main()
     {
         const vec2 d = p[(i + 1) % 3] - p[i];
         nrm[i] = vec2(d.y, -d.x); // outward for a counter-clockwise triangle
+    }
+    // Fat triangles: GPU Gems 2's dilation, three vertices where the offset edges meet (each edge moved out by
+    // the square's support h(|n.x| + |n.y|)); it contains the Minkowski sum. Where a sharp corner would
+    // throw a long spike (more than kSpike pixels), emit the exact Minkowski polygon instead (up to 7
+    // vertices): more geometry, far fewer wasted fragments.
+    bool fat = cr != 0.0;
+    for (int i = 0; i < 3 && fat; ++i)
+    {
+        const vec2 n1 = nrm[(i + 2) % 3];
+        const vec2 n2 = nrm[i];
+        const float s1 = kHalf * (abs(n1.x) + abs(n1.y));
+        const float s2 = kHalf * (abs(n2.x) + abs(n2.y));
+        const float det = n1.x * n2.y - n2.x * n1.y;
+        const vec2 delta = vec2(s1 * n2.y - s2 * n1.y, n1.x * s2 - n2.x * s1) / det;
+        poly[i] = p[i] + delta;
+        fat = det > 0.0 && dot(delta, delta) <= kSpike * kSpike;
+    }
+    if (fat)
+    {
+        emitPolygon(poly, 3, tri);
+        return;
     }
     int count = 0;
     bool ok = cr != 0.0;
