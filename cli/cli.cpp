@@ -20,6 +20,8 @@
 #include <iostream>
 #include <map>
 
+#include <unistd.h>
+
 namespace vox::cli
 {
 
@@ -194,7 +196,7 @@ struct RunStats
     std::map<std::string, double> ms;
 };
 
-int runVoxelize(const Settings& s, bool statsJson)
+int runVoxelize(const Settings& s, bool statsJson, bool progress)
 {
     const auto tTotal = Clock::now();
     const Format format = s.format ? *s.format : [&] {
@@ -258,6 +260,12 @@ int runVoxelize(const Settings& s, bool statsJson)
         go.mode = s.mode;
         go.device = s.device;
         go.validation = s.validation;
+        // Long runs show tiles done on a terminal; pipes and logs stay quiet.
+        if (progress)
+            go.progress = [](uint32_t done, uint32_t total) {
+                if (total > 1)
+                    std::fprintf(stderr, "\rvoxelize: tile %u/%u%s", done, total, done == total ? "\n" : "");
+            };
         gpu::GpuResult r = gpu::voxelize(setup.tris, grid, go);
         if (r.validationErrors)
             throw RuntimeError(std::to_string(r.validationErrors) + " Vulkan validation error(s)");
@@ -453,7 +461,7 @@ int run(int argc, char** argv)
                                  {boundsValues[3], boundsValues[4], boundsValues[5]}};
         if (s.reference && s.mode == Mode::Hw)
             throw UsageError("--reference and --conservative hw are mutually exclusive");
-        return runVoxelize(s, !statsName.empty());
+        return runVoxelize(s, !statsName.empty(), !quiet && isatty(STDERR_FILENO));
     }
     catch (const Error& e)
     {

@@ -360,6 +360,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     // ---- tile passes
     result.set = VoxelSet(grid);
     auto& bricks = result.set.mutableBricks();
+    const auto toDraw = uint32_t(std::count_if(draws.begin(), draws.end(), [](const auto& d) { return !d.empty(); }));
     for (size_t i = 0; i < tiles.size(); ++i)
     {
         if (draws[i].empty())
@@ -422,6 +423,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         readback.invalidate();
         appendBricks(static_cast<const uint64_t*>(readback.mapped()), tile, bricks);
         result.timings.readbackMs += msSince(tRead);
+        if (options.progress)
+            options.progress(result.tilesDrawn, toDraw);
     }
     const auto tRead = Clock::now();
     result.set.canonicalize();

@@ -7,6 +7,7 @@
 #include "core/voxel_set.h"
 #include "gpu/context.h"
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,8 @@ struct GpuOptions
     bool validation = false;
     // Upper bound on a tile's voxels per axis (0 = as large as the device allows). Tests use small tiles.
     int maxTileDim = 0;
+    // Called after each drawn tile with (tiles done, tiles to draw); empty = silent.
+    std::function<void(uint32_t, uint32_t)> progress;
 };
 
 struct GpuTimings
