@@ -21,6 +21,9 @@
 #include <map>
 
 #include <unistd.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 namespace vox::cli
 {
@@ -302,8 +305,17 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     if (!st.device.empty())
         meta.set("voxelize:device", st.device);
 
+    const uint64_t occupied = set.count();
+    const size_t brickCount = set.bricks().size();
+    // Nothing else is needed from here on: the mesh and records go, and the writer consumes the set.
+    mesh = Mesh();
+    setup = SetupResult();
+#ifdef __GLIBC__
+    // Hand the heap that the voxelization freed (driver, tiles, records) back before OpenVDB's tree grows.
+    malloc_trim(0);
+#endif
     t0 = Clock::now();
-    io::writeVoxels(s.output, format, set, meta, s.maxRawBytes);
+    io::writeVoxels(s.output, format, std::move(set), meta, s.maxRawBytes);
     st.ms["write"] = msSince(t0);
     st.ms["total"] = msSince(tTotal);
 
@@ -321,7 +333,8 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
         j["dims"] = {grid.dims[0], grid.dims[1], grid.dims[2]};
         j["voxel_size"] = grid.voxelSize;
         j["origin"] = {grid.origin[0], grid.origin[1], grid.origin[2]};
-        j["occupied"] = set.count();
+        j["occupied"] = occupied;
+        j["bricks"] = brickCount; // 8^3 bricks holding a voxel = OpenVDB leaf nodes
         j["mode"] = st.mode;
         j["surface"] = toString(s.surface);
         j["samples"] = st.samples;

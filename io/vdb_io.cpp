@@ -6,9 +6,11 @@
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 
+
 #include <array>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <ios>
 #include <memory>
 #include <mutex>
@@ -43,18 +45,16 @@ void initOpenVdb()
 }
 
 // The seekable Archive::write is protected: io::File only writes to a path it opens itself, and io::Stream writes
-// without grid offsets. Deriving lets the exact layout io::File produces go into memory, where the UUID can be
-// fixed before the bytes reach the atomic file.
-class MemoryArchive : public openvdb::io::Archive
+// without grid offsets. Deriving lets the exact layout io::File produces go straight into our temporary file
+// (no in-memory copy: at 4096^3 the file alone is ~170 MB), where the UUID is fixed before the rename.
+class StreamArchive : public openvdb::io::Archive
 {
 public:
-    std::string serialize(const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& meta) const
+    void writeTo(std::ostream& os, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& meta) const
     {
-        std::ostringstream os(std::ios_base::out | std::ios_base::binary);
         openvdb::io::Archive::write(os, grids, /*seekable=*/true, meta);
         if (!os)
-            throw std::ios_base::failure("in-memory write failed");
-        return std::move(os).str();
+            throw std::ios_base::failure("write failed");
     }
 };
 
@@ -123,25 +123,31 @@ protected:
     }
 };
 
-uint64_t fnv1a(const std::string& bytes, uint64_t seed)
+// Two 64-bit FNV-1a style hashes (different primes) of every byte but the UUID's, streamed.
+struct ContentHash
 {
-    uint64_t h = seed;
-    for (size_t i = 0; i < bytes.size(); ++i)
+    uint64_t a = 14695981039346656037ull;
+    uint64_t b = 0x9e3779b97f4a7c15ull;
+    void add(const char* data, size_t n, uint64_t offset)
     {
-        if (i >= kUuidOffset && i < kUuidOffset + kUuidLength)
-            continue;
-        h ^= uint8_t(bytes[i]);
-        h *= 1099511628211ull;
+        for (size_t i = 0; i < n; ++i)
+        {
+            const uint64_t pos = offset + i;
+            if (pos >= kUuidOffset && pos < kUuidOffset + kUuidLength)
+                continue;
+            const auto c = uint8_t(data[i]);
+            a = (a ^ c) * 1099511628211ull;
+            b = (b ^ c) * 0x100000001b5ull;
+        }
     }
-    return h;
-}
+};
 
 // RFC 9562 layout: version 8 (custom) and variant 10, so it still reads as a well-formed UUID.
-std::string contentUuid(const std::string& bytes)
+std::string contentUuid(const ContentHash& h)
 {
     uint8_t u[16];
-    const uint64_t a = fnv1a(bytes, 14695981039346656037ull);
-    const uint64_t b = fnv1a(bytes, a ^ 0x9e3779b97f4a7c15ull);
+    const uint64_t a = h.a;
+    const uint64_t b = h.b;
     for (int i = 0; i < 8; ++i)
     {
         u[i] = uint8_t(a >> (8 * i));
@@ -183,9 +189,10 @@ bool isReservedVdbKey(std::string_view key)
     return false;
 }
 
-openvdb::FloatGrid::Ptr buildGrid(const VoxelSet& set, const Metadata& meta)
+// nextBrick() hands out `count` bricks, in any order.
+template <class NextBrick>
+openvdb::FloatGrid::Ptr buildGrid(const GridSpec& g, size_t count, NextBrick nextBrick, const Metadata& meta)
 {
-    const GridSpec& g = set.grid();
     auto grid = openvdb::FloatGrid::create(0.0f);
     grid->setName(kGridName);
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
@@ -198,8 +205,9 @@ openvdb::FloatGrid::Ptr buildGrid(const VoxelSet& set, const Metadata& meta)
     // One leaf per brick: the value mask is the brick's bit words as they are (same bit order), and only the
     // active values are set; no dense intermediate, no per-voxel tree descent.
     openvdb::FloatTree& tree = grid->tree();
-    for (const Brick& b : set.bricks())
+    for (size_t i = 0; i < count; ++i)
     {
+        const Brick b = nextBrick();
         const openvdb::Coord origin(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim);
         auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f, false);
         FloatLeaf::NodeMaskType mask;
@@ -303,24 +311,23 @@ VoxelSet voxelsOf(const std::string& path, openvdb::FloatGrid& grid, const GridS
 
 } // namespace
 
-void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta)
+template <class NextBrick>
+void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, NextBrick nextBrick, const Metadata& meta)
 {
-    checkMetadataKeys(path, meta, reservedVdbKeys());
-    // OpenVDB could store it, but the file would not read back as the same set (the reader checks grid_dims).
-    checkInsideGrid(path, set);
     initOpenVdb();
 
-    std::string bytes;
+    AtomicFile out(path);
+    std::string tag;
     try
     {
-        const openvdb::FloatGrid::Ptr grid = buildGrid(set, meta);
-        MemoryArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
-        bytes = archive.serialize(openvdb::GridCPtrVec{grid}, openvdb::MetaMap());
-        // Check the header layout this code assumes against what the library says it wrote, so a future OpenVDB
-        // that moves the UUID fails loudly instead of writing a corrupt or non-deterministic file.
-        if (bytes.size() < kUuidOffset + kUuidLength || bytes.compare(kUuidOffset, kUuidLength, archive.getUniqueTag()))
-            throw RuntimeError(path + ": unexpected OpenVDB " OPENVDB_LIBRARY_VERSION_STRING
-                                      " header layout (UUID not at byte 21)");
+        const openvdb::FloatGrid::Ptr grid = buildGrid(spec, count, nextBrick, meta);
+        StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
+        std::ofstream os(out.tempPath(), std::ios::binary | std::ios::trunc);
+        archive.writeTo(os, openvdb::GridCPtrVec{grid}, openvdb::MetaMap());
+        os.close();
+        if (!os)
+            throw IoError(path + ": writing " + out.tempPath() + " failed");
+        tag = archive.getUniqueTag();
     }
     catch (const openvdb::Exception& e)
     {
@@ -328,13 +335,67 @@ void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta
     }
     catch (const std::ios_base::failure& e)
     {
-        throw RuntimeError(path + ": OpenVDB serialization failed: " + e.what());
+        throw IoError(path + ": writing " + out.tempPath() + " failed: " + e.what());
     }
-    bytes.replace(kUuidOffset, kUuidLength, contentUuid(bytes));
 
-    AtomicFile out(path);
-    out.write(bytes);
+    // Replace OpenVDB's random UUID with one derived from the content: same grid, same bytes. Check the header
+    // layout this assumes against what the library says it wrote, so a future OpenVDB that moves the UUID fails
+    // loudly instead of writing a corrupt or non-deterministic file.
+    std::fstream f(out.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
+    ContentHash hash;
+    std::string head;
+    std::vector<char> chunk(1 << 20);
+    uint64_t offset = 0;
+    while (f.read(chunk.data(), std::streamsize(chunk.size())) || f.gcount() > 0)
+    {
+        const auto n = size_t(f.gcount());
+        if (head.size() < kUuidOffset + kUuidLength)
+            head.append(chunk.data(), std::min(n, kUuidOffset + kUuidLength - head.size()));
+        hash.add(chunk.data(), n, offset);
+        offset += n;
+    }
+    if (head.size() < kUuidOffset + kUuidLength || head.compare(kUuidOffset, kUuidLength, tag) != 0)
+        throw RuntimeError(path + ": unexpected OpenVDB " OPENVDB_LIBRARY_VERSION_STRING
+                                  " header layout (UUID not at byte 21)");
+    f.clear();
+    f.seekp(std::streamoff(kUuidOffset));
+    const std::string uuid = contentUuid(hash);
+    f.write(uuid.data(), std::streamsize(uuid.size()));
+    f.close();
+    if (!f)
+        throw IoError(path + ": patching " + out.tempPath() + " failed");
     out.commit();
+}
+
+void checkVdbInput(const std::string& path, const VoxelSet& set, const Metadata& meta)
+{
+    checkMetadataKeys(path, meta, reservedVdbKeys());
+    // OpenVDB could store it, but the file would not read back as the same set (the reader checks grid_dims).
+    checkInsideGrid(path, set);
+}
+
+void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta)
+{
+    checkVdbInput(path, set, meta);
+    size_t i = 0;
+    writeVdbGrid(path, set.grid(), set.bricks().size(), [&] { return set.bricks()[i++]; }, meta);
+}
+
+void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
+{
+    checkVdbInput(path, set, meta);
+    auto& bricks = set.mutableBricks();
+    size_t taken = 0;
+    writeVdbGrid(path, set.grid(), bricks.size(), [&] {
+        // From the back, handing the vector's memory back every 64 Ki bricks.
+        const Brick b = bricks.back();
+        bricks.pop_back();
+        if ((++taken & 0xffff) == 0)
+            bricks.shrink_to_fit();
+        return b;
+    }, meta);
+    bricks.clear();
+    bricks.shrink_to_fit();
 }
 
 VoxelFile readVdb(const std::string& path)

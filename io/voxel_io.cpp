@@ -318,6 +318,14 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
     throw UsageError(path + ": unknown output format");
 }
 
+void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const Metadata& meta, uint64_t maxRawBytes)
+{
+    if (format == Format::Vdb)
+        detail::writeVdb(path, std::move(set), meta);
+    else
+        writeVoxels(path, format, static_cast<const VoxelSet&>(set), meta, maxRawBytes);
+}
+
 VoxelFile readVoxels(const std::string& path)
 {
     // A .raw holds no signature, so its name decides; everything else is recognised by its first bytes, which

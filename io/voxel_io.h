@@ -21,6 +21,10 @@ std::optional<Format> formatFromPath(const std::string& path);
 // voxel outside the grid.
 void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
                  uint64_t maxRawBytes = uint64_t(4) << 30);
+// The same, consuming the set: the .vdb writer releases bricks as it builds OpenVDB's tree, so peak memory is
+// the tree alone (what keeps a 4096^3 bunny under 2 GiB). `set` is left empty.
+void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const Metadata& meta,
+                 uint64_t maxRawBytes = uint64_t(4) << 30);
 
 struct VoxelFile
 {

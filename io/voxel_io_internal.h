@@ -83,6 +83,9 @@ private:
 std::string readWholeFile(const std::string& path);
 
 void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta);
+// The same, releasing the set's bricks as the tree's leaves are built, so the two never both hold the whole
+// surface (the tree takes ~2 KiB a brick, the set 72 bytes).
+void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta);
 VoxelFile readVdb(const std::string& path);
 
 void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta, uint64_t maxRawBytes);
