@@ -8,6 +8,7 @@
 
 
 #include <array>
+#include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -323,10 +324,11 @@ void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, N
         const openvdb::FloatGrid::Ptr grid = buildGrid(spec, count, nextBrick, meta);
         StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
         std::ofstream os(out.tempPath(), std::ios::binary | std::ios::trunc);
+        errno = 0;
         archive.writeTo(os, openvdb::GridCPtrVec{grid}, openvdb::MetaMap());
         os.close();
         if (!os)
-            throw IoError(path + ": writing " + out.tempPath() + " failed");
+            throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
         tag = archive.getUniqueTag();
     }
     catch (const openvdb::Exception& e)
@@ -335,7 +337,8 @@ void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, N
     }
     catch (const std::ios_base::failure& e)
     {
-        throw IoError(path + ": writing " + out.tempPath() + " failed: " + e.what());
+        // The stream's own message says nothing useful ("iostream error"); errno holds why (ENOSPC, EFBIG, ...).
+        throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
     }
 
     // Replace OpenVDB's random UUID with one derived from the content: same grid, same bytes. Check the header
@@ -363,7 +366,7 @@ void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, N
     f.write(uuid.data(), std::streamsize(uuid.size()));
     f.close();
     if (!f)
-        throw IoError(path + ": patching " + out.tempPath() + " failed");
+        throw IoError(path + ": patching " + out.tempPath() + " failed: " + std::strerror(errno));
     out.commit();
 }
 
