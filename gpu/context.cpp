@@ -385,6 +385,9 @@ Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, Memory
         avoid = VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
         break;
     case MemoryIntent::Readback: want = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT; break;
+    case MemoryIntent::Shared:
+        want = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
+        break;
     }
     uint32_t type;
     try

@@ -38,6 +38,7 @@ enum class MemoryIntent
     DeviceLocal, // GPU-only working memory
     Upload,      // host-visible, written by the CPU once
     Readback,    // host-visible and cached, read by the CPU
+    Shared,      // device-local and host-visible (CPU devices such as lavapipe, where all memory is both)
 };
 
 class Context;

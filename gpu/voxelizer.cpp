@@ -3,6 +3,7 @@
 #include "core/tiling.h"
 #include "gpu/pipeline_cache.h"
 
+#include "spirv/compact_comp.h"
 #include "spirv/voxelize_frag.h"
 #include "spirv/voxelize_geom.h"
 #include "spirv/voxelize_vert.h"
@@ -104,6 +105,23 @@ Vec3i chooseTileDims(const GridSpec& grid, const DeviceInfo& info, int maxTileDi
         d[a] = std::max(kBrickDim, (d[a] / 2 + kBrickDim - 1) / kBrickDim * kBrickDim);
     }
     return d;
+}
+// Slots written by compact.comp: brick index within the tile, then its 16 words (= Brick::bits, little-endian).
+void appendCompacted(const uint32_t* slots, uint32_t count, const Tile& tile, std::vector<Brick>& out)
+{
+    const Vec3i bd = tile.brickDims();
+    for (uint32_t s = 0; s < count; ++s)
+    {
+        const uint32_t* slot = slots + size_t(s) * 17;
+        const uint32_t index = slot[0];
+        Brick b;
+        b.coord = {tile.origin[0] / kBrickDim + int32_t(index / uint32_t(bd[1] * bd[2])),
+                   tile.origin[1] / kBrickDim + int32_t(index / uint32_t(bd[2]) % uint32_t(bd[1])),
+                   tile.origin[2] / kBrickDim + int32_t(index % uint32_t(bd[2]))};
+        for (int q = 0; q < 8; ++q)
+            b.bits[q] = uint64_t(slot[1 + 2 * q]) | uint64_t(slot[2 + 2 * q]) << 32;
+        out.push_back(b);
+    }
 }
 } // namespace
 
@@ -281,6 +299,40 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     PipelineCache cache(ctx);
     VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, cache.handle(), 1, &gpi, nullptr, pipeline.out()));
 
+    // Brick compaction (shaders/compact.comp).
+    ShaderModule cs(dev);
+    createModule(dev, k_compact_comp, sizeof(k_compact_comp), cs);
+    VkDescriptorSetLayoutBinding cbind[2]{};
+    for (uint32_t b = 0; b < 2; ++b)
+    {
+        cbind[b].binding = b;
+        cbind[b].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        cbind[b].descriptorCount = 1;
+        cbind[b].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
+    }
+    SetLayout compactSetLayout(dev);
+    VkDescriptorSetLayoutCreateInfo csli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+    csli.bindingCount = 2;
+    csli.pBindings = cbind;
+    VOX_VK_CHECK(vkCreateDescriptorSetLayout(dev, &csli, nullptr, compactSetLayout.out()));
+    const VkPushConstantRange cpcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, 8};
+    VkDescriptorSetLayout csl = compactSetLayout.get();
+    PipelineLayout compactLayout(dev);
+    VkPipelineLayoutCreateInfo cpli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
+    cpli.setLayoutCount = 1;
+    cpli.pSetLayouts = &csl;
+    cpli.pushConstantRangeCount = 1;
+    cpli.pPushConstantRanges = &cpcr;
+    VOX_VK_CHECK(vkCreatePipelineLayout(dev, &cpli, nullptr, compactLayout.out()));
+    VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+    cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+    cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+    cpi.stage.module = cs.get();
+    cpi.stage.pName = "main";
+    cpi.layout = compactLayout.get();
+    Pipeline compactPipeline(dev);
+    VOX_VK_CHECK(vkCreateComputePipelines(dev, cache.handle(), 1, &cpi, nullptr, compactPipeline.out()));
+
     Framebuffer framebuffer(dev);
     VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
     fbi.renderPass = renderPass.get();
@@ -323,16 +375,33 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             vkCmdCopyBuffer(cmd, staging.handle(), lists.handle(), 1, &b);
         });
     }
+    const bool cpuDevice = info.type == "cpu";
+    const bool compacting = options.compaction == GpuOptions::Compaction::On ||
+                            (options.compaction == GpuOptions::Compaction::Auto && !cpuDevice);
+    // On a CPU device the host reads the tile's bits where the driver wrote them: no copy at all.
+    const bool scanInPlace = cpuDevice && !compacting;
     Buffer bits(ctx, tileBytes,
                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
-                MemoryIntent::DeviceLocal);
-    Buffer readback(ctx, tileBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+                scanInPlace ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+    // Compacted bricks: a counter, then 17 words a brick. Capacity for every brick of a tile where the storage
+    // range allows; a tile with more bricks than fit (a solid fill) is read back whole instead.
+    constexpr VkDeviceSize kSlotBytes = 17 * 4;
+    const uint64_t tileBricks = uint64_t(tileDims[0] / kBrickDim) * (tileDims[1] / kBrickDim) * (tileDims[2] / kBrickDim);
+    uint64_t capacity = std::min<uint64_t>(tileBricks, (info.maxStorageBufferRange - 4) / kSlotBytes);
+    if (options.maxCompactBricks > 0)
+        capacity = std::min(capacity, options.maxCompactBricks);
+    const VkDeviceSize compactBytes = 4 + capacity * kSlotBytes;
+    Buffer compact(ctx, compactBytes,
+                   VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
+                   MemoryIntent::DeviceLocal);
+    Buffer readback(ctx, scanInPlace ? 4 : std::max(tileBytes, compactBytes), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+                    MemoryIntent::Readback);
 
     DescriptorPool pool(dev);
     VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC, 1},
-                                     {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 2}};
+                                     {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, 4}};
     VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpi.maxSets = 1;
+    dpi.maxSets = 2;
     dpi.poolSizeCount = 2;
     dpi.pPoolSizes = sizes;
     VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, pool.out()));
@@ -355,6 +424,21 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         writes[b].pBufferInfo = &bufInfo[b];
     }
     vkUpdateDescriptorSets(dev, 3, writes, 0, nullptr);
+    VkDescriptorSet compactSet = VK_NULL_HANDLE;
+    dsa.pSetLayouts = &csl;
+    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &compactSet));
+    VkDescriptorBufferInfo cinfo[2] = {{bits.handle(), 0, VK_WHOLE_SIZE}, {compact.handle(), 0, VK_WHOLE_SIZE}};
+    VkWriteDescriptorSet cwrites[2]{};
+    for (uint32_t b = 0; b < 2; ++b)
+    {
+        cwrites[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
+        cwrites[b].dstSet = compactSet;
+        cwrites[b].dstBinding = b;
+        cwrites[b].descriptorCount = 1;
+        cwrites[b].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        cwrites[b].pBufferInfo = &cinfo[b];
+    }
+    vkUpdateDescriptorSets(dev, 2, cwrites, 0, nullptr);
     result.timings.uploadMs = msSince(tUpload);
 
     // ---- tile passes
@@ -376,9 +460,11 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
                 vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries.get(), 0);
             }
             vkCmdFillBuffer(cmd, bits.handle(), 0, bytes, 0);
+            vkCmdFillBuffer(cmd, compact.handle(), 0, 4, 0);
             VkMemoryBarrier clear{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
                                   VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT};
-            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, 0, 1,
+            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                                 VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1,
                                  &clear, 0, nullptr, 0, nullptr);
             VkRenderPassBeginInfo rbi{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
             rbi.renderPass = renderPass.get();
@@ -398,19 +484,62 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
                 vkCmdDraw(cmd, d.count, 1, 0, 0);
             }
             vkCmdEndRenderPass(cmd);
+            const VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
+                                       VK_ACCESS_HOST_READ_BIT};
+            if (scanInPlace)
+            {
+                VkMemoryBarrier drawn{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
+                                      VK_ACCESS_HOST_READ_BIT};
+                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1,
+                                     &drawn, 0, nullptr, 0, nullptr);
+                if (timestamps)
+                    vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries.get(), 1);
+                return;
+            }
+            if (compacting)
+            {
+                VkMemoryBarrier drawn{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
+                                      VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT};
+                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                                     0, 1, &drawn, 0, nullptr, 0, nullptr);
+                vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, compactPipeline.get());
+                vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, compactLayout.get(), 0, 1, &compactSet,
+                                        0, nullptr);
+                const uint32_t cpc[2] = {uint32_t(tile.brickCount()), uint32_t(capacity)};
+                vkCmdPushConstants(cmd, compactLayout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof cpc, cpc);
+                vkCmdDispatch(cmd, uint32_t((tile.brickCount() + 63) / 64), 1, 1);
+            }
             VkMemoryBarrier done{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
                                  VK_ACCESS_TRANSFER_READ_BIT};
-            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1,
-                                 &done, 0, nullptr, 0, nullptr);
+            const VkPipelineStageFlagBits producer =
+                compacting ? VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT : VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
+            vkCmdPipelineBarrier(cmd, producer, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &done, 0, nullptr, 0, nullptr);
             if (timestamps)
-                vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, queries.get(), 1);
-            VkBufferCopy copy{0, 0, bytes};
-            vkCmdCopyBuffer(cmd, bits.handle(), readback.handle(), 1, &copy);
-            VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
-                                 VK_ACCESS_HOST_READ_BIT};
+                vkCmdWriteTimestamp(cmd, producer, queries.get(), 1);
+            // Compacting: only the counter now, the bricks it found in a second copy below.
+            VkBufferCopy copy{0, 0, compacting ? 4 : bytes};
+            vkCmdCopyBuffer(cmd, compacting ? compact.handle() : bits.handle(), readback.handle(), 1, &copy);
             vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0,
                                  nullptr, 0, nullptr);
         });
+        uint32_t found = 0;
+        bool whole = !compacting;
+        if (compacting)
+        {
+            readback.invalidate();
+            found = *static_cast<const uint32_t*>(readback.mapped());
+            // Only the bricks found cross to the host; a tile fuller than the compact buffer comes back whole.
+            whole = found > capacity;
+            const VkBufferCopy copy = whole ? VkBufferCopy{0, 0, bytes} : VkBufferCopy{4, 0, found * kSlotBytes};
+            if (copy.size > 0)
+                ctx.submit([&](VkCommandBuffer cmd) {
+                    vkCmdCopyBuffer(cmd, whole ? bits.handle() : compact.handle(), readback.handle(), 1, &copy);
+                    VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
+                                         VK_ACCESS_HOST_READ_BIT};
+                    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host,
+                                         0, nullptr, 0, nullptr);
+                });
+        }
         result.timings.voxelizeMs += msSince(tPass);
         if (timestamps)
         {
@@ -420,8 +549,15 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             result.timings.gpuMs += double(ts[1] - ts[0]) * info.timestampPeriodNs * 1e-6;
         }
         const auto tRead = Clock::now();
-        readback.invalidate();
-        appendBricks(static_cast<const uint64_t*>(readback.mapped()), tile, bricks);
+        if (scanInPlace)
+        {
+            bits.invalidate();
+            appendBricks(static_cast<const uint64_t*>(bits.mapped()), tile, bricks);
+        }
+        else if (readback.invalidate(), whole)
+            appendBricks(static_cast<const uint64_t*>(readback.mapped()), tile, bricks);
+        else
+            appendCompacted(static_cast<const uint32_t*>(readback.mapped()), found, tile, bricks);
         result.timings.readbackMs += msSince(tRead);
         if (options.progress)
             options.progress(result.tilesDrawn, toDraw);

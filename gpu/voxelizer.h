@@ -21,6 +21,18 @@ struct GpuOptions
     bool validation = false;
     // Upper bound on a tile's voxels per axis (0 = as large as the device allows). Tests use small tiles.
     int maxTileDim = 0;
+    // Brick compaction on the GPU before readback (shaders/compact.comp): Auto = on real GPUs, where only the
+    // non-empty bricks should cross the bus; off on CPU devices (lavapipe), where device memory is host
+    // memory and the host scans the tile in place faster than a compute pass lists it.
+    enum class Compaction
+    {
+        Auto,
+        On,
+        Off
+    } compaction = Compaction::Auto;
+    // Upper bound on the bricks a tile's compaction may list (0 = as many as the tile has, within the storage
+    // range); a tile with more comes back whole. Tests force that path with a small value.
+    uint64_t maxCompactBricks = 0;
     // Called after each drawn tile with (tiles done, tiles to draw); empty = silent.
     std::function<void(uint32_t, uint32_t)> progress;
 };

@@ -189,6 +189,27 @@ TEST_P(GpuExact, TiledEqualsSinglePass)
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
 }
 
+TEST_P(GpuExact, FullTileReadbackEqualsCompacted)
+{
+    // Tiles with more bricks than the compaction may list come back whole; both paths give the same set.
+    const Prepared p = prepare(test::sphereMesh({0, 0, 0}, 4, 30), 90);
+    gpu::GpuOptions o;
+    o.mode = GetParam();
+    o.validation = true;
+    o.compaction = gpu::GpuOptions::Compaction::Off;
+    const auto scanned = gpu::voxelize(p.tris, p.grid, o);
+    o.compaction = gpu::GpuOptions::Compaction::On;
+    const auto compacted = gpu::voxelize(p.tris, p.grid, o);
+    EXPECT_EQ(diff(scanned.set, compacted.set).onlyA + diff(scanned.set, compacted.set).onlyB, 0u);
+    o.maxCompactBricks = 3;
+    o.maxTileDim = 48;
+    const auto whole = gpu::voxelize(p.tris, p.grid, o);
+    EXPECT_EQ(whole.validationErrors, 0u);
+    const SetDiff d = diff(compacted.set, whole.set);
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+    EXPECT_EQ(diff(compacted.set, voxelizeReference(p.tris, p.grid)).onlyA, 0u);
+}
+
 INSTANTIATE_TEST_SUITE_P(Modes, GpuExact, ::testing::Values(Mode::Edge, Mode::Hw),
                          [](const auto& info) { return std::string(toString(info.param)); });
 
