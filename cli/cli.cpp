@@ -14,7 +14,10 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+#include <charconv>
 #include <chrono>
+#include <filesystem>
 #include <clocale>
 #include <cstdio>
 #include <iostream>
@@ -38,11 +41,21 @@ double msSince(Clock::time_point t0)
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+// Shortest text that reads back as the same double (what the outputs' grid_* metadata and JSON use too).
 std::string num(double v)
 {
     char buf[64];
-    std::snprintf(buf, sizeof buf, "%.17g", v);
-    return buf;
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
+}
+
+// Metadata in key order, whatever the format keeps (.vdb reads back sorted, the text formats in write order),
+// so the digests of one run's outputs are identical text.
+std::vector<std::pair<std::string, std::string>> sortedMeta(const Metadata& m)
+{
+    auto e = m.entries;
+    std::sort(e.begin(), e.end());
+    return e;
 }
 
 std::string hex64(uint64_t v)
@@ -58,7 +71,7 @@ const char* kExitCodes = "Exit codes:\n"
                          "  2  I/O error (a file could not be read or written)\n"
                          "  3  invalid input (malformed mesh, no usable triangles)\n"
                          "  4  GPU or runtime error\n"
-                         "  5  not supported on this device (mode, grid size, memory)\n"
+                         "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory)\n"
                          "  7  compare: the outputs differ\n";
 
 const char* kExamples = "Examples:\n"
@@ -96,7 +109,7 @@ Json digestJson(const std::string& path, const io::VoxelFile& f)
         j["bbox"] = nullptr;
     j["hash"] = hex64(voxelHash(f.set));
     Json meta = Json::object();
-    for (const auto& [k, v] : f.meta.entries)
+    for (const auto& [k, v] : sortedMeta(f.meta))
         meta[k] = v;
     j["metadata"] = meta;
     return j;
@@ -124,7 +137,7 @@ int runInfo(const std::string& path, bool json)
         std::cout << "bbox: " << j["bbox"][0][0] << " " << j["bbox"][0][1] << " " << j["bbox"][0][2] << " .. "
                   << j["bbox"][1][0] << " " << j["bbox"][1][1] << " " << j["bbox"][1][2] << "\n";
     std::cout << "hash: " << j["hash"].get<std::string>() << "\n";
-    for (const auto& [k, v] : f.meta.entries)
+    for (const auto& [k, v] : sortedMeta(f.meta))
         std::cout << "meta " << k << ": " << v << "\n";
     return 0;
 }
@@ -195,7 +208,8 @@ struct RunStats
     std::string mode;
     uint32_t samples = 1;
     std::string device;
-    uint32_t tiles = 0, tilesDrawn = 0;
+    uint64_t tiles = 0;
+    uint32_t tilesDrawn = 0;
     std::map<std::string, double> ms;
 };
 
@@ -209,6 +223,25 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
                              "' (use .vdb, .nhdr, .raw or .ply, or --format); see 'voxelize --help'");
         return *f;
     }();
+
+    // Never overwrite an input (a mesh given as its own output, or a .raw/.nhdr sibling of one).
+    {
+        std::vector<std::string> outs{s.output};
+        if (format == Format::Raw)
+        {
+            const std::filesystem::path o(s.output);
+            outs.push_back(o.parent_path() / (o.stem().string() + ".raw"));
+            outs.push_back(o.parent_path() / (o.stem().string() + ".nhdr"));
+            outs.push_back(s.output + ".nhdr");
+        }
+        for (const auto& in : s.inputs)
+            for (const auto& out : outs)
+            {
+                std::error_code ec;
+                if (std::filesystem::equivalent(in, out, ec))
+                    throw UsageError("output '" + out + "' is the input '" + in + "'; refusing to overwrite it");
+            }
+    }
 
     RunStats st;
     auto t0 = Clock::now();
@@ -229,8 +262,11 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
         return all;
     };
     if (mesh.triangles.empty())
-        throw InputError(inputList() + ": no triangles to voxelize (read " +
-                         std::to_string(st.sanitize.trianglesRead) + ", all degenerate or non-finite)");
+        throw InputError(inputList() + ": no triangles to voxelize" +
+                         (st.sanitize.trianglesRead == 0
+                              ? std::string(" (none found in the file)")
+                              : " (read " + std::to_string(st.sanitize.trianglesRead) +
+                                    ", all degenerate or with non-finite coordinates)"));
 
     const GridSpec grid = placeGrid(bounds(mesh), s.grid);
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
@@ -250,8 +286,6 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     VoxelSet set;
     if (s.reference)
     {
-        if (s.mode != Mode::Auto)
-            spdlog::warn("--reference ignores --conservative {}", toString(s.mode));
         t0 = Clock::now();
         set = voxelizeReference(setup.tris, grid);
         st.ms["voxelize"] = msSince(t0);
@@ -421,7 +455,7 @@ int run(int argc, char** argv)
     bool cmpJson = false;
     compare->add_option("a", cmpA, "First file")->required();
     compare->add_option("b", cmpB, "Second file")->required();
-    compare->add_option("--max-diff", maxDiff, "Tolerate up to K differing voxels");
+    compare->add_option("--max-diff", maxDiff, "Tolerate up to K differing voxels")->check(CLI::NonNegativeNumber);
     compare->add_flag("--json", cmpJson, "JSON on stdout");
     app.require_subcommand(0, 1);
 
@@ -449,6 +483,7 @@ int run(int argc, char** argv)
 
     spdlog::drop("voxelize");
     configureLogging(quiet ? -1 : verbose);
+    io::removeTemporariesOnSignal();
     try
     {
         if (*info)
@@ -472,8 +507,12 @@ int run(int argc, char** argv)
         if (!boundsValues.empty())
             s.grid.bounds = Aabb{{boundsValues[0], boundsValues[1], boundsValues[2]},
                                  {boundsValues[3], boundsValues[4], boundsValues[5]}};
-        if (s.reference && s.mode == Mode::Hw)
-            throw UsageError("--reference and --conservative hw are mutually exclusive");
+        if (s.reference && s.mode != Mode::Auto)
+            throw UsageError(std::string("--reference and --conservative ") + toString(s.mode) +
+                             " are mutually exclusive");
+        if (s.surface == Surface::Thin && (s.mode == Mode::None || s.mode == Mode::Msaa))
+            throw UsageError(std::string("--surface thin needs an exact mode (auto, edge, hw or --reference); --conservative ") +
+                             toString(s.mode) + " only samples the triangles");
         return runVoxelize(s, !statsName.empty(), !quiet && isatty(STDERR_FILENO));
     }
     catch (const Error& e)

@@ -56,7 +56,7 @@ GridSpec placeGrid(const Aabb& meshBounds, const GridRequest& request)
             throw InputError("the mesh bounds have zero extent; use --voxel-size");
         size = longest / n;
         if (!fixedBounds)
-            size *= 1.0 + std::ldexp(1.0, -16);
+            size *= 1.0 + 1.0 / kMaxGridDim; // N * s > extent for every N <= kMaxGridDim: exactly N voxels
     }
 
     GridSpec grid;

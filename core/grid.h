@@ -33,7 +33,7 @@ struct GridRequest
 constexpr int kMaxGridDim = 1 << 20;
 
 // Places the grid. With mesh bounds, the closed box [min, max] always lies inside the grid: with
-// --resolution N the voxel size is longest/N enlarged by one part in 2^16, so that faces on the far
+// --resolution N the voxel size is longest/N enlarged by one part in 2^20 (kMaxGridDim), so that faces on the far
 // bounds fall inside voxel N-1 instead of a voxel N past the grid. With explicit --bounds the grid is
 // the half-open box [min, max) itself. Throws UsageError for a zero, negative or non-finite size,
 // a resolution < 1, inverted bounds or a grid over kMaxGridDim.

@@ -57,17 +57,14 @@ void voxelizeTileTriangle(const TriSetup& t, const Tile& tile, const GridSpec& g
 
 VoxelSet voxelizeReference(const std::vector<TriSetup>& tris, const GridSpec& grid)
 {
-    const std::vector<Tile> tiles = planTiles(grid, {kReferenceTile, kReferenceTile, kReferenceTile});
-    const auto bins = binTriangles(tris, tiles);
+    const auto bins = binTriangles(tris, planTiles(grid, {kReferenceTile, kReferenceTile, kReferenceTile}));
     tbb::enumerable_thread_specific<std::vector<uint64_t>> scratch;
     tbb::enumerable_thread_specific<std::vector<Brick>> found;
-    tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
-        if (bins[i].empty())
-            return;
-        const Tile& tile = tiles[i];
+    tbb::parallel_for(size_t(0), bins.size(), [&](size_t i) {
+        const Tile& tile = bins[i].tile;
         auto& words = scratch.local();
         words.assign(tile.brickCount() * 8, 0);
-        for (uint32_t t : bins[i])
+        for (uint32_t t : bins[i].tris)
             voxelizeTileTriangle(tris[t], tile, grid, words.data());
         appendBricks(words.data(), tile, found.local());
     });

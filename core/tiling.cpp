@@ -1,64 +1,109 @@
 #include "core/tiling.h"
 
 #include <algorithm>
+#include <cmath>
+#include <unordered_map>
 
 namespace vox
 {
 
-std::vector<Tile> planTiles(const GridSpec& grid, const Vec3i& maxDims)
+namespace
 {
-    Vec3i step, count;
+int paddedDim(const GridSpec& grid, int a)
+{
+    return (grid.dims[a] + kBrickDim - 1) / kBrickDim * kBrickDim;
+}
+} // namespace
+
+Tile TileLattice::tile(int i, int j, int k) const
+{
+    Tile t;
+    const int idx[3] = {i, j, k};
     for (int a = 0; a < 3; ++a)
     {
-        const int padded = (grid.dims[a] + kBrickDim - 1) / kBrickDim * kBrickDim;
-        step[a] = std::max(kBrickDim, std::min(maxDims[a] / kBrickDim * kBrickDim, padded));
-        count[a] = (padded + step[a] - 1) / step[a];
+        t.origin[a] = idx[a] * step[a];
+        t.dims[a] = std::min(step[a], paddedDim(grid, a) - t.origin[a]);
     }
-    std::vector<Tile> tiles;
-    tiles.reserve(size_t(count[0]) * count[1] * count[2]);
-    for (int i = 0; i < count[0]; ++i)
-        for (int j = 0; j < count[1]; ++j)
-            for (int k = 0; k < count[2]; ++k)
-            {
-                Tile t;
-                const int idx[3] = {i, j, k};
-                for (int a = 0; a < 3; ++a)
-                {
-                    t.origin[a] = idx[a] * step[a];
-                    const int padded = (grid.dims[a] + kBrickDim - 1) / kBrickDim * kBrickDim;
-                    t.dims[a] = std::min(step[a], padded - t.origin[a]);
-                }
-                tiles.push_back(t);
-            }
-    return tiles;
+    return t;
 }
 
-std::vector<std::vector<uint32_t>> binTriangles(const std::vector<TriSetup>& tris, const std::vector<Tile>& tiles)
+TileLattice planTiles(const GridSpec& grid, const Vec3i& maxDims)
 {
-    std::vector<std::vector<uint32_t>> bins(tiles.size());
-    if (tiles.empty())
-        return bins;
-    // Tiles form a regular lattice (planTiles) whose first tile has the full step: index ranges directly.
-    const Vec3i step = tiles[0].dims;
-    Vec3i count{1, 1, 1};
-    for (const Tile& t : tiles)
-        for (int a = 0; a < 3; ++a)
-            count[a] = std::max(count[a], t.origin[a] / step[a] + 1);
+    TileLattice l;
+    l.grid = grid;
+    for (int a = 0; a < 3; ++a)
+    {
+        const int padded = paddedDim(grid, a);
+        l.step[a] = std::max(kBrickDim, std::min(maxDims[a] / kBrickDim * kBrickDim, padded));
+        l.count[a] = (padded + l.step[a] - 1) / l.step[a];
+    }
+    return l;
+}
+
+std::vector<BinnedTile> binTriangles(const std::vector<TriSetup>& tris, const TileLattice& lattice)
+{
+    const Vec3i& step = lattice.step;
+    const Vec3i& count = lattice.count;
+    auto key = [&](int64_t x, int64_t y, int64_t z) { return uint64_t((x * count[1] + y) * count[2] + z); };
+    std::unordered_map<uint64_t, std::vector<uint32_t>> bins;
     for (uint32_t i = 0; i < tris.size(); ++i)
     {
         const TriSetup& t = tris[i];
-        int lo[3], hi[3];
-        for (int a = 0; a < 3; ++a)
-        {
-            lo[a] = std::min(t.lo[a] / step[a], count[a] - 1);
-            hi[a] = std::min(t.hi[a] / step[a], count[a] - 1);
-        }
-        for (int x = lo[0]; x <= hi[0]; ++x)
-            for (int y = lo[1]; y <= hi[1]; ++y)
-                for (int z = lo[2]; z <= hi[2]; ++z)
-                    bins[(size_t(x) * count[1] + y) * count[2] + z].push_back(i);
+        const int w = t.lo[3];
+        int au, av;
+        projectionAxes(w, au, av);
+        const double nu = t.normal[au], nv = t.normal[av], nw = t.normal[w];
+        const int u0 = t.lo[au] / step[au], u1 = t.hi[au] / step[au];
+        const int v0 = t.lo[av] / step[av], v1 = t.hi[av] / step[av];
+        const int w0 = t.lo[w] / step[w], w1 = t.hi[w] / step[w];
+        for (int tu = u0; tu <= u1; ++tu)
+            for (int tv = v0; tv <= v1; ++tv)
+            {
+                int k0 = w0, k1 = w1;
+                if (w1 > w0)
+                {
+                    // Plane depth over the footprint (clipped to the box), relative to lo: linear, so extremes
+                    // at the corners; one voxel of slack covers rounding.
+                    const double pu0 = std::max(tu * step[au], t.lo[au]) - t.lo[au];
+                    const double pu1 = std::min((tu + 1) * step[au], t.hi[au] + 1) - t.lo[au];
+                    const double pv0 = std::max(tv * step[av], t.lo[av]) - t.lo[av];
+                    const double pv1 = std::min((tv + 1) * step[av], t.hi[av] + 1) - t.lo[av];
+                    double lo = INFINITY, hi = -INFINITY;
+                    for (double pu : {pu0, pu1})
+                        for (double pv : {pv0, pv1})
+                        {
+                            const double d = (t.plane[1] - nu * pu - nv * pv) / nw;
+                            lo = std::min(lo, d);
+                            hi = std::max(hi, d);
+                        }
+                    k0 = std::max(w0, int(std::floor((t.lo[w] + lo - 1.0) / step[w])));
+                    k1 = std::min(w1, int(std::floor((t.lo[w] + hi + 1.0) / step[w])));
+                }
+                int c[3];
+                c[au] = tu;
+                c[av] = tv;
+                for (int tw = k0; tw <= k1; ++tw)
+                {
+                    c[w] = tw;
+                    bins[key(c[0], c[1], c[2])].push_back(i);
+                }
+            }
     }
-    return bins;
+    std::vector<uint64_t> keys;
+    keys.reserve(bins.size());
+    for (const auto& [k, v] : bins)
+        keys.push_back(k);
+    std::sort(keys.begin(), keys.end());
+    std::vector<BinnedTile> out;
+    out.reserve(keys.size());
+    for (uint64_t k : keys)
+    {
+        const int z = int(k % uint64_t(count[2]));
+        const int y = int(k / uint64_t(count[2]) % uint64_t(count[1]));
+        const int x = int(k / (uint64_t(count[1]) * uint64_t(count[2])));
+        out.push_back({lattice.tile(x, y, z), std::move(bins[k])});
+    }
+    return out;
 }
 
 void appendBricks(const uint64_t* words, const Tile& tile, std::vector<Brick>& out)

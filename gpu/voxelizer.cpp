@@ -169,10 +169,10 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
 
     // ---- tiles and triangle batches
     const Vec3i tileDims = chooseTileDims(grid, info, options.maxTileDim);
-    const std::vector<Tile> tiles = planTiles(grid, tileDims);
-    const auto bins = binTriangles(tris, tiles);
+    const TileLattice lattice = planTiles(grid, tileDims);
+    const std::vector<BinnedTile> bins = binTriangles(tris, lattice);
     const uint64_t batchTris = std::max<uint64_t>(1, info.maxStorageBufferRange / sizeof(TriSetup));
-    result.tiles = uint32_t(tiles.size());
+    result.tiles = lattice.total();
     const uint64_t recordBytes = std::max<uint64_t>(tris.size(), 1) * sizeof(TriSetup);
     if (recordBytes > info.maxAllocation)
         throw UnsupportedError(std::to_string(tris.size()) + " triangles need " + std::to_string(recordBytes >> 20) +
@@ -184,10 +184,10 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         uint32_t listBase, count, batch;
     };
     std::vector<uint32_t> list;
-    std::vector<std::vector<Draw>> draws(tiles.size());
-    for (size_t i = 0; i < tiles.size(); ++i)
+    std::vector<std::vector<Draw>> draws(bins.size());
+    for (size_t i = 0; i < bins.size(); ++i)
     {
-        const auto& bin = bins[i];
+        const auto& bin = bins[i].tris;
         size_t s = 0;
         while (s < bin.size())
         {
@@ -444,13 +444,11 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     // ---- tile passes
     result.set = VoxelSet(grid);
     auto& bricks = result.set.mutableBricks();
-    const auto toDraw = uint32_t(std::count_if(draws.begin(), draws.end(), [](const auto& d) { return !d.empty(); }));
-    for (size_t i = 0; i < tiles.size(); ++i)
+    const auto toDraw = uint32_t(bins.size());
+    for (size_t i = 0; i < bins.size(); ++i)
     {
-        if (draws[i].empty())
-            continue;
         ++result.tilesDrawn;
-        const Tile& tile = tiles[i];
+        const Tile& tile = bins[i].tile;
         const VkDeviceSize bytes = tile.brickCount() * 64;
         const auto tPass = Clock::now();
         ctx.submit([&](VkCommandBuffer cmd) {

@@ -53,7 +53,7 @@ struct GpuResult
     uint32_t samples = 1;
     std::string deviceName;
     std::string deviceDriver;
-    uint32_t tiles = 0;      // tiles in the grid
+    uint64_t tiles = 0;      // tiles in the grid
     uint32_t tilesDrawn = 0; // tiles with at least one triangle
     uint32_t validationErrors = 0;
     GpuTimings timings;

@@ -1,6 +1,7 @@
 #include "io/atomic_file.h"
 
 #include "core/error.h"
+#include "io/voxel_io.h"
 
 #include <algorithm>
 #include <cerrno>
@@ -9,6 +10,8 @@
 #include <filesystem>
 #include <fstream>
 #include <mutex>
+
+#include <csignal>
 
 #include <fcntl.h>
 #include <stdlib.h>
@@ -58,12 +61,75 @@ std::string folderOf(const std::string& path)
     return dir.empty() ? std::string(".") : dir;
 }
 
+// Temporaries that a signal handler removes: fixed slots, since a handler may not allocate or lock.
+constexpr int kSlots = 32;
+char gTempSlots[kSlots][4096];
+volatile sig_atomic_t gTempUsed[kSlots];
+
+int registerTemp(const std::string& path)
+{
+    if (path.size() >= sizeof gTempSlots[0])
+        return -1;
+    for (int i = 0; i < kSlots; ++i)
+        if (!gTempUsed[i])
+        {
+            std::memcpy(gTempSlots[i], path.c_str(), path.size() + 1);
+            gTempUsed[i] = 1;
+            return i;
+        }
+    return -1;
+}
+
+void unregisterTemp(int slot)
+{
+    if (slot >= 0)
+        gTempUsed[slot] = 0;
+}
+
+void removeTempsAndReraise(int sig)
+{
+    for (int i = 0; i < kSlots; ++i)
+        if (gTempUsed[i])
+            ::unlink(gTempSlots[i]);
+    ::signal(sig, SIG_DFL);
+    ::raise(sig);
+}
+
+// The file a write to `path` must replace: symbolic links followed, so writing through a link updates its
+// target instead of replacing the link with a file.
+std::string resolveLinks(const std::string& path)
+{
+    std::filesystem::path p(path);
+    std::error_code ec;
+    for (int hops = 0; hops < 40 && std::filesystem::is_symlink(std::filesystem::symlink_status(p, ec)); ++hops)
+    {
+        const std::filesystem::path t = std::filesystem::read_symlink(p, ec);
+        if (ec)
+            break;
+        p = t.is_absolute() ? t : p.parent_path() / t;
+    }
+    return p.string();
+}
+
 } // namespace
 
-AtomicFile::AtomicFile(std::string path) : mPath(std::move(path))
+void removeTemporariesOnSignal()
 {
-    const std::filesystem::path p(mPath);
-    const std::string dir = folderOf(mPath);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP, SIGPIPE})
+        ::signal(sig, removeTempsAndReraise);
+}
+
+AtomicFile::AtomicFile(std::string path) : mPath(std::move(path)), mTarget(resolveLinks(mPath))
+{
+    // Renaming over a device, FIFO or socket would replace it (as root, /dev/stdout itself); refuse instead.
+    struct stat existing
+    {
+    };
+    if (::stat(mTarget.c_str(), &existing) == 0 && !S_ISREG(existing.st_mode))
+        throw IoError(mPath + ": not a regular file (a directory, device, FIFO or socket); outputs are written "
+                              "to regular files only");
+    const std::filesystem::path p(mTarget);
+    const std::string dir = folderOf(mTarget);
     const std::string name = p.filename().string();
     if (name.empty() || name == "." || name == "..")
         throw IoError(mPath + ": not a file name");
@@ -78,6 +144,7 @@ AtomicFile::AtomicFile(std::string path) : mPath(std::move(path))
         throw IoError(mPath + ": cannot create a file in '" + dir + "': " + errnoText(err));
     }
     mTempPath.assign(buf.data());
+    mSlot = registerTemp(mTempPath);
 
     // mkstemp creates 0600; the result should look like any other file the user writes, and replacing a file
     // should not change who may read it.
@@ -85,7 +152,7 @@ AtomicFile::AtomicFile(std::string path) : mPath(std::move(path))
     {
     };
     const mode_t mode =
-        (::stat(mPath.c_str(), &st) == 0 && S_ISREG(st.st_mode)) ? (st.st_mode & 07777) : (0666 & ~processUmask());
+        (::stat(mTarget.c_str(), &st) == 0 && S_ISREG(st.st_mode)) ? (st.st_mode & 07777) : (0666 & ~processUmask());
     if (::fchmod(mFd, mode) != 0)
     {
         const int err = errno;
@@ -101,6 +168,7 @@ AtomicFile::~AtomicFile()
     closeQuietly();
     if (!mCommitted && !mTempPath.empty())
         ::unlink(mTempPath.c_str());
+    unregisterTemp(mSlot);
 }
 
 void AtomicFile::closeQuietly()
@@ -178,14 +246,16 @@ void AtomicFile::finish()
 void AtomicFile::commit()
 {
     finish();
-    if (::rename(mTempPath.c_str(), mPath.c_str()) != 0)
+    if (::rename(mTempPath.c_str(), mTarget.c_str()) != 0)
     {
         const int err = errno;
         throw IoError(mPath + ": cannot rename '" + mTempPath + "' into place: " + errnoText(err));
     }
     mCommitted = true;
+    unregisterTemp(mSlot);
+    mSlot = -1;
     // Make the rename itself durable; a failure here cannot undo the write, so it is not an error.
-    const int dirFd = ::open(folderOf(mPath).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    const int dirFd = ::open(folderOf(mTarget).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
     if (dirFd >= 0)
     {
         ::fsync(dirFd);

@@ -37,8 +37,10 @@ private:
     void flushBuffer();
     void closeQuietly();
 
-    std::string mPath;
+    std::string mPath;   // as given (messages)
+    std::string mTarget; // mPath with symbolic links followed: the file the rename replaces
     std::string mTempPath;
+    int mSlot = -1; // signal-cleanup slot
     int mFd = -1;
     std::vector<char> mBuffer;
     size_t mUsed = 0;

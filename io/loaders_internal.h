@@ -4,6 +4,7 @@
 #include "core/mesh.h"
 
 #include <cstdint>
+#include <exception>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -27,7 +28,13 @@ public:
     explicit Warnings(std::string path) : mPath(std::move(path)) {}
     Warnings(const Warnings&) = delete;
     Warnings& operator=(const Warnings&) = delete;
-    ~Warnings() { flush(); }
+    // Warnings of a file that then fails to load are dropped: the error is the one line that matters, and
+    // warnings such as "indices out of bounds" only repeat it.
+    ~Warnings()
+    {
+        if (std::uncaught_exceptions() == mUncaught)
+            flush();
+    }
 
     void add(std::string message);
     // Adds each non-empty line of a library's warning text as its own warning.
@@ -42,6 +49,7 @@ private:
     };
     std::string mPath;
     std::vector<Entry> mEntries;
+    int mUncaught = std::uncaught_exceptions();
 };
 
 // Points and line segments are not voxelized: one warning for the file, and the count goes to

@@ -347,6 +347,9 @@ VoxelFile readVoxels(const std::string& path)
         return detail::readPly(path);
     if (n >= 4 && std::memcmp(head, "NRRD", 4) == 0)
         return detail::readRaw(path);
+    // --format raw with another extension writes PATH (the data) and PATH.nhdr.
+    if (std::filesystem::exists(path + ".nhdr"))
+        return detail::readRaw(path + ".nhdr");
     throw InputError(path + ": not a voxel file written by voxelize (expected .vdb, .nhdr/.raw or .ply content)");
 }
 

@@ -10,6 +10,10 @@
 namespace vox::io
 {
 
+// Installs SIGINT/SIGTERM/SIGHUP/SIGPIPE handlers that remove every unfinished temporary output file and then
+// die of the signal as before, so an interrupted run leaves nothing behind (io/atomic_file.cpp).
+void removeTemporariesOnSignal();
+
 // .vdb, .raw, .nhdr, .ply (case-insensitive); nullopt for anything else.
 std::optional<Format> formatFromPath(const std::string& path);
 

@@ -38,3 +38,19 @@ print('| %d | %s | %d | %.1f | %.1f | %.2f | %.1f | %.1f | %.1f | %.1f | %d/%d |
         done
     done
 done | tee "$out/sweep.md"
+echo "== large grids (hw, .vdb)"
+for n in ${LARGE_RES:-8192 16384}; do
+    if [ "$SECONDS" -gt "${LARGE_DEADLINE:-330}" ]; then
+        echo "| $n | skipped: session at ${SECONDS}s |"
+        continue
+    fi
+    python3 -c "import resource,subprocess,sys; r=subprocess.run(sys.argv[1:]).returncode; open('/tmp/time.txt','w').write('Maximum resident %d\n' % resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r)" \
+        timeout 240 $V "$bunny" -r "$n" -q -o /tmp/big.vdb --stats json >/tmp/s.json 2>>/tmp/time.txt || {
+        echo "| $n | failed rc=$? $(tail -c 300 /tmp/time.txt | tr '\n' ' ') |"
+        continue
+    }
+    python3 -c "
+import json; j=json.load(open('/tmp/s.json')); m=j['ms']
+rss=[l for l in open('/tmp/time.txt') if 'Maximum resident' in l]
+print('| %d | %s | %d | %d | startup %.0f | gpu %.1f | voxelize %.0f | readback %.0f | write %.0f | total %.0f | tiles %d/%d | RSS %s KiB |' % ($n, j['mode'], j['occupied'], j['bricks'], m['startup'], m['gpu'], m['voxelize'], m['readback'], m['write'], m['total'], j['tiles_drawn'], j['tiles'], rss[0].split()[-1] if rss else '?'))"
+done | tee "$out/large.md"

@@ -41,11 +41,23 @@ TEST(GridPlacement, ResolutionIsVoxelsAlongLongestAxis)
     req.resolution = 64;
     const GridSpec g = placeGrid(box(-1, 0, 2, 3, 1, 3), req);
     EXPECT_EQ(g.dims[0], 64);
-    EXPECT_EQ(g.dims[1], 16); // extent 1 of 4: floor(16 / (1 + 2^-16)) + 1
+    EXPECT_EQ(g.dims[1], 16); // extent 1 of 4: floor(16 / (1 + 2^-20)) + 1
     EXPECT_EQ(g.dims[2], 16);
     EXPECT_DOUBLE_EQ(g.origin[0], -1);
     // The far face x = 3 falls inside voxel 63, not a voxel past the grid.
     EXPECT_LT(std::floor(g.toVoxel(3.0, 0)), 64);
+}
+
+TEST(GridPlacement, LongestAxisHasExactlyNVoxelsUpToTheLimit)
+{
+    for (int n : {1, 2, 3, 255, 256, 1000, 4096, 65535, 65536, 65537, 100000, 1 << 19, kMaxGridDim})
+    {
+        GridRequest req;
+        req.resolution = n;
+        const GridSpec g = placeGrid(box(0.1, -2, 5, 7.3, 1, 5.5), req);
+        EXPECT_EQ(g.dims[0], n);
+        EXPECT_LT(std::floor(g.toVoxel(7.3, 0)), double(n));
+    }
 }
 
 TEST(GridPlacement, VoxelSizeAndPad)
@@ -184,21 +196,24 @@ TEST(Reference, ThinIsSubsetOfConservative)
 
 TEST(Tiling, TiledReferenceEqualsOneTile)
 {
-    // planTiles/binTriangles with tiny tiles against one tile holding everything.
+    // planTiles/binTriangles with tiny tiles, each tile's voxels by brute force, against the reference.
     Mesh m = test::boxMesh({0.3f, 0.7f, 1.1f}, {29.6f, 17.2f, 40.9f});
+    Mesh sphere = test::sphereMesh({15, 9, 20}, 8, 16);
+    m.append(sphere);
     sanitize(m);
     GridRequest req;
     req.resolution = 45;
     const GridSpec g = placeGrid(bounds(m), req);
     const auto setup = setupTriangles(m, g, Surface::Conservative);
-    const auto tiles = planTiles(g, {16, 8, 24});
-    EXPECT_EQ(tiles.size(), 18u); // 3 x 3 x 2
-    const auto bins = binTriangles(setup.tris, tiles);
+    const TileLattice lattice = planTiles(g, {16, 8, 24});
+    EXPECT_EQ(lattice.total(), 18u); // 3 x 3 x 2
+    const auto bins = binTriangles(setup.tris, lattice);
+    EXPECT_LE(bins.size(), lattice.total());
     std::vector<Brick> bricks;
-    for (size_t i = 0; i < tiles.size(); ++i)
+    for (const BinnedTile& bt : bins)
     {
         std::vector<Vec3i> vox;
-        for (uint32_t t : bins[i])
+        for (uint32_t t : bt.tris)
         {
             std::vector<Vec3i> all;
             voxelizeTriangleBruteForce(setup.tris[t], all);
@@ -206,7 +221,7 @@ TEST(Tiling, TiledReferenceEqualsOneTile)
             {
                 bool in = true;
                 for (int a = 0; a < 3; ++a)
-                    in = in && v[a] >= tiles[i].origin[a] && v[a] < tiles[i].origin[a] + tiles[i].dims[a];
+                    in = in && v[a] >= bt.tile.origin[a] && v[a] < bt.tile.origin[a] + bt.tile.dims[a];
                 if (in)
                     vox.push_back(v);
             }
@@ -219,6 +234,39 @@ TEST(Tiling, TiledReferenceEqualsOneTile)
     tiled.canonicalize();
     const SetDiff d = diff(tiled, voxelizeReference(setup.tris, g));
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+}
+
+TEST(Tiling, BinningIsSparseOnHugeGrids)
+{
+    // Two specks at opposite corners of a 10^5 grid: 2 tiles binned out of ~5e8, in bounded memory.
+    Mesh m;
+    m.positions = {{0, 0, 0}, {1e-7f, 0, 0}, {0, 1e-7f, 1e-7f}, {1, 1, 1}, {1 - 1e-7f, 1, 1}, {1, 1 - 1e-7f, 1 - 1e-7f}};
+    m.triangles = {{0, 1, 2}, {3, 4, 5}};
+    sanitize(m);
+    GridRequest req;
+    req.resolution = 100000;
+    const GridSpec g = placeGrid(bounds(m), req);
+    const auto setup = setupTriangles(m, g, Surface::Conservative);
+    const TileLattice lattice = planTiles(g, {128, 128, 128});
+    EXPECT_GT(lattice.total(), uint64_t(400) * 1000 * 1000);
+    EXPECT_EQ(binTriangles(setup.tris, lattice).size(), 2u);
+    EXPECT_EQ(voxelizeReference(setup.tris, g).count(), 2u);
+}
+
+TEST(Tiling, SlantedTriangleIsNotBinnedToItsWholeBox)
+{
+    Mesh m;
+    m.positions = {{0, 0, 0}, {100, 0, 100}, {0, 100, 100}};
+    m.triangles = {{0, 1, 2}};
+    GridSpec g;
+    g.dims = {101, 101, 101};
+    const auto setup = setupTriangles(m, g, Surface::Conservative);
+    const TileLattice lattice = planTiles(g, {16, 16, 16});
+    const auto bins = binTriangles(setup.tris, lattice);
+    EXPECT_LT(bins.size(), lattice.total() / 2); // the plane crosses about 2-3 tiles per column of 7
+    std::vector<Vec3i> all;
+    voxelizeTriangleBruteForce(setup.tris[0], all);
+    EXPECT_EQ(voxelizeReference(setup.tris, g).count(), VoxelSet::fromVoxels(g, all).count());
 }
 
 TEST(VoxelSetTest, CanonicalOrderAndHash)

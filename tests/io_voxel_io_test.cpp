@@ -847,25 +847,39 @@ TEST(AtomicFileTest, FileModeFollowsUmaskOrExistingFile)
     EXPECT_EQ(fs::status(b).permissions(), fs::perms::owner_read | fs::perms::owner_write);
 }
 
-TEST(AtomicFileTest, RenameOntoFolderFailsCleanly)
+TEST(AtomicFileTest, FolderDestinationIsRefusedUpFront)
 {
     const auto dir = test::scratchDir();
     fs::create_directories(dir / "taken" / "child");
-    io::AtomicFile f((dir / "taken").string());
-    f.write("x");
-    const std::string msg = expectThrows<IoError>([&] { f.commit(); });
+    const std::string msg = expectThrows<IoError>([&] { io::AtomicFile f((dir / "taken").string()); });
     EXPECT_EQ(msg.rfind((dir / "taken").string(), 0), 0u) << msg;
+    EXPECT_NE(msg.find("not a regular file"), std::string::npos) << msg;
+    EXPECT_EQ(listDir(dir), std::vector<std::string>{"taken"});
 }
 
-TEST(AtomicFileTest, NoTemporaryRemainsAfterFailedRename)
+TEST(AtomicFileTest, DevicesAndFifosAreRefused)
 {
     const auto dir = test::scratchDir();
-    fs::create_directories(dir / "taken" / "child");
-    {
-        io::AtomicFile f((dir / "taken").string());
-        EXPECT_THROW(f.commit(), IoError);
-    }
-    EXPECT_EQ(listDir(dir), std::vector<std::string>{"taken"});
+    ASSERT_EQ(::mkfifo((dir / "fifo").c_str(), 0644), 0);
+    EXPECT_THROW(io::AtomicFile f((dir / "fifo").string()), IoError);
+    EXPECT_THROW(io::AtomicFile f("/dev/null"), IoError);
+    EXPECT_TRUE(fs::is_fifo(dir / "fifo"));
+    EXPECT_TRUE(fs::is_character_file("/dev/null"));
+    EXPECT_EQ(listDir(dir), std::vector<std::string>{"fifo"});
+}
+
+TEST(AtomicFileTest, SymlinkIsWrittenThrough)
+{
+    const auto dir = test::scratchDir();
+    fs::create_directories(dir / "real");
+    test::writeFile(dir / "real" / "t.bin", "old");
+    fs::create_symlink("real/t.bin", dir / "link.bin");
+    io::AtomicFile f((dir / "link.bin").string());
+    f.write("new");
+    f.commit();
+    EXPECT_TRUE(fs::is_symlink(dir / "link.bin"));
+    EXPECT_EQ(readBytes((dir / "real" / "t.bin").string()), "new");
+    EXPECT_EQ(listDir(dir / "real"), std::vector<std::string>{"t.bin"});
 }
 
 } // namespace

@@ -5,7 +5,8 @@
 # they are split like a shell command line (quotes work). For exit 0, the output named by -o is digested with
 # 'voxelize info' (grid, count, bbox, hash: no metadata, which holds versions and device names) and compared
 # with expected/NAME.txt. For a failing case, no output file (nor temporary) may be left; a case named keep-*
-# starts with an existing output file, which must survive byte for byte. A case named twice-* runs twice and
+# starts with an existing output file, which must survive byte for byte (and a path that existed before a failing
+# case, such as an input or /dev/null, is not checked). A case named twice-* runs twice and
 # the two outputs must be identical bytes.
 #
 # usage: run_golden.sh VOXELIZE GOLDEN_DIR WORK_DIR [--update]
@@ -98,6 +99,8 @@ while IFS= read -r line || [ -n "$line" ]; do
         prev=$a
     done
     [[ "$name" == keep-* && -n "$out" ]] && printf 'precious\n' >"$out"
+    existed=no
+    [ -n "$out" ] && [ -e "$out" ] && existed=yes
     "$bin" "$@" >"$work/stdout" 2>"$work/stderr"
     rc=$?
     problem=""
@@ -122,7 +125,7 @@ while IFS= read -r line || [ -n "$line" ]; do
     elif [ -z "$problem" ] && [ "$code" != 0 ] && [ -n "$out" ]; then
         if [[ "$name" == keep-* ]]; then
             [ "$(cat "$out" 2>/dev/null)" = "precious" ] || problem="existing output was clobbered"
-        elif [ -e "$out" ]; then
+        elif [ "$existed" = no ] && [ -e "$out" ]; then
             problem="failed run left $out"
         fi
     fi
