@@ -271,10 +271,7 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     const GridSpec grid = placeGrid(bounds(mesh), s.grid);
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
                  num(grid.voxelSize), num(grid.origin[0]), num(grid.origin[1]), num(grid.origin[2]));
-    if (format == Format::Raw && grid.voxelCount() > s.maxRawBytes)
-        throw UsageError("the raw volume would be " + std::to_string(grid.voxelCount()) + " bytes (" +
-                         num(double(grid.voxelCount()) / double(1ull << 30)) + " GiB), over --max-raw-bytes " +
-                         std::to_string(s.maxRawBytes));
+    io::checkWritable(s.output, format, grid, s.maxRawBytes);
 
     t0 = Clock::now();
     SetupResult setup = setupTriangles(mesh, grid, s.surface);

@@ -326,6 +326,26 @@ void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const M
         writeVoxels(path, format, static_cast<const VoxelSet&>(set), meta, maxRawBytes);
 }
 
+void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes)
+{
+    if (format == Format::Raw && grid.voxelCount() > maxRawBytes)
+    {
+        char gib[32];
+        std::snprintf(gib, sizeof gib, "%.2f", double(grid.voxelCount()) / double(uint64_t(1) << 30));
+        throw UsageError(path + ": the raw volume would be " + std::to_string(grid.voxelCount()) + " bytes (" + gib +
+                         " GiB), over --max-raw-bytes " + std::to_string(maxRawBytes));
+    }
+    // openvdb::math::ScaleMap throws "Non-zero scale values required" when isApproxEqual(s^3, 0) (1e-15).
+    if (format == Format::Vdb && grid.voxelSize * grid.voxelSize * grid.voxelSize < 1e-14)
+    {
+        char size[32];
+        std::snprintf(size, sizeof size, "%.3g", grid.voxelSize);
+        throw UsageError(path + ": voxel size " + size +
+                         " is below what an OpenVDB transform accepts (about 2e-5 world units); scale the mesh up, "
+                         "use a coarser grid, or write .nhdr or .ply");
+    }
+}
+
 VoxelFile readVoxels(const std::string& path)
 {
     // A .raw holds no signature, so its name decides; everything else is recognised by its first bytes, which

@@ -17,6 +17,11 @@ void removeTemporariesOnSignal();
 // .vdb, .raw, .nhdr, .ply (case-insensitive); nullopt for anything else.
 std::optional<Format> formatFromPath(const std::string& path);
 
+// Checks, before any voxelization, that a grid can be written in `format`: a .raw within maxRawBytes, a .vdb
+// voxel size that OpenVDB's transform accepts (it rejects scales whose cube is ~0, below about 1e-5).
+// Throws UsageError with the way out.
+void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes);
+
 // Writes `set` with its grid and metadata. Files are written under a temporary name in the same folder and
 // renamed into place only when complete, so a failure never leaves a partial file or clobbers an existing
 // one. For Format::Raw, `path` may end in .raw or .nhdr: both files are written (the header names the raw
