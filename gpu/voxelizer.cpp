@@ -87,6 +87,36 @@ void createModule(VkDevice dev, const uint32_t* code, size_t bytes, ShaderModule
     VOX_VK_CHECK(vkCreateShaderModule(dev, &ci, nullptr, out.out()));
 }
 
+// A set layout of `n` buffer bindings 0..n-1.
+void createSetLayout(VkDevice dev, const VkDescriptorType* types, const VkShaderStageFlags* stages, uint32_t n,
+                     SetLayout& out)
+{
+    std::vector<VkDescriptorSetLayoutBinding> bindings(n);
+    for (uint32_t b = 0; b < n; ++b)
+        bindings[b] = {b, types[b], 1, stages[b], nullptr};
+    VkDescriptorSetLayoutCreateInfo ci{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
+    ci.bindingCount = n;
+    ci.pBindings = bindings.data();
+    VOX_VK_CHECK(vkCreateDescriptorSetLayout(dev, &ci, nullptr, out.out()));
+}
+
+// Points bindings 0..n-1 of `set` at `buffers`.
+void writeSet(VkDevice dev, VkDescriptorSet set, const VkDescriptorType* types, const VkDescriptorBufferInfo* buffers,
+              uint32_t n)
+{
+    std::vector<VkWriteDescriptorSet> writes(n);
+    for (uint32_t b = 0; b < n; ++b)
+    {
+        writes[b] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
+        writes[b].dstSet = set;
+        writes[b].dstBinding = b;
+        writes[b].descriptorCount = 1;
+        writes[b].descriptorType = types[b];
+        writes[b].pBufferInfo = &buffers[b];
+    }
+    vkUpdateDescriptorSets(dev, n, writes.data(), 0, nullptr);
+}
+
 // Tile dimensions: the padded grid, halving the longest axis until one tile's bits fit the budget, the
 // storage-buffer range and the framebuffer.
 Vec3i chooseTileDims(const GridSpec& grid, const DeviceInfo& info, int maxTileDim)
@@ -211,22 +241,13 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     createModule(dev, k_voxelize_geom, sizeof(k_voxelize_geom), gs);
     createModule(dev, k_voxelize_frag, sizeof(k_voxelize_frag), fs);
 
-    VkDescriptorSetLayoutBinding bindings[3]{};
+    // Records (dynamic offset: one batch of a large mesh at a time), tile lists, tile bits.
     const VkDescriptorType types[3] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
                                        VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
-    for (uint32_t b = 0; b < 3; ++b)
-    {
-        bindings[b].binding = b;
-        bindings[b].descriptorType = types[b];
-        bindings[b].descriptorCount = 1;
-        bindings[b].stageFlags = b == 2 ? VK_SHADER_STAGE_FRAGMENT_BIT
-                                        : VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
-    }
+    const VkShaderStageFlags pulled = VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
+    const VkShaderStageFlags stagesOf[3] = {pulled, pulled, VK_SHADER_STAGE_FRAGMENT_BIT};
     SetLayout setLayout(dev);
-    VkDescriptorSetLayoutCreateInfo sli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-    sli.bindingCount = 3;
-    sli.pBindings = bindings;
-    VOX_VK_CHECK(vkCreateDescriptorSetLayout(dev, &sli, nullptr, setLayout.out()));
+    createSetLayout(dev, types, stagesOf, 3, setLayout);
     VkPushConstantRange pcr{VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(PushConstants)};
     PipelineLayout layout(dev);
     VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
@@ -302,19 +323,10 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     // Brick compaction (shaders/compact.comp).
     ShaderModule cs(dev);
     createModule(dev, k_compact_comp, sizeof(k_compact_comp), cs);
-    VkDescriptorSetLayoutBinding cbind[2]{};
-    for (uint32_t b = 0; b < 2; ++b)
-    {
-        cbind[b].binding = b;
-        cbind[b].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-        cbind[b].descriptorCount = 1;
-        cbind[b].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
-    }
+    const VkDescriptorType ctypes[2] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
+    const VkShaderStageFlags cstages[2] = {VK_SHADER_STAGE_COMPUTE_BIT, VK_SHADER_STAGE_COMPUTE_BIT};
     SetLayout compactSetLayout(dev);
-    VkDescriptorSetLayoutCreateInfo csli{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
-    csli.bindingCount = 2;
-    csli.pBindings = cbind;
-    VOX_VK_CHECK(vkCreateDescriptorSetLayout(dev, &csli, nullptr, compactSetLayout.out()));
+    createSetLayout(dev, ctypes, cstages, 2, compactSetLayout);
     const VkPushConstantRange cpcr{VK_SHADER_STAGE_COMPUTE_BIT, 0, 8};
     VkDescriptorSetLayout csl = compactSetLayout.get();
     PipelineLayout compactLayout(dev);
@@ -413,32 +425,12 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &set));
     VkDescriptorBufferInfo bufInfo[3] = {
         {records.handle(), 0, batchBytes}, {lists.handle(), 0, VK_WHOLE_SIZE}, {bits.handle(), 0, VK_WHOLE_SIZE}};
-    VkWriteDescriptorSet writes[3]{};
-    for (uint32_t b = 0; b < 3; ++b)
-    {
-        writes[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-        writes[b].dstSet = set;
-        writes[b].dstBinding = b;
-        writes[b].descriptorCount = 1;
-        writes[b].descriptorType = types[b];
-        writes[b].pBufferInfo = &bufInfo[b];
-    }
-    vkUpdateDescriptorSets(dev, 3, writes, 0, nullptr);
+    writeSet(dev, set, types, bufInfo, 3);
     VkDescriptorSet compactSet = VK_NULL_HANDLE;
     dsa.pSetLayouts = &csl;
     VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &compactSet));
     VkDescriptorBufferInfo cinfo[2] = {{bits.handle(), 0, VK_WHOLE_SIZE}, {compact.handle(), 0, VK_WHOLE_SIZE}};
-    VkWriteDescriptorSet cwrites[2]{};
-    for (uint32_t b = 0; b < 2; ++b)
-    {
-        cwrites[b].sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-        cwrites[b].dstSet = compactSet;
-        cwrites[b].dstBinding = b;
-        cwrites[b].descriptorCount = 1;
-        cwrites[b].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-        cwrites[b].pBufferInfo = &cinfo[b];
-    }
-    vkUpdateDescriptorSets(dev, 2, cwrites, 0, nullptr);
+    writeSet(dev, compactSet, ctypes, cinfo, 2);
     result.timings.uploadMs = msSince(tUpload);
 
     // ---- tile passes

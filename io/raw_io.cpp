@@ -185,23 +185,6 @@ const std::string* field(const NrrdHeader& h, const char* name)
     return it == h.fields.end() ? nullptr : &it->second;
 }
 
-std::vector<std::string_view> words(std::string_view s)
-{
-    std::vector<std::string_view> out;
-    size_t i = 0;
-    while (i < s.size())
-    {
-        while (i < s.size() && (s[i] == ' ' || s[i] == '\t'))
-            ++i;
-        size_t j = i;
-        while (j < s.size() && s[j] != ' ' && s[j] != '\t')
-            ++j;
-        if (j > i)
-            out.push_back(s.substr(i, j - i));
-        i = j;
-    }
-    return out;
-}
 
 // "(a,b,c)" -> three doubles.
 bool parseVector(std::string_view s, double v[3])
@@ -252,7 +235,7 @@ GridSpec gridFromNrrd(const std::string& path, const NrrdHeader& h, const Vec3i&
     }
     else if (const std::string* sp = field(h, "spacings"))
     {
-        const auto w = words(*sp);
+        const auto w = splitWords(*sp);
         double s[3];
         if (w.size() != 3 || !parseDouble(w[0], s[0]) || !parseDouble(w[1], s[1]) || !parseDouble(w[2], s[2]) ||
             s[0] != s[1] || s[0] != s[2])
@@ -335,7 +318,7 @@ VoxelFile readRaw(const std::string& path)
     const std::string* sizesText = field(h, "sizes");
     Vec3i sizes{0, 0, 0};
     {
-        const auto w = sizesText ? words(*sizesText) : std::vector<std::string_view>();
+        const auto w = sizesText ? splitWords(*sizesText) : std::vector<std::string_view>();
         if (w.size() != 3)
             throw InputError(headerPath + ": 'sizes' must list 3 sizes");
         for (int a = 0; a < 3; ++a)

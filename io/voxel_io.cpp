@@ -53,14 +53,6 @@ std::string gridVoxelSizeText(const GridSpec& grid)
     return formatDouble(grid.voxelSize);
 }
 
-std::string gridDimsText(const GridSpec& grid)
-{
-    return std::to_string(grid.dims[0]) + " " + std::to_string(grid.dims[1]) + " " + std::to_string(grid.dims[2]);
-}
-
-namespace
-{
-
 // Splits on runs of spaces/tabs.
 std::vector<std::string_view> splitWords(std::string_view s)
 {
@@ -79,6 +71,15 @@ std::vector<std::string_view> splitWords(std::string_view s)
     }
     return words;
 }
+
+std::string gridDimsText(const GridSpec& grid)
+{
+    return std::to_string(grid.dims[0]) + " " + std::to_string(grid.dims[1]) + " " + std::to_string(grid.dims[2]);
+}
+
+namespace
+{
+
 
 } // namespace
 

@@ -79,6 +79,9 @@ private:
     uint64_t mSize = 0;
 };
 
+// Splits on runs of spaces and tabs.
+std::vector<std::string_view> splitWords(std::string_view s);
+
 // The whole file; IoError when it cannot be read.
 std::string readWholeFile(const std::string& path);
 
