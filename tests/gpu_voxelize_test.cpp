@@ -75,7 +75,8 @@ TEST(GpuNone, AxisAlignedQuadOffGridIsExact)
         EXPECT_LT(y, 4);
         EXPECT_EQ(z, 2);
     });
-    EXPECT_EQ(diff(r.set, voxelizeReference(p.tris, g)).onlyB, 0u);
+    const SetDiff d = diff(r.set, voxelizeReference(p.tris, g));
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u); // here plain rasterization is exact
 }
 
 TEST(GpuNone, QuadOnGridPlaneMarksPositiveSide)
@@ -87,6 +88,8 @@ TEST(GpuNone, QuadOnGridPlaneMarksPositiveSide)
     const auto r = runGpu(p, Mode::None);
     EXPECT_EQ(r.set.count(), 3u * 2u);
     r.set.forEach([](int, int, int z) { EXPECT_EQ(z, 4); });
+    const SetDiff d = diff(r.set, voxelizeReference(p.tris, g));
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u);
 }
 
 // The exact modes: edge everywhere, hw where the device has VK_EXT_conservative_rasterization.
