@@ -139,7 +139,37 @@ DeviceInfo describe(VkPhysicalDevice pd, uint32_t index)
     return info;
 }
 
+VkInstance createInstanceRaw(bool validation, VkResult& result);
+
+// The Vulkan loader unloads the driver when the last instance goes and loads it again for the next one. NVIDIA's
+// driver does not survive many such cycles in one process (after ~40 Contexts in gpu_tests, vkCreateInstance
+// failed on 580.159), so the first instance made is kept for the process's lifetime: the driver stays loaded, and
+// later Contexts also start faster.
+void keepDriverLoaded()
+{
+    static const bool kept = [] {
+        VkResult r = VK_SUCCESS;
+        createInstanceRaw(false, r); // intentionally never destroyed
+        return r == VK_SUCCESS;
+    }();
+    (void)kept;
+}
+
 VkInstance createInstance(bool validation)
+{
+    keepDriverLoaded();
+    VkResult r = VK_SUCCESS;
+    VkInstance instance = createInstanceRaw(validation, r);
+    if (r == VK_ERROR_INCOMPATIBLE_DRIVER || r == VK_ERROR_INITIALIZATION_FAILED)
+        throw UnsupportedError(std::string("no Vulkan driver found (") + resultName(r) +
+                               "; install mesa-vulkan-drivers for lavapipe, or use --reference)");
+    if (r == VK_ERROR_LAYER_NOT_PRESENT)
+        throw UnsupportedError("the Vulkan validation layer is not installed (package vulkan-validationlayers)");
+    VOX_VK_CHECK(r);
+    return instance;
+}
+
+VkInstance createInstanceRaw(bool validation, VkResult& result)
 {
     VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
     app.pApplicationName = "voxelize";
@@ -157,12 +187,7 @@ VkInstance createInstance(bool validation)
     ci.enabledExtensionCount = uint32_t(exts.size());
     ci.ppEnabledExtensionNames = exts.data();
     VkInstance instance = VK_NULL_HANDLE;
-    const VkResult r = vkCreateInstance(&ci, nullptr, &instance);
-    if (r == VK_ERROR_INCOMPATIBLE_DRIVER || r == VK_ERROR_INITIALIZATION_FAILED)
-        throw UnsupportedError("no Vulkan driver found (install mesa-vulkan-drivers for lavapipe, or use --reference)");
-    if (r == VK_ERROR_LAYER_NOT_PRESENT)
-        throw UnsupportedError("the Vulkan validation layer is not installed (package vulkan-validationlayers)");
-    VOX_VK_CHECK(r);
+    result = vkCreateInstance(&ci, nullptr, &instance);
     return instance;
 }
 

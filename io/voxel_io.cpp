@@ -337,12 +337,12 @@ void checkWritable(const std::string& path, Format format, const GridSpec& grid,
                          " GiB), over --max-raw-bytes " + std::to_string(maxRawBytes));
     }
     // openvdb::math::ScaleMap throws "Non-zero scale values required" when isApproxEqual(s^3, 0) (1e-15).
-    if (format == Format::Vdb && grid.voxelSize * grid.voxelSize * grid.voxelSize < 1e-14)
+    if (format == Format::Vdb && grid.voxelSize * grid.voxelSize * grid.voxelSize < 2e-15)
     {
         char size[32];
         std::snprintf(size, sizeof size, "%.3g", grid.voxelSize);
         throw UsageError(path + ": voxel size " + size +
-                         " is below what an OpenVDB transform accepts (about 2e-5 world units); scale the mesh up, "
+                         " is below what an OpenVDB transform accepts (about 1.3e-5 world units); scale the mesh up, "
                          "use a coarser grid, or write .nhdr or .ply");
     }
 }

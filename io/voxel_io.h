@@ -18,7 +18,7 @@ void removeTemporariesOnSignal();
 std::optional<Format> formatFromPath(const std::string& path);
 
 // Checks, before any voxelization, that a grid can be written in `format`: a .raw within maxRawBytes, a .vdb
-// voxel size that OpenVDB's transform accepts (it rejects scales whose cube is ~0, below about 1e-5).
+// voxel size that OpenVDB's transform accepts (it rejects scales whose cube is under 1e-15, about 1e-5).
 // Throws UsageError with the way out.
 void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes);
 
