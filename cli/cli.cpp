@@ -78,7 +78,8 @@ const char* kExamples = "Examples:\n"
                         "  voxelize bunny.obj -r 256 -o bunny.vdb\n"
                         "  voxelize scene.glb props.obj --voxel-size 0.05 -o scene.nhdr\n"
                         "  voxelize lod0.gltf --bounds -1 -1 -1 1 1 1 -r 512 --conservative edge -o lod0.ply\n"
-                        "  voxelize mesh.obj --reference -r 128 -o ref.vdb && voxelize compare ref.vdb gpu.vdb\n"
+                        "  voxelize mesh.obj -r 128 --reference -o ref.vdb && voxelize mesh.obj -r 128 -o gpu.vdb &&\n"
+                        "    voxelize compare ref.vdb gpu.vdb\n"
                         "  voxelize mesh.obj -r 128 -o out.vdb --stats json | jq .occupied\n"
                         "  voxelize info out.vdb --json\n";
 
@@ -398,7 +399,7 @@ int run(int argc, char** argv)
 {
     std::setlocale(LC_ALL, "C");
     CLI::App app{"voxelize: bake triangle meshes (OBJ, glTF 2.0) into voxel grids (.vdb, .raw+.nhdr, .ply) on the "
-                 "GPU through Vulkan.",
+                 "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | --list-devices",
                  "voxelize"};
     app.footer(std::string("\n") + kExamples + "\n" + kExitCodes +
                "\nGrid convention: voxel (i,j,k) is the half-open world box [o + i*s, o + (i+1)*s) on each axis; "
