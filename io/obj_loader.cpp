@@ -136,6 +136,8 @@ struct ObjScan
     // which would silently move the vertex; they become NaN/inf here so core::sanitize skips and counts
     // their triangles. (vertex index, coordinate mask)
     std::vector<std::pair<uint64_t, uint32_t>> nonFinite;
+    // First 'v' line with fewer than three coordinates (tinyobjloader would fill the rest with 0), or 0.
+    uint64_t shortVertexLine = 0;
 };
 
 // A coordinate token that strtod would read as NaN or infinity.
@@ -178,7 +180,11 @@ ObjScan scanElements(const std::string& text)
             {
                 i = line.find_first_not_of(" \t\r", i);
                 if (i == std::string_view::npos)
+                {
+                    if (!scan.shortVertexLine)
+                        scan.shortVertexLine = lineNumber;
                     break;
+                }
                 const size_t e = std::min(line.find_first_of(" \t\r", i), line.size());
                 if (nonFiniteToken(line.substr(i, e - i)))
                     mask |= 1u << c;
@@ -324,6 +330,8 @@ Mesh loadObj(const std::string& path, std::string text)
     Warnings warnings(path);
     normalizeEncoding(text);
     const ObjScan scan = scanElements(text);
+    if (scan.shortVertexLine)
+        throwInput(path, "line " + std::to_string(scan.shortVertexLine) + ": vertex has fewer than 3 coordinates");
 
     tinyobj::attrib_t attrib;
     std::vector<tinyobj::shape_t> shapes;

@@ -1256,3 +1256,19 @@ TEST(ObjLoader, NanAndInfCoordinatesStayNonFinite)
     EXPECT_EQ(stats.nonFinite, 1u);
     EXPECT_EQ(copy.triangleCount(), 1u);
 }
+
+TEST(ObjLoader, VertexWithTwoCoordinatesIsAnError)
+{
+    // tinyobjloader would make the missing z a silent 0.
+    const auto dir = vox::test::scratchDir();
+    const auto path = vox::test::writeFile(dir / "short.obj", "v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n");
+    try
+    {
+        loadMesh(path.string());
+        FAIL() << "expected an InputError";
+    }
+    catch (const vox::InputError& e)
+    {
+        EXPECT_EQ(std::string(e.what()), path.string() + ": line 2: vertex has fewer than 3 coordinates");
+    }
+}
