@@ -49,6 +49,14 @@ std::string num(double v)
     return std::string(buf, r.ptr);
 }
 
+std::string join(const std::vector<std::string>& parts, const char* sep)
+{
+    std::string all;
+    for (const auto& p : parts)
+        all += (all.empty() ? "" : sep) + p;
+    return all;
+}
+
 // Metadata in key order, whatever the format keeps (.vdb reads back sorted, the text formats in write order),
 // so the digests of one run's outputs are identical text.
 std::vector<std::pair<std::string, std::string>> sortedMeta(const Metadata& m)
@@ -256,14 +264,8 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     if (st.sanitize.degenerate || st.sanitize.nonFinite)
         spdlog::warn("skipped {} degenerate triangle(s) and {} with non-finite coordinates", st.sanitize.degenerate,
                      st.sanitize.nonFinite);
-    auto inputList = [&] {
-        std::string all;
-        for (const auto& in : s.inputs)
-            all += (all.empty() ? "" : ", ") + in;
-        return all;
-    };
     if (mesh.triangles.empty())
-        throw InputError(inputList() + ": no triangles to voxelize" +
+        throw InputError(join(s.inputs, ", ") + ": no triangles to voxelize" +
                          (st.sanitize.trianglesRead == 0
                               ? std::string(" (none found in the file)")
                               : " (read " + std::to_string(st.sanitize.trianglesRead) +
@@ -321,12 +323,7 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
 
     Metadata meta;
     meta.set("voxelize:version", VOXELIZE_VERSION);
-    meta.set("voxelize:inputs", [&] {
-        std::string all;
-        for (const auto& in : s.inputs)
-            all += (all.empty() ? "" : ";") + in;
-        return all;
-    }());
+    meta.set("voxelize:inputs", join(s.inputs, ";"));
     meta.set("voxelize:mode", st.mode);
     meta.set("voxelize:samples", std::to_string(st.samples));
     meta.set("voxelize:surface", toString(s.surface));

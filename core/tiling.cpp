@@ -52,7 +52,6 @@ std::vector<BinnedTile> binTriangles(const std::vector<TriSetup>& tris, const Ti
         const int w = t.lo[3];
         int au, av;
         projectionAxes(w, au, av);
-        const double nu = t.normal[au], nv = t.normal[av], nw = t.normal[w];
         const int u0 = t.lo[au] / step[au], u1 = t.hi[au] / step[au];
         const int v0 = t.lo[av] / step[av], v1 = t.hi[av] / step[av];
         const int w0 = t.lo[w] / step[w], w1 = t.hi[w] / step[w];
@@ -62,20 +61,12 @@ std::vector<BinnedTile> binTriangles(const std::vector<TriSetup>& tris, const Ti
                 int k0 = w0, k1 = w1;
                 if (w1 > w0)
                 {
-                    // Plane depth over the footprint (clipped to the box), relative to lo: linear, so extremes
-                    // at the corners; one voxel of slack covers rounding.
-                    const double pu0 = std::max(tu * step[au], t.lo[au]) - t.lo[au];
-                    const double pu1 = std::min((tu + 1) * step[au], t.hi[au] + 1) - t.lo[au];
-                    const double pv0 = std::max(tv * step[av], t.lo[av]) - t.lo[av];
-                    const double pv1 = std::min((tv + 1) * step[av], t.hi[av] + 1) - t.lo[av];
-                    double lo = INFINITY, hi = -INFINITY;
-                    for (double pu : {pu0, pu1})
-                        for (double pv : {pv0, pv1})
-                        {
-                            const double d = (t.plane[1] - nu * pu - nv * pv) / nw;
-                            lo = std::min(lo, d);
-                            hi = std::max(hi, d);
-                        }
+                    // Plane depth over the footprint clipped to the box; one voxel of slack covers rounding.
+                    double lo, hi;
+                    planeDepthExtent(t, std::max(tu * step[au], t.lo[au]) - t.lo[au],
+                                     std::min((tu + 1) * step[au], t.hi[au] + 1) - t.lo[au],
+                                     std::max(tv * step[av], t.lo[av]) - t.lo[av],
+                                     std::min((tv + 1) * step[av], t.hi[av] + 1) - t.lo[av], lo, hi);
                     k0 = std::max(w0, int(std::floor((t.lo[w] + lo - 1.0) / step[w])));
                     k1 = std::min(w1, int(std::floor((t.lo[w] + hi + 1.0) / step[w])));
                 }

@@ -125,18 +125,34 @@ SetupResult setupTriangles(const Mesh& mesh, const GridSpec& grid, Surface surfa
     return result;
 }
 
-bool depthRange(const TriSetup& t, int u, int v, float slack, int& k0, int& k1)
+void planeDepthExtent(const TriSetup& t, double pu0, double pu1, double pv0, double pv1, double& lo, double& hi)
 {
     const int w = t.lo[3];
     int au, av;
     projectionAxes(w, au, av);
     const double nu = t.normal[au], nv = t.normal[av], nw = t.normal[w];
+    lo = INFINITY;
+    hi = -INFINITY;
+    // Linear in (pu, pv): the extremes lie at the corners.
+    for (double pu : {pu0, pu1})
+        for (double pv : {pv0, pv1})
+        {
+            const double d = (t.plane[1] - nu * pu - nv * pv) / nw;
+            lo = std::min(lo, d);
+            hi = std::max(hi, d);
+        }
+}
+
+bool depthRange(const TriSetup& t, int u, int v, float slack, int& k0, int& k1)
+{
+    const int w = t.lo[3];
+    int au, av;
+    projectionAxes(w, au, av);
     const double pu = double(u - t.lo[au]), pv = double(v - t.lo[av]);
-    // Plane depth over the pixel square [pu, pu+1] x [pv, pv+1]: linear, so extremes at corners.
-    const double d0 = (t.plane[1] - nu * pu - nv * pv) / nw;
-    const double du = -nu / nw, dv = -nv / nw;
-    const double lo = d0 + std::min(0.0, du) + std::min(0.0, dv) - slack;
-    const double hi = d0 + std::max(0.0, du) + std::max(0.0, dv) + slack;
+    double lo, hi;
+    planeDepthExtent(t, pu, pu + 1, pv, pv + 1, lo, hi);
+    lo -= slack;
+    hi += slack;
     k0 = std::max(t.lo[w], t.lo[w] + int(std::floor(std::max(lo, -1.0))));
     k1 = std::min(t.hi[w], t.lo[w] + int(std::floor(std::min(hi, double(t.hi[w] - t.lo[w] + 1)))));
     return k0 <= k1;

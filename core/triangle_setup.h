@@ -74,6 +74,10 @@ inline bool overlaps(const TriSetup& t, int x, int y, int z)
     return true;
 }
 
+// Extremes [lo, hi] of the plane's depth along the dominant axis (voxel units relative to lo[w]) over the
+// rectangle [pu0, pu1] x [pv0, pv1] of the dominant projection (relative to lo).
+void planeDepthExtent(const TriSetup& t, double pu0, double pu1, double pv0, double pv1, double& lo, double& hi);
+
 // Range of depth voxels [k0, k1] (absolute, clamped to the record's box) that the triangle's plane can
 // cross in the column of pixel (u, v) of its dominant projection; a superset (margin `slack` voxels) of
 // the voxels that can pass overlaps(). Returns false when empty.

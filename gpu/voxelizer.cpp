@@ -87,6 +87,16 @@ void createModule(VkDevice dev, const uint32_t* code, size_t bytes, ShaderModule
     VOX_VK_CHECK(vkCreateShaderModule(dev, &ci, nullptr, out.out()));
 }
 
+// Copies `region` of `src` into the host-visible `dst` and makes it visible to the host once the submit is done.
+void copyToHost(VkCommandBuffer cmd, VkBuffer src, VkBuffer dst, const VkBufferCopy& region)
+{
+    vkCmdCopyBuffer(cmd, src, dst, 1, &region);
+    const VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
+                               VK_ACCESS_HOST_READ_BIT};
+    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
+                         nullptr);
+}
+
 // A set layout of `n` buffer bindings 0..n-1.
 void createSetLayout(VkDevice dev, const VkDescriptorType* types, const VkShaderStageFlags* stages, uint32_t n,
                      SetLayout& out)
@@ -436,10 +446,9 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     // ---- tile passes
     result.set = VoxelSet(grid);
     auto& bricks = result.set.mutableBricks();
-    const auto toDraw = uint32_t(bins.size());
+    result.tilesDrawn = uint32_t(bins.size()); // binning keeps only tiles some triangle touches
     for (size_t i = 0; i < bins.size(); ++i)
     {
-        ++result.tilesDrawn;
         const Tile& tile = bins[i].tile;
         const VkDeviceSize bytes = tile.brickCount() * 64;
         const auto tPass = Clock::now();
@@ -474,8 +483,6 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
                 vkCmdDraw(cmd, d.count, 1, 0, 0);
             }
             vkCmdEndRenderPass(cmd);
-            const VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
-                                       VK_ACCESS_HOST_READ_BIT};
             if (scanInPlace)
             {
                 VkMemoryBarrier drawn{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
@@ -507,10 +514,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             if (timestamps)
                 vkCmdWriteTimestamp(cmd, producer, queries.get(), 1);
             // Compacting: only the counter now, the bricks it found in a second copy below.
-            VkBufferCopy copy{0, 0, compacting ? 4 : bytes};
-            vkCmdCopyBuffer(cmd, compacting ? compact.handle() : bits.handle(), readback.handle(), 1, &copy);
-            vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0,
-                                 nullptr, 0, nullptr);
+            copyToHost(cmd, compacting ? compact.handle() : bits.handle(), readback.handle(),
+                       VkBufferCopy{0, 0, compacting ? 4 : bytes});
         });
         uint32_t found = 0;
         bool whole = !compacting;
@@ -523,11 +528,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             const VkBufferCopy copy = whole ? VkBufferCopy{0, 0, bytes} : VkBufferCopy{4, 0, found * kSlotBytes};
             if (copy.size > 0)
                 ctx.submit([&](VkCommandBuffer cmd) {
-                    vkCmdCopyBuffer(cmd, whole ? bits.handle() : compact.handle(), readback.handle(), 1, &copy);
-                    VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
-                                         VK_ACCESS_HOST_READ_BIT};
-                    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host,
-                                         0, nullptr, 0, nullptr);
+                    copyToHost(cmd, whole ? bits.handle() : compact.handle(), readback.handle(), copy);
                 });
         }
         result.timings.voxelizeMs += msSince(tPass);
@@ -539,18 +540,15 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             result.timings.gpuMs += double(ts[1] - ts[0]) * info.timestampPeriodNs * 1e-6;
         }
         const auto tRead = Clock::now();
-        if (scanInPlace)
-        {
-            bits.invalidate();
-            appendBricks(static_cast<const uint64_t*>(bits.mapped()), tile, bricks);
-        }
-        else if (readback.invalidate(), whole)
-            appendBricks(static_cast<const uint64_t*>(readback.mapped()), tile, bricks);
+        const Buffer& source = scanInPlace ? bits : readback;
+        source.invalidate();
+        if (scanInPlace || whole)
+            appendBricks(static_cast<const uint64_t*>(source.mapped()), tile, bricks);
         else
-            appendCompacted(static_cast<const uint32_t*>(readback.mapped()), found, tile, bricks);
+            appendCompacted(static_cast<const uint32_t*>(source.mapped()), found, tile, bricks);
         result.timings.readbackMs += msSince(tRead);
         if (options.progress)
-            options.progress(result.tilesDrawn, toDraw);
+            options.progress(uint32_t(i + 1), result.tilesDrawn);
     }
     const auto tRead = Clock::now();
     result.set.canonicalize();
