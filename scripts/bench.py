@@ -75,7 +75,15 @@ def main():
     a = ap.parse_args()
 
     tmp = tempfile.mkdtemp(prefix="voxbench.")
-    meshes = a.meshes
+    meshes = []
+    for m in a.meshes:  # "@sphere-1m" and "@huge" name the generated meshes
+        if m == "@sphere-1m":
+            m = os.path.join(tmp, "sphere-1m.obj")
+            gen_sphere(m, 1_000_000)
+        elif m == "@huge":
+            m = os.path.join(tmp, "huge-triangles.obj")
+            gen_huge(m)
+        meshes.append(m)
     if not meshes:
         bunny = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "testdata", "stanford-bunny.obj")
         if os.path.exists(bunny):

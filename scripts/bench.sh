@@ -3,6 +3,7 @@
 # triangles/s, peak RSS, side by side with the peers timed in the same run (--reference, and OpenVDB's
 # meshToUnsignedDistanceField with a 1-voxel band on the same grid). Prints a Markdown table.
 #   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers] [MESH...]
+# A MESH of "@sphere-1m" or "@huge" stands for the generated mesh of that kind.
 # Default meshes: the Stanford bunny from ../shared/testdata when present, a generated 1M-triangle mesh,
 # a generated mesh of a few huge triangles spanning the grid, and a glTF scene from assimp-testmodels.
 set -euo pipefail

@@ -11,7 +11,7 @@ build=${1:-build}
 stage=$(mktemp -d)/vox
 mkdir -p "$stage/lib" "$stage/layers"
 bins=("$build/cli/voxelize")
-[ -x "$build/tests/gpu_tests" ] && bins+=("$build/tests/gpu_tests")
+for extra in tests/gpu_tests scripts/peers/vdb_udf; do [ -x "$build/$extra" ] && bins+=("$build/$extra"); done
 for b in "${bins[@]}"; do
     cp "$b" "$stage/"
     strip "$stage/$(basename "$b")"
