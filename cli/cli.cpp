@@ -219,6 +219,8 @@ struct RunStats
     std::string device;
     uint64_t tiles = 0;
     uint32_t tilesDrawn = 0;
+    int smallTriangleArea = 0;
+    uint64_t computeEntries = 0, rasterEntries = 0;
     std::map<std::string, double> ms;
 };
 
@@ -297,6 +299,7 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
         go.mode = s.mode;
         go.device = s.device;
         go.validation = s.validation;
+        go.smallTriangleArea = s.smallTriangleArea.value_or(-1);
         // Long runs show tiles done on a terminal; pipes and logs stay quiet.
         if (progress)
             go.progress = [](uint32_t done, uint32_t total) {
@@ -312,7 +315,11 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
         st.device = r.deviceName;
         st.tiles = r.tiles;
         st.tilesDrawn = r.tilesDrawn;
+        st.smallTriangleArea = r.smallTriangleArea;
+        st.computeEntries = r.computeEntries;
+        st.rasterEntries = r.rasterEntries;
         st.ms["startup"] = r.timings.startupMs;
+        st.ms["bin"] = r.timings.binMs;
         st.ms["upload"] = r.timings.uploadMs;
         st.ms["voxelize"] = r.timings.voxelizeMs;
         st.ms["gpu"] = r.timings.gpuMs;
@@ -372,9 +379,13 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
             j["device"] = st.device;
             j["tiles"] = st.tiles;
             j["tiles_drawn"] = st.tilesDrawn;
+            // (tile, triangle) pairs run by the compute pass and by the rasterizer; see --small-triangles.
+            j["hybrid"] = {{"small_triangle_area", st.smallTriangleArea},
+                           {"compute", st.computeEntries},
+                           {"raster", st.rasterEntries}};
         }
         Json ms = Json::object();
-        for (const char* k : {"load", "setup", "startup", "upload", "voxelize", "gpu", "readback", "write", "total"})
+        for (const char* k : {"load", "setup", "startup", "bin", "upload", "voxelize", "gpu", "readback", "write", "total"})
             if (st.ms.count(k))
                 ms[k] = st.ms[k];
         j["ms"] = ms;
@@ -430,6 +441,12 @@ int run(int argc, char** argv)
         ->check(CLI::IsMember({"conservative", "thin"}))
         ->capture_default_str();
     app.add_flag("--reference", s.reference, "Exact CPU voxelizer (no Vulkan needed)");
+    app.add_option("--small-triangles", s.smallTriangleArea,
+                   "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "
+                   "tile run in a compute pass instead of the rasterizer, with the same voxels; 0 rasterizes all "
+                   "(default: the device's, 64)")
+        ->check(CLI::Range(0, 1 << 30))
+        ->type_name("PIXELS");
     app.add_option("--device", s.device, "Vulkan device index or name substring (see --list-devices)");
     app.add_flag("--list-devices", listDevices, "List Vulkan devices and the modes they support, then exit");
     app.add_option("--stats", statsName, "Print run statistics to stdout: json")->check(CLI::IsMember({"json"}));
@@ -505,6 +522,11 @@ int run(int argc, char** argv)
         if (s.reference && s.mode != Mode::Auto)
             throw UsageError(std::string("--reference and --conservative ") + toString(s.mode) +
                              " are mutually exclusive");
+        if (s.smallTriangleArea && s.reference)
+            throw UsageError("--small-triangles tunes the GPU pipeline; --reference does not use it");
+        if (s.smallTriangleArea && *s.smallTriangleArea > 0 && (s.mode == Mode::None || s.mode == Mode::Msaa))
+            throw UsageError(std::string("--small-triangles needs an exact mode (auto, edge, hw); --conservative ") +
+                             toString(s.mode) + " is defined by the rasterizer's coverage");
         if (s.surface == Surface::Thin && (s.mode == Mode::None || s.mode == Mode::Msaa))
             throw UsageError(std::string("--surface thin needs an exact mode (auto, edge, hw or --reference); --conservative ") +
                              toString(s.mode) + " only samples the triangles");

@@ -46,6 +46,8 @@ struct Settings
     bool reference = false;      // exact CPU voxelizer, no Vulkan
     std::string device;          // index or name substring; empty = first discrete GPU, else first device
     bool validation = false;     // enable the Khronos validation layer (tests)
+    // Hybrid pipeline threshold in pixels (gpu::GpuOptions::smallTriangleArea); empty = the device's default.
+    std::optional<int> smallTriangleArea;
     uint64_t maxRawBytes = uint64_t(4) << 30;
 };
 

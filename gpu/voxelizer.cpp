@@ -6,6 +6,7 @@
 #include "spirv/compact_comp.h"
 #include "spirv/voxelize_frag.h"
 #include "spirv/voxelize_geom.h"
+#include "spirv/voxelize_small_comp.h"
 #include "spirv/voxelize_vert.h"
 
 #include <spdlog/spdlog.h>
@@ -37,6 +38,13 @@ int shaderMode(Mode m)
     default: return 2;
     }
 }
+
+// Stages that write a tile's bits: the small-triangle pass, the fragment stage, the compaction pass.
+constexpr VkPipelineStageFlags kWriters = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
+// Box areas the compute pass's ordering tells apart (larger ones share the last key).
+constexpr uint32_t kAreaKeys = 1025;
+// Entries of one small-triangle dispatch: 64 a workgroup, within the guaranteed 65535 workgroups.
+constexpr uint32_t kMaxDispatchEntries = 65535u * 64u;
 
 // Device-side working set kept well under lavapipe's 2 GiB so tiles, records and lists fit together.
 constexpr uint64_t kTileBudgetBytes = uint64_t(512) << 20;
@@ -76,8 +84,23 @@ struct PushConstants
     int32_t tileDims[4]; // w: viewport size
     uint32_t listBase;
     uint32_t triBase;
+    uint32_t listCount; // compute pass only
 };
-static_assert(sizeof(PushConstants) == 40);
+static_assert(sizeof(PushConstants) == 44);
+
+// Pixels of a triangle's dominant-projection bounding box inside a tile: the compute pass's work for it.
+uint64_t clippedArea(const TriSetup& t, const Tile& tile)
+{
+    const int w = t.lo[3];
+    uint64_t area = 1;
+    for (const int a : {(w + 1) % 3, (w + 2) % 3})
+    {
+        const int lo = std::max(t.lo[a], tile.origin[a]);
+        const int hi = std::min(t.hi[a], tile.origin[a] + tile.dims[a] - 1);
+        area *= uint64_t(std::max(0, hi - lo + 1));
+    }
+    return area;
+}
 
 void createModule(VkDevice dev, const uint32_t* code, size_t bytes, ShaderModule& out)
 {
@@ -85,6 +108,18 @@ void createModule(VkDevice dev, const uint32_t* code, size_t bytes, ShaderModule
     ci.codeSize = bytes;
     ci.pCode = code;
     VOX_VK_CHECK(vkCreateShaderModule(dev, &ci, nullptr, out.out()));
+}
+
+void createComputePipeline(VkDevice dev, VkPipelineCache cache, VkShaderModule module, VkPipelineLayout layout,
+                           Pipeline& out)
+{
+    VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
+    ci.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
+    ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
+    ci.stage.module = module;
+    ci.stage.pName = "main";
+    ci.layout = layout;
+    VOX_VK_CHECK(vkCreateComputePipelines(dev, cache, 1, &ci, nullptr, out.out()));
 }
 
 // Copies `region` of `src` into the host-visible `dst` and makes it visible to the host once the submit is done.
@@ -187,6 +222,15 @@ Mode resolveMode(Mode mode, const DeviceInfo& info)
     return mode;
 }
 
+int resolveSmallTriangleArea(int requested, Mode mode, const DeviceInfo& info)
+{
+    if (mode != Mode::Edge && mode != Mode::Hw)
+        return 0; // none and msaa are defined by the rasterizer's coverage
+    if (requested >= 0)
+        return requested;
+    return info.type == "cpu" ? kAutoSmallAreaCpu : kAutoSmallAreaGpu;
+}
+
 GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options)
 {
     const auto tStart = Clock::now();
@@ -208,6 +252,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
                  result.mode == Mode::Msaa ? " with " + std::to_string(result.samples) + " samples" : "");
 
     // ---- tiles and triangle batches
+    const auto tBin = Clock::now();
     const Vec3i tileDims = chooseTileDims(grid, info, options.maxTileDim);
     const TileLattice lattice = planTiles(grid, tileDims);
     const std::vector<BinnedTile> bins = binTriangles(tris, lattice);
@@ -219,31 +264,73 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
                                " MiB of records, over the " + std::to_string(info.maxAllocation >> 20) +
                                " MiB one allocation of '" + info.name + "' may hold");
 
+    // Each tile's triangles split into the compute pass (small: at most smallArea pixels of bounding box in the
+    // tile) and the rasterizer (the rest), each in runs of one record batch.
+    result.smallTriangleArea = resolveSmallTriangleArea(options.smallTriangleArea, result.mode, info);
     struct Draw
     {
         uint32_t listBase, count, batch;
     };
     std::vector<uint32_t> list;
-    std::vector<std::vector<Draw>> draws(bins.size());
-    for (size_t i = 0; i < bins.size(); ++i)
-    {
-        const auto& bin = bins[i].tris;
+    std::vector<std::vector<Draw>> draws(bins.size()), dispatches(bins.size());
+    std::vector<uint32_t> small, large, smallKeys, sorted, counts;
+    auto appendRuns = [&](const std::vector<uint32_t>& tris, std::vector<Draw>& out) {
         size_t s = 0;
-        while (s < bin.size())
+        while (s < tris.size())
         {
-            const auto batch = uint32_t(bin[s] / batchTris);
+            const auto batch = uint32_t(tris[s] / batchTris);
             size_t e = s;
-            while (e < bin.size() && bin[e] / batchTris == batch)
+            while (e < tris.size() && tris[e] / batchTris == batch)
                 ++e;
-            draws[i].push_back({uint32_t(list.size()), uint32_t(e - s), batch});
-            list.insert(list.end(), bin.begin() + long(s), bin.begin() + long(e));
+            out.push_back({uint32_t(list.size()), uint32_t(e - s), batch});
+            list.insert(list.end(), tris.begin() + long(s), tris.begin() + long(e));
             s = e;
         }
+    };
+    for (size_t i = 0; i < bins.size(); ++i)
+    {
+        small.clear();
+        large.clear();
+        smallKeys.clear();
+        for (const uint32_t t : bins[i].tris)
+        {
+            const uint64_t area = clippedArea(tris[t], bins[i].tile);
+            if (area > uint64_t(result.smallTriangleArea))
+            {
+                large.push_back(t);
+                continue;
+            }
+            small.push_back(t);
+            smallKeys.push_back(uint32_t(tris[t].lo[3]) * kAreaKeys + uint32_t(std::min<uint64_t>(area, kAreaKeys - 1)));
+        }
+        // Neighbouring invocations of the compute pass run in lockstep (SIMD lanes, warps): group them by
+        // dominant axis (one code path) and box area (one trip count), by a stable counting sort within each
+        // record batch (the bin lists triangles in index order, so a batch is one run).
+        sorted.resize(small.size());
+        for (size_t s = 0, e = 0; s < small.size(); s = e)
+        {
+            while (e < small.size() && small[e] / batchTris == small[s] / batchTris)
+                ++e;
+            counts.assign(3 * kAreaKeys + 1, 0);
+            for (size_t k = s; k < e; ++k)
+                ++counts[smallKeys[k] + 1];
+            for (size_t k = 1; k < counts.size(); ++k)
+                counts[k] += counts[k - 1];
+            for (size_t k = s; k < e; ++k)
+                sorted[s + counts[smallKeys[k]]++] = small[k];
+        }
+        small.swap(sorted);
+        result.computeEntries += small.size();
+        result.rasterEntries += large.size();
+        appendRuns(small, dispatches[i]);
+        appendRuns(large, draws[i]);
     }
     if (list.size() * 4 > info.maxStorageBufferRange)
         throw UnsupportedError("the tile lists need " + std::to_string(list.size() * 4 >> 20) + " MiB, over the " +
                                std::to_string(info.maxStorageBufferRange >> 20) + " MiB storage range of '" +
                                info.name + "'");
+
+    result.timings.binMs = msSince(tBin);
 
     // ---- pipeline
     ShaderModule vs(dev), gs(dev), fs(dev);
@@ -254,11 +341,13 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     // Records (dynamic offset: one batch of a large mesh at a time), tile lists, tile bits.
     const VkDescriptorType types[3] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
                                        VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
-    const VkShaderStageFlags pulled = VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT;
-    const VkShaderStageFlags stagesOf[3] = {pulled, pulled, VK_SHADER_STAGE_FRAGMENT_BIT};
+    // One layout for the rasterizer and the small-triangle compute pass.
+    const VkShaderStageFlags shared =
+        VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT | VK_SHADER_STAGE_COMPUTE_BIT;
+    const VkShaderStageFlags stagesOf[3] = {shared, shared, VK_SHADER_STAGE_FRAGMENT_BIT | VK_SHADER_STAGE_COMPUTE_BIT};
     SetLayout setLayout(dev);
     createSetLayout(dev, types, stagesOf, 3, setLayout);
-    VkPushConstantRange pcr{VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT, 0, sizeof(PushConstants)};
+    VkPushConstantRange pcr{shared, 0, sizeof(PushConstants)};
     PipelineLayout layout(dev);
     VkPipelineLayoutCreateInfo pli{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
     pli.setLayoutCount = 1;
@@ -329,6 +418,10 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     Pipeline pipeline(dev);
     PipelineCache cache(ctx);
     VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, cache.handle(), 1, &gpi, nullptr, pipeline.out()));
+    ShaderModule smallCs(dev);
+    createModule(dev, k_voxelize_small_comp, sizeof(k_voxelize_small_comp), smallCs);
+    Pipeline smallPipeline(dev);
+    createComputePipeline(dev, cache.handle(), smallCs.get(), layout.get(), smallPipeline);
 
     // Brick compaction (shaders/compact.comp).
     ShaderModule cs(dev);
@@ -346,14 +439,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     cpli.pushConstantRangeCount = 1;
     cpli.pPushConstantRanges = &cpcr;
     VOX_VK_CHECK(vkCreatePipelineLayout(dev, &cpli, nullptr, compactLayout.out()));
-    VkComputePipelineCreateInfo cpi{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
-    cpi.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
-    cpi.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
-    cpi.stage.module = cs.get();
-    cpi.stage.pName = "main";
-    cpi.layout = compactLayout.get();
     Pipeline compactPipeline(dev);
-    VOX_VK_CHECK(vkCreateComputePipelines(dev, cache.handle(), 1, &cpi, nullptr, compactPipeline.out()));
+    createComputePipeline(dev, cache.handle(), cs.get(), compactLayout.get(), compactPipeline);
 
     Framebuffer framebuffer(dev);
     VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
@@ -372,7 +459,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         qi.queryCount = 2;
         VOX_VK_CHECK(vkCreateQueryPool(dev, &qi, nullptr, queries.out()));
     }
-    result.timings.startupMs = msSince(tStart);
+    result.timings.startupMs = msSince(tStart) - result.timings.binMs;
 
     // ---- upload
     const auto tUpload = Clock::now();
@@ -465,6 +552,30 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT,
                                  VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1,
                                  &clear, 0, nullptr, 0, nullptr);
+            auto bindBatch = [&](VkPipelineBindPoint point, const Draw& d) {
+                const auto offset = uint32_t(uint64_t(d.batch) * batchTris * sizeof(TriSetup));
+                vkCmdBindDescriptorSets(cmd, point, layout.get(), 0, 1, &set, 1, &offset);
+            };
+            auto push = [&](const Draw& d, uint32_t first, uint32_t count) {
+                PushConstants pc{{tile.origin[0], tile.origin[1], tile.origin[2], 0},
+                                 {tile.dims[0], tile.dims[1], tile.dims[2], int32_t(view)},
+                                 d.listBase + first,
+                                 uint32_t(uint64_t(d.batch) * batchTris),
+                                 count};
+                vkCmdPushConstants(cmd, layout.get(), pcr.stageFlags, 0, sizeof pc, &pc);
+            };
+            if (!dispatches[i].empty())
+                vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, smallPipeline.get());
+            for (const Draw& d : dispatches[i])
+            {
+                bindBatch(VK_PIPELINE_BIND_POINT_COMPUTE, d);
+                for (uint32_t first = 0; first < d.count; first += kMaxDispatchEntries)
+                {
+                    const uint32_t count = std::min(d.count - first, kMaxDispatchEntries);
+                    push(d, first, count);
+                    vkCmdDispatch(cmd, (count + 63) / 64, 1, 1);
+                }
+            }
             VkRenderPassBeginInfo rbi{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
             rbi.renderPass = renderPass.get();
             rbi.framebuffer = framebuffer.get();
@@ -473,13 +584,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline.get());
             for (const Draw& d : draws[i])
             {
-                const auto offset = uint32_t(uint64_t(d.batch) * batchTris * sizeof(TriSetup));
-                vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, layout.get(), 0, 1, &set, 1, &offset);
-                PushConstants pc{{tile.origin[0], tile.origin[1], tile.origin[2], 0},
-                                 {tile.dims[0], tile.dims[1], tile.dims[2], int32_t(view)},
-                                 d.listBase,
-                                 uint32_t(uint64_t(d.batch) * batchTris)};
-                vkCmdPushConstants(cmd, layout.get(), pcr.stageFlags, 0, sizeof pc, &pc);
+                bindBatch(VK_PIPELINE_BIND_POINT_GRAPHICS, d);
+                push(d, 0, d.count);
                 vkCmdDraw(cmd, d.count, 1, 0, 0);
             }
             vkCmdEndRenderPass(cmd);
@@ -487,8 +593,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             {
                 VkMemoryBarrier drawn{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
                                       VK_ACCESS_HOST_READ_BIT};
-                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1,
-                                     &drawn, 0, nullptr, 0, nullptr);
+                vkCmdPipelineBarrier(cmd, kWriters, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &drawn, 0, nullptr, 0, nullptr);
                 if (timestamps)
                     vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries.get(), 1);
                 return;
@@ -497,8 +602,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             {
                 VkMemoryBarrier drawn{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
                                       VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT};
-                vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                                     0, 1, &drawn, 0, nullptr, 0, nullptr);
+                vkCmdPipelineBarrier(cmd, kWriters, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &drawn, 0, nullptr, 0,
+                                     nullptr);
                 vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, compactPipeline.get());
                 vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, compactLayout.get(), 0, 1, &compactSet,
                                         0, nullptr);
@@ -508,11 +613,9 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             }
             VkMemoryBarrier done{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
                                  VK_ACCESS_TRANSFER_READ_BIT};
-            const VkPipelineStageFlagBits producer =
-                compacting ? VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT : VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
-            vkCmdPipelineBarrier(cmd, producer, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &done, 0, nullptr, 0, nullptr);
+            vkCmdPipelineBarrier(cmd, kWriters, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &done, 0, nullptr, 0, nullptr);
             if (timestamps)
-                vkCmdWriteTimestamp(cmd, producer, queries.get(), 1);
+                vkCmdWriteTimestamp(cmd, VK_PIPELINE_STAGE_BOTTOM_OF_PIPE_BIT, queries.get(), 1);
             // Compacting: only the counter now, the bricks it found in a second copy below.
             copyToHost(cmd, compacting ? compact.handle() : bits.handle(), readback.handle(),
                        VkBufferCopy{0, 0, compacting ? 4 : bytes});

@@ -14,6 +14,12 @@
 namespace vox::gpu
 {
 
+// Default hybrid thresholds (GpuOptions::smallTriangleArea), measured with scripts/bench.sh: on a CPU
+// device the rasterizer's front end runs on one thread, so even mid-size triangles are cheaper in the
+// (multi-threaded) compute pass; on a GPU the rasterizer wins sooner.
+constexpr int kAutoSmallAreaCpu = 1024;
+constexpr int kAutoSmallAreaGpu = 256;
+
 struct GpuOptions
 {
     Mode mode = Mode::Auto;
@@ -33,6 +39,11 @@ struct GpuOptions
     // Upper bound on the bricks a tile's compaction may list (0 = as many as the tile has, within the storage
     // range); a tile with more comes back whole. Tests force that path with a small value.
     uint64_t maxCompactBricks = 0;
+    // Hybrid pipeline (exact modes): a tile's triangles whose dominant-projection bounding box covers at most
+    // this many of the tile's pixels go through a compute pass (shaders/voxelize_small.comp) instead of the
+    // rasterizer; the voxels are the same either way. 0 = rasterize every triangle; -1 = the device type's
+    // default (kAutoSmallAreaCpu / kAutoSmallAreaGpu). none and msaa always rasterize.
+    int smallTriangleArea = -1;
     // Called after each drawn tile with (tiles done, tiles to draw); empty = silent.
     std::function<void(uint32_t, uint32_t)> progress;
 };
@@ -40,6 +51,7 @@ struct GpuOptions
 struct GpuTimings
 {
     double startupMs = 0;   // instance, device, pipelines
+    double binMs = 0;       // triangles to tiles, tile lists split between the compute pass and the rasterizer
     double uploadMs = 0;    // triangle records and tile lists to the device
     double voxelizeMs = 0;  // host wall time of the tile passes (clear, draw, copy)
     double gpuMs = 0;       // GPU timestamps around the draws (0 if the device has no timestamps)
@@ -56,6 +68,9 @@ struct GpuResult
     uint64_t tiles = 0;      // tiles in the grid
     uint32_t tilesDrawn = 0; // tiles with at least one triangle
     uint32_t validationErrors = 0;
+    int smallTriangleArea = 0;   // the hybrid threshold used (options resolved)
+    uint64_t computeEntries = 0; // (tile, triangle) pairs voxelized by the compute pass
+    uint64_t rasterEntries = 0;  // (tile, triangle) pairs rasterized
     GpuTimings timings;
 };
 
@@ -65,6 +80,9 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
 // Resolves Auto and checks that `mode` can run on `info`; throws UnsupportedError naming the device and
 // the modes it has otherwise.
 Mode resolveMode(Mode mode, const DeviceInfo& info);
+
+// The hybrid threshold `requested` (GpuOptions::smallTriangleArea) resolves to for `mode` on `info`.
+int resolveSmallTriangleArea(int requested, Mode mode, const DeviceInfo& info);
 
 // "none, msaa (4x), edge" for a device.
 std::string availableModes(const DeviceInfo& info);

@@ -26,6 +26,19 @@ layout(push_constant) uniform Params
     ivec4 tileDims;   // xyz: voxels (multiples of 8); w: viewport size in pixels
     uint listBase;    // first entry of this draw in tileList
     uint triBase;     // index of tris[0] in the whole mesh (batches of large meshes)
+    uint listCount;   // entries of this dispatch (compute pass only)
 } pc;
 
 layout(constant_id = 0) const int kMode = MODE_EDGE;
+
+// Sets voxel p (grid coordinates) in the tile's bits: 8^3 bricks, 16 words each, in OpenVDB leaf bit order.
+void setVoxel(ivec3 p)
+{
+    const ivec3 l = p - pc.tileOrigin.xyz;
+    if (any(lessThan(l, ivec3(0))) || any(greaterThanEqual(l, pc.tileDims.xyz)))
+        return;
+    const ivec3 bd = pc.tileDims.xyz >> 3;
+    const uint brick = uint(((l.x >> 3) * bd.y + (l.y >> 3)) * bd.z + (l.z >> 3));
+    const uint bit = uint(((l.x & 7) << 6) | ((l.y & 7) << 3) | (l.z & 7));
+    atomicOr(bits[brick * 16u + (bit >> 5)], 1u << (bit & 31u));
+}

@@ -78,6 +78,6 @@ TEST(CliRun, StatsJsonIsTheOnlyStdout)
     EXPECT_EQ(out.front(), '{');
     for (const char* key : {"\"triangles_read\"", "\"dims\"", "\"voxel_size\"", "\"origin\"", "\"occupied\"",
                             "\"mode\"", "\"samples\"", "\"load\"", "\"upload\"", "\"voxelize\"", "\"readback\"",
-                            "\"write\""})
+                            "\"write\"", "\"bin\"", "\"hybrid\"", "\"small_triangle_area\""})
         EXPECT_NE(out.find(key), std::string::npos) << key;
 }

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <tuple>
 
 using namespace vox;
 
@@ -31,21 +32,40 @@ Prepared prepare(Mesh mesh, int resolution, Surface surface = Surface::Conservat
     return p;
 }
 
-gpu::GpuResult runGpu(const Prepared& p, Mode mode, int maxTile = 0)
+// Which half of the hybrid pipeline runs the exact modes' triangles (GpuOptions::smallTriangleArea).
+enum class Path
+{
+    Raster,  // every triangle rasterized
+    Hybrid,  // the device's default split
+    Compute, // every triangle in the compute pass
+};
+
+int smallAreaFor(Path path)
+{
+    return path == Path::Raster ? 0 : (path == Path::Compute ? (1 << 30) : -1);
+}
+
+gpu::GpuResult runGpu(const Prepared& p, Mode mode, int maxTile = 0, Path path = Path::Hybrid)
 {
     gpu::GpuOptions o;
     o.mode = mode;
     o.validation = true;
     o.maxTileDim = maxTile;
+    o.smallTriangleArea = smallAreaFor(path);
     gpu::GpuResult r = gpu::voxelize(p.tris, p.grid, o);
     EXPECT_EQ(r.validationErrors, 0u);
+    if (path == Path::Raster)
+        EXPECT_EQ(r.computeEntries, 0u);
+    if (path == Path::Compute)
+        EXPECT_EQ(r.rasterEntries, 0u);
+    EXPECT_GT(r.computeEntries + r.rasterEntries, 0u);
     return r;
 }
 
-void expectEqualToReference(const Prepared& p, Mode mode, int maxTile = 0)
+void expectEqualToReference(const Prepared& p, Mode mode, int maxTile = 0, Path path = Path::Hybrid)
 {
     const VoxelSet ref = voxelizeReference(p.tris, p.grid);
-    const gpu::GpuResult r = runGpu(p, mode, maxTile);
+    const gpu::GpuResult r = runGpu(p, mode, maxTile, path);
     const SetDiff d = diff(ref, r.set);
     EXPECT_EQ(d.onlyA, 0u) << "voxels the GPU (" << toString(mode) << ") missed";
     EXPECT_EQ(d.onlyB, 0u) << "voxels the GPU (" << toString(mode) << ") added";
@@ -92,13 +112,18 @@ TEST(GpuNone, QuadOnGridPlaneMarksPositiveSide)
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
 }
 
-// The exact modes: edge everywhere, hw where the device has VK_EXT_conservative_rasterization.
-class GpuExact : public ::testing::TestWithParam<Mode>
+// The exact modes: edge everywhere, hw where the device has VK_EXT_conservative_rasterization; each through
+// the rasterizer alone, the compute pass alone and the default hybrid split, all equal to the reference.
+class GpuExact : public ::testing::TestWithParam<std::tuple<Mode, Path>>
 {
 protected:
+    Mode mode() const { return std::get<0>(GetParam()); }
+    Path path() const { return std::get<1>(GetParam()); }
+    void expectExact(const Prepared& p, int maxTile = 0) { expectEqualToReference(p, mode(), maxTile, path()); }
+    gpu::GpuResult run(const Prepared& p, int maxTile = 0) { return runGpu(p, mode(), maxTile, path()); }
     void SetUp() override
     {
-        if (GetParam() == Mode::Hw)
+        if (mode() == Mode::Hw)
         {
             bool have = false;
             for (const auto& d : gpu::Context::enumerate())
@@ -111,7 +136,7 @@ protected:
 
 TEST_P(GpuExact, BoxEqualsReference)
 {
-    expectEqualToReference(prepare(test::boxMesh({0.3f, 0.1f, 0.7f}, {9.1f, 5.3f, 7.7f}), 37), GetParam());
+    expectExact(prepare(test::boxMesh({0.3f, 0.1f, 0.7f}, {9.1f, 5.3f, 7.7f}), 37));
 }
 
 TEST_P(GpuExact, GridAlignedBoxEqualsReference)
@@ -121,20 +146,20 @@ TEST_P(GpuExact, GridAlignedBoxEqualsReference)
     GridSpec g;
     g.dims = {5, 5, 5};
     Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
-    const auto r = runGpu(p, GetParam());
+    const auto r = run(p);
     EXPECT_EQ(r.set.count(), 98u);
-    expectEqualToReference(p, GetParam());
+    expectExact(p);
 }
 
 TEST_P(GpuExact, SphereAndTorusEqualReference)
 {
-    expectEqualToReference(prepare(test::sphereMesh({1, 2, 3}, 5, 20), 48), GetParam());
-    expectEqualToReference(prepare(test::torusMesh({-3, 0, 1}, 4, 1.3f, 32), 61), GetParam());
+    expectExact(prepare(test::sphereMesh({1, 2, 3}, 5, 20), 48));
+    expectExact(prepare(test::torusMesh({-3, 0, 1}, 4, 1.3f, 32), 61));
 }
 
 TEST_P(GpuExact, ThinSurfaceEqualsReference)
 {
-    expectEqualToReference(prepare(test::sphereMesh({0, 0, 0}, 3, 16), 40, Surface::Thin), GetParam());
+    expectExact(prepare(test::sphereMesh({0, 0, 0}, 3, 16), 40, Surface::Thin));
 }
 
 TEST_P(GpuExact, RandomSoupWithSliversEqualsReference)
@@ -153,7 +178,7 @@ TEST_P(GpuExact, RandomSoupWithSliversEqualsReference)
         m.positions.insert(m.positions.end(), {a, b, c});
         m.triangles.push_back({base, base + 1, base + 2});
     }
-    expectEqualToReference(prepare(m, 64), GetParam());
+    expectExact(prepare(m, 64));
 }
 
 TEST_P(GpuExact, HugeAndTinyTrianglesFarFromOrigin)
@@ -165,7 +190,7 @@ TEST_P(GpuExact, HugeAndTinyTrianglesFarFromOrigin)
     m.positions = {{o, o, o}, {o + 100, o + 3, o + 50}, {o + 7, o + 100, o + 100}, {o + 100, o + 100, o},
                    {o + 50.1f, o + 50.2f, o + 50.3f}, {o + 50.2f, o + 50.25f, o + 50.31f}, {o + 50.15f, o + 50.4f, o + 50.33f}};
     m.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 3, 2}, {4, 5, 6}};
-    expectEqualToReference(prepare(m, 80), GetParam());
+    expectExact(prepare(m, 80));
 }
 
 TEST_P(GpuExact, TrianglesOnGridPlanes)
@@ -178,14 +203,14 @@ TEST_P(GpuExact, TrianglesOnGridPlanes)
     g.dims = {10, 10, 10};
     Mesh s = m;
     sanitize(s);
-    expectEqualToReference(Prepared{g, setupTriangles(s, g, Surface::Conservative).tris}, GetParam());
+    expectExact(Prepared{g, setupTriangles(s, g, Surface::Conservative).tris});
 }
 
 TEST_P(GpuExact, TiledEqualsSinglePass)
 {
     const Prepared p = prepare(test::torusMesh({0, 0, 0}, 4, 1.5f, 40), 70);
-    const auto single = runGpu(p, GetParam());
-    const auto tiled = runGpu(p, GetParam(), 24);
+    const auto single = run(p);
+    const auto tiled = run(p, 24);
     EXPECT_EQ(single.tiles, 1u);
     EXPECT_GT(tiled.tiles, 8u);
     const SetDiff d = diff(single.set, tiled.set);
@@ -197,7 +222,8 @@ TEST_P(GpuExact, FullTileReadbackEqualsCompacted)
     // Tiles with more bricks than the compaction may list come back whole; both paths give the same set.
     const Prepared p = prepare(test::sphereMesh({0, 0, 0}, 4, 30), 90);
     gpu::GpuOptions o;
-    o.mode = GetParam();
+    o.mode = mode();
+    o.smallTriangleArea = smallAreaFor(path());
     o.validation = true;
     o.compaction = gpu::GpuOptions::Compaction::Off;
     const auto scanned = gpu::voxelize(p.tris, p.grid, o);
@@ -213,8 +239,46 @@ TEST_P(GpuExact, FullTileReadbackEqualsCompacted)
     EXPECT_EQ(diff(compacted.set, voxelizeReference(p.tris, p.grid)).onlyA, 0u);
 }
 
-INSTANTIATE_TEST_SUITE_P(Modes, GpuExact, ::testing::Values(Mode::Edge, Mode::Hw),
-                         [](const auto& info) { return std::string(toString(info.param)); });
+INSTANTIATE_TEST_SUITE_P(Modes, GpuExact,
+                         ::testing::Combine(::testing::Values(Mode::Edge, Mode::Hw),
+                                            ::testing::Values(Path::Raster, Path::Hybrid, Path::Compute)),
+                         [](const auto& info) {
+                             const Path p = std::get<1>(info.param);
+                             return std::string(toString(std::get<0>(info.param))) + "_" +
+                                    (p == Path::Raster ? "raster" : (p == Path::Hybrid ? "hybrid" : "compute"));
+                         });
+
+TEST(GpuHybrid, DefaultSplitsHugeAndSmallTriangles)
+{
+    // Two triangles spanning a 200^3 grid stay on the rasterizer, the small ones go to the compute pass.
+    Mesh m = test::sphereMesh({20, 20, 20}, 3, 12);
+    const auto base = uint32_t(m.positions.size());
+    m.positions.insert(m.positions.end(), {{0, 0, 0}, {200, 10, 190}, {5, 200, 100}, {200, 200, 0}});
+    m.triangles.push_back({base, base + 1, base + 2});
+    m.triangles.push_back({base + 1, base + 3, base + 2});
+    const Prepared p = prepare(m, 200);
+    const auto r = runGpu(p, Mode::Edge);
+    EXPECT_EQ(r.rasterEntries, 2u);
+    EXPECT_EQ(r.computeEntries, p.tris.size() - 2);
+    const SetDiff d = diff(r.set, voxelizeReference(p.tris, p.grid));
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+}
+
+TEST(GpuHybrid, SamplingModesAlwaysRasterize)
+{
+    // none and msaa are defined by the rasterizer's coverage: a requested split does not apply to them.
+    const Prepared p = prepare(test::sphereMesh({0, 0, 0}, 3, 12), 32);
+    for (const Mode mode : {Mode::None, Mode::Msaa})
+    {
+        gpu::GpuOptions o;
+        o.mode = mode;
+        o.smallTriangleArea = 1 << 20;
+        const auto r = gpu::voxelize(p.tris, p.grid, o);
+        EXPECT_EQ(r.computeEntries, 0u) << toString(mode);
+        EXPECT_EQ(r.rasterEntries, p.tris.size()) << toString(mode);
+        EXPECT_EQ(r.smallTriangleArea, 0);
+    }
+}
 
 TEST(GpuMsaa, MissesFewerThanNone)
 {
