@@ -5,6 +5,8 @@
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
 
 
 #include <array>
@@ -124,22 +126,60 @@ protected:
     }
 };
 
-// Two 64-bit FNV-1a style hashes (different primes) of every byte but the UUID's, streamed.
+// The UUID's source: a fingerprint of everything the file is made from (bricks, grid, metadata, library
+// version), so the same inputs give the same bytes and different grids different UUIDs, without reading
+// the file back. Bricks enter as a sum of mixed per-brick hashes: the same whatever order they come in.
+uint64_t mix64(uint64_t x)
+{
+    x ^= x >> 30;
+    x *= 0xbf58476d1ce4e5b9ull;
+    x ^= x >> 27;
+    x *= 0x94d049bb133111ebull;
+    return x ^ (x >> 31);
+}
+
 struct ContentHash
 {
     uint64_t a = 14695981039346656037ull;
     uint64_t b = 0x9e3779b97f4a7c15ull;
-    void add(const char* data, size_t n, uint64_t offset)
+    void add(std::string_view bytes)
     {
-        for (size_t i = 0; i < n; ++i)
+        for (const char ch : bytes)
         {
-            const uint64_t pos = offset + i;
-            if (pos >= kUuidOffset && pos < kUuidOffset + kUuidLength)
-                continue;
-            const auto c = uint8_t(data[i]);
+            const auto c = uint8_t(ch);
             a = (a ^ c) * 1099511628211ull;
             b = (b ^ c) * 0x100000001b5ull;
         }
+        a = mix64(a + bytes.size());
+    }
+    void add(uint64_t v)
+    {
+        a = mix64(a ^ v);
+        b = mix64(b + v);
+    }
+};
+
+// Order-independent sums of two different mixes of each brick.
+struct BrickSum
+{
+    uint64_t a = 0, b = 0;
+    void add(const Brick& br)
+    {
+        uint64_t h = mix64((uint64_t(uint32_t(br.coord[0])) << 32) ^ uint32_t(br.coord[1]));
+        h = mix64(h ^ uint32_t(br.coord[2]));
+        uint64_t g = h;
+        for (const uint64_t w : br.bits)
+        {
+            h = mix64(h ^ w);
+            g = mix64(g + w * 0x9e3779b97f4a7c15ull);
+        }
+        a += h;
+        b += g;
+    }
+    void merge(const BrickSum& o)
+    {
+        a += o.a;
+        b += o.b;
     }
 };
 
@@ -190,9 +230,10 @@ bool isReservedVdbKey(std::string_view key)
     return false;
 }
 
-// nextBrick() hands out `count` bricks, in any order.
+// nextBrick() hands out `count` bricks, in any order; `sum` receives their fingerprint.
 template <class NextBrick>
-openvdb::FloatGrid::Ptr buildGrid(const GridSpec& g, size_t count, NextBrick nextBrick, const Metadata& meta)
+openvdb::FloatGrid::Ptr buildGrid(const GridSpec& g, size_t count, NextBrick nextBrick, const Metadata& meta,
+                                  BrickSum& sum)
 {
     auto grid = openvdb::FloatGrid::create(0.0f);
     grid->setName(kGridName);
@@ -204,20 +245,56 @@ openvdb::FloatGrid::Ptr buildGrid(const GridSpec& g, size_t count, NextBrick nex
     grid->setTransform(xform);
 
     // One leaf per brick: the value mask is the brick's bit words as they are (same bit order), and only the
-    // active values are set; no dense intermediate, no per-voxel tree descent.
+    // active values are set; no dense intermediate, no per-voxel tree descent. Leaves are made in parallel,
+    // a chunk at a time (the bricks' memory goes back as they are taken), and linked into the tree in order.
     openvdb::FloatTree& tree = grid->tree();
-    for (size_t i = 0; i < count; ++i)
+    constexpr size_t kChunk = size_t(1) << 16;
+    std::vector<Brick> chunk;
+    std::vector<FloatLeaf*> leaves;
+    for (size_t done = 0; done < count; done += chunk.size())
     {
-        const Brick b = nextBrick();
-        const openvdb::Coord origin(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim);
-        auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f, false);
-        FloatLeaf::NodeMaskType mask;
-        for (openvdb::Index w = 0; w < 8; ++w)
-            mask.getWord<uint64_t>(w) = b.bits[w];
-        leaf->setValueMask(mask);
-        for (auto it = mask.beginOn(); it; ++it)
-            leaf->setValueOnly(it.pos(), 1.0f);
-        tree.addLeaf(leaf.release());
+        chunk.clear();
+        for (size_t i = done; i < std::min(count, done + kChunk); ++i)
+            chunk.push_back(nextBrick());
+        leaves.assign(chunk.size(), nullptr);
+        struct FreeUnlinked // leaves made before an exception (out of memory) that the tree never took
+        {
+            std::vector<FloatLeaf*>& leaves;
+            ~FreeUnlinked()
+            {
+                for (FloatLeaf* leaf : leaves)
+                    delete leaf;
+            }
+        } guard{leaves};
+        const BrickSum part = tbb::parallel_reduce(
+            tbb::blocked_range<size_t>(0, chunk.size(), 1024), BrickSum{},
+            [&](const tbb::blocked_range<size_t>& r, BrickSum acc) {
+                for (size_t i = r.begin(); i < r.end(); ++i)
+                {
+                    const Brick& b = chunk[i];
+                    acc.add(b);
+                    const openvdb::Coord origin(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim);
+                    auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f, false);
+                    FloatLeaf::NodeMaskType mask;
+                    for (openvdb::Index w = 0; w < 8; ++w)
+                        mask.getWord<uint64_t>(w) = b.bits[w];
+                    leaf->setValueMask(mask);
+                    for (auto it = mask.beginOn(); it; ++it)
+                        leaf->setValueOnly(it.pos(), 1.0f);
+                    leaves[i] = leaf.release();
+                }
+                return acc;
+            },
+            [](BrickSum x, const BrickSum& y) {
+                x.merge(y);
+                return x;
+            });
+        sum.merge(part);
+        for (FloatLeaf*& leaf : leaves)
+        {
+            tree.addLeaf(leaf); // takes ownership
+            leaf = nullptr;
+        }
     }
 
     for (const auto& [key, value] : meta.entries)
@@ -319,9 +396,21 @@ void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, N
 
     AtomicFile out(path);
     std::string tag;
+    ContentHash hash;
     try
     {
-        const openvdb::FloatGrid::Ptr grid = buildGrid(spec, count, nextBrick, meta);
+        BrickSum bricks;
+        const openvdb::FloatGrid::Ptr grid = buildGrid(spec, count, nextBrick, meta, bricks);
+        hash.add(bricks.a);
+        hash.add(bricks.b);
+        hash.add(uint64_t(count));
+        hash.add(std::string_view(OPENVDB_LIBRARY_VERSION_STRING));
+        hash.add(gridOriginText(spec) + "|" + gridVoxelSizeText(spec) + "|" + gridDimsText(spec));
+        for (const auto& [key, value] : meta.entries)
+        {
+            hash.add(key);
+            hash.add(value);
+        }
         StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
         std::ofstream os(out.tempPath(), std::ios::binary | std::ios::trunc);
         errno = 0;
@@ -345,19 +434,9 @@ void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, N
     // layout this assumes against what the library says it wrote, so a future OpenVDB that moves the UUID fails
     // loudly instead of writing a corrupt or non-deterministic file.
     std::fstream f(out.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
-    ContentHash hash;
-    std::string head;
-    std::vector<char> chunk(1 << 20);
-    uint64_t offset = 0;
-    while (f.read(chunk.data(), std::streamsize(chunk.size())) || f.gcount() > 0)
-    {
-        const auto n = size_t(f.gcount());
-        if (head.size() < kUuidOffset + kUuidLength)
-            head.append(chunk.data(), std::min(n, kUuidOffset + kUuidLength - head.size()));
-        hash.add(chunk.data(), n, offset);
-        offset += n;
-    }
-    if (head.size() < kUuidOffset + kUuidLength || head.compare(kUuidOffset, kUuidLength, tag) != 0)
+    std::string head(kUuidOffset + kUuidLength, '\0');
+    f.read(head.data(), std::streamsize(head.size()));
+    if (f.gcount() != std::streamsize(head.size()) || head.compare(kUuidOffset, kUuidLength, tag) != 0)
         throw RuntimeError(path + ": unexpected OpenVDB " OPENVDB_LIBRARY_VERSION_STRING
                                   " header layout (UUID not at byte 21)");
     f.clear();
