@@ -1,56 +1,89 @@
 #!/usr/bin/env bash
-# Run on a borrowed NVIDIA machine (Ubuntu 24.04 + driver, no Vulkan loader) from the repository root,
-# with .gl/ (the loader's .deb files) and .bundle/ (scripts/bundle-device.sh) carried along:
-#   bash scripts/device-session.sh [bench meshes...]
-# Prints the device, runs the GPU tests (validation layer on), the fidelity report and a timing sweep.
+# One call on a borrowed NVIDIA machine (Ubuntu 24.04 + driver, no Vulkan loader), from the repository root,
+# with .gl/ (the loader's .deb files, README "Running on an NVIDIA GPU") and .bundle/ (scripts/bundle-device.sh,
+# plus copies of the bench meshes under .bundle/models/) carried along:
+#   bash scripts/device-session.sh
+# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large.
+# Prints Markdown; the tables also land in $OUT when set.
 set -u
-for f in .gl/*.deb; do dpkg -x "$f" /; done
-ldconfig
+if ! ldconfig -p | grep -q libvulkan.so.1; then
+    for f in .gl/*.deb; do dpkg -x "$f" /; done
+    ldconfig
+fi
 rm -rf /tmp/vox && tar -xJf .bundle/voxelize-bundle.tar.xz -C /tmp
-export LD_LIBRARY_PATH=/tmp/vox/lib VK_LAYER_PATH=/tmp/vox/layers
-if ! /tmp/vox/voxelize --list-devices | grep -qi nvidia; then
-    export VK_DRIVER_FILES=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+export LD_LIBRARY_PATH=/tmp/vox/lib VK_LAYER_PATH=/tmp/vox/layers PYTHONUNBUFFERED=1
+icd=/usr/local/nvidia/share/vulkan/icd.d/nvidia_icd.json
+if [ -f $icd ] && ! /tmp/vox/voxelize --list-devices | grep -qi nvidia; then
+    export VK_DRIVER_FILES=$icd
 fi
 out=${OUT:-/tmp/out}
 mkdir -p "$out"
 V=/tmp/vox/voxelize
-echo "== devices"
+sections=${SECTIONS:-tests fidelity bench hybrid large}
+has() { [[ " $sections " == *" $1 "* ]]; }
+models=.bundle/models
+bunny=$models/stanford-bunny.obj
+echo "== device"
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader
-$V --list-devices
-echo "== gpu_tests"
-/tmp/vox/gpu_tests --gtest_brief=1 2>&1 | grep -vE "^\[[0-9-]+ [0-9:.]+\] \[info\]" | tail -25
-echo "== fidelity"
-meshes=(examples/torus_knot.obj)
-for m in .bundle/models/*; do [ -f "$m" ] && meshes+=("$m"); done
-scripts/fidelity.sh --bin $V --res "${FIDELITY_RES:-64 256 1024}" "${meshes[@]}" | tee "$out/fidelity.md"
-echo "== timing sweep"
-bunny=.bundle/models/stanford-bunny.obj
-echo "| N | mode | occupied | startup ms | upload ms | gpu ms | voxelize ms | readback ms | write ms | total ms | tiles |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|"
-for n in ${SWEEP_RES:-256 512 1024 2048 4096}; do
-    for mode in edge hw; do
-        for rep in 1 2; do
-            timeout 240 $V "$bunny" -r "$n" --conservative $mode -q -o /tmp/b.vdb --stats json >/tmp/s.json || { echo "| $n | $mode | failed rc=$? |"; continue; }
-            [ $rep = 1 ] && continue # first run warms the driver's shader cache
-            python3 -c "
+$V --list-devices | head -3
+
+if has tests; then
+    echo "== gpu_tests (validation layer on)"
+    /tmp/vox/gpu_tests --gtest_brief=1 2>&1 | grep -vE "\[info\]" | tail -12
+fi
+
+if has fidelity; then
+    echo "== fidelity"
+    meshes=(examples/torus_knot.obj)
+    for m in "$models"/*; do [ -f "$m" ] && meshes+=("$m"); done
+    scripts/fidelity.sh --bin $V --res "${FIDELITY_RES:-64 256}" "${meshes[@]}" | tee "$out/fidelity.md"
+fi
+
+if has bench; then
+    echo "== bench (with peers)"
+    { timeout 150 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --res "256 512 1024 2048" --reps 3 "$bunny"
+      timeout 120 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --res 1024 --reps 3 @sphere-1m @huge \
+        "$models/2CylinderEngine.glb"; } 2>&1 | tee "$out/bench.md"
+fi
+
+if has hybrid; then
+    echo "== hybrid threshold sweep: GPU ms by --small-triangles (hw; the compute pass is the same for edge), min of 2"
+    timeout 150 python3 - "$V" "$bunny" "$models/2CylinderEngine.glb" <<'PY' | tee "$out/hybrid.md"
+import json, os, statistics, subprocess, sys, tempfile
+sys.path.insert(0, "scripts")
+import bench
+v, meshes = sys.argv[1], sys.argv[2:]
+tmp = tempfile.mkdtemp()
+meshes.append(os.path.join(tmp, "sphere-1m.obj")); bench.gen_sphere(meshes[-1], 1_000_000)
+meshes.append(os.path.join(tmp, "huge.obj")); bench.gen_huge(meshes[-1])
+areas = ["0", "64", "256", "1024", "4096"]
+print("| mesh | N | mode | " + " | ".join("area " + a for a in areas) + " |")
+print("|---" * (3 + len(areas)) + "|")
+for m in meshes:
+    for n in os.environ.get("HYBRID_RES", "1024 2048").split():
+        for mode in ["hw"]:
+            cells = []
+            for a in areas:
+                g = []
+                for _ in range(2):
+                    p = subprocess.run([v, m, "-r", n, "--conservative", mode, "--small-triangles", a, "-q",
+                                        "-o", os.path.join(tmp, "o.ply"), "--stats", "json"], capture_output=True, text=True)
+                    g.append(json.loads(p.stdout)["ms"]["gpu"] if p.returncode == 0 else float("nan"))
+                cells.append("%.2f" % min(g))
+            print("| %s | %s | %s | %s |" % (os.path.basename(m), n, mode, " | ".join(cells)), flush=True)
+PY
+fi
+
+if has large; then
+    echo "== large grid, bunny x100 (its own units give voxel sizes OpenVDB refuses), auto mode, .vdb"
+    awk '/^v /{printf "v %.6f %.6f %.6f\n", $2*100, $3*100, $4*100; next} {print}' "$bunny" >/tmp/bunny100.obj
+    for n in ${LARGE_RES:-8192}; do
+        python3 -c "import resource,subprocess,sys; r=subprocess.run(sys.argv[1:]).returncode; print('RSS_KIB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); sys.exit(r)" \
+            timeout 240 $V /tmp/bunny100.obj -r "$n" -q -o /tmp/big.vdb --stats json >/tmp/s.json 2>/tmp/err.txt ||
+            { echo "| $n | failed: $(tail -c 300 /tmp/err.txt | tr '\n' ' ') |"; continue; }
+        python3 -c "
 import json; j=json.load(open('/tmp/s.json')); m=j['ms']
-print('| %d | %s | %d | %.1f | %.1f | %.2f | %.1f | %.1f | %.1f | %.1f | %d/%d |' % ($n, '$mode', j['occupied'], m['startup'], m['upload'], m['gpu'], m['voxelize'], m['readback'], m['write'], m['total'], j['tiles_drawn'], j['tiles']))"
-        done
-    done
-done | tee "$out/sweep.md"
-echo "== large grids (hw, .vdb)"
-for n in ${LARGE_RES:-8192 16384}; do
-    if [ "$SECONDS" -gt "${LARGE_DEADLINE:-330}" ]; then
-        echo "| $n | skipped: session at ${SECONDS}s |"
-        continue
-    fi
-    python3 -c "import resource,subprocess,sys; r=subprocess.run(sys.argv[1:]).returncode; open('/tmp/time.txt','w').write('Maximum resident %d\n' % resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r)" \
-        timeout 240 $V "$bunny" -r "$n" -q -o /tmp/big.vdb --stats json >/tmp/s.json 2>>/tmp/time.txt || {
-        echo "| $n | failed rc=$? $(tail -c 300 /tmp/time.txt | tr '\n' ' ') |"
-        continue
-    }
-    python3 -c "
-import json; j=json.load(open('/tmp/s.json')); m=j['ms']
-rss=[l for l in open('/tmp/time.txt') if 'Maximum resident' in l]
-print('| %d | %s | %d | %d | startup %.0f | gpu %.1f | voxelize %.0f | readback %.0f | write %.0f | total %.0f | tiles %d/%d | RSS %s KiB |' % ($n, j['mode'], j['occupied'], j['bricks'], m['startup'], m['gpu'], m['voxelize'], m['readback'], m['write'], m['total'], j['tiles_drawn'], j['tiles'], rss[0].split()[-1] if rss else '?'))"
-done | tee "$out/large.md"
+rss=[l.split()[-1] for l in open('/tmp/err.txt') if l.startswith('RSS_KIB')]
+print('| %d | %s | %d voxels | %d bricks | startup %.0f | upload %.0f | gpu %.1f | voxelize %.0f | readback %.0f | write %.0f | total %.0f | tiles %d/%d | RSS %s KiB |' % ($n, j['mode'], j['occupied'], j['bricks'], m['startup'], m['upload'], m['gpu'], m['voxelize'], m['readback'], m['write'], m['total'], j['tiles_drawn'], j['tiles'], rss[0] if rss else '?'))"
+    done | tee "$out/large.md"
+fi
