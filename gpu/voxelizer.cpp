@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <future>
 
 namespace vox::gpu
 {
@@ -417,11 +418,9 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     gpi.renderPass = renderPass.get();
     Pipeline pipeline(dev);
     PipelineCache cache(ctx);
-    VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, cache.handle(), 1, &gpi, nullptr, pipeline.out()));
     ShaderModule smallCs(dev);
     createModule(dev, k_voxelize_small_comp, sizeof(k_voxelize_small_comp), smallCs);
     Pipeline smallPipeline(dev);
-    createComputePipeline(dev, cache.handle(), smallCs.get(), layout.get(), smallPipeline);
 
     // Brick compaction (shaders/compact.comp).
     ShaderModule cs(dev);
@@ -440,7 +439,31 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     cpli.pPushConstantRanges = &cpcr;
     VOX_VK_CHECK(vkCreatePipelineLayout(dev, &cpli, nullptr, compactLayout.out()));
     Pipeline compactPipeline(dev);
-    createComputePipeline(dev, cache.handle(), cs.get(), compactLayout.get(), compactPipeline);
+
+    // Only the pipelines this run uses, compiled concurrently (a CPU driver compiles on the calling thread; the
+    // pipeline cache is internally synchronized).
+    const bool cpuDevice = info.type == "cpu";
+    const bool compacting = options.compaction == GpuOptions::Compaction::On ||
+                            (options.compaction == GpuOptions::Compaction::Auto && !cpuDevice);
+    {
+        std::vector<std::future<void>> builds;
+        if (result.rasterEntries > 0)
+            builds.push_back(std::async(std::launch::async, [&] {
+                VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, cache.handle(), 1, &gpi, nullptr, pipeline.out()));
+            }));
+        if (result.computeEntries > 0)
+            builds.push_back(std::async(std::launch::async, [&] {
+                createComputePipeline(dev, cache.handle(), smallCs.get(), layout.get(), smallPipeline);
+            }));
+        if (compacting)
+            builds.push_back(std::async(std::launch::async, [&] {
+                createComputePipeline(dev, cache.handle(), cs.get(), compactLayout.get(), compactPipeline);
+            }));
+        for (auto& b : builds)
+            b.wait();
+        for (auto& b : builds)
+            b.get(); // rethrows the first failure
+    }
 
     Framebuffer framebuffer(dev);
     VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
@@ -484,9 +507,6 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             vkCmdCopyBuffer(cmd, staging.handle(), lists.handle(), 1, &b);
         });
     }
-    const bool cpuDevice = info.type == "cpu";
-    const bool compacting = options.compaction == GpuOptions::Compaction::On ||
-                            (options.compaction == GpuOptions::Compaction::Auto && !cpuDevice);
     // On a CPU device the host reads the tile's bits where the driver wrote them: no copy at all.
     const bool scanInPlace = cpuDevice && !compacting;
     Buffer bits(ctx, tileBytes,
@@ -576,19 +596,22 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
                     vkCmdDispatch(cmd, (count + 63) / 64, 1, 1);
                 }
             }
-            VkRenderPassBeginInfo rbi{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
-            rbi.renderPass = renderPass.get();
-            rbi.framebuffer = framebuffer.get();
-            rbi.renderArea = {{0, 0}, {view, view}};
-            vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
-            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline.get());
-            for (const Draw& d : draws[i])
+            if (!draws[i].empty())
             {
-                bindBatch(VK_PIPELINE_BIND_POINT_GRAPHICS, d);
-                push(d, 0, d.count);
-                vkCmdDraw(cmd, d.count, 1, 0, 0);
+                VkRenderPassBeginInfo rbi{VK_STRUCTURE_TYPE_RENDER_PASS_BEGIN_INFO};
+                rbi.renderPass = renderPass.get();
+                rbi.framebuffer = framebuffer.get();
+                rbi.renderArea = {{0, 0}, {view, view}};
+                vkCmdBeginRenderPass(cmd, &rbi, VK_SUBPASS_CONTENTS_INLINE);
+                vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_GRAPHICS, pipeline.get());
+                for (const Draw& d : draws[i])
+                {
+                    bindBatch(VK_PIPELINE_BIND_POINT_GRAPHICS, d);
+                    push(d, 0, d.count);
+                    vkCmdDraw(cmd, d.count, 1, 0, 0);
+                }
+                vkCmdEndRenderPass(cmd);
             }
-            vkCmdEndRenderPass(cmd);
             if (scanInPlace)
             {
                 VkMemoryBarrier drawn{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_SHADER_WRITE_BIT,
