@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <mutex>
 #include <cctype>
 #include <cstring>
 
@@ -145,14 +146,18 @@ VkInstance createInstanceRaw(bool validation, VkResult& result);
 // driver does not survive many such cycles in one process (after ~40 Contexts in gpu_tests, vkCreateInstance
 // failed on 580.159), so the first instance made is kept for the process's lifetime: the driver stays loaded, and
 // later Contexts also start faster.
+std::mutex gKeeperMutex;
+VkInstance gKeeper = VK_NULL_HANDLE;
+
 void keepDriverLoaded()
 {
-    static const bool kept = [] {
-        VkResult r = VK_SUCCESS;
-        createInstanceRaw(false, r); // intentionally never destroyed
-        return r == VK_SUCCESS;
-    }();
-    (void)kept;
+    std::lock_guard<std::mutex> lock(gKeeperMutex);
+    if (gKeeper != VK_NULL_HANDLE)
+        return;
+    VkResult r = VK_SUCCESS;
+    gKeeper = createInstanceRaw(false, r); // until releaseDriver()
+    if (r != VK_SUCCESS)
+        gKeeper = VK_NULL_HANDLE;
 }
 
 VkInstance createInstance(bool validation)
@@ -200,6 +205,14 @@ std::vector<VkPhysicalDevice> physicalDevices(VkInstance instance)
     return devices;
 }
 } // namespace
+
+void releaseDriver()
+{
+    std::lock_guard<std::mutex> lock(gKeeperMutex);
+    if (gKeeper != VK_NULL_HANDLE)
+        vkDestroyInstance(gKeeper, nullptr);
+    gKeeper = VK_NULL_HANDLE;
+}
 
 std::vector<DeviceInfo> Context::enumerate()
 {

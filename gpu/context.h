@@ -124,4 +124,9 @@ private:
                                                         const VkDebugUtilsMessengerCallbackDataEXT*, void*);
 };
 
+// Destroys the instance that keeps the driver loaded between Contexts (see context.cpp), so that once no Context
+// is left the loader unloads the driver and its memory (lavapipe: LLVM and its code) goes back before a large
+// write. A later Context loads it again.
+void releaseDriver();
+
 } // namespace vox::gpu

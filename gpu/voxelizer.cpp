@@ -223,13 +223,13 @@ Mode resolveMode(Mode mode, const DeviceInfo& info)
     return mode;
 }
 
-int resolveSmallTriangleArea(int requested, Mode mode, const DeviceInfo& info)
+int resolveSmallTriangleArea(int requested, Mode mode)
 {
     if (mode != Mode::Edge && mode != Mode::Hw)
         return 0; // none and msaa are defined by the rasterizer's coverage
     if (requested >= 0)
         return requested;
-    return info.type == "cpu" ? kAutoSmallAreaCpu : kAutoSmallAreaGpu;
+    return kAutoSmallArea;
 }
 
 GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options)
@@ -267,7 +267,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
 
     // Each tile's triangles split into the compute pass (small: at most smallArea pixels of bounding box in the
     // tile) and the rasterizer (the rest), each in runs of one record batch.
-    result.smallTriangleArea = resolveSmallTriangleArea(options.smallTriangleArea, result.mode, info);
+    result.smallTriangleArea = resolveSmallTriangleArea(options.smallTriangleArea, result.mode);
     struct Draw
     {
         uint32_t listBase, count, batch;
@@ -523,8 +523,12 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     Buffer compact(ctx, compactBytes,
                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
                    MemoryIntent::DeviceLocal);
-    Buffer readback(ctx, scanInPlace ? 4 : std::max(tileBytes, compactBytes), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+    // Host copy of what crosses the bus: the compacted bricks, or whole tiles without compaction. A compacted
+    // tile that overflows comes back whole into a second buffer, made when first needed (at 2048^3 a tile is
+    // 512 MiB of host memory that most runs never touch).
+    Buffer readback(ctx, scanInPlace ? 4 : (compacting ? compactBytes : tileBytes), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
                     MemoryIntent::Readback);
+    Buffer wholeReadback;
 
     DescriptorPool pool(dev);
     VkDescriptorPoolSize sizes[2] = {{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC, 1},
@@ -651,10 +655,13 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             found = *static_cast<const uint32_t*>(readback.mapped());
             // Only the bricks found cross to the host; a tile fuller than the compact buffer comes back whole.
             whole = found > capacity;
+            if (whole && wholeReadback.handle() == VK_NULL_HANDLE)
+                wholeReadback = Buffer(ctx, tileBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
             const VkBufferCopy copy = whole ? VkBufferCopy{0, 0, bytes} : VkBufferCopy{4, 0, found * kSlotBytes};
             if (copy.size > 0)
                 ctx.submit([&](VkCommandBuffer cmd) {
-                    copyToHost(cmd, whole ? bits.handle() : compact.handle(), readback.handle(), copy);
+                    copyToHost(cmd, whole ? bits.handle() : compact.handle(),
+                               whole ? wholeReadback.handle() : readback.handle(), copy);
                 });
         }
         result.timings.voxelizeMs += msSince(tPass);
@@ -666,7 +673,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             result.timings.gpuMs += double(ts[1] - ts[0]) * info.timestampPeriodNs * 1e-6;
         }
         const auto tRead = Clock::now();
-        const Buffer& source = scanInPlace ? bits : readback;
+        const Buffer& source = scanInPlace ? bits : (compacting && whole ? wholeReadback : readback);
         source.invalidate();
         if (scanInPlace || whole)
             appendBricks(static_cast<const uint64_t*>(source.mapped()), tile, bricks);

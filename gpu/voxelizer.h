@@ -14,11 +14,11 @@
 namespace vox::gpu
 {
 
-// Default hybrid thresholds (GpuOptions::smallTriangleArea), measured with scripts/bench.sh: on a CPU
-// device the rasterizer's front end runs on one thread, so even mid-size triangles are cheaper in the
-// (multi-threaded) compute pass; on a GPU the rasterizer wins sooner.
-constexpr int kAutoSmallAreaCpu = 1024;
-constexpr int kAutoSmallAreaGpu = 256;
+// Default hybrid threshold (GpuOptions::smallTriangleArea), from the sweep in scripts/device-session.sh and
+// scripts/bench.sh: on lavapipe the rasterizer's front end runs on one thread, so the compute pass wins up
+// to large boxes; on an H100 1024 was fastest or within noise of it on the bunny, the engine, a 1M-triangle
+// sphere and huge triangles at 1024^3 and 2048^3.
+constexpr int kAutoSmallArea = 1024;
 
 struct GpuOptions
 {
@@ -42,7 +42,7 @@ struct GpuOptions
     // Hybrid pipeline (exact modes): a tile's triangles whose dominant-projection bounding box covers at most
     // this many of the tile's pixels go through a compute pass (shaders/voxelize_small.comp) instead of the
     // rasterizer; the voxels are the same either way. 0 = rasterize every triangle; -1 = the device type's
-    // default (kAutoSmallAreaCpu / kAutoSmallAreaGpu). none and msaa always rasterize.
+    // default (kAutoSmallArea). none and msaa always rasterize.
     int smallTriangleArea = -1;
     // Called after each drawn tile with (tiles done, tiles to draw); empty = silent.
     std::function<void(uint32_t, uint32_t)> progress;
@@ -81,8 +81,8 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
 // the modes it has otherwise.
 Mode resolveMode(Mode mode, const DeviceInfo& info);
 
-// The hybrid threshold `requested` (GpuOptions::smallTriangleArea) resolves to for `mode` on `info`.
-int resolveSmallTriangleArea(int requested, Mode mode, const DeviceInfo& info);
+// The hybrid threshold `requested` (GpuOptions::smallTriangleArea) resolves to for `mode`.
+int resolveSmallTriangleArea(int requested, Mode mode);
 
 // "none, msaa (4x), edge" for a device.
 std::string availableModes(const DeviceInfo& info);
