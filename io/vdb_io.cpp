@@ -2,14 +2,19 @@
 #include "io/atomic_file.h"
 #include "io/voxel_io_internal.h"
 
+#include <openvdb/io/DelayedLoadMetadata.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
 
 
 #include <array>
+#include <bit>
+#include <climits>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -47,18 +52,13 @@ void initOpenVdb()
     std::call_once(once, [] { openvdb::initialize(); });
 }
 
-// The seekable Archive::write is protected: io::File only writes to a path it opens itself, and io::Stream writes
-// without grid offsets. Deriving lets the exact layout io::File produces go straight into our temporary file
-// (no in-memory copy: at 4096^3 the file alone is ~170 MB), where the UUID is fixed before the rename.
+// Archive::writeHeader is protected; deriving gives the writer (writeVdbBricks) the exact header io::File writes,
+// and the archive's default compression.
 class StreamArchive : public openvdb::io::Archive
 {
 public:
-    void writeTo(std::ostream& os, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& meta) const
-    {
-        openvdb::io::Archive::write(os, grids, /*seekable=*/true, meta);
-        if (!os)
-            throw std::ios_base::failure("write failed");
-    }
+    // The file header (magic, versions, "has grid offsets", a UUID that getUniqueTag() then returns).
+    void writeHeaderTo(std::ostream& os) const { writeHeader(os, /*seekable=*/true); }
 };
 
 // Reads just the header, file metadata and grid descriptors, to find where the grid data ends without parsing it:
@@ -230,79 +230,54 @@ bool isReservedVdbKey(std::string_view key)
     return false;
 }
 
-// nextBrick() hands out `count` bricks, in any order; `sum` receives their fingerprint.
-template <class NextBrick>
-openvdb::FloatGrid::Ptr buildGrid(const GridSpec& g, size_t count, NextBrick nextBrick, const Metadata& meta,
-                                  BrickSum& sum)
+using Internal4 = openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType; // 128^3 voxels, 16^3 leaves
+using Internal5 = openvdb::FloatTree::RootNodeType::ChildNodeType;                // 4096^3 voxels, 32^3 children
+static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writer assumes a 5-4-3 FloatTree");
+
+// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
+// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
+// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
+uint64_t treeOrderKey(const Vec3i& c)
+{
+    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
+    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
+    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
+    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
+    return root << 27 | mid << 12 | leaf;
+}
+constexpr int kRootShift = 27; // key >> kRootShift: the root child
+constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
+
+// The FloatGrid our files hold, without its tree: name, class, transform and metadata. OpenVDB puts voxel
+// centres on integer index coordinates; ours are at o + (i + 0.5) s, so index = our voxel index.
+openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
 {
     auto grid = openvdb::FloatGrid::create(0.0f);
     grid->setName(kGridName);
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-    // OpenVDB puts voxel centres on integer index coordinates; ours are at o + (i + 0.5) s.
     auto xform = openvdb::math::Transform::createLinearTransform(g.voxelSize);
     xform->postTranslate(openvdb::Vec3d(g.origin[0] + 0.5 * g.voxelSize, g.origin[1] + 0.5 * g.voxelSize,
                                         g.origin[2] + 0.5 * g.voxelSize));
     grid->setTransform(xform);
-
-    // One leaf per brick: the value mask is the brick's bit words as they are (same bit order), and only the
-    // active values are set; no dense intermediate, no per-voxel tree descent. Leaves are made in parallel,
-    // a chunk at a time (the bricks' memory goes back as they are taken), and linked into the tree in order.
-    openvdb::FloatTree& tree = grid->tree();
-    constexpr size_t kChunk = size_t(1) << 16;
-    std::vector<Brick> chunk;
-    std::vector<FloatLeaf*> leaves;
-    for (size_t done = 0; done < count; done += chunk.size())
-    {
-        chunk.clear();
-        for (size_t i = done; i < std::min(count, done + kChunk); ++i)
-            chunk.push_back(nextBrick());
-        leaves.assign(chunk.size(), nullptr);
-        struct FreeUnlinked // leaves made before an exception (out of memory) that the tree never took
-        {
-            std::vector<FloatLeaf*>& leaves;
-            ~FreeUnlinked()
-            {
-                for (FloatLeaf* leaf : leaves)
-                    delete leaf;
-            }
-        } guard{leaves};
-        const BrickSum part = tbb::parallel_reduce(
-            tbb::blocked_range<size_t>(0, chunk.size(), 1024), BrickSum{},
-            [&](const tbb::blocked_range<size_t>& r, BrickSum acc) {
-                for (size_t i = r.begin(); i < r.end(); ++i)
-                {
-                    const Brick& b = chunk[i];
-                    acc.add(b);
-                    const openvdb::Coord origin(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim);
-                    auto leaf = std::make_unique<FloatLeaf>(origin, 0.0f, false);
-                    FloatLeaf::NodeMaskType mask;
-                    for (openvdb::Index w = 0; w < 8; ++w)
-                        mask.getWord<uint64_t>(w) = b.bits[w];
-                    leaf->setValueMask(mask);
-                    for (auto it = mask.beginOn(); it; ++it)
-                        leaf->setValueOnly(it.pos(), 1.0f);
-                    leaves[i] = leaf.release();
-                }
-                return acc;
-            },
-            [](BrickSum x, const BrickSum& y) {
-                x.merge(y);
-                return x;
-            });
-        sum.merge(part);
-        for (FloatLeaf*& leaf : leaves)
-        {
-            tree.addLeaf(leaf); // takes ownership
-            leaf = nullptr;
-        }
-    }
-
     for (const auto& [key, value] : meta.entries)
         grid->insertMeta(key, openvdb::StringMetadata(value));
     grid->insertMeta(std::string(kGridOriginKey), openvdb::StringMetadata(gridOriginText(g)));
     grid->insertMeta(std::string(kGridVoxelSizeKey), openvdb::StringMetadata(gridVoxelSizeText(g)));
     grid->insertMeta(std::string(kGridDimsKey), openvdb::StringMetadata(gridDimsText(g)));
     return grid;
+}
+
+// Tags a stream the way io::Archive does before node data is written: writeCompressedValues reads the
+// compression flags and the background from it.
+void tagStream(std::ios_base& os, uint32_t compression, const float* background)
+{
+    openvdb::io::setDataCompression(os, compression);
+    openvdb::io::setGridBackgroundValuePtr(os, background);
+}
+
+template <class Mask> void saveMask(std::ostream& os, const Mask& m)
+{
+    m.save(os);
 }
 
 std::string stringMeta(const openvdb::GridBase& grid, std::string_view key)
@@ -389,32 +364,248 @@ VoxelSet voxelsOf(const std::string& path, openvdb::FloatGrid& grid, const GridS
 
 } // namespace
 
-template <class NextBrick>
-void writeVdbGrid(const std::string& path, const GridSpec& spec, size_t count, NextBrick nextBrick, const Metadata& meta)
+// Writes `bricks` (reordered here) as the file io::Archive would write for the equivalent FloatGrid: the
+// same header, descriptor, compression flags, metadata (with the statistics OpenVDB adds), transform,
+// topology and leaf buffers, each part serialized by OpenVDB's own routines (MetaMap, Transform,
+// GridDescriptor, DelayedLoadMetadata, NodeMask::save, io::writeCompressedValues); the result is byte for
+// byte what io::File writes for the tree (tests check it), UUID aside. What differs is that no tree is built:
+// the topology comes from the sorted bricks and the leaves are compressed in parallel, so memory stays at the
+// bricks' 72 bytes each instead of a FloatGrid's ~2.1 KiB a leaf.
+void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta)
 {
     initOpenVdb();
+    using Leaf = FloatLeaf;
+
+    std::vector<uint64_t> keys; // tree-order key of each brick, after sorting
+    tbb::parallel_sort(bricks.begin(), bricks.end(),
+                       [](const Brick& a, const Brick& b) { return treeOrderKey(a.coord) < treeOrderKey(b.coord); });
+    keys.resize(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { keys[i] = treeOrderKey(bricks[i].coord); });
+
+    // Statistics OpenVDB's addStatsMetadata would record, and the fingerprint behind the UUID.
+    const size_t leafCount = bricks.size();
+    size_t rootChildren = 0, midNodes = 0;
+    for (size_t i = 0; i < leafCount; ++i)
+    {
+        rootChildren += i == 0 || (keys[i] >> kRootShift) != (keys[i - 1] >> kRootShift);
+        midNodes += i == 0 || (keys[i] >> kMidShift) != (keys[i - 1] >> kMidShift);
+    }
+    // The leaf values as OpenVDB holds them: 1 where active, the background 0 elsewhere.
+    const auto leafValues = [](const Brick& b, FloatLeaf::NodeMaskType& mask, float* values) {
+        for (openvdb::Index w = 0; w < 8; ++w)
+            mask.template getWord<uint64_t>(w) = b.bits[w];
+        for (openvdb::Index v = 0; v < FloatLeaf::SIZE; ++v)
+            values[v] = mask.isOn(v) ? 1.0f : 0.0f;
+    };
+    StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
+    // A fog volume is never zip-compressed (io::Archive::setGridCompression).
+    const uint32_t compression = archive.compression() & ~uint32_t(openvdb::io::COMPRESS_ZIP);
+    const float background = 0.0f;
+    // io::Archive's delayed-load metadata: each leaf's mask-compression code and compressed buffer size.
+    auto delayed = std::make_shared<openvdb::io::DelayedLoadMetadata>();
+    const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    if (!bricks.empty())
+    {
+        delayed->resizeMask(bricks.size());
+        if (sizes)
+            delayed->resizeCompressedSize(bricks.size());
+    }
+    struct Stats
+    {
+        BrickSum sum;
+        uint64_t voxels = 0;
+        Vec3i lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
+    };
+    const Stats stats = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, leafCount, 4096), Stats{},
+        [&](const tbb::blocked_range<size_t>& r, Stats acc) {
+            for (size_t i = r.begin(); i < r.end(); ++i)
+            {
+                const Brick& b = bricks[i];
+                acc.sum.add(b);
+                acc.voxels += b.count();
+                FloatLeaf::NodeMaskType mask;
+                float values[FloatLeaf::SIZE];
+                leafValues(b, mask, values);
+                const openvdb::io::MaskCompress<float, FloatLeaf::NodeMaskType> mc(mask, FloatLeaf::NodeMaskType(),
+                                                                                  values, background);
+                delayed->setMask(i, mc.metadata);
+                if (sizes)
+                    delayed->setCompressedSize(
+                        i, int64_t(openvdb::io::writeCompressedValuesSize(values, FloatLeaf::SIZE, mask,
+                                                                          uint8_t(mc.metadata), false, compression)) +
+                               8);
+                // The brick's occupied box: x from the non-empty words, y from the bytes, z from the bits.
+                int x0 = 8, x1 = -1;
+                uint64_t yz = 0;
+                for (int w = 0; w < 8; ++w)
+                    if (b.bits[w])
+                    {
+                        x0 = std::min(x0, w);
+                        x1 = w;
+                        yz |= b.bits[w];
+                    }
+                if (x1 < 0)
+                    continue;
+                uint64_t zs = yz;
+                zs |= zs >> 32;
+                zs |= zs >> 16;
+                zs |= zs >> 8;
+                const auto z8 = uint8_t(zs);
+                const Vec3i lo{x0, std::countr_zero(yz) / 8, std::countr_zero(z8)};
+                const Vec3i hi{x1, (63 - std::countl_zero(yz)) / 8, 7 - std::countl_zero(z8)};
+                for (int a = 0; a < 3; ++a)
+                {
+                    acc.lo[a] = std::min(acc.lo[a], b.coord[a] * kBrickDim + lo[a]);
+                    acc.hi[a] = std::max(acc.hi[a], b.coord[a] * kBrickDim + hi[a]);
+                }
+            }
+            return acc;
+        },
+        [](Stats x, const Stats& y) {
+            x.sum.merge(y.sum);
+            x.voxels += y.voxels;
+            for (int a = 0; a < 3; ++a)
+            {
+                x.lo[a] = std::min(x.lo[a], y.lo[a]);
+                x.hi[a] = std::max(x.hi[a], y.hi[a]);
+            }
+            return x;
+        });
+    // tools::memUsage(tree) of the equivalent tree: tree, root, internal nodes (values + two masks + origin),
+    // leaves with their buffers allocated.
+    const auto internalBytes = [](auto* node) {
+        using Node = std::remove_pointer_t<decltype(node)>;
+        return uint64_t(Node::NUM_VALUES * sizeof(typename Node::UnionType) +
+                        2 * typename Node::NodeMaskType().memUsage() + sizeof(openvdb::Coord));
+    };
+    const uint64_t leafBytes = Leaf(openvdb::Coord(0), 0.0f, false).memUsage();
+    const uint64_t memBytes = sizeof(openvdb::FloatTree) + sizeof(openvdb::FloatTree::RootNodeType) +
+                              rootChildren * internalBytes(static_cast<Internal5*>(nullptr)) +
+                              midNodes * internalBytes(static_cast<Internal4*>(nullptr)) + leafCount * leafBytes;
+
+    ContentHash hash;
+    hash.add(stats.sum.a);
+    hash.add(stats.sum.b);
+    hash.add(uint64_t(leafCount));
+    hash.add(std::string_view(OPENVDB_LIBRARY_VERSION_STRING));
+    hash.add(gridOriginText(spec) + "|" + gridVoxelSizeText(spec) + "|" + gridDimsText(spec));
+    for (const auto& [key, value] : meta.entries)
+    {
+        hash.add(key);
+        hash.add(value);
+    }
 
     AtomicFile out(path);
     std::string tag;
-    ContentHash hash;
     try
     {
-        BrickSum bricks;
-        const openvdb::FloatGrid::Ptr grid = buildGrid(spec, count, nextBrick, meta, bricks);
-        hash.add(bricks.a);
-        hash.add(bricks.b);
-        hash.add(uint64_t(count));
-        hash.add(std::string_view(OPENVDB_LIBRARY_VERSION_STRING));
-        hash.add(gridOriginText(spec) + "|" + gridVoxelSizeText(spec) + "|" + gridDimsText(spec));
-        for (const auto& [key, value] : meta.entries)
-        {
-            hash.add(key);
-            hash.add(value);
-        }
-        StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
-        std::ofstream os(out.tempPath(), std::ios::binary | std::ios::trunc);
+        const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
+        const openvdb::CoordBBox bbox = leafCount == 0 ? openvdb::CoordBBox()
+                                                       : openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
+                                                                            openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
+        grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(bbox.min().asVec3i()));
+        grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MAX, openvdb::Vec3IMetadata(bbox.max().asVec3i()));
+        grid->insertMeta(openvdb::GridBase::META_FILE_MEM_BYTES, openvdb::Int64Metadata(int64_t(memBytes)));
+        grid->insertMeta(openvdb::GridBase::META_FILE_VOXEL_COUNT, openvdb::Int64Metadata(int64_t(stats.voxels)));
+        grid->insertMeta(openvdb::GridBase::META_FILE_DELAYED_LOAD, *delayed); // empty for an empty tree, as there
+        grid->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
+                         openvdb::StringMetadata(openvdb::io::compressionToString(compression)));
+
+        std::vector<char> osBuf(size_t(1) << 20);
+        std::ofstream os;
+        os.rdbuf()->pubsetbuf(osBuf.data(), std::streamsize(osBuf.size()));
+        os.open(out.tempPath(), std::ios::binary | std::ios::trunc);
         errno = 0;
-        archive.writeTo(os, openvdb::GridCPtrVec{grid}, openvdb::MetaMap());
+        auto streamMeta = std::make_shared<openvdb::io::StreamMetadata>();
+        openvdb::io::setStreamMetadataPtr(os, streamMeta, /*transfer=*/false);
+        tagStream(os, compression, &background);
+
+        archive.writeHeaderTo(os);
+        openvdb::MetaMap().writeMeta(os); // file-level metadata: none
+        const int32_t gridCount = 1;
+        os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
+        openvdb::io::GridDescriptor gd(kGridName, grid->type(), /*saveFloatAsHalf=*/false);
+        gd.writeHeader(os);
+        const std::streamoff offsetPos = os.tellp();
+        gd.writeStreamPos(os);
+        gd.setGridPos(os.tellp());
+        os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
+        grid->writeMeta(os);
+        grid->writeTransform(os);
+
+        // Topology: buffer count, background, tiles and children of the root, then each root child depth first.
+        const int32_t bufferCount = 1;
+        os.write(reinterpret_cast<const char*>(&bufferCount), sizeof bufferCount);
+        os.write(reinterpret_cast<const char*>(&background), sizeof background);
+        const openvdb::Index numTiles = 0, numChildren = openvdb::Index(rootChildren);
+        os.write(reinterpret_cast<const char*>(&numTiles), sizeof numTiles);
+        os.write(reinterpret_cast<const char*>(&numChildren), sizeof numChildren);
+        {
+            std::vector<float> zeros(Internal5::NUM_VALUES, 0.0f);
+            for (size_t r = 0; r < leafCount;)
+            {
+                size_t rEnd = r;
+                while (rEnd < leafCount && (keys[rEnd] >> kRootShift) == (keys[r] >> kRootShift))
+                    ++rEnd;
+                const Vec3i& c = bricks[r].coord;
+                const int32_t origin[3] = {c[0] >> 9 << 12, c[1] >> 9 << 12, c[2] >> 9 << 12};
+                os.write(reinterpret_cast<const char*>(origin), sizeof origin);
+                Internal5::NodeMaskType childMask5, valueMask5;
+                for (size_t i = r; i < rEnd; ++i)
+                    childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
+                saveMask(os, childMask5);
+                saveMask(os, valueMask5);
+                openvdb::io::writeCompressedValues(os, zeros.data(), Internal5::NUM_VALUES, valueMask5, childMask5, false);
+                for (size_t m = r; m < rEnd;)
+                {
+                    size_t mEnd = m;
+                    while (mEnd < rEnd && (keys[mEnd] >> kMidShift) == (keys[m] >> kMidShift))
+                        ++mEnd;
+                    Internal4::NodeMaskType childMask4, valueMask4;
+                    for (size_t i = m; i < mEnd; ++i)
+                        childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
+                    saveMask(os, childMask4);
+                    saveMask(os, valueMask4);
+                    openvdb::io::writeCompressedValues(os, zeros.data(), Internal4::NUM_VALUES, valueMask4, childMask4,
+                                                       false);
+                    for (size_t i = m; i < mEnd; ++i)
+                        os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+                    m = mEnd;
+                }
+                r = rEnd;
+            }
+        }
+        gd.setBlockPos(os.tellp());
+
+        // Leaf buffers in the same order: value mask, then the compressed values (1 where active). Compressed
+        // in parallel a chunk at a time into memory, written in order.
+        constexpr size_t kChunk = size_t(1) << 14;
+        std::vector<std::string> blobs;
+        for (size_t c0 = 0; c0 < leafCount; c0 += kChunk)
+        {
+            const size_t c1 = std::min(leafCount, c0 + kChunk);
+            blobs.assign((c1 - c0 + 255) / 256, std::string());
+            tbb::parallel_for(size_t(0), blobs.size(), [&](size_t part) {
+                std::ostringstream blob;
+                tagStream(blob, compression, &background);
+                float values[Leaf::SIZE];
+                for (size_t i = c0 + part * 256; i < std::min(c1, c0 + part * 256 + 256); ++i)
+                {
+                    Leaf::NodeMaskType mask;
+                    leafValues(bricks[i], mask, values);
+                    saveMask(blob, mask);
+                    openvdb::io::writeCompressedValues(blob, values, Leaf::SIZE, mask, Leaf::NodeMaskType(), false);
+                }
+                blobs[part] = std::move(blob).str();
+            });
+            for (const std::string& blob : blobs)
+                os.write(blob.data(), std::streamsize(blob.size()));
+        }
+        gd.setEndPos(os.tellp());
+        os.seekp(offsetPos);
+        gd.writeStreamPos(os);
+        os.seekp(0, std::ios::end);
         os.close();
         if (!os)
             throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
@@ -459,25 +650,16 @@ void checkVdbInput(const std::string& path, const VoxelSet& set, const Metadata&
 void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta)
 {
     checkVdbInput(path, set, meta);
-    size_t i = 0;
-    writeVdbGrid(path, set.grid(), set.bricks().size(), [&] { return set.bricks()[i++]; }, meta);
+    std::vector<Brick> bricks = set.bricks();
+    writeVdbBricks(path, set.grid(), bricks, meta);
 }
 
 void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
 {
     checkVdbInput(path, set, meta);
-    auto& bricks = set.mutableBricks();
-    size_t taken = 0;
-    writeVdbGrid(path, set.grid(), bricks.size(), [&] {
-        // From the back, handing the vector's memory back every 64 Ki bricks.
-        const Brick b = bricks.back();
-        bricks.pop_back();
-        if ((++taken & 0xffff) == 0)
-            bricks.shrink_to_fit();
-        return b;
-    }, meta);
-    bricks.clear();
-    bricks.shrink_to_fit();
+    writeVdbBricks(path, set.grid(), set.mutableBricks(), meta);
+    set.mutableBricks().clear();
+    set.mutableBricks().shrink_to_fit();
 }
 
 VoxelFile readVdb(const std::string& path)

@@ -465,14 +465,15 @@ TEST(VdbIoTest, UuidIsDerivedFromContent)
     file.close();
 }
 
-TEST(VdbIoTest, MatchesIoFileExceptUuid)
+// Rewriting our file with plain io::File gives the same bytes but for the random UUID at [21, 57): the
+// writer, which builds no tree, produces exactly io::File's layout (grid offsets, compression, stats and
+// delayed-load metadata, node order).
+void expectMatchesIoFile(const VoxelSet& set, const std::string& name)
 {
-    // Rewriting our file with plain io::File gives the same bytes but for the random UUID at [21, 57): the
-    // in-memory writer produces exactly io::File's layout (grid offsets, compression, stats metadata).
     const auto dir = test::scratchDir();
-    const std::string ours = (dir / "ours.vdb").string();
-    const std::string theirs = (dir / "theirs.vdb").string();
-    io::writeVoxels(ours, Format::Vdb, testSet(), testMeta());
+    const std::string ours = (dir / (name + "-ours.vdb")).string();
+    const std::string theirs = (dir / (name + "-theirs.vdb")).string();
+    io::writeVoxels(ours, Format::Vdb, set, testMeta());
     openvdb::initialize();
     openvdb::io::File in(ours);
     in.open(false);
@@ -485,8 +486,37 @@ TEST(VdbIoTest, MatchesIoFileExceptUuid)
     const std::string b = readBytes(theirs);
     ASSERT_EQ(a.size(), b.size());
     EXPECT_EQ(a.substr(0, 21), b.substr(0, 21));
-    EXPECT_EQ(a.substr(57), b.substr(57));
+    EXPECT_TRUE(a.substr(57) == b.substr(57)) << "first difference at byte "
+                                              << std::mismatch(a.begin(), a.end(), b.begin()).first - a.begin();
     EXPECT_NE(a.substr(21, 36), b.substr(21, 36));
+}
+
+TEST(VdbIoTest, MatchesIoFileExceptUuid)
+{
+    expectMatchesIoFile(testSet(), "small");
+}
+
+TEST(VdbIoTest, MatchesIoFileAcrossNodesAndEmpty)
+{
+    // Several 4096^3 root children and 128^3 nodes in every order, a full brick, single voxels; then no voxel.
+    GridSpec g;
+    g.dims = {9000, 300, 8300};
+    g.voxelSize = 0.5;
+    std::vector<Vec3i> voxels;
+    uint32_t state = 99;
+    auto next = [&](int n) {
+        state = state * 1664525u + 1013904223u;
+        return int((state >> 8) % uint32_t(n));
+    };
+    for (int i = 0; i < 3000; ++i)
+        voxels.push_back({next(g.dims[0]), next(g.dims[1]), next(g.dims[2])});
+    for (int x = 0; x < 8; ++x)
+        for (int y = 0; y < 8; ++y)
+            for (int z = 0; z < 8; ++z)
+                voxels.push_back({4096 + x, 128 + y, 4088 + z});
+    voxels.push_back({8999, 299, 8299});
+    expectMatchesIoFile(VoxelSet::fromVoxels(g, voxels), "nodes");
+    expectMatchesIoFile(VoxelSet(g), "empty");
 }
 
 TEST(VdbIoTest, TruncatedFileIsInputError)
