@@ -348,7 +348,7 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     mesh = Mesh();
     setup = SetupResult();
 #ifdef __GLIBC__
-    // Hand the heap that the voxelization freed (driver, tiles, records) back before OpenVDB's tree grows.
+    // Hand the heap that the voxelization freed (driver, tiles, records) back before the writer's buffers grow.
     malloc_trim(0);
 #endif
     t0 = Clock::now();
