@@ -142,27 +142,8 @@ DeviceInfo describe(VkPhysicalDevice pd, uint32_t index)
 
 VkInstance createInstanceRaw(bool validation, VkResult& result);
 
-// The Vulkan loader unloads the driver when the last instance goes and loads it again for the next one. NVIDIA's
-// driver does not survive many such cycles in one process (after ~40 Contexts in gpu_tests, vkCreateInstance
-// failed on 580.159), so the first instance made is kept for the process's lifetime: the driver stays loaded, and
-// later Contexts also start faster.
-std::mutex gKeeperMutex;
-VkInstance gKeeper = VK_NULL_HANDLE;
-
-void keepDriverLoaded()
-{
-    std::lock_guard<std::mutex> lock(gKeeperMutex);
-    if (gKeeper != VK_NULL_HANDLE)
-        return;
-    VkResult r = VK_SUCCESS;
-    gKeeper = createInstanceRaw(false, r); // until releaseDriver()
-    if (r != VK_SUCCESS)
-        gKeeper = VK_NULL_HANDLE;
-}
-
 VkInstance createInstance(bool validation)
 {
-    keepDriverLoaded();
     VkResult r = VK_SUCCESS;
     VkInstance instance = createInstanceRaw(validation, r);
     if (r == VK_ERROR_INCOMPATIBLE_DRIVER || r == VK_ERROR_INITIALIZATION_FAILED)
@@ -172,6 +153,44 @@ VkInstance createInstance(bool validation)
         throw UnsupportedError("the Vulkan validation layer is not installed (package vulkan-validationlayers)");
     VOX_VK_CHECK(r);
     return instance;
+}
+
+// One instance per process (per validation setting), shared by every Context and kept when the last one goes.
+// The Vulkan loader unloads the driver when the last instance is destroyed and loads it again for the next;
+// NVIDIA's driver does not survive many such cycles in one process (after ~40 Contexts in gpu_tests,
+// vkCreateInstance failed on 580.159), and instance creation is a good part of start-up on a real GPU, so
+// it is paid once. releaseDriver() destroys the instances no Context uses.
+struct SharedInstances
+{
+    std::mutex mutex;
+    VkInstance instance[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE}; // [validation]
+    int users[2] = {0, 0};
+};
+
+SharedInstances& sharedInstances()
+{
+    static SharedInstances s;
+    return s;
+}
+
+VkInstance acquireInstance(bool validation)
+{
+    SharedInstances& s = sharedInstances();
+    std::lock_guard<std::mutex> lock(s.mutex);
+    const int k = validation ? 1 : 0;
+    if (s.instance[k] == VK_NULL_HANDLE)
+        s.instance[k] = createInstance(validation);
+    ++s.users[k];
+    return s.instance[k];
+}
+
+void releaseInstance(VkInstance instance)
+{
+    SharedInstances& s = sharedInstances();
+    std::lock_guard<std::mutex> lock(s.mutex);
+    for (int k = 0; k < 2; ++k)
+        if (s.instance[k] == instance && s.users[k] > 0)
+            --s.users[k];
 }
 
 VkInstance createInstanceRaw(bool validation, VkResult& result)
@@ -208,26 +227,38 @@ std::vector<VkPhysicalDevice> physicalDevices(VkInstance instance)
 
 void releaseDriver()
 {
-    std::lock_guard<std::mutex> lock(gKeeperMutex);
-    if (gKeeper != VK_NULL_HANDLE)
-        vkDestroyInstance(gKeeper, nullptr);
-    gKeeper = VK_NULL_HANDLE;
+    SharedInstances& s = sharedInstances();
+    std::lock_guard<std::mutex> lock(s.mutex);
+    for (int k = 0; k < 2; ++k)
+        if (s.instance[k] != VK_NULL_HANDLE && s.users[k] == 0)
+        {
+            vkDestroyInstance(s.instance[k], nullptr);
+            s.instance[k] = VK_NULL_HANDLE;
+        }
 }
 
 std::vector<DeviceInfo> Context::enumerate()
 {
-    VkInstance instance = createInstance(false);
+    VkInstance instance = acquireInstance(false);
     std::vector<DeviceInfo> out;
-    const auto devices = physicalDevices(instance);
-    for (uint32_t i = 0; i < devices.size(); ++i)
-        out.push_back(describe(devices[i], i));
-    vkDestroyInstance(instance, nullptr);
+    try
+    {
+        const auto devices = physicalDevices(instance);
+        for (uint32_t i = 0; i < devices.size(); ++i)
+            out.push_back(describe(devices[i], i));
+    }
+    catch (...)
+    {
+        releaseInstance(instance);
+        throw;
+    }
+    releaseInstance(instance);
     return out;
 }
 
 Context::Context(const ContextOptions& options)
 {
-    mInstance = createInstance(options.validation);
+    mInstance = acquireInstance(options.validation);
     try
     {
         if (options.validation)
@@ -368,7 +399,7 @@ void Context::destroy()
     }
     if (mInstance)
     {
-        vkDestroyInstance(mInstance, nullptr);
+        releaseInstance(mInstance);
         mInstance = VK_NULL_HANDLE;
     }
 }

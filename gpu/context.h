@@ -124,9 +124,9 @@ private:
                                                         const VkDebugUtilsMessengerCallbackDataEXT*, void*);
 };
 
-// Destroys the instance that keeps the driver loaded between Contexts (see context.cpp), so that once no Context
-// is left the loader unloads the driver and its memory (lavapipe: LLVM and its code) goes back before a large
-// write. A later Context loads it again.
+// Destroys the process's shared Vulkan instances that no Context uses (they are kept between Contexts so the
+// driver stays loaded; see context.cpp), letting the loader unload the driver and its memory before a large
+// write. A later Context creates one again.
 void releaseDriver();
 
 } // namespace vox::gpu

@@ -523,11 +523,15 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     Buffer compact(ctx, compactBytes,
                    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT,
                    MemoryIntent::DeviceLocal);
-    // Host copy of what crosses the bus: the compacted bricks, or whole tiles without compaction. A compacted
-    // tile that overflows comes back whole into a second buffer, made when first needed (at 2048^3 a tile is
-    // 512 MiB of host memory that most runs never touch).
-    Buffer readback(ctx, scanInPlace ? 4 : (compacting ? compactBytes : tileBytes), VK_BUFFER_USAGE_TRANSFER_DST_BIT,
-                    MemoryIntent::Readback);
+    // Host copy of what crosses the bus: the compacted bricks, or whole tiles without compaction. Host-visible
+    // memory is slow to allocate on a real GPU (it is pinned), so the compacted readback starts at 64 Ki
+    // bricks and grows to what a tile needs; a compacted tile that overflows comes back whole into a second
+    // buffer made when first needed (at 2048^3 a tile is 512 MiB that most runs never touch).
+    const auto slotsBytes = [&](uint64_t bricks) { return 4 + std::min<uint64_t>(capacity, bricks) * kSlotBytes; };
+    Buffer readback(ctx,
+                    scanInPlace ? 4 : (compacting ? slotsBytes(std::max<uint64_t>(1, options.initialReadbackBricks))
+                                                  : tileBytes),
+                    VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
     Buffer wholeReadback;
 
     DescriptorPool pool(dev);
@@ -657,6 +661,9 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
             whole = found > capacity;
             if (whole && wholeReadback.handle() == VK_NULL_HANDLE)
                 wholeReadback = Buffer(ctx, tileBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+            if (!whole && 4 + found * kSlotBytes > readback.size())
+                readback = Buffer(ctx, slotsBytes(std::max<uint64_t>(found, 2 * (readback.size() / kSlotBytes))),
+                                  VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
             const VkBufferCopy copy = whole ? VkBufferCopy{0, 0, bytes} : VkBufferCopy{4, 0, found * kSlotBytes};
             if (copy.size > 0)
                 ctx.submit([&](VkCommandBuffer cmd) {

@@ -39,6 +39,9 @@ struct GpuOptions
     // Upper bound on the bricks a tile's compaction may list (0 = as many as the tile has, within the storage
     // range); a tile with more comes back whole. Tests force that path with a small value.
     uint64_t maxCompactBricks = 0;
+    // Bricks the host-visible readback of compacted tiles holds at first; it grows to what a tile needs. Tests
+    // use a small value to exercise the growth.
+    uint64_t initialReadbackBricks = uint64_t(1) << 16;
     // Hybrid pipeline (exact modes): a tile's triangles whose dominant-projection bounding box covers at most
     // this many of the tile's pixels go through a compute pass (shaders/voxelize_small.comp) instead of the
     // rasterizer; the voxels are the same either way. 0 = rasterize every triangle; -1 = the device type's

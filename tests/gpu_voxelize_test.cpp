@@ -230,6 +230,9 @@ TEST_P(GpuExact, FullTileReadbackEqualsCompacted)
     o.compaction = gpu::GpuOptions::Compaction::On;
     const auto compacted = gpu::voxelize(p.tris, p.grid, o);
     EXPECT_EQ(diff(scanned.set, compacted.set).onlyA + diff(scanned.set, compacted.set).onlyB, 0u);
+    o.initialReadbackBricks = 2; // the compacted readback grows
+    const auto grown = gpu::voxelize(p.tris, p.grid, o);
+    EXPECT_EQ(diff(compacted.set, grown.set).onlyA + diff(compacted.set, grown.set).onlyB, 0u);
     o.maxCompactBricks = 3;
     o.maxTileDim = 48;
     const auto whole = gpu::voxelize(p.tris, p.grid, o);
