@@ -319,6 +319,8 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
         st.computeEntries = r.computeEntries;
         st.rasterEntries = r.rasterEntries;
         st.ms["startup"] = r.timings.startupMs;
+        st.ms["startup_context"] = r.timings.contextMs;
+        st.ms["startup_pipelines"] = r.timings.pipelinesMs;
         st.ms["bin"] = r.timings.binMs;
         st.ms["upload"] = r.timings.uploadMs;
         st.ms["voxelize"] = r.timings.voxelizeMs;
@@ -386,7 +388,8 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
                            {"raster", st.rasterEntries}};
         }
         Json ms = Json::object();
-        for (const char* k : {"load", "setup", "startup", "bin", "upload", "voxelize", "gpu", "readback", "write", "total"})
+        for (const char* k : {"load", "setup", "startup", "startup_context", "startup_pipelines", "bin", "upload",
+                              "voxelize", "gpu", "readback", "write", "total"})
             if (st.ms.count(k))
                 ms[k] = st.ms[k];
         j["ms"] = ms;

@@ -239,6 +239,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     co.device = options.device;
     co.validation = options.validation;
     Context ctx(co);
+    const double contextMs = msSince(tStart);
     const DeviceInfo& info = ctx.info();
     VkDevice dev = ctx.device();
 
@@ -445,6 +446,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     const bool cpuDevice = info.type == "cpu";
     const bool compacting = options.compaction == GpuOptions::Compaction::On ||
                             (options.compaction == GpuOptions::Compaction::Auto && !cpuDevice);
+    const auto tPipelines = Clock::now();
     {
         std::vector<std::future<void>> builds;
         if (result.rasterEntries > 0)
@@ -464,6 +466,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         for (auto& b : builds)
             b.get(); // rethrows the first failure
     }
+    result.timings.pipelinesMs = msSince(tPipelines);
 
     Framebuffer framebuffer(dev);
     VkFramebufferCreateInfo fbi{VK_STRUCTURE_TYPE_FRAMEBUFFER_CREATE_INFO};
@@ -483,29 +486,44 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         VOX_VK_CHECK(vkCreateQueryPool(dev, &qi, nullptr, queries.out()));
     }
     result.timings.startupMs = msSince(tStart) - result.timings.binMs;
+    result.timings.contextMs = contextMs;
 
     // ---- upload
     const auto tUpload = Clock::now();
     const VkDeviceSize tileBytes = VkDeviceSize(tileDims[0]) * tileDims[1] * tileDims[2] / 8;
     const VkDeviceSize batchBytes = std::min<VkDeviceSize>(recordBytes, batchTris * sizeof(TriSetup));
+    // On a CPU device every allocation is host memory: the records and lists are written where the driver reads
+    // them (one copy, not two through a staging buffer). On a GPU they go through a staging buffer.
+    const MemoryIntent inputIntent = cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal;
     Buffer records(ctx, recordBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
-                   MemoryIntent::DeviceLocal);
+                   inputIntent);
     Buffer lists(ctx, std::max<VkDeviceSize>(list.size(), 1) * 4,
-                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::DeviceLocal);
+                 VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, inputIntent);
     {
-        Buffer staging(ctx, recordBytes + lists.size(), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
-        auto* dst = static_cast<char*>(staging.mapped());
+        Buffer staging;
+        if (!cpuDevice)
+            staging = Buffer(ctx, recordBytes + lists.size(), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+        char* recordDst = static_cast<char*>(cpuDevice ? records.mapped() : staging.mapped());
+        char* listDst = cpuDevice ? static_cast<char*>(lists.mapped()) : recordDst + recordBytes;
         if (!tris.empty())
-            std::memcpy(dst, tris.data(), tris.size() * sizeof(TriSetup));
+            std::memcpy(recordDst, tris.data(), tris.size() * sizeof(TriSetup));
         if (!list.empty())
-            std::memcpy(dst + recordBytes, list.data(), list.size() * 4);
-        staging.flush();
-        ctx.submit([&](VkCommandBuffer cmd) {
-            VkBufferCopy a{0, 0, recordBytes};
-            vkCmdCopyBuffer(cmd, staging.handle(), records.handle(), 1, &a);
-            VkBufferCopy b{recordBytes, 0, lists.size()};
-            vkCmdCopyBuffer(cmd, staging.handle(), lists.handle(), 1, &b);
-        });
+            std::memcpy(listDst, list.data(), list.size() * 4);
+        if (cpuDevice)
+        {
+            records.flush();
+            lists.flush();
+        }
+        else
+        {
+            staging.flush();
+            ctx.submit([&](VkCommandBuffer cmd) {
+                VkBufferCopy a{0, 0, recordBytes};
+                vkCmdCopyBuffer(cmd, staging.handle(), records.handle(), 1, &a);
+                VkBufferCopy b{recordBytes, 0, lists.size()};
+                vkCmdCopyBuffer(cmd, staging.handle(), lists.handle(), 1, &b);
+            });
+        }
     }
     // On a CPU device the host reads the tile's bits where the driver wrote them: no copy at all.
     const bool scanInPlace = cpuDevice && !compacting;

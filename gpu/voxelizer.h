@@ -54,6 +54,8 @@ struct GpuOptions
 struct GpuTimings
 {
     double startupMs = 0;   // instance, device, pipelines
+    double contextMs = 0;   //   of which: instance and device
+    double pipelinesMs = 0; //   of which: pipeline creation (from the pipeline cache when warm)
     double binMs = 0;       // triangles to tiles, tile lists split between the compute pass and the rasterizer
     double uploadMs = 0;    // triangle records and tile lists to the device
     double voxelizeMs = 0;  // host wall time of the tile passes (clear, draw, copy)

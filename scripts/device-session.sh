@@ -3,7 +3,7 @@
 # with .gl/ (the loader's .deb files, README "Running on an NVIDIA GPU") and .bundle/ (scripts/bundle-device.sh,
 # plus copies of the bench meshes under .bundle/models/) carried along:
 #   bash scripts/device-session.sh
-# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large.
+# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup.
 # Prints Markdown; the tables also land in $OUT when set.
 set -u
 if ! ldconfig -p | grep -q libvulkan.so.1; then
@@ -19,7 +19,7 @@ fi
 out=${OUT:-/tmp/out}
 mkdir -p "$out"
 V=/tmp/vox/voxelize
-sections=${SECTIONS:-tests fidelity bench hybrid large}
+sections=${SECTIONS:-tests fidelity bench hybrid large startup}
 has() { [[ " $sections " == *" $1 "* ]]; }
 models=.bundle/models
 bunny=$models/stanford-bunny.obj
@@ -86,4 +86,12 @@ import json; j=json.load(open('/tmp/s.json')); m=j['ms']
 rss=[l.split()[-1] for l in open('/tmp/err.txt') if l.startswith('RSS_KIB')]
 print('| %d | %s | %d voxels | %d bricks | startup %.0f | upload %.0f | gpu %.1f | voxelize %.0f | readback %.0f | write %.0f | total %.0f | tiles %d/%d | RSS %s KiB |' % ($n, j['mode'], j['occupied'], j['bricks'], m['startup'], m['upload'], m['gpu'], m['voxelize'], m['readback'], m['write'], m['total'], j['tiles_drawn'], j['tiles'], rss[0] if rss else '?'))"
     done | tee "$out/large.md"
+fi
+
+if has startup; then
+    echo "== start-up and stages, bunny at 1024^3, five runs (the first may fill the pipeline cache)"
+    for i in 1 2 3 4 5; do
+        $V "$bunny" -r 1024 -q -o /tmp/s.vdb --stats json | python3 -c "import json,sys; j=json.load(sys.stdin); print(' '.join('%s %.1f' % kv for kv in j['ms'].items()))"
+    done | tee "$out/startup.txt"
+    python3 -c "import time,subprocess; t=time.time(); subprocess.run(['$V','--list-devices'],capture_output=True); print('list-devices process: %.0f ms' % (1e3*(time.time()-t)))"
 fi
