@@ -326,7 +326,6 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
         st.ms["voxelize"] = r.timings.voxelizeMs;
         st.ms["gpu"] = r.timings.gpuMs;
         st.ms["readback"] = r.timings.readbackMs;
-        gpu::releaseDriver(); // this process needs no more Vulkan: the driver's memory goes before the write
     }
     spdlog::info("{} occupied voxels ({}{})", set.count(), st.mode,
                  st.mode == "msaa" ? ", " + std::to_string(st.samples) + " samples" : "");
@@ -448,8 +447,8 @@ int run(int argc, char** argv)
     app.add_option("--small-triangles", s.smallTriangleArea,
                    "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "
                    "tile run in a compute pass instead of the rasterizer, with the same voxels; 0 rasterizes all "
-                   "(default 1024)")
-        ->check(CLI::Range(0, 1 << 30))
+                   "(default and maximum 1024)")
+        ->check(CLI::Range(0, gpu::kMaxSmallArea))
         ->type_name("PIXELS");
     app.add_option("--device", s.device, "Vulkan device index or name substring (see --list-devices)");
     app.add_flag("--list-devices", listDevices, "List Vulkan devices and the modes they support, then exit");

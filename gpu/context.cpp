@@ -155,42 +155,19 @@ VkInstance createInstance(bool validation)
     return instance;
 }
 
-// One instance per process (per validation setting), shared by every Context and kept when the last one goes.
-// The Vulkan loader unloads the driver when the last instance is destroyed and loads it again for the next;
-// NVIDIA's driver does not survive many such cycles in one process (after ~40 Contexts in gpu_tests,
-// vkCreateInstance failed on 580.159), and instance creation is a good part of start-up on a real GPU, so
-// it is paid once. releaseDriver() destroys the instances no Context uses.
-struct SharedInstances
+// One instance per process (per validation setting), shared by every Context and never destroyed. The Vulkan
+// loader unloads the driver when the last instance is destroyed and loads it again for the next; NVIDIA's
+// driver does not survive many such cycles in one process (after ~40 Contexts in gpu_tests, vkCreateInstance
+// failed on 580.159), and instance creation is a good part of start-up on a real GPU, so it is paid once.
+VkInstance sharedInstance(bool validation)
 {
-    std::mutex mutex;
-    VkInstance instance[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE}; // [validation]
-    int users[2] = {0, 0};
-};
-
-SharedInstances& sharedInstances()
-{
-    static SharedInstances s;
-    return s;
-}
-
-VkInstance acquireInstance(bool validation)
-{
-    SharedInstances& s = sharedInstances();
-    std::lock_guard<std::mutex> lock(s.mutex);
-    const int k = validation ? 1 : 0;
-    if (s.instance[k] == VK_NULL_HANDLE)
-        s.instance[k] = createInstance(validation);
-    ++s.users[k];
-    return s.instance[k];
-}
-
-void releaseInstance(VkInstance instance)
-{
-    SharedInstances& s = sharedInstances();
-    std::lock_guard<std::mutex> lock(s.mutex);
-    for (int k = 0; k < 2; ++k)
-        if (s.instance[k] == instance && s.users[k] > 0)
-            --s.users[k];
+    static std::mutex mutex;
+    static VkInstance instances[2] = {VK_NULL_HANDLE, VK_NULL_HANDLE};
+    std::lock_guard<std::mutex> lock(mutex);
+    VkInstance& instance = instances[validation ? 1 : 0];
+    if (instance == VK_NULL_HANDLE)
+        instance = createInstance(validation);
+    return instance;
 }
 
 VkInstance createInstanceRaw(bool validation, VkResult& result)
@@ -225,40 +202,18 @@ std::vector<VkPhysicalDevice> physicalDevices(VkInstance instance)
 }
 } // namespace
 
-void releaseDriver()
-{
-    SharedInstances& s = sharedInstances();
-    std::lock_guard<std::mutex> lock(s.mutex);
-    for (int k = 0; k < 2; ++k)
-        if (s.instance[k] != VK_NULL_HANDLE && s.users[k] == 0)
-        {
-            vkDestroyInstance(s.instance[k], nullptr);
-            s.instance[k] = VK_NULL_HANDLE;
-        }
-}
-
 std::vector<DeviceInfo> Context::enumerate()
 {
-    VkInstance instance = acquireInstance(false);
+    const auto devices = physicalDevices(sharedInstance(false));
     std::vector<DeviceInfo> out;
-    try
-    {
-        const auto devices = physicalDevices(instance);
-        for (uint32_t i = 0; i < devices.size(); ++i)
-            out.push_back(describe(devices[i], i));
-    }
-    catch (...)
-    {
-        releaseInstance(instance);
-        throw;
-    }
-    releaseInstance(instance);
+    for (uint32_t i = 0; i < devices.size(); ++i)
+        out.push_back(describe(devices[i], i));
     return out;
 }
 
 Context::Context(const ContextOptions& options)
 {
-    mInstance = acquireInstance(options.validation);
+    mInstance = sharedInstance(options.validation);
     try
     {
         if (options.validation)
@@ -397,11 +352,7 @@ void Context::destroy()
             destroy(mInstance, mMessenger, nullptr);
         mMessenger = VK_NULL_HANDLE;
     }
-    if (mInstance)
-    {
-        releaseInstance(mInstance);
-        mInstance = VK_NULL_HANDLE;
-    }
+    mInstance = VK_NULL_HANDLE; // shared, kept for the process (sharedInstance)
 }
 
 uint32_t Context::memoryType(uint32_t typeBits, VkMemoryPropertyFlags want, VkMemoryPropertyFlags avoid) const

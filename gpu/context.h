@@ -4,6 +4,7 @@
 #include "gpu/vk.h"
 
 #include <cstdint>
+#include <atomic>
 #include <string>
 #include <utility>
 #include <vector>
@@ -96,9 +97,9 @@ public:
         endAndWait();
     }
     // Validation messages of severity error seen so far (always 0 without validation).
-    uint32_t validationErrors() const { return mValidationErrors; }
+    uint32_t validationErrors() const { return mValidationErrors.load(); }
 
-    // Lists every device of a fresh instance.
+    // Lists every device of the process's Vulkan instance.
     static std::vector<DeviceInfo> enumerate();
 
 private:
@@ -117,16 +118,13 @@ private:
     VkFence mFence = VK_NULL_HANDLE;
     DeviceInfo mInfo;
     VkPhysicalDeviceMemoryProperties mMemory{};
-    uint32_t mValidationErrors = 0;
+    // Atomic: the callback may run on the threads that build pipelines. Contexts share one instance (context.cpp),
+    // so a message about another live Context's objects lands here too; this program uses one at a time.
+    std::atomic<uint32_t> mValidationErrors{0};
 
     friend VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBitsEXT,
                                                         VkDebugUtilsMessageTypeFlagsEXT,
                                                         const VkDebugUtilsMessengerCallbackDataEXT*, void*);
 };
-
-// Destroys the process's shared Vulkan instances that no Context uses (they are kept between Contexts so the
-// driver stays loaded; see context.cpp), letting the loader unload the driver and its memory before a large
-// write. A later Context creates one again.
-void releaseDriver();
 
 } // namespace vox::gpu

@@ -228,7 +228,7 @@ int resolveSmallTriangleArea(int requested, Mode mode)
     if (mode != Mode::Edge && mode != Mode::Hw)
         return 0; // none and msaa are defined by the rasterizer's coverage
     if (requested >= 0)
-        return requested;
+        return std::min(requested, kMaxSmallArea);
     return kAutoSmallArea;
 }
 
@@ -261,8 +261,13 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     const uint64_t batchTris = std::max<uint64_t>(1, info.maxStorageBufferRange / sizeof(TriSetup));
     result.tiles = lattice.total();
     const uint64_t recordBytes = std::max<uint64_t>(tris.size(), 1) * sizeof(TriSetup);
-    if (recordBytes > info.maxAllocation)
-        throw UnsupportedError(std::to_string(tris.size()) + " triangles need " + std::to_string(recordBytes >> 20) +
+    // Large meshes are bound one batch at a time (dynamic offset, range of a whole batch), so the buffer holds
+    // whole batches: the last one's range must lie inside it too.
+    const uint64_t batchCount = (std::max<uint64_t>(tris.size(), 1) + batchTris - 1) / batchTris;
+    const uint64_t recordBufferBytes = batchCount > 1 ? batchCount * batchTris * sizeof(TriSetup) : recordBytes;
+    if (recordBufferBytes > info.maxAllocation)
+        throw UnsupportedError(std::to_string(tris.size()) + " triangles need " +
+                               std::to_string(recordBufferBytes >> 20) +
                                " MiB of records, over the " + std::to_string(info.maxAllocation >> 20) +
                                " MiB one allocation of '" + info.name + "' may hold");
 
@@ -495,7 +500,7 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
     // On a CPU device every allocation is host memory: the records and lists are written where the driver reads
     // them (one copy, not two through a staging buffer). On a GPU they go through a staging buffer.
     const MemoryIntent inputIntent = cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal;
-    Buffer records(ctx, recordBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
+    Buffer records(ctx, recordBufferBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT,
                    inputIntent);
     Buffer lists(ctx, std::max<VkDeviceSize>(list.size(), 1) * 4,
                  VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT, inputIntent);

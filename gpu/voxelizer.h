@@ -19,6 +19,10 @@ namespace vox::gpu
 // to large boxes; on an H100 1024 was fastest or within noise of it on the bunny, the engine, a 1M-triangle
 // sphere and huge triangles at 1024^3 and 2048^3.
 constexpr int kAutoSmallArea = 1024;
+// The largest threshold accepted: one invocation walks a whole box (about 5 loop iterations a pixel, up to ~30),
+// and llvmpipe ends any invocation after 65535 loop iterations (LP_MAX_TGSI_LOOP_ITERATIONS), silently losing
+// the rest; larger boxes always go to the rasterizer.
+constexpr int kMaxSmallArea = 1024;
 
 struct GpuOptions
 {
@@ -44,8 +48,8 @@ struct GpuOptions
     uint64_t initialReadbackBricks = uint64_t(1) << 16;
     // Hybrid pipeline (exact modes): a tile's triangles whose dominant-projection bounding box covers at most
     // this many of the tile's pixels go through a compute pass (shaders/voxelize_small.comp) instead of the
-    // rasterizer; the voxels are the same either way. 0 = rasterize every triangle; -1 = the device type's
-    // default (kAutoSmallArea). none and msaa always rasterize.
+    // rasterizer; the voxels are the same either way. 0 = rasterize every triangle; -1 = the default
+    // (kAutoSmallArea); at most kMaxSmallArea (larger values are clamped). none and msaa always rasterize.
     int smallTriangleArea = -1;
     // Called after each drawn tile with (tiles done, tiles to draw); empty = silent.
     std::function<void(uint32_t, uint32_t)> progress;

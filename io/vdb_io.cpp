@@ -237,6 +237,7 @@ static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writ
 // A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
 // coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
 // In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
+static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
 uint64_t treeOrderKey(const Vec3i& c)
 {
     const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
@@ -371,6 +372,9 @@ VoxelSet voxelsOf(const std::string& path, openvdb::FloatGrid& grid, const GridS
 // byte what io::File writes for the tree (tests check it), UUID aside. What differs is that no tree is built:
 // the topology comes from the sorted bricks and the leaves are compressed in parallel, so memory stays at the
 // bricks' 72 bytes each instead of a FloatGrid's ~2.1 KiB a leaf.
+// It mirrors io::Archive::writeGrid of OpenVDB 10 (delayed-load metadata, statistics); another major version
+// needs checking against io_tests' byte comparison first.
+static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10, "writeVdbBricks mirrors OpenVDB 10's io::Archive");
 void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta)
 {
     initOpenVdb();
@@ -515,8 +519,10 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         std::vector<char> osBuf(size_t(1) << 20);
         std::ofstream os;
         os.rdbuf()->pubsetbuf(osBuf.data(), std::streamsize(osBuf.size()));
-        os.open(out.tempPath(), std::ios::binary | std::ios::trunc);
         errno = 0;
+        os.open(out.tempPath(), std::ios::binary | std::ios::trunc);
+        if (!os.is_open())
+            throw IoError(path + ": cannot create " + out.tempPath() + ": " + std::strerror(errno));
         auto streamMeta = std::make_shared<openvdb::io::StreamMetadata>();
         openvdb::io::setStreamMetadataPtr(os, streamMeta, /*transfer=*/false);
         tagStream(os, compression, &background);
@@ -624,7 +630,10 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     // Replace OpenVDB's random UUID with one derived from the content: same grid, same bytes. Check the header
     // layout this assumes against what the library says it wrote, so a future OpenVDB that moves the UUID fails
     // loudly instead of writing a corrupt or non-deterministic file.
+    errno = 0;
     std::fstream f(out.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
+    if (!f.is_open())
+        throw IoError(path + ": reopening " + out.tempPath() + " failed: " + std::strerror(errno));
     std::string head(kUuidOffset + kUuidLength, '\0');
     f.read(head.data(), std::streamsize(head.size()));
     if (f.gcount() != std::streamsize(head.size()) || head.compare(kUuidOffset, kUuidLength, tag) != 0)
@@ -657,9 +666,17 @@ void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta
 void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
 {
     checkVdbInput(path, set, meta);
+    // The writer reorders the bricks in place; success or not, the set is left empty, never half sorted.
+    struct Empty
+    {
+        VoxelSet& set;
+        ~Empty()
+        {
+            set.mutableBricks().clear();
+            set.mutableBricks().shrink_to_fit();
+        }
+    } empty{set};
     writeVdbBricks(path, set.grid(), set.mutableBricks(), meta);
-    set.mutableBricks().clear();
-    set.mutableBricks().shrink_to_fit();
 }
 
 VoxelFile readVdb(const std::string& path)

@@ -30,8 +30,8 @@ void checkWritable(const std::string& path, Format format, const GridSpec& grid,
 // voxel outside the grid.
 void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
                  uint64_t maxRawBytes = uint64_t(4) << 30);
-// The same, consuming the set: the .vdb writer releases bricks as it builds OpenVDB's tree, so peak memory is
-// the tree alone (what keeps a 4096^3 bunny under 2 GiB). `set` is left empty.
+// The same, consuming the set: the .vdb writer reorders its bricks in place instead of copying them (no OpenVDB
+// tree is built either, so memory stays at the bricks). `set` is left empty, also when the write fails.
 void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const Metadata& meta,
                  uint64_t maxRawBytes = uint64_t(4) << 30);
 

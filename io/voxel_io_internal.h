@@ -86,8 +86,7 @@ std::vector<std::string_view> splitWords(std::string_view s);
 std::string readWholeFile(const std::string& path);
 
 void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta);
-// The same, releasing the set's bricks as the tree's leaves are built, so the two never both hold the whole
-// surface (the tree takes ~2 KiB a brick, the set 72 bytes).
+// The same, sorting the set's own bricks into OpenVDB's node order instead of a copy; the set is left empty.
 void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta);
 VoxelFile readVdb(const std::string& path);
 

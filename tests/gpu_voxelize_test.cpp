@@ -36,8 +36,8 @@ Prepared prepare(Mesh mesh, int resolution, Surface surface = Surface::Conservat
 enum class Path
 {
     Raster,  // every triangle rasterized
-    Hybrid,  // the device's default split
-    Compute, // every triangle in the compute pass
+    Hybrid,  // the default split
+    Compute, // the largest compute share allowed: every box of up to kMaxSmallArea pixels in the compute pass
 };
 
 int smallAreaFor(Path path)
@@ -57,7 +57,10 @@ gpu::GpuResult runGpu(const Prepared& p, Mode mode, int maxTile = 0, Path path =
     if (path == Path::Raster)
         EXPECT_EQ(r.computeEntries, 0u);
     if (path == Path::Compute)
-        EXPECT_EQ(r.rasterEntries, 0u);
+    {
+        EXPECT_EQ(r.smallTriangleArea, gpu::kMaxSmallArea); // requests beyond the maximum are clamped
+        EXPECT_GT(r.computeEntries, 0u);
+    }
     EXPECT_GT(r.computeEntries + r.rasterEntries, 0u);
     return r;
 }
@@ -265,6 +268,53 @@ TEST(GpuHybrid, DefaultSplitsHugeAndSmallTriangles)
     EXPECT_EQ(r.computeEntries, p.tris.size() - 2);
     const SetDiff d = diff(r.set, voxelizeReference(p.tris, p.grid));
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+}
+
+TEST(GpuHybrid, BoxesAtTheMaximumAreaAreExactInTheComputePass)
+{
+    // Triangles whose boxes cover up to kMaxSmallArea pixels, each walked by one invocation (llvmpipe ends an
+    // invocation after 65535 loop iterations: the cap keeps a box well inside that).
+    Mesh m;
+    m.positions = {{0, 0, 0}, {31.9f, 3, 7}, {2, 31.9f, 20}, {0, 0, 31.9f}, {31.9f, 31.9f, 0}, {5, 31.9f, 31.9f}};
+    m.triangles = {{0, 1, 2}, {3, 4, 5}};
+    GridSpec g;
+    g.dims = {32, 32, 32};
+    Mesh s = m;
+    sanitize(s);
+    const Prepared p{g, setupTriangles(s, g, Surface::Conservative).tris};
+    gpu::GpuOptions o;
+    o.mode = Mode::Edge;
+    o.validation = true;
+    o.smallTriangleArea = gpu::kMaxSmallArea;
+    const auto r = gpu::voxelize(p.tris, p.grid, o);
+    EXPECT_EQ(r.rasterEntries, 0u);
+    EXPECT_EQ(r.computeEntries, 2u);
+    EXPECT_EQ(r.validationErrors, 0u);
+    const SetDiff d = diff(r.set, voxelizeReference(p.tris, p.grid));
+    EXPECT_EQ(d.onlyA + d.onlyB, 0u);
+    EXPECT_GT(d.both, 1000u);
+}
+
+TEST(GpuHybrid, MeshOverOneRecordBatchEqualsReference)
+{
+    // More triangles than one storage-buffer range of records holds on lavapipe (128 MiB / 256 B = 524288):
+    // the records are bound a batch at a time, the last batch's range inside the buffer (validation on).
+    Mesh m;
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> pos(0.0f, 20.0f), off(-0.2f, 0.2f);
+    const int n = 530000;
+    m.positions.reserve(size_t(n) * 3);
+    for (int i = 0; i < n; ++i)
+    {
+        const Vec3f a{pos(rng), pos(rng), pos(rng)};
+        const auto base = uint32_t(m.positions.size());
+        m.positions.insert(m.positions.end(), {a, {a[0] + off(rng), a[1] + off(rng), a[2]}, {a[0], a[1] + off(rng), a[2] + off(rng)}});
+        m.triangles.push_back({base, base + 1, base + 2});
+    }
+    const Prepared p = prepare(m, 40);
+    ASSERT_GT(p.tris.size(), 524288u);
+    for (const Path path : {Path::Raster, Path::Hybrid})
+        expectEqualToReference(p, Mode::Edge, 0, path);
 }
 
 TEST(GpuHybrid, SamplingModesAlwaysRasterize)
