@@ -27,8 +27,16 @@ void main()
     const int v1 = min(hi[av], pc.tileOrigin[av] + pc.tileDims[av] - 1);
     // One loop over the box's pixels rather than two nested: neighbouring invocations (similar areas, the
     // host sorts the list by area) then stay in step.
-    const int h = v1 - v0 + 1;
-    const int area = (u1 - u0 + 1) * h;
+    // (u, v) stepped incrementally: a vector integer division per pixel costs more than the pixel on a CPU device.
+    const int area = (u1 - u0 + 1) * (v1 - v0 + 1);
+    int u = u0, v = v0;
     for (int i = 0; i < area; ++i)
-        voxelizeExactPixel(T, u0 + i / h, v0 + i % h);
+    {
+        voxelizeExactPixel(T, u, v);
+        if (++v > v1)
+        {
+            v = v0;
+            ++u;
+        }
+    }
 }
