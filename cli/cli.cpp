@@ -18,6 +18,8 @@
 #include <charconv>
 #include <chrono>
 #include <filesystem>
+#include <future>
+#include <memory>
 #include <clocale>
 #include <cstdio>
 #include <iostream>
@@ -255,6 +257,22 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     }
 
     RunStats st;
+    gpu::GpuOptions go;
+    go.mode = s.mode;
+    go.device = s.device;
+    go.validation = s.validation;
+    go.smallTriangleArea = s.smallTriangleArea.value_or(-1);
+    // The Vulkan instance and device (~150 ms in NVIDIA's driver, ~30 ms on lavapipe) are made while the mesh
+    // loads. A bad input still fails first: its error is thrown here, and the context's (if any) is dropped.
+    double contextMs = 0;
+    std::future<std::unique_ptr<gpu::Context>> pendingContext;
+    if (!s.reference)
+        pendingContext = std::async(std::launch::async, [&contextMs, co = gpu::contextOptions(go)] {
+            const auto t = Clock::now();
+            auto ctx = std::make_unique<gpu::Context>(co);
+            contextMs = msSince(t);
+            return ctx;
+        });
     auto t0 = Clock::now();
     Mesh mesh;
     for (const auto& in : s.inputs)
@@ -295,18 +313,19 @@ int runVoxelize(const Settings& s, bool statsJson, bool progress)
     }
     else
     {
-        gpu::GpuOptions go;
-        go.mode = s.mode;
-        go.device = s.device;
-        go.validation = s.validation;
-        go.smallTriangleArea = s.smallTriangleArea.value_or(-1);
         // Long runs show tiles done on a terminal; pipes and logs stay quiet.
         if (progress)
             go.progress = [](uint32_t done, uint32_t total) {
                 if (total > 1)
                     std::fprintf(stderr, "\rvoxelize: tile %u/%u%s", done, total, done == total ? "\n" : "");
             };
-        gpu::GpuResult r = gpu::voxelize(setup.tris, grid, go);
+        const auto tWait = Clock::now();
+        std::unique_ptr<gpu::Context> ctx = pendingContext.get();
+        const double waitMs = msSince(tWait);
+        gpu::GpuResult r = gpu::voxelize(*ctx, setup.tris, grid, go);
+        ctx.reset(); // the device's memory goes before the write
+        r.timings.startupMs += waitMs; // start-up on the critical path: what the context still took, then pipelines
+        r.timings.contextMs = contextMs;
         if (r.validationErrors)
             throw RuntimeError(std::to_string(r.validationErrors) + " Vulkan validation error(s)");
         set = std::move(r.set);

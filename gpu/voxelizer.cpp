@@ -232,14 +232,28 @@ int resolveSmallTriangleArea(int requested, Mode mode)
     return kAutoSmallArea;
 }
 
-GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options)
+ContextOptions contextOptions(const GpuOptions& options)
 {
-    const auto tStart = Clock::now();
     ContextOptions co;
     co.device = options.device;
     co.validation = options.validation;
-    Context ctx(co);
-    const double contextMs = msSince(tStart);
+    return co;
+}
+
+GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options)
+{
+    const auto t0 = Clock::now();
+    Context ctx(contextOptions(options));
+    const double contextMs = msSince(t0);
+    GpuResult r = voxelize(ctx, tris, grid, options);
+    r.timings.contextMs = contextMs;
+    r.timings.startupMs += contextMs;
+    return r;
+}
+
+GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options)
+{
+    const auto tStart = Clock::now();
     const DeviceInfo& info = ctx.info();
     VkDevice dev = ctx.device();
 
@@ -491,7 +505,6 @@ GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, cons
         VOX_VK_CHECK(vkCreateQueryPool(dev, &qi, nullptr, queries.out()));
     }
     result.timings.startupMs = msSince(tStart) - result.timings.binMs;
-    result.timings.contextMs = contextMs;
 
     // ---- upload
     const auto tUpload = Clock::now();

@@ -58,7 +58,7 @@ struct GpuOptions
 struct GpuTimings
 {
     double startupMs = 0;   // instance, device, pipelines
-    double contextMs = 0;   //   of which: instance and device
+    double contextMs = 0;   //   of which: instance and device (0 when the caller made the Context)
     double pipelinesMs = 0; //   of which: pipeline creation (from the pipeline cache when warm)
     double binMs = 0;       // triangles to tiles, tile lists split between the compute pass and the rasterizer
     double uploadMs = 0;    // triangle records and tile lists to the device
@@ -85,6 +85,11 @@ struct GpuResult
 
 // Throws UnsupportedError when the mode or grid cannot run on the device, RuntimeError on Vulkan failures.
 GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options);
+// The same on a Context made beforehand (from contextOptions(options)), e.g. while the mesh was loading; its
+// creation time is then the caller's to report (timings.contextMs stays 0).
+GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options);
+// The device and validation settings of `options`, for a Context.
+ContextOptions contextOptions(const GpuOptions& options);
 
 // Resolves Auto and checks that `mode` can run on `info`; throws UnsupportedError naming the device and
 // the modes it has otherwise.
