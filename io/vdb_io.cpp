@@ -394,13 +394,6 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         rootChildren += i == 0 || (keys[i] >> kRootShift) != (keys[i - 1] >> kRootShift);
         midNodes += i == 0 || (keys[i] >> kMidShift) != (keys[i - 1] >> kMidShift);
     }
-    // The leaf values as OpenVDB holds them: 1 where active, the background 0 elsewhere.
-    const auto leafValues = [](const Brick& b, FloatLeaf::NodeMaskType& mask, float* values) {
-        for (openvdb::Index w = 0; w < 8; ++w)
-            mask.template getWord<uint64_t>(w) = b.bits[w];
-        for (openvdb::Index v = 0; v < FloatLeaf::SIZE; ++v)
-            values[v] = mask.isOn(v) ? 1.0f : 0.0f;
-    };
     StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
     // A fog volume is never zip-compressed (io::Archive::setGridCompression).
     const uint32_t compression = archive.compression() & ~uint32_t(openvdb::io::COMPRESS_ZIP);
@@ -413,6 +406,44 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         delayed->resizeMask(bricks.size());
         if (sizes)
             delayed->resizeCompressedSize(bricks.size());
+    }
+    // A leaf holds 1.0 on its active voxels and the background 0 elsewhere, so what io::writeCompressedValues
+    // writes after its value mask (the mask-compression code, then the active values, compressed) and the size
+    // the delayed-load metadata records depend only on how many voxels are active. Each count is encoded once,
+    // by OpenVDB's own routines on a leaf with that many voxels on, and the leaves reuse the bytes.
+    struct LeafCode
+    {
+        int8_t metadata = 0;
+        int64_t delayedSize = 0;
+        std::string bytes; // everything writeCompressedValues writes for such a leaf
+    };
+    std::vector<LeafCode> codes(FloatLeaf::SIZE + 1);
+    {
+        std::vector<char> present(FloatLeaf::SIZE + 1, 0);
+        for (const Brick& b : bricks)
+            present[b.count()] = 1;
+        tbb::parallel_for(size_t(1), codes.size(), [&](size_t n) {
+            if (!present[n])
+                return;
+            FloatLeaf::NodeMaskType mask;
+            float values[FloatLeaf::SIZE];
+            for (openvdb::Index v = 0; v < FloatLeaf::SIZE; ++v)
+            {
+                mask.set(v, v < n);
+                values[v] = v < n ? 1.0f : 0.0f;
+            }
+            const openvdb::io::MaskCompress<float, FloatLeaf::NodeMaskType> mc(mask, FloatLeaf::NodeMaskType(), values,
+                                                                              background);
+            codes[n].metadata = mc.metadata;
+            if (sizes)
+                codes[n].delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(
+                                           values, FloatLeaf::SIZE, mask, uint8_t(mc.metadata), false, compression)) +
+                                       8;
+            std::ostringstream blob;
+            tagStream(blob, compression, &background);
+            openvdb::io::writeCompressedValues(blob, values, FloatLeaf::SIZE, mask, FloatLeaf::NodeMaskType(), false);
+            codes[n].bytes = std::move(blob).str();
+        });
     }
     struct Stats
     {
@@ -427,18 +458,11 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
             {
                 const Brick& b = bricks[i];
                 acc.sum.add(b);
-                acc.voxels += b.count();
-                FloatLeaf::NodeMaskType mask;
-                float values[FloatLeaf::SIZE];
-                leafValues(b, mask, values);
-                const openvdb::io::MaskCompress<float, FloatLeaf::NodeMaskType> mc(mask, FloatLeaf::NodeMaskType(),
-                                                                                  values, background);
-                delayed->setMask(i, mc.metadata);
+                const uint32_t n = b.count();
+                acc.voxels += n;
+                delayed->setMask(i, codes[n].metadata);
                 if (sizes)
-                    delayed->setCompressedSize(
-                        i, int64_t(openvdb::io::writeCompressedValuesSize(values, FloatLeaf::SIZE, mask,
-                                                                          uint8_t(mc.metadata), false, compression)) +
-                               8);
+                    delayed->setCompressedSize(i, codes[n].delayedSize);
                 // The brick's occupied box: x from the non-empty words, y from the bytes, z from the bits.
                 int x0 = 8, x1 = -1;
                 uint64_t yz = 0;
@@ -584,29 +608,12 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         }
         gd.setBlockPos(os.tellp());
 
-        // Leaf buffers in the same order: value mask, then the compressed values (1 where active). Compressed
-        // in parallel a chunk at a time into memory, written in order.
-        constexpr size_t kChunk = size_t(1) << 14;
-        std::vector<std::string> blobs;
-        for (size_t c0 = 0; c0 < leafCount; c0 += kChunk)
+        // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
+        for (const Brick& b : bricks)
         {
-            const size_t c1 = std::min(leafCount, c0 + kChunk);
-            blobs.assign((c1 - c0 + 255) / 256, std::string());
-            tbb::parallel_for(size_t(0), blobs.size(), [&](size_t part) {
-                std::ostringstream blob;
-                tagStream(blob, compression, &background);
-                float values[Leaf::SIZE];
-                for (size_t i = c0 + part * 256; i < std::min(c1, c0 + part * 256 + 256); ++i)
-                {
-                    Leaf::NodeMaskType mask;
-                    leafValues(bricks[i], mask, values);
-                    saveMask(blob, mask);
-                    openvdb::io::writeCompressedValues(blob, values, Leaf::SIZE, mask, Leaf::NodeMaskType(), false);
-                }
-                blobs[part] = std::move(blob).str();
-            });
-            for (const std::string& blob : blobs)
-                os.write(blob.data(), std::streamsize(blob.size()));
+            os.write(reinterpret_cast<const char*>(b.bits), sizeof b.bits);
+            const std::string& code = codes[b.count()].bytes;
+            os.write(code.data(), std::streamsize(code.size()));
         }
         gd.setEndPos(os.tellp());
         os.seekp(offsetPos);
