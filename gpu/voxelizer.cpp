@@ -42,8 +42,8 @@ int shaderMode(Mode m)
 
 // Stages that write a tile's bits: the small-triangle pass, the fragment stage, the compaction pass.
 constexpr VkPipelineStageFlags kWriters = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
-// Box areas the compute pass's ordering tells apart (larger ones share the last key).
-constexpr uint32_t kAreaKeys = 1025;
+// Box areas the compute pass's ordering tells apart: every area it can be given (0..kMaxSmallArea).
+constexpr uint32_t kAreaKeys = uint32_t(kMaxSmallArea) + 1;
 // Entries of one small-triangle dispatch: 64 a workgroup, within the guaranteed 65535 workgroups.
 constexpr uint32_t kMaxDispatchEntries = 65535u * 64u;
 
@@ -295,17 +295,19 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
     std::vector<uint32_t> list;
     std::vector<std::vector<Draw>> draws(bins.size()), dispatches(bins.size());
     std::vector<uint32_t> small, large, smallKeys, sorted, counts;
-    auto appendRuns = [&](const std::vector<uint32_t>& tris, std::vector<Draw>& out) {
-        size_t s = 0;
-        while (s < tris.size())
+    // End of the run of entries from `s` on that share a record batch (lists hold triangles in index order).
+    const auto batchRunEnd = [&](const std::vector<uint32_t>& entries, size_t s) {
+        size_t e = s;
+        while (e < entries.size() && entries[e] / batchTris == entries[s] / batchTris)
+            ++e;
+        return e;
+    };
+    auto appendRuns = [&](const std::vector<uint32_t>& entries, std::vector<Draw>& out) {
+        for (size_t s = 0, e = 0; s < entries.size(); s = e)
         {
-            const auto batch = uint32_t(tris[s] / batchTris);
-            size_t e = s;
-            while (e < tris.size() && tris[e] / batchTris == batch)
-                ++e;
-            out.push_back({uint32_t(list.size()), uint32_t(e - s), batch});
-            list.insert(list.end(), tris.begin() + long(s), tris.begin() + long(e));
-            s = e;
+            e = batchRunEnd(entries, s);
+            out.push_back({uint32_t(list.size()), uint32_t(e - s), uint32_t(entries[s] / batchTris)});
+            list.insert(list.end(), entries.begin() + long(s), entries.begin() + long(e));
         }
     };
     for (size_t i = 0; i < bins.size(); ++i)
@@ -322,7 +324,7 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
                 continue;
             }
             small.push_back(t);
-            smallKeys.push_back(uint32_t(tris[t].lo[3]) * kAreaKeys + uint32_t(std::min<uint64_t>(area, kAreaKeys - 1)));
+            smallKeys.push_back(uint32_t(tris[t].lo[3]) * kAreaKeys + uint32_t(area)); // area <= kMaxSmallArea
         }
         // Neighbouring invocations of the compute pass run in lockstep (SIMD lanes, warps): group them by
         // dominant axis (one code path) and box area (one trip count), by a stable counting sort within each
@@ -330,8 +332,7 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
         sorted.resize(small.size());
         for (size_t s = 0, e = 0; s < small.size(); s = e)
         {
-            while (e < small.size() && small[e] / batchTris == small[s] / batchTris)
-                ++e;
+            e = batchRunEnd(small, s);
             counts.assign(3 * kAreaKeys + 1, 0);
             for (size_t k = s; k < e; ++k)
                 ++counts[smallKeys[k] + 1];

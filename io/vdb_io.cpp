@@ -276,11 +276,6 @@ void tagStream(std::ios_base& os, uint32_t compression, const float* background)
     openvdb::io::setGridBackgroundValuePtr(os, background);
 }
 
-template <class Mask> void saveMask(std::ostream& os, const Mask& m)
-{
-    m.save(os);
-}
-
 std::string stringMeta(const openvdb::GridBase& grid, std::string_view key)
 {
     const auto m = grid.getMetadata<openvdb::StringMetadata>(std::string(key));
@@ -378,7 +373,6 @@ static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10, "writeVdbBricks mirror
 void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta)
 {
     initOpenVdb();
-    using Leaf = FloatLeaf;
 
     std::vector<uint64_t> keys; // tree-order key of each brick, after sorting
     tbb::parallel_sort(bricks.begin(), bricks.end(),
@@ -507,7 +501,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         return uint64_t(Node::NUM_VALUES * sizeof(typename Node::UnionType) +
                         2 * typename Node::NodeMaskType().memUsage() + sizeof(openvdb::Coord));
     };
-    const uint64_t leafBytes = Leaf(openvdb::Coord(0), 0.0f, false).memUsage();
+    const uint64_t leafBytes = FloatLeaf(openvdb::Coord(0), 0.0f, false).memUsage();
     const uint64_t memBytes = sizeof(openvdb::FloatTree) + sizeof(openvdb::FloatTree::RootNodeType) +
                               rootChildren * internalBytes(static_cast<Internal5*>(nullptr)) +
                               midNodes * internalBytes(static_cast<Internal4*>(nullptr)) + leafCount * leafBytes;
@@ -584,8 +578,8 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
                 Internal5::NodeMaskType childMask5, valueMask5;
                 for (size_t i = r; i < rEnd; ++i)
                     childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
-                saveMask(os, childMask5);
-                saveMask(os, valueMask5);
+                childMask5.save(os);
+                valueMask5.save(os);
                 openvdb::io::writeCompressedValues(os, zeros.data(), Internal5::NUM_VALUES, valueMask5, childMask5, false);
                 for (size_t m = r; m < rEnd;)
                 {
@@ -595,8 +589,8 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
                     Internal4::NodeMaskType childMask4, valueMask4;
                     for (size_t i = m; i < mEnd; ++i)
                         childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
-                    saveMask(os, childMask4);
-                    saveMask(os, valueMask4);
+                    childMask4.save(os);
+                    valueMask4.save(os);
                     openvdb::io::writeCompressedValues(os, zeros.data(), Internal4::NUM_VALUES, valueMask4, childMask4,
                                                        false);
                     for (size_t i = m; i < mEnd; ++i)

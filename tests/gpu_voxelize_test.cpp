@@ -32,6 +32,16 @@ Prepared prepare(Mesh mesh, int resolution, Surface surface = Surface::Conservat
     return p;
 }
 
+// The mesh on a fixed grid with the origin at 0 and unit voxels, conservative surface.
+Prepared onGrid(Mesh mesh, const Vec3i& dims)
+{
+    sanitize(mesh);
+    Prepared p;
+    p.grid.dims = dims;
+    p.tris = setupTriangles(mesh, p.grid, Surface::Conservative).tris;
+    return p;
+}
+
 // Which half of the hybrid pipeline runs the exact modes' triangles (GpuOptions::smallTriangleArea).
 enum class Path
 {
@@ -55,7 +65,9 @@ gpu::GpuResult runGpu(const Prepared& p, Mode mode, int maxTile = 0, Path path =
     gpu::GpuResult r = gpu::voxelize(p.tris, p.grid, o);
     EXPECT_EQ(r.validationErrors, 0u);
     if (path == Path::Raster)
+    {
         EXPECT_EQ(r.computeEntries, 0u);
+    }
     if (path == Path::Compute)
     {
         EXPECT_EQ(r.smallTriangleArea, gpu::kMaxSmallArea); // requests beyond the maximum are clamped
@@ -87,10 +99,7 @@ Mesh quad(float x0, float y0, float x1, float y1, float z)
 TEST(GpuNone, AxisAlignedQuadOffGridIsExact)
 {
     // Edges strictly between voxel centres and faces: plain rasterization hits every touched voxel.
-    Mesh m = quad(0.25f, 0.25f, 5.75f, 3.75f, 2.5f);
-    GridSpec g;
-    g.dims = {8, 8, 8};
-    Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
+    const Prepared p = onGrid(quad(0.25f, 0.25f, 5.75f, 3.75f, 2.5f), {8, 8, 8});
     const auto r = runGpu(p, Mode::None);
     EXPECT_EQ(r.set.count(), 6u * 4u);
     r.set.forEach([](int x, int y, int z) {
@@ -98,20 +107,17 @@ TEST(GpuNone, AxisAlignedQuadOffGridIsExact)
         EXPECT_LT(y, 4);
         EXPECT_EQ(z, 2);
     });
-    const SetDiff d = diff(r.set, voxelizeReference(p.tris, g));
+    const SetDiff d = diff(r.set, voxelizeReference(p.tris, p.grid));
     EXPECT_EQ(d.onlyA + d.onlyB, 0u); // here plain rasterization is exact
 }
 
 TEST(GpuNone, QuadOnGridPlaneMarksPositiveSide)
 {
-    Mesh m = quad(1.25f, 1.25f, 3.75f, 2.75f, 4.0f);
-    GridSpec g;
-    g.dims = {8, 8, 8};
-    Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
+    const Prepared p = onGrid(quad(1.25f, 1.25f, 3.75f, 2.75f, 4.0f), {8, 8, 8});
     const auto r = runGpu(p, Mode::None);
     EXPECT_EQ(r.set.count(), 3u * 2u);
     r.set.forEach([](int, int, int z) { EXPECT_EQ(z, 4); });
-    const SetDiff d = diff(r.set, voxelizeReference(p.tris, g));
+    const SetDiff d = diff(r.set, voxelizeReference(p.tris, p.grid));
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
 }
 
@@ -144,11 +150,7 @@ TEST_P(GpuExact, BoxEqualsReference)
 
 TEST_P(GpuExact, GridAlignedBoxEqualsReference)
 {
-    Mesh m = test::boxMesh({0, 0, 0}, {4, 4, 4});
-    sanitize(m);
-    GridSpec g;
-    g.dims = {5, 5, 5};
-    Prepared p{g, setupTriangles(m, g, Surface::Conservative).tris};
+    const Prepared p = onGrid(test::boxMesh({0, 0, 0}, {4, 4, 4}), {5, 5, 5});
     const auto r = run(p);
     EXPECT_EQ(r.set.count(), 98u);
     expectExact(p);
@@ -202,11 +204,7 @@ TEST_P(GpuExact, TrianglesOnGridPlanes)
     Mesh m;
     m.positions = {{0, 0, 2}, {8, 0, 2}, {0, 8, 2}, {3, 0, 0}, {3, 8, 0}, {3, 0, 8}, {0, 0, 0}, {8, 8, 8}, {8, 0, 8}};
     m.triangles = {{0, 1, 2}, {3, 4, 5}, {6, 7, 8}};
-    GridSpec g;
-    g.dims = {10, 10, 10};
-    Mesh s = m;
-    sanitize(s);
-    expectExact(Prepared{g, setupTriangles(s, g, Surface::Conservative).tris});
+    expectExact(onGrid(m, {10, 10, 10}));
 }
 
 TEST_P(GpuExact, TiledEqualsSinglePass)
@@ -277,19 +275,10 @@ TEST(GpuHybrid, BoxesAtTheMaximumAreaAreExactInTheComputePass)
     Mesh m;
     m.positions = {{0, 0, 0}, {31.9f, 3, 7}, {2, 31.9f, 20}, {0, 0, 31.9f}, {31.9f, 31.9f, 0}, {5, 31.9f, 31.9f}};
     m.triangles = {{0, 1, 2}, {3, 4, 5}};
-    GridSpec g;
-    g.dims = {32, 32, 32};
-    Mesh s = m;
-    sanitize(s);
-    const Prepared p{g, setupTriangles(s, g, Surface::Conservative).tris};
-    gpu::GpuOptions o;
-    o.mode = Mode::Edge;
-    o.validation = true;
-    o.smallTriangleArea = gpu::kMaxSmallArea;
-    const auto r = gpu::voxelize(p.tris, p.grid, o);
+    const Prepared p = onGrid(m, {32, 32, 32});
+    const auto r = runGpu(p, Mode::Edge, 0, Path::Compute); // threshold kMaxSmallArea, validation on
     EXPECT_EQ(r.rasterEntries, 0u);
     EXPECT_EQ(r.computeEntries, 2u);
-    EXPECT_EQ(r.validationErrors, 0u);
     const SetDiff d = diff(r.set, voxelizeReference(p.tris, p.grid));
     EXPECT_EQ(d.onlyA + d.onlyB, 0u);
     EXPECT_GT(d.both, 1000u);
