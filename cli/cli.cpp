@@ -467,7 +467,7 @@ int run(int argc, char** argv)
                    "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "
                    "tile run in a compute pass instead of the rasterizer, with the same voxels; 0 rasterizes all "
                    "(default and maximum 1024)")
-        ->check(CLI::Range(0, gpu::kMaxSmallArea))
+        ->check(CLI::Range(0, kMaxSmallArea))
         ->type_name("PIXELS");
     app.add_option("--device", s.device, "Vulkan device index or name substring (see --list-devices)");
     app.add_flag("--list-devices", listDevices, "List Vulkan devices and the modes they support, then exit");

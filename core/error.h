@@ -16,6 +16,9 @@ enum class ExitCode : int
     Runtime = 4,      // Vulkan or other run-time failure
     Unsupported = 5,  // the mode or grid is not supported on this device
     Differ = 7,       // 'voxelize compare': the two outputs differ
+    // A bake stopped by SIGINT/SIGTERM/SIGHUP (core/cancel.h): the process then dies of that signal, so a
+    // shell sees 128 + the signal's number; cli::run, called in-process, returns 128 + signal.
+    Cancelled = 128,
 };
 
 class Error : public std::runtime_error

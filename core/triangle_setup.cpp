@@ -90,7 +90,7 @@ SetupResult setupTriangles(const Mesh& mesh, const GridSpec& grid, Surface surfa
             const double orient = n[ic];
             for (int i = 0; i < 3; ++i)
             {
-                float* e = t.edge[p * 3 + i];
+                auto& e = t.edge[p * 3 + i];
                 if (orient == 0.0)
                 {
                     // The projection is a segment; its separating axes coincide with the plane normal,

@@ -15,6 +15,7 @@
 #include "core/grid.h"
 #include "core/mesh.h"
 #include "core/settings.h"
+#include "shaders/interface.h"
 
 #include <cstddef>
 #include <cstdint>
@@ -23,21 +24,9 @@
 namespace vox
 {
 
-// std430 twin of `struct TriSetup` in shaders/voxelize_common.glsl. 16 vec4 = 256 bytes.
-struct alignas(16) TriSetup
-{
-    int32_t lo[4];    // xyz: first voxel of the bounding box (clamped to the grid); w: dominant axis 0/1/2
-    int32_t hi[4];    // xyz: last voxel (inclusive, clamped); w: unused
-    float normal[4];  // xyz: plane normal, largest component +-1; w: d1
-    float plane[4];   // x: d2; y: n . r0 (plane offset for depth); zw: unused
-    float vert[3][4]; // vertices relative to lo, voxel units (xyz)
-    float edge[9][4]; // per projection (xy, yz, zx) and edge i: (ne.a, ne.b, de, 0); test ne.a*qa + ne.b*qb + de >= 0
-};
-static_assert(sizeof(TriSetup) == 256);
-static_assert(offsetof(TriSetup, normal) == 32);
-static_assert(offsetof(TriSetup, plane) == 48);
-static_assert(offsetof(TriSetup, vert) == 64);
-static_assert(offsetof(TriSetup, edge) == 112);
+// The record the CPU reference and the shaders read, defined once for both in shaders/interface.h (std430,
+// 256 bytes; static_asserts there).
+using TriSetup = shader::TriSetup;
 
 struct SetupResult
 {
@@ -67,7 +56,7 @@ inline bool overlaps(const TriSetup& t, int x, int y, int z)
     for (int p = 0; p < 3; ++p)
         for (int i = 0; i < 3; ++i)
         {
-            const float* e = t.edge[p * 3 + i];
+            const auto& e = t.edge[p * 3 + i];
             if (e[0] * qa[p] + e[1] * qb[p] + e[2] < 0.0f)
                 return false;
         }

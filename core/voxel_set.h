@@ -2,6 +2,7 @@
 // A sparse set of occupied voxels: 8x8x8 bricks, the layout of an OpenVDB leaf node, so writers can hand
 // bricks to OpenVDB leaves directly and memory grows with the surface, not the volume.
 #include "core/grid.h"
+#include "shaders/interface.h"
 
 #include <bit>
 #include <cstdint>
@@ -11,7 +12,8 @@
 namespace vox
 {
 
-constexpr int kBrickLog2 = 3;
+// The shaders write bricks of the same size (shaders/interface.h).
+constexpr int kBrickLog2 = VOX_BRICK_LOG2;
 constexpr int kBrickDim = 1 << kBrickLog2;
 
 // Bit offset of a voxel inside its brick; the same order as openvdb::LeafNode<T,3>::coordToOffset:
@@ -24,7 +26,7 @@ inline uint32_t brickBit(int x, int y, int z)
 struct Brick
 {
     Vec3i coord{0, 0, 0}; // brick index: voxel (x,y,z) lies in brick (x>>3, y>>3, z>>3)
-    uint64_t bits[8]{};   // bit brickBit(x,y,z): word x&7, bit (y&7)*8 + (z&7)
+    uint64_t bits[VOX_BRICK_WORDS / 2]{}; // bit brickBit(x,y,z): word x&7, bit (y&7)*8 + (z&7)
 
     bool test(int x, int y, int z) const { uint32_t b = brickBit(x, y, z); return (bits[b >> 6] >> (b & 63)) & 1u; }
     void set(int x, int y, int z) { uint32_t b = brickBit(x, y, z); bits[b >> 6] |= uint64_t(1) << (b & 63); }

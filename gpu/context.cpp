@@ -46,6 +46,16 @@ void throwVkError(const char* call, const char* file, int line, VkResult r)
                           std::to_string(line) + ")");
 }
 
+namespace
+{
+std::atomic<uint32_t> gProcessValidationErrors{0};
+}
+
+uint32_t Context::processValidationErrors()
+{
+    return gProcessValidationErrors.load();
+}
+
 VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
                                              VkDebugUtilsMessageTypeFlagsEXT,
                                              const VkDebugUtilsMessengerCallbackDataEXT* data, void* user)
@@ -54,6 +64,7 @@ VKAPI_ATTR VkBool32 VKAPI_CALL debugCallback(VkDebugUtilsMessageSeverityFlagBits
     if (severity & VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT)
     {
         ++ctx->mValidationErrors;
+        ++gProcessValidationErrors;
         spdlog::error("validation: {}", data->pMessage);
     }
     else
@@ -211,149 +222,123 @@ std::vector<DeviceInfo> Context::enumerate()
     return out;
 }
 
+namespace
+{
+// The device `wanted` names (index, or a case-insensitive name substring; empty: the first GPU, else the first
+// device). Throws UsageError listing the devices when nothing matches.
+uint32_t chooseDevice(const std::vector<DeviceInfo>& infos, const std::string& wanted)
+{
+    if (wanted.empty())
+    {
+        for (const char* type : {"discrete", "integrated", "virtual", "other", "cpu"})
+            for (const auto& d : infos)
+                if (d.type == type)
+                    return d.index;
+    }
+    else if (std::all_of(wanted.begin(), wanted.end(), ::isdigit))
+    {
+        const unsigned long idx = std::stoul(wanted);
+        if (idx < infos.size())
+            return uint32_t(idx);
+    }
+    else
+    {
+        for (const auto& d : infos)
+            if (lower(d.name).find(lower(wanted)) != std::string::npos)
+                return d.index;
+    }
+    std::string names;
+    for (const auto& d : infos)
+        names += (names.empty() ? "" : ", ") + std::to_string(d.index) + ": " + d.name;
+    throw UsageError("--device '" + wanted + "' matches no Vulkan device (have " + names +
+                     "); see 'voxelize --list-devices'");
+}
+} // namespace
+
 Context::Context(const ContextOptions& options)
 {
     mInstance = sharedInstance(options.validation);
-    try
+    if (options.validation)
     {
-        if (options.validation)
-        {
-            VkDebugUtilsMessengerCreateInfoEXT mi{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
-            mi.messageSeverity =
-                VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-            mi.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
-                             VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
-                             VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
-            mi.pfnUserCallback = debugCallback;
-            mi.pUserData = this;
-            auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
-                vkGetInstanceProcAddr(mInstance, "vkCreateDebugUtilsMessengerEXT"));
-            if (create)
-                VOX_VK_CHECK(create(mInstance, &mi, nullptr, &mMessenger));
-        }
-
-        const auto devices = physicalDevices(mInstance);
-        if (devices.empty())
-            throw UnsupportedError("no Vulkan device found (install mesa-vulkan-drivers for lavapipe, or use --reference)");
-        std::vector<DeviceInfo> infos;
-        for (uint32_t i = 0; i < devices.size(); ++i)
-            infos.push_back(describe(devices[i], i));
-        int chosen = -1;
-        if (options.device.empty())
-        {
-            for (const char* want : {"discrete", "integrated", "virtual", "other", "cpu"})
-                for (const auto& d : infos)
-                    if (chosen < 0 && d.type == want)
-                        chosen = int(d.index);
-        }
-        else if (std::all_of(options.device.begin(), options.device.end(), ::isdigit))
-        {
-            const unsigned long idx = std::stoul(options.device);
-            if (idx < infos.size())
-                chosen = int(idx);
-        }
-        else
-        {
-            for (const auto& d : infos)
-                if (chosen < 0 && lower(d.name).find(lower(options.device)) != std::string::npos)
-                    chosen = int(d.index);
-        }
-        if (chosen < 0)
-        {
-            std::string names;
-            for (const auto& d : infos)
-                names += (names.empty() ? "" : ", ") + std::to_string(d.index) + ": " + d.name;
-            throw UsageError("--device '" + options.device + "' matches no Vulkan device (have " + names +
-                             "); see 'voxelize --list-devices'");
-        }
-        mPhysical = devices[size_t(chosen)];
-        mInfo = infos[size_t(chosen)];
-        vkGetPhysicalDeviceMemoryProperties(mPhysical, &mMemory);
-
-        if (!mInfo.geometryShader || !mInfo.fragmentStoresAndAtomics)
-            throw UnsupportedError("device '" + mInfo.name +
-                                   "' lacks geometryShader or fragmentStoresAndAtomics, which voxelization needs");
-
-        uint32_t nq = 0;
-        vkGetPhysicalDeviceQueueFamilyProperties(mPhysical, &nq, nullptr);
-        std::vector<VkQueueFamilyProperties> families(nq);
-        vkGetPhysicalDeviceQueueFamilyProperties(mPhysical, &nq, families.data());
-        bool found = false;
-        for (uint32_t i = 0; i < nq && !found; ++i)
-            if (families[i].queueFlags & VK_QUEUE_GRAPHICS_BIT)
-            {
-                mQueueFamily = i;
-                found = true;
-            }
-        if (!found)
-            throw UnsupportedError("device '" + mInfo.name + "' has no graphics queue");
-
-        const float priority = 1.0f;
-        VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
-        qi.queueFamilyIndex = mQueueFamily;
-        qi.queueCount = 1;
-        qi.pQueuePriorities = &priority;
-        VkPhysicalDeviceFeatures features{};
-        features.geometryShader = VK_TRUE;
-        features.fragmentStoresAndAtomics = VK_TRUE;
-        std::vector<const char*> exts;
-        if (mInfo.conservativeRaster)
-            exts.push_back(VK_EXT_CONSERVATIVE_RASTERIZATION_EXTENSION_NAME);
-        VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
-        di.queueCreateInfoCount = 1;
-        di.pQueueCreateInfos = &qi;
-        di.pEnabledFeatures = &features;
-        di.enabledExtensionCount = uint32_t(exts.size());
-        di.ppEnabledExtensionNames = exts.data();
-        VOX_VK_CHECK(vkCreateDevice(mPhysical, &di, nullptr, &mDevice));
-        vkGetDeviceQueue(mDevice, mQueueFamily, 0, &mQueue);
-
-        VkCommandPoolCreateInfo pi{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
-        pi.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
-        pi.queueFamilyIndex = mQueueFamily;
-        VOX_VK_CHECK(vkCreateCommandPool(mDevice, &pi, nullptr, &mPool));
-        VkCommandBufferAllocateInfo ai{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
-        ai.commandPool = mPool;
-        ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
-        ai.commandBufferCount = 1;
-        VOX_VK_CHECK(vkAllocateCommandBuffers(mDevice, &ai, &mCmd));
-        VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
-        VOX_VK_CHECK(vkCreateFence(mDevice, &fi, nullptr, &mFence));
+        VkDebugUtilsMessengerCreateInfoEXT mi{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
+        mi.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+        mi.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
+                         VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
+        mi.pfnUserCallback = debugCallback;
+        mi.pUserData = this;
+        auto create = reinterpret_cast<PFN_vkCreateDebugUtilsMessengerEXT>(
+            vkGetInstanceProcAddr(mInstance, "vkCreateDebugUtilsMessengerEXT"));
+        mMessenger = MessengerOwner({mInstance});
+        if (create)
+            VOX_VK_CHECK(create(mInstance, &mi, nullptr, mMessenger.out()));
     }
-    catch (...)
-    {
-        destroy();
-        throw;
-    }
+
+    const auto devices = physicalDevices(mInstance);
+    if (devices.empty())
+        throw UnsupportedError("no Vulkan device found (install mesa-vulkan-drivers for lavapipe, or use --reference)");
+    std::vector<DeviceInfo> infos;
+    for (uint32_t i = 0; i < devices.size(); ++i)
+        infos.push_back(describe(devices[i], i));
+    const uint32_t chosen = chooseDevice(infos, options.device);
+    mPhysical = devices[chosen];
+    mInfo = infos[chosen];
+    vkGetPhysicalDeviceMemoryProperties(mPhysical, &mMemory);
+    if (!mInfo.geometryShader || !mInfo.fragmentStoresAndAtomics)
+        throw UnsupportedError("device '" + mInfo.name +
+                               "' lacks geometryShader or fragmentStoresAndAtomics, which voxelization needs");
+    createDevice();
 }
 
-Context::~Context()
+// The device with one graphics queue, the features and extensions voxelization uses, a command buffer and a fence.
+void Context::createDevice()
 {
-    destroy();
+    uint32_t nq = 0;
+    vkGetPhysicalDeviceQueueFamilyProperties(mPhysical, &nq, nullptr);
+    std::vector<VkQueueFamilyProperties> families(nq);
+    vkGetPhysicalDeviceQueueFamilyProperties(mPhysical, &nq, families.data());
+    const auto graphics = std::find_if(families.begin(), families.end(),
+                                       [](const auto& f) { return (f.queueFlags & VK_QUEUE_GRAPHICS_BIT) != 0; });
+    if (graphics == families.end())
+        throw UnsupportedError("device '" + mInfo.name + "' has no graphics queue");
+    mQueueFamily = uint32_t(graphics - families.begin());
+
+    const float priority = 1.0f;
+    VkDeviceQueueCreateInfo qi{VK_STRUCTURE_TYPE_DEVICE_QUEUE_CREATE_INFO};
+    qi.queueFamilyIndex = mQueueFamily;
+    qi.queueCount = 1;
+    qi.pQueuePriorities = &priority;
+    VkPhysicalDeviceFeatures features{};
+    features.geometryShader = VK_TRUE;
+    features.fragmentStoresAndAtomics = VK_TRUE;
+    std::vector<const char*> exts;
+    if (mInfo.conservativeRaster)
+        exts.push_back(VK_EXT_CONSERVATIVE_RASTERIZATION_EXTENSION_NAME);
+    VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
+    di.queueCreateInfoCount = 1;
+    di.pQueueCreateInfos = &qi;
+    di.pEnabledFeatures = &features;
+    di.enabledExtensionCount = uint32_t(exts.size());
+    di.ppEnabledExtensionNames = exts.data();
+    VOX_VK_CHECK(vkCreateDevice(mPhysical, &di, nullptr, mDevice.out()));
+    const VkDevice dev = mDevice.get();
+    vkGetDeviceQueue(dev, mQueueFamily, 0, &mQueue);
+
+    VkCommandPoolCreateInfo pi{VK_STRUCTURE_TYPE_COMMAND_POOL_CREATE_INFO};
+    pi.flags = VK_COMMAND_POOL_CREATE_RESET_COMMAND_BUFFER_BIT;
+    pi.queueFamilyIndex = mQueueFamily;
+    mPool = CommandPool({dev});
+    VOX_VK_CHECK(vkCreateCommandPool(dev, &pi, nullptr, mPool.out()));
+    VkCommandBufferAllocateInfo ai{VK_STRUCTURE_TYPE_COMMAND_BUFFER_ALLOCATE_INFO};
+    ai.commandPool = mPool.get();
+    ai.level = VK_COMMAND_BUFFER_LEVEL_PRIMARY;
+    ai.commandBufferCount = 1;
+    VOX_VK_CHECK(vkAllocateCommandBuffers(dev, &ai, &mCmd));
+    VkFenceCreateInfo fi{VK_STRUCTURE_TYPE_FENCE_CREATE_INFO};
+    mFence = Fence({dev});
+    VOX_VK_CHECK(vkCreateFence(dev, &fi, nullptr, mFence.out()));
 }
 
-void Context::destroy()
-{
-    if (mDevice)
-    {
-        vkDeviceWaitIdle(mDevice);
-        if (mFence)
-            vkDestroyFence(mDevice, mFence, nullptr);
-        if (mPool)
-            vkDestroyCommandPool(mDevice, mPool, nullptr);
-        vkDestroyDevice(mDevice, nullptr);
-        mDevice = VK_NULL_HANDLE;
-    }
-    if (mMessenger)
-    {
-        auto destroy = reinterpret_cast<PFN_vkDestroyDebugUtilsMessengerEXT>(
-            vkGetInstanceProcAddr(mInstance, "vkDestroyDebugUtilsMessengerEXT"));
-        if (destroy)
-            destroy(mInstance, mMessenger, nullptr);
-        mMessenger = VK_NULL_HANDLE;
-    }
-    mInstance = VK_NULL_HANDLE; // shared, kept for the process (sharedInstance)
-}
+Context::~Context() = default;
 
 uint32_t Context::memoryType(uint32_t typeBits, VkMemoryPropertyFlags want, VkMemoryPropertyFlags avoid) const
 {
@@ -381,21 +366,23 @@ void Context::endAndWait()
     VkSubmitInfo si{VK_STRUCTURE_TYPE_SUBMIT_INFO};
     si.commandBufferCount = 1;
     si.pCommandBuffers = &mCmd;
-    VOX_VK_CHECK(vkResetFences(mDevice, 1, &mFence));
-    VOX_VK_CHECK(vkQueueSubmit(mQueue, 1, &si, mFence));
-    VOX_VK_CHECK(vkWaitForFences(mDevice, 1, &mFence, VK_TRUE, UINT64_MAX));
+    const VkFence fence = mFence.get();
+    VOX_VK_CHECK(vkResetFences(mDevice.get(), 1, &fence));
+    VOX_VK_CHECK(vkQueueSubmit(mQueue, 1, &si, fence));
+    VOX_VK_CHECK(vkWaitForFences(mDevice.get(), 1, &fence, VK_TRUE, UINT64_MAX));
 }
 
 Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, MemoryIntent intent)
-    : mDevice(ctx.device()), mSize(size)
+    : mDevice(ctx.device()), mBuffer({ctx.device()}), mMemory({ctx.device()}), mSize(size)
 {
+    const VkDevice dev = ctx.device();
     VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
     bi.size = std::max<VkDeviceSize>(size, 4);
     bi.usage = usage;
     bi.sharingMode = VK_SHARING_MODE_EXCLUSIVE;
-    VOX_VK_CHECK(vkCreateBuffer(mDevice, &bi, nullptr, &mBuffer));
+    VOX_VK_CHECK(vkCreateBuffer(dev, &bi, nullptr, mBuffer.out()));
     VkMemoryRequirements req;
-    vkGetBufferMemoryRequirements(mDevice, mBuffer, &req);
+    vkGetBufferMemoryRequirements(dev, mBuffer.get(), &req);
     VkMemoryPropertyFlags want = 0, avoid = 0;
     switch (intent)
     {
@@ -421,61 +408,26 @@ Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, Memory
     VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
     ai.allocationSize = req.size;
     ai.memoryTypeIndex = type;
-    const VkResult r = vkAllocateMemory(mDevice, &ai, nullptr, &mMemory);
-    if (r != VK_SUCCESS)
-    {
-        release();
-        if (r == VK_ERROR_OUT_OF_DEVICE_MEMORY || r == VK_ERROR_OUT_OF_HOST_MEMORY)
-            throw UnsupportedError("out of memory allocating " + std::to_string(req.size) + " bytes on '" +
-                                   ctx.info().name + "'");
-        throwVkError("vkAllocateMemory", __FILE__, __LINE__, r);
-    }
-    VOX_VK_CHECK(vkBindBufferMemory(mDevice, mBuffer, mMemory, 0));
+    const VkResult r = vkAllocateMemory(dev, &ai, nullptr, mMemory.out());
+    if (r == VK_ERROR_OUT_OF_DEVICE_MEMORY || r == VK_ERROR_OUT_OF_HOST_MEMORY)
+        throw UnsupportedError("out of memory allocating " + std::to_string(req.size) + " bytes on '" +
+                               ctx.info().name + "'");
+    VOX_VK_CHECK(r);
+    VOX_VK_CHECK(vkBindBufferMemory(dev, mBuffer.get(), mMemory.get(), 0));
     if (intent != MemoryIntent::DeviceLocal)
     {
-        VOX_VK_CHECK(vkMapMemory(mDevice, mMemory, 0, VK_WHOLE_SIZE, 0, &mMapped));
+        VOX_VK_CHECK(vkMapMemory(dev, mMemory.get(), 0, VK_WHOLE_SIZE, 0, &mMapped));
         VkPhysicalDeviceMemoryProperties mp;
         vkGetPhysicalDeviceMemoryProperties(ctx.physicalDevice(), &mp);
         mCoherent = mp.memoryTypes[type].propertyFlags & VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
     }
 }
 
-Buffer& Buffer::operator=(Buffer&& o) noexcept
-{
-    if (this != &o)
-    {
-        release();
-        std::swap(mDevice, o.mDevice);
-        std::swap(mBuffer, o.mBuffer);
-        std::swap(mMemory, o.mMemory);
-        std::swap(mSize, o.mSize);
-        std::swap(mMapped, o.mMapped);
-        std::swap(mCoherent, o.mCoherent);
-    }
-    return *this;
-}
-
-Buffer::~Buffer()
-{
-    release();
-}
-
-void Buffer::release()
-{
-    if (mBuffer)
-        vkDestroyBuffer(mDevice, mBuffer, nullptr);
-    if (mMemory)
-        vkFreeMemory(mDevice, mMemory, nullptr);
-    mBuffer = VK_NULL_HANDLE;
-    mMemory = VK_NULL_HANDLE;
-    mMapped = nullptr;
-}
-
 void Buffer::flush() const
 {
     if (mMapped && !mCoherent)
     {
-        VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE, nullptr, mMemory, 0, VK_WHOLE_SIZE};
+        VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE, nullptr, mMemory.get(), 0, VK_WHOLE_SIZE};
         VOX_VK_CHECK(vkFlushMappedMemoryRanges(mDevice, 1, &r));
     }
 }
@@ -484,7 +436,7 @@ void Buffer::invalidate() const
 {
     if (mMapped && !mCoherent)
     {
-        VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE, nullptr, mMemory, 0, VK_WHOLE_SIZE};
+        VkMappedMemoryRange r{VK_STRUCTURE_TYPE_MAPPED_MEMORY_RANGE, nullptr, mMemory.get(), 0, VK_WHOLE_SIZE};
         VOX_VK_CHECK(vkInvalidateMappedMemoryRanges(mDevice, 1, &r));
     }
 }

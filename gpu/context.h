@@ -1,7 +1,7 @@
 #pragma once
 // Headless Vulkan: instance, one device and queue, buffers by intent, one-shot submit-and-wait.
 // Small move-only owners destroy every handle in reverse creation order.
-#include "gpu/vk.h"
+#include "gpu/vk_handle.h"
 
 #include <cstdint>
 #include <atomic>
@@ -44,16 +44,16 @@ enum class MemoryIntent
 
 class Context;
 
+// A buffer and its own memory. Every handle has an owner, so a constructor that throws half-way (no memory
+// type, allocation, bind or map failing) frees what it made.
 class Buffer
 {
 public:
     Buffer() = default;
+    // Throws UnsupportedError when the device is out of memory or has no memory type for `intent`.
     Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, MemoryIntent intent);
-    Buffer(Buffer&& o) noexcept { *this = std::move(o); }
-    Buffer& operator=(Buffer&& o) noexcept;
-    ~Buffer();
 
-    VkBuffer handle() const { return mBuffer; }
+    VkBuffer handle() const { return mBuffer.get(); }
     VkDeviceSize size() const { return mSize; }
     void* mapped() const { return mMapped; } // host-visible intents only
     // Makes host writes visible (non-coherent memory) / device writes visible to the host.
@@ -61,12 +61,11 @@ public:
     void invalidate() const;
 
 private:
-    void release();
     VkDevice mDevice = VK_NULL_HANDLE;
-    VkBuffer mBuffer = VK_NULL_HANDLE;
-    VkDeviceMemory mMemory = VK_NULL_HANDLE;
+    BufferHandle mBuffer;
+    MemoryHandle mMemory;
     VkDeviceSize mSize = 0;
-    void* mMapped = nullptr;
+    void* mMapped = nullptr; // unmapped by vkFreeMemory
     bool mCoherent = true;
 };
 
@@ -84,7 +83,7 @@ public:
     Context(const Context&) = delete;
     Context& operator=(const Context&) = delete;
 
-    VkDevice device() const { return mDevice; }
+    VkDevice device() const { return mDevice.get(); }
     VkPhysicalDevice physicalDevice() const { return mPhysical; }
     const DeviceInfo& info() const { return mInfo; }
     uint32_t memoryType(uint32_t typeBits, VkMemoryPropertyFlags want, VkMemoryPropertyFlags avoid = 0) const;
@@ -101,21 +100,25 @@ public:
 
     // Lists every device of the process's Vulkan instance.
     static std::vector<DeviceInfo> enumerate();
+    // Validation errors reported to any Context of the process, including those raised while one was being
+    // destroyed (objects it leaked): tests check this after a Context is gone.
+    static uint32_t processValidationErrors();
 
 private:
     void begin();
     void endAndWait();
-    void destroy();
+    void createDevice();
 
-    VkInstance mInstance = VK_NULL_HANDLE;
-    VkDebugUtilsMessengerEXT mMessenger = VK_NULL_HANDLE;
+    // Declared in creation order: destroyed in reverse (fence, pool, device after waiting idle, messenger).
+    VkInstance mInstance = VK_NULL_HANDLE; // shared by the process, never destroyed (context.cpp)
+    MessengerOwner mMessenger;
     VkPhysicalDevice mPhysical = VK_NULL_HANDLE;
-    VkDevice mDevice = VK_NULL_HANDLE;
+    DeviceOwner mDevice;
     VkQueue mQueue = VK_NULL_HANDLE;
     uint32_t mQueueFamily = 0;
-    VkCommandPool mPool = VK_NULL_HANDLE;
-    VkCommandBuffer mCmd = VK_NULL_HANDLE;
-    VkFence mFence = VK_NULL_HANDLE;
+    CommandPool mPool;
+    VkCommandBuffer mCmd = VK_NULL_HANDLE; // freed with the pool
+    Fence mFence;
     DeviceInfo mInfo;
     VkPhysicalDeviceMemoryProperties mMemory{};
     // Atomic: the callback may run on the threads that build pipelines. Contexts share one instance (context.cpp),

@@ -26,7 +26,7 @@ std::string cacheDir()
 }
 } // namespace
 
-PipelineCache::PipelineCache(Context& ctx) : mDevice(ctx.device())
+PipelineCache::PipelineCache(Context& ctx) : mDevice(ctx.device()), mCache({ctx.device()})
 {
     VkPhysicalDeviceProperties p;
     vkGetPhysicalDeviceProperties(ctx.physicalDevice(), &p);
@@ -44,28 +44,29 @@ PipelineCache::PipelineCache(Context& ctx) : mDevice(ctx.device())
     VkPipelineCacheCreateInfo ci{VK_STRUCTURE_TYPE_PIPELINE_CACHE_CREATE_INFO};
     ci.initialDataSize = data.size();
     ci.pInitialData = data.empty() ? nullptr : data.data();
-    if (vkCreatePipelineCache(mDevice, &ci, nullptr, &mCache) != VK_SUCCESS)
+    if (vkCreatePipelineCache(mDevice, &ci, nullptr, mCache.out()) != VK_SUCCESS)
     {
         // Rejected data: start empty.
         ci.initialDataSize = 0;
         ci.pInitialData = nullptr;
-        VOX_VK_CHECK(vkCreatePipelineCache(mDevice, &ci, nullptr, &mCache));
+        VOX_VK_CHECK(vkCreatePipelineCache(mDevice, &ci, nullptr, mCache.out()));
         data.clear();
     }
     mLoadedBytes = data.size();
     spdlog::debug("pipeline cache {}: {} bytes loaded", mPath, mLoadedBytes);
 }
 
+// Saves the cache if it grew; the handle's owner then destroys it.
 PipelineCache::~PipelineCache()
 {
     if (!mCache)
         return;
     size_t size = 0;
-    if (!mPath.empty() && vkGetPipelineCacheData(mDevice, mCache, &size, nullptr) == VK_SUCCESS &&
+    if (!mPath.empty() && vkGetPipelineCacheData(mDevice, mCache.get(), &size, nullptr) == VK_SUCCESS &&
         size != mLoadedBytes)
     {
         std::vector<char> data(size);
-        if (vkGetPipelineCacheData(mDevice, mCache, &size, data.data()) == VK_SUCCESS)
+        if (vkGetPipelineCacheData(mDevice, mCache.get(), &size, data.data()) == VK_SUCCESS)
         {
             std::error_code ec;
             std::filesystem::create_directories(std::filesystem::path(mPath).parent_path(), ec);
@@ -80,7 +81,6 @@ PipelineCache::~PipelineCache()
                 std::remove(tmp.c_str());
         }
     }
-    vkDestroyPipelineCache(mDevice, mCache, nullptr);
 }
 
 } // namespace vox::gpu

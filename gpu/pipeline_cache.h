@@ -17,12 +17,12 @@ public:
     PipelineCache(const PipelineCache&) = delete;
     PipelineCache& operator=(const PipelineCache&) = delete;
 
-    VkPipelineCache handle() const { return mCache; }
+    VkPipelineCache handle() const { return mCache.get(); }
     bool loaded() const { return mLoadedBytes > 0; }
 
 private:
     VkDevice mDevice;
-    VkPipelineCache mCache = VK_NULL_HANDLE;
+    PipelineCacheHandle mCache;
     std::string mPath;
     size_t mLoadedBytes = 0;
 };

@@ -2,6 +2,7 @@
 // GPU voxelization by rasterization (the method of the seed article): each triangle is projected along its
 // dominant axis onto an attachment-less render pass whose viewport is that face of the tile, and the
 // fragment shader writes bit-packed occupancy. Large grids are split into tiles that fit the device.
+#include "core/draw_plan.h"
 #include "core/settings.h"
 #include "core/triangle_setup.h"
 #include "core/voxel_set.h"
@@ -13,16 +14,6 @@
 
 namespace vox::gpu
 {
-
-// Default hybrid threshold (GpuOptions::smallTriangleArea), from the sweep in scripts/device-session.sh and
-// scripts/bench.sh: on lavapipe the rasterizer's front end runs on one thread, so the compute pass wins up
-// to large boxes; on an H100 1024 was fastest or within noise of it on the bunny, the engine, a 1M-triangle
-// sphere and huge triangles at 1024^3 and 2048^3.
-constexpr int kAutoSmallArea = 1024;
-// The largest threshold accepted: one invocation walks a whole box (about 5 loop iterations a pixel, up to ~30),
-// and llvmpipe ends any invocation after 65535 loop iterations (LP_MAX_TGSI_LOOP_ITERATIONS), silently losing
-// the rest; larger boxes always go to the rasterizer.
-constexpr int kMaxSmallArea = 1024;
 
 struct GpuOptions
 {
@@ -51,7 +42,8 @@ struct GpuOptions
     // rasterizer; the voxels are the same either way. 0 = rasterize every triangle; -1 = the default
     // (kAutoSmallArea); at most kMaxSmallArea (larger values are clamped). none and msaa always rasterize.
     int smallTriangleArea = -1;
-    // Called after each drawn tile with (tiles done, tiles to draw); empty = silent.
+    // Called after each drawn tile with (tiles done, tiles to draw); empty = silent. Between tiles the loop also
+    // polls for cancellation (core/cancel.h) and throws CancelledError.
     std::function<void(uint32_t, uint32_t)> progress;
 };
 
@@ -83,7 +75,8 @@ struct GpuResult
     GpuTimings timings;
 };
 
-// Throws UnsupportedError when the mode or grid cannot run on the device, RuntimeError on Vulkan failures.
+// Throws UnsupportedError when the mode or grid cannot run on the device, RuntimeError on Vulkan failures,
+// CancelledError when a cancellation was requested.
 GpuResult voxelize(const std::vector<TriSetup>& tris, const GridSpec& grid, const GpuOptions& options);
 // The same on a Context made beforehand (from contextOptions(options)), e.g. while the mesh was loading; its
 // creation time is then the caller's to report (timings.contextMs stays 0).

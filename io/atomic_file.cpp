@@ -1,5 +1,6 @@
 #include "io/atomic_file.h"
 
+#include "core/cancel.h"
 #include "core/error.h"
 #include "io/voxel_io.h"
 
@@ -86,8 +87,13 @@ void unregisterTemp(int slot)
         gTempUsed[slot] = 0;
 }
 
+// During a bake that polls for cancellation (core/cancel.h), the first SIGINT/SIGTERM/SIGHUP only asks it to
+// stop between units of work: it unwinds, and the temporaries go with their owners. Otherwise, or at a second
+// signal, the temporaries are removed here and the process dies of the signal.
 void removeTempsAndReraise(int sig)
 {
+    if (sig != SIGPIPE && requestCancel(sig))
+        return;
     for (int i = 0; i < kSlots; ++i)
         if (gTempUsed[i])
             ::unlink(gTempSlots[i]);

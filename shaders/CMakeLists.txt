@@ -1,7 +1,7 @@
 # GLSL -> SPIR-V at build time; each module becomes a header with a uint32_t array (glslangValidator --vn),
 # so nothing is looked up beside the executable at run time.
 set(SHADER_SOURCES voxelize.vert voxelize.geom voxelize.frag voxelize_small.comp compact.comp)
-set(SHADER_INCLUDES ${CMAKE_CURRENT_SOURCE_DIR}/voxelize_common.glsl ${CMAKE_CURRENT_SOURCE_DIR}/voxelize_exact.glsl)
+set(SHADER_INCLUDES ${CMAKE_CURRENT_SOURCE_DIR}/interface.h ${CMAKE_CURRENT_SOURCE_DIR}/voxelize_common.glsl ${CMAKE_CURRENT_SOURCE_DIR}/voxelize_exact.glsl)
 set(SHADER_HEADERS)
 set(SHADER_OUT ${CMAKE_CURRENT_BINARY_DIR}/spirv)
 file(MAKE_DIRECTORY ${SHADER_OUT})

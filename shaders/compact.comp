@@ -1,30 +1,28 @@
 #version 450
+#extension GL_GOOGLE_include_directive : require
+#include "interface.h"
 // Brick compaction after a tile's draws: lists the non-empty 8^3 bricks of the tile's bit buffer, so only
 // those cross to the host (the readback then follows the surface, not the tile's volume). Slots are taken
 // with an atomic counter, so the order varies from run to run; the host sorts bricks afterwards.
-layout(local_size_x = 64) in;
+layout(local_size_x = VOX_WORKGROUP_SIZE) in;
 
-layout(std430, set = 0, binding = 0) readonly buffer Bits { uint bits[]; };
-// out[0]: bricks found (may exceed the capacity: the host then reads the whole tile instead);
-// then per slot: brick index within the tile, its 16 words.
-layout(std430, set = 0, binding = 1) buffer Compact { uint compact[]; };
+layout(std430, set = 0, binding = VOX_BINDING_COMPACT_BITS) readonly buffer Bits { uint bits[]; };
+// compact[0]: bricks found (may exceed the capacity: the host then reads the whole tile instead);
+// then VOX_COMPACT_SLOT_WORDS words a slot: brick index within the tile, its VOX_BRICK_WORDS words.
+layout(std430, set = 0, binding = VOX_BINDING_COMPACT_OUT) buffer Compact { uint compact[]; };
 
-layout(push_constant) uniform Params
-{
-    uint brickCount;
-    uint capacity; // slots that fit in Compact
-} pc;
+layout(push_constant) uniform Params { CompactPushConstants pc; };
 
 void main()
 {
     const uint b = gl_GlobalInvocationID.x;
     if (b >= pc.brickCount)
         return;
-    uint words[16];
+    uint words[VOX_BRICK_WORDS];
     uint any = 0u;
-    for (int i = 0; i < 16; ++i)
+    for (int i = 0; i < VOX_BRICK_WORDS; ++i)
     {
-        words[i] = bits[b * 16u + uint(i)];
+        words[i] = bits[b * uint(VOX_BRICK_WORDS) + uint(i)];
         any |= words[i];
     }
     if (any == 0u)
@@ -32,8 +30,8 @@ void main()
     const uint slot = atomicAdd(compact[0], 1u);
     if (slot >= pc.capacity)
         return;
-    const uint base = 1u + slot * 17u;
+    const uint base = 1u + slot * uint(VOX_COMPACT_SLOT_WORDS);
     compact[base] = b;
-    for (int i = 0; i < 16; ++i)
+    for (int i = 0; i < VOX_BRICK_WORDS; ++i)
         compact[base + 1u + uint(i)] = words[i];
 }

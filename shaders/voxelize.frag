@@ -8,7 +8,7 @@
 // voxel at the plane's depth under the pixel centre or under each covered sample.
 layout(location = 0) flat in uint iTri;
 
-layout(constant_id = 1) const int kSamples = 1;
+layout(constant_id = VOX_SPEC_SAMPLES) const int kSamples = 1;
 
 // Vulkan standard sample locations (spec table "Standard sample locations"), pixel-relative.
 const vec2 kLoc2[2] = vec2[](vec2(0.75, 0.75), vec2(0.25, 0.25));
@@ -43,7 +43,7 @@ void main()
     const ivec2 pix = ivec2(gl_FragCoord.xy);
     const int u = pc.tileOrigin[au] + pix.x;
     const int v = pc.tileOrigin[av] + pix.y;
-    if (kMode == MODE_EDGE || kMode == MODE_HW)
+    if (kMode == VOX_MODE_EDGE || kMode == VOX_MODE_HW)
     {
         voxelizeExactPixel(loadExactTri(t), u, v);
         return;
@@ -64,12 +64,12 @@ void main()
     ivec3 p;
     p[au] = u;
     p[av] = v;
-    const int count = kMode == MODE_NONE ? 1 : kSamples;
+    const int count = kMode == VOX_MODE_NONE ? 1 : kSamples;
     for (int s = 0; s < count; ++s)
     {
-        if (kMode == MODE_MSAA && (gl_SampleMaskIn[0] & (1 << s)) == 0)
+        if (kMode == VOX_MODE_MSAA && (gl_SampleMaskIn[0] & (1 << s)) == 0)
             continue;
-        const vec2 loc = kMode == MODE_NONE ? vec2(0.5) : sampleLocation(s);
+        const vec2 loc = kMode == VOX_MODE_NONE ? vec2(0.5) : sampleLocation(s);
         const float depth = d0 + loc.x * du + loc.y * dv;
         p[w] = clamp(lo[w] + int(floor(depth)), lo[w], hi[w]);
         setVoxel(p);

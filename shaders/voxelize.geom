@@ -57,7 +57,7 @@ void main()
         p[i] = vec2(float(lo[au] - pc.tileOrigin[au]) + r[au], float(lo[av] - pc.tileOrigin[av]) + r[av]);
     }
     vec2 poly[7];
-    if (kMode != MODE_EDGE)
+    if (kMode != VOX_MODE_EDGE)
     {
         poly[0] = p[0];
         poly[1] = p[1];

@@ -8,7 +8,7 @@
 // the fragment stage's exact per-pixel work on each. For triangles a few pixels across this skips the
 // rasterizer's per-primitive cost (vertex pulling, geometry stage, setup), which dominates there; large
 // triangles stay on the rasterizer. Exact modes only: the voxels are those the fragment stage would write.
-layout(local_size_x = 64) in;
+layout(local_size_x = VOX_WORKGROUP_SIZE) in;
 
 void main()
 {

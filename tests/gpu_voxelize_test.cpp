@@ -70,7 +70,7 @@ gpu::GpuResult runGpu(const Prepared& p, Mode mode, int maxTile = 0, Path path =
     }
     if (path == Path::Compute)
     {
-        EXPECT_EQ(r.smallTriangleArea, gpu::kMaxSmallArea); // requests beyond the maximum are clamped
+        EXPECT_EQ(r.smallTriangleArea, kMaxSmallArea); // requests beyond the maximum are clamped
         EXPECT_GT(r.computeEntries, 0u);
     }
     EXPECT_GT(r.computeEntries + r.rasterEntries, 0u);

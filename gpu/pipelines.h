@@ -1,0 +1,72 @@
+#pragma once
+// The GPU pass's pipelines: the attachment-less rasterizer (vertex pulling, geometry stage choosing each
+// triangle's dominant axis, fragment stage writing bits), the small-triangle compute pass and brick
+// compaction, with their layouts. Only the pipelines a run uses are built, concurrently, through the
+// persistent pipeline cache.
+#include "core/settings.h"
+#include "gpu/context.h"
+#include "shaders/interface.h"
+
+#include <cstdint>
+
+namespace vox::gpu
+{
+
+// Descriptor types of set 0 of the voxelization stages (records of one batch at a dynamic offset, tile
+// list, tile bits) and of brick compaction (tile bits, compacted bricks): VOX_BINDING_* order.
+inline constexpr VkDescriptorType kTileBindings[3] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER_DYNAMIC,
+                                                      VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+                                                      VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
+inline constexpr VkDescriptorType kCompactBindings[2] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+                                                         VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
+// Stages that see the voxelization stages' push constants (shader::TilePushConstants).
+inline constexpr VkShaderStageFlags kTileStages =
+    VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT | VK_SHADER_STAGE_COMPUTE_BIT;
+
+// Values of the VOX_SPEC_MODE specialization constant.
+int shaderMode(Mode mode);
+
+struct PipelineSet
+{
+    bool raster = false;  // tiles with triangles for the rasterizer
+    bool small = false;   // tiles with triangles for the compute pass
+    bool compact = false; // brick compaction before readback
+};
+
+class Pipelines
+{
+public:
+    // `mode` resolved (not Auto); `viewport` is the square framebuffer's size in pixels (the largest tile side).
+    Pipelines(Context& ctx, Mode mode, uint32_t samples, uint32_t viewport, PipelineSet build);
+
+    VkDescriptorSetLayout tileSetLayout() const { return mTileSetLayout.get(); }
+    VkPipelineLayout tileLayout() const { return mTileLayout.get(); }
+    VkDescriptorSetLayout compactSetLayout() const { return mCompactSetLayout.get(); }
+    VkPipelineLayout compactLayout() const { return mCompactLayout.get(); }
+    VkRenderPass renderPass() const { return mRenderPass.get(); }
+    VkFramebuffer framebuffer() const { return mFramebuffer.get(); }
+    VkPipeline raster() const { return mRaster.get(); }
+    VkPipeline small() const { return mSmall.get(); }
+    VkPipeline compact() const { return mCompact.get(); }
+    uint32_t viewport() const { return mViewport; }
+    double buildMs() const { return mBuildMs; } // pipeline creation alone (from the cache when warm)
+
+private:
+    void createLayouts(VkDevice dev);
+    // The rasterizer: modules, fixed-function state (conservative overestimation for hw, the MSAA samples).
+    void createRaster(VkDevice dev, VkPipelineCache cache, Mode mode, uint32_t samples);
+
+    uint32_t mViewport = 0;
+    double mBuildMs = 0;
+    SetLayout mTileSetLayout;
+    PipelineLayout mTileLayout;
+    SetLayout mCompactSetLayout;
+    PipelineLayout mCompactLayout;
+    RenderPass mRenderPass;
+    Framebuffer mFramebuffer;
+    Pipeline mRaster;
+    Pipeline mSmall;
+    Pipeline mCompact;
+};
+
+} // namespace vox::gpu

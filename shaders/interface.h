@@ -1,0 +1,105 @@
+// The one definition of every layout and constant the host and the shaders share (niagara's config.h
+// pattern): included by the GLSL stages (GL_GOOGLE_include_directive) and by C++ (core/triangle_setup.h,
+// gpu/). Written in the subset both languages read: #defines, and structs of 32-bit scalars and 4-vectors in
+// std430 layout. The C++ side checks every size and offset with static_asserts below, so a field added on
+// one side only cannot compile.
+#ifndef VOX_SHADER_INTERFACE_H
+#define VOX_SHADER_INTERFACE_H
+
+// Voxelization modes: values of the VOX_SPEC_MODE specialization constant (vox::gpu::shaderMode maps vox::Mode).
+#define VOX_MODE_NONE 0
+#define VOX_MODE_MSAA 1
+#define VOX_MODE_EDGE 2
+#define VOX_MODE_HW 3
+
+// Specialization-constant IDs.
+#define VOX_SPEC_MODE 0    // int: VOX_MODE_*
+#define VOX_SPEC_SAMPLES 1 // int: MSAA sample count (1 outside msaa)
+
+// Descriptor bindings of set 0 for the voxelization stages (rasterizer and small-triangle compute pass).
+#define VOX_BINDING_TRIANGLES 0 // TriSetup records of one batch (dynamic offset)
+#define VOX_BINDING_TILE_LIST 1 // triangle indices of each draw or dispatch
+#define VOX_BINDING_BITS 2      // the tile's occupancy bits
+// ... and for brick compaction (compact.comp).
+#define VOX_BINDING_COMPACT_BITS 0
+#define VOX_BINDING_COMPACT_OUT 1
+
+// Invocations per workgroup of both compute passes (one per small triangle, one per brick).
+#define VOX_WORKGROUP_SIZE 64
+
+// Occupancy bits: 8^3 bricks (= OpenVDB leaves, core/voxel_set.h kBrickLog2), 16 32-bit words each, in
+// OpenVDB's leaf bit order.
+#define VOX_BRICK_LOG2 3
+#define VOX_BRICK_WORDS 16
+// A compacted brick in compact.comp's output: its index within the tile, then its VOX_BRICK_WORDS words; the
+// buffer starts with one word counting the bricks found.
+#define VOX_COMPACT_SLOT_WORDS 17
+
+#ifdef __cplusplus
+#include <cstddef>
+#include <cstdint>
+
+namespace vox::shader
+{
+using uint = uint32_t;
+// std430 4-vectors: 16-byte aligned, indexable like GLSL's.
+template <class T> struct alignas(16) Vec4
+{
+    T v[4];
+    constexpr T& operator[](int i) { return v[i]; }
+    constexpr const T& operator[](int i) const { return v[i]; }
+};
+using ivec4 = Vec4<int32_t>;
+using vec4 = Vec4<float>;
+#endif
+
+// Per-triangle setup of the exact overlap test, built once on the CPU (core/triangle_setup.cpp): everything in
+// voxel units relative to the triangle's base voxel `lo`. 16 vec4 = 256 bytes.
+struct TriSetup
+{
+    ivec4 lo;     // xyz: first voxel of the bounding box (clamped to the grid); w: dominant axis 0/1/2
+    ivec4 hi;     // xyz: last voxel (inclusive, clamped); w: unused
+    vec4 normal;  // xyz: plane normal, largest component +-1; w: d1
+    vec4 plane;   // x: d2; y: n . r0 (plane offset for depth); zw: unused
+    vec4 vert[3]; // vertices relative to lo, voxel units (xyz)
+    vec4 edge[9]; // per projection (xy, yz, zx) and edge i: (ne.a, ne.b, de, 0); test ne.a*qa + ne.b*qb + de >= 0
+};
+
+// Push constants of the voxelization stages, one set per draw or dispatch.
+struct TilePushConstants
+{
+    ivec4 tileOrigin; // xyz: first voxel of the tile
+    ivec4 tileDims;   // xyz: voxels (multiples of 8); w: viewport size in pixels
+    uint listBase;    // first entry of this draw in the tile list
+    uint triBase;     // index of the bound batch's first record in the whole mesh
+    uint listCount;   // entries of this dispatch (compute pass only)
+    uint reserved;    // std430 rounds the struct to 16 bytes
+};
+
+// Push constants of brick compaction.
+struct CompactPushConstants
+{
+    uint brickCount; // bricks in the tile
+    uint capacity;   // slots that fit in the output buffer
+};
+
+#ifdef __cplusplus
+static_assert(sizeof(TriSetup) == 256);
+static_assert(offsetof(TriSetup, hi) == 16);
+static_assert(offsetof(TriSetup, normal) == 32);
+static_assert(offsetof(TriSetup, plane) == 48);
+static_assert(offsetof(TriSetup, vert) == 64);
+static_assert(offsetof(TriSetup, edge) == 112);
+static_assert(sizeof(TilePushConstants) == 48);
+static_assert(offsetof(TilePushConstants, tileDims) == 16);
+static_assert(offsetof(TilePushConstants, listBase) == 32);
+static_assert(offsetof(TilePushConstants, triBase) == 36);
+static_assert(offsetof(TilePushConstants, listCount) == 40);
+static_assert(sizeof(CompactPushConstants) == 8);
+static_assert(offsetof(CompactPushConstants, capacity) == 4);
+static_assert(VOX_COMPACT_SLOT_WORDS == 1 + VOX_BRICK_WORDS);
+static_assert(VOX_BRICK_WORDS * 32 == 1 << (3 * VOX_BRICK_LOG2));
+} // namespace vox::shader
+#endif
+
+#endif // VOX_SHADER_INTERFACE_H
