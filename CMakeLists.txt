@@ -30,6 +30,7 @@ add_subdirectory(core)
 add_subdirectory(shaders)
 add_subdirectory(gpu)
 add_subdirectory(io)
+add_subdirectory(bake)
 add_subdirectory(cli)
 add_subdirectory(scripts/peers)
 

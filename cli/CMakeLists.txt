@@ -1,5 +1,5 @@
 add_library(voxcli STATIC cli.cpp)
-target_link_libraries(voxcli PUBLIC voxcore PRIVATE voxio voxgpu CLI11::CLI11 spdlog::spdlog fmt::fmt)
+target_link_libraries(voxcli PUBLIC voxcore PRIVATE voxbake voxio voxgpu CLI11::CLI11 spdlog::spdlog fmt::fmt)
 add_executable(voxelize main.cpp)
 target_link_libraries(voxelize PRIVATE voxcli)
 install(TARGETS voxelize)

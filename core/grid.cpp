@@ -48,7 +48,7 @@ GridSpec placeGrid(const Aabb& meshBounds, const GridRequest& request)
     }
     else
     {
-        const int n = request.resolution.value_or(256);
+        const int n = request.resolution.value_or(kDefaultResolution);
         if (n < 1 || n > kMaxGridDim)
             throw UsageError("--resolution " + std::to_string(n) + " is out of range (1.." +
                              std::to_string(kMaxGridDim) + ")");

@@ -21,9 +21,12 @@ struct GridSpec
     bool operator==(const GridSpec&) const = default;
 };
 
+// Voxels along the longest axis when neither a resolution nor a voxel size is asked for.
+constexpr int kDefaultResolution = 256;
+
 struct GridRequest
 {
-    std::optional<int> resolution;  // voxels along the longest axis of the bounds
+    std::optional<int> resolution;  // voxels along the longest axis of the bounds (kDefaultResolution if neither)
     std::optional<double> voxelSize; // world units
     std::optional<Aabb> bounds;     // fixed world box; else the mesh bounds
     int pad = 0;                    // extra voxels on every side

@@ -1,5 +1,7 @@
 #include "core/reference.h"
 
+#include "core/cancel.h"
+
 #include "core/tiling.h"
 
 #include <tbb/enumerable_thread_specific.h>
@@ -61,6 +63,7 @@ VoxelSet voxelizeReference(const std::vector<TriSetup>& tris, const GridSpec& gr
     tbb::enumerable_thread_specific<std::vector<uint64_t>> scratch;
     tbb::enumerable_thread_specific<std::vector<Brick>> found;
     tbb::parallel_for(size_t(0), bins.size(), [&](size_t i) {
+        throwIfCancelled(); // TBB cancels the other tasks and rethrows in this thread
         const Tile& tile = bins[i].tile;
         auto& words = scratch.local();
         words.assign(tile.brickCount() * 8, 0);

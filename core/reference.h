@@ -7,6 +7,7 @@
 namespace vox
 {
 
+// Throws CancelledError when a cancellation is requested (core/cancel.h), polled between tiles.
 VoxelSet voxelizeReference(const std::vector<TriSetup>& tris, const GridSpec& grid);
 
 // One triangle, brute force over its whole bounding box (for tests of the column enumeration).

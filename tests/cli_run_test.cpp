@@ -26,13 +26,7 @@ int runCli(std::vector<std::string> args)
 
 std::string writeTorusObj(const std::filesystem::path& dir)
 {
-    const vox::Mesh m = vox::test::torusMesh({0.5f, -1.0f, 2.0f}, 2.0f, 0.7f, 36);
-    std::ostringstream obj;
-    for (const auto& p : m.positions)
-        obj << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
-    for (const auto& t : m.triangles)
-        obj << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
-    return vox::test::writeFile(dir / "torus.obj", obj.str()).string();
+    return vox::test::writeObj(dir / "torus.obj", vox::test::torusMesh({0.5f, -1.0f, 2.0f}, 2.0f, 0.7f, 36)).string();
 }
 } // namespace
 

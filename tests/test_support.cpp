@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <sstream>
 
 namespace vox::test
 {
@@ -89,6 +90,16 @@ Mesh torusMesh(const Vec3f& centre, float major, float minor, int segments)
             m.triangles.push_back({a, d, c});
         }
     return m;
+}
+
+std::filesystem::path writeObj(const std::filesystem::path& path, const Mesh& mesh)
+{
+    std::ostringstream obj;
+    for (const auto& p : mesh.positions)
+        obj << "v " << p[0] << " " << p[1] << " " << p[2] << "\n";
+    for (const auto& t : mesh.triangles)
+        obj << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+    return writeFile(path, obj.str());
 }
 
 } // namespace vox::test

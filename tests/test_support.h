@@ -14,6 +14,9 @@ std::filesystem::path scratchDir();
 // Writes `text` to `path` (binary, exact bytes) and returns the path.
 std::filesystem::path writeFile(const std::filesystem::path& path, const std::string& text);
 
+// Writes `mesh` as an OBJ file (1-based "v"/"f" lines) and returns the path.
+std::filesystem::path writeObj(const std::filesystem::path& path, const Mesh& mesh);
+
 // An axis-aligned box [lo, hi] as 12 triangles, outward-facing.
 Mesh boxMesh(const Vec3f& lo, const Vec3f& hi);
 

@@ -1,0 +1,324 @@
+#include "bake/bake.h"
+
+#include "core/cancel.h"
+#include "core/error.h"
+#include "core/reference.h"
+#include "core/triangle_setup.h"
+#include "gpu/voxelizer.h"
+#include "io/mesh_loader.h"
+#include "io/voxel_io.h"
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <charconv>
+#include <chrono>
+#include <filesystem>
+#include <future>
+#include <memory>
+
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
+namespace vox::bake
+{
+
+namespace
+{
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t0)
+{
+    return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// Shortest text that reads back as the same double (what the outputs' grid_* metadata and JSON use too).
+std::string num(double v)
+{
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
+}
+
+std::string join(const std::vector<std::string>& parts, const char* sep)
+{
+    std::string all;
+    for (const auto& p : parts)
+        all += (all.empty() ? "" : sep) + p;
+    return all;
+}
+
+void warn(Result& r, std::string message)
+{
+    spdlog::warn("{}", message);
+    r.warnings.push_back(std::move(message));
+}
+
+// Never overwrite an input: a mesh given as its own output, or a .raw/.nhdr sibling of one.
+void refuseInputAsOutput(const Settings& s, Format format)
+{
+    std::vector<std::string> outs{s.output};
+    if (format == Format::Raw)
+    {
+        const std::filesystem::path o(s.output);
+        outs.push_back(o.parent_path() / (o.stem().string() + ".raw"));
+        outs.push_back(o.parent_path() / (o.stem().string() + ".nhdr"));
+        outs.push_back(s.output + ".nhdr");
+    }
+    for (const auto& in : s.inputs)
+        for (const auto& out : outs)
+        {
+            std::error_code ec;
+            if (std::filesystem::equivalent(in, out, ec))
+                throw UsageError("output '" + out + "' is the input '" + in + "'; refusing to overwrite it");
+        }
+}
+
+// Every input, in world space, sanitized. Throws InputError when no usable triangle is left.
+Mesh loadInputs(const Settings& s, Result& r)
+{
+    const auto t0 = Clock::now();
+    Mesh mesh;
+    for (const auto& in : s.inputs)
+    {
+        mesh.append(io::loadMesh(in));
+        throwIfCancelled();
+    }
+    r.skippedPrimitives = mesh.skippedPrimitives;
+    r.ms.emplace_back("load", msSince(t0));
+    r.sanitize = sanitize(mesh);
+    if (r.sanitize.degenerate || r.sanitize.nonFinite)
+        warn(r, "skipped " + std::to_string(r.sanitize.degenerate) + " degenerate triangle(s) and " +
+                    std::to_string(r.sanitize.nonFinite) + " with non-finite coordinates");
+    if (mesh.triangles.empty())
+        throw InputError(join(s.inputs, ", ") + ": no triangles to voxelize" +
+                         (r.sanitize.trianglesRead == 0
+                              ? std::string(" (none found in the file)")
+                              : " (read " + std::to_string(r.sanitize.trianglesRead) +
+                                    ", all degenerate or with non-finite coordinates)"));
+    return mesh;
+}
+
+// The Vulkan instance and device (~150 ms in NVIDIA's driver, ~30 ms on lavapipe), made on a second thread
+// while the mesh loads. A bad input still fails first: its error is thrown by the caller, and the context's
+// (if any) is dropped with the future.
+class PendingContext
+{
+public:
+    explicit PendingContext(const gpu::ContextOptions& options)
+        : mFuture(std::async(std::launch::async, [this, options] {
+              const auto t = Clock::now();
+              auto ctx = std::make_unique<gpu::Context>(options);
+              mCreateMs = msSince(t);
+              return ctx;
+          }))
+    {
+    }
+    // The context, and how long the caller waited for it.
+    std::unique_ptr<gpu::Context> get(double& waitMs)
+    {
+        const auto t = Clock::now();
+        auto ctx = mFuture.get();
+        waitMs = msSince(t);
+        return ctx;
+    }
+    double createMs() const { return mCreateMs; }
+
+private:
+    double mCreateMs = 0; // written by the worker before the future is ready
+    std::future<std::unique_ptr<gpu::Context>> mFuture;
+};
+
+gpu::GpuOptions gpuOptions(const Settings& s, const Hooks& hooks)
+{
+    gpu::GpuOptions go;
+    go.mode = s.mode;
+    go.device = s.device;
+    go.validation = s.validation;
+    go.smallTriangleArea = s.smallTriangleArea.value_or(-1);
+    go.progress = hooks.tileProgress;
+    go.maxTileDim = hooks.maxTileDim;
+    return go;
+}
+
+VoxelSet voxelizeOnGpu(PendingContext& pending, const std::vector<TriSetup>& tris, const GridSpec& grid,
+                       const gpu::GpuOptions& options, Result& r)
+{
+    double waitMs = 0;
+    std::unique_ptr<gpu::Context> ctx = pending.get(waitMs);
+    gpu::GpuResult g = gpu::voxelize(*ctx, tris, grid, options);
+    ctx.reset(); // the device's memory goes before the write
+    if (g.validationErrors)
+        throw RuntimeError(std::to_string(g.validationErrors) + " Vulkan validation error(s)");
+    r.mode = toString(g.mode);
+    r.samples = g.samples;
+    r.device = g.deviceName;
+    r.tiles = g.tiles;
+    r.tilesDrawn = g.tilesDrawn;
+    r.smallTriangleArea = g.smallTriangleArea;
+    r.computeEntries = g.computeEntries;
+    r.rasterEntries = g.rasterEntries;
+    const gpu::GpuTimings& t = g.timings;
+    // Start-up on the critical path: what the context still took after the load, then the pipelines.
+    r.ms.insert(r.ms.end(), {{"startup", t.startupMs + waitMs},
+                             {"startup_context", pending.createMs()},
+                             {"startup_pipelines", t.pipelinesMs},
+                             {"bin", t.binMs},
+                             {"upload", t.uploadMs},
+                             {"voxelize", t.voxelizeMs},
+                             {"gpu", t.gpuMs},
+                             {"readback", t.readbackMs}});
+    return std::move(g.set);
+}
+
+Metadata outputMetadata(const Settings& s, const Result& r)
+{
+    const GridSpec& g = r.grid;
+    Metadata meta;
+    meta.set("voxelize:version", VOXELIZE_VERSION);
+    meta.set("voxelize:inputs", join(s.inputs, ";"));
+    meta.set("voxelize:mode", r.mode);
+    meta.set("voxelize:samples", std::to_string(r.samples));
+    meta.set("voxelize:surface", toString(s.surface));
+    meta.set("voxelize:dims",
+             std::to_string(g.dims[0]) + " " + std::to_string(g.dims[1]) + " " + std::to_string(g.dims[2]));
+    meta.set("voxelize:voxel_size", num(g.voxelSize));
+    meta.set("voxelize:origin", num(g.origin[0]) + " " + num(g.origin[1]) + " " + num(g.origin[2]));
+    if (!r.device.empty())
+        meta.set("voxelize:device", r.device);
+    return meta;
+}
+} // namespace
+
+void validate(const Settings& s)
+{
+    if (s.inputs.empty())
+        throw UsageError("no input mesh given; see 'voxelize --help'");
+    if (s.output.empty())
+        throw UsageError("no output given (-o FILE); see 'voxelize --help'");
+    const bool sampled = s.mode == Mode::None || s.mode == Mode::Msaa;
+    if (s.reference && s.mode != Mode::Auto)
+        throw UsageError(std::string("--reference and --conservative ") + toString(s.mode) + " are mutually exclusive");
+    if (s.smallTriangleArea && s.reference)
+        throw UsageError("--small-triangles tunes the GPU pipeline; --reference does not use it");
+    if (s.smallTriangleArea && (*s.smallTriangleArea < 0 || *s.smallTriangleArea > kMaxSmallArea))
+        throw UsageError("--small-triangles " + std::to_string(*s.smallTriangleArea) + " is out of range (0.." +
+                         std::to_string(kMaxSmallArea) + ")");
+    if (s.smallTriangleArea && *s.smallTriangleArea > 0 && sampled)
+        throw UsageError(std::string("--small-triangles needs an exact mode (auto, edge, hw); --conservative ") +
+                         toString(s.mode) + " is defined by the rasterizer's coverage");
+    if (s.surface == Surface::Thin && sampled)
+        throw UsageError(std::string("--surface thin needs an exact mode (auto, edge, hw or --reference); "
+                                     "--conservative ") +
+                         toString(s.mode) + " only samples the triangles");
+}
+
+Format outputFormat(const Settings& s)
+{
+    if (s.format)
+        return *s.format;
+    if (const auto f = io::formatFromPath(s.output))
+        return *f;
+    throw UsageError("cannot tell the output format of '" + s.output +
+                     "' (use .vdb, .nhdr, .raw or .ply, or --format); see 'voxelize --help'");
+}
+
+Result bake(const Settings& s, const Hooks& hooks)
+{
+    const auto tTotal = Clock::now();
+    validate(s);
+    Result r;
+    r.format = outputFormat(s);
+    refuseInputAsOutput(s, r.format);
+    // From here until the write, a first SIGINT/SIGTERM/SIGHUP stops the bake between units of work.
+    std::optional<CancelScope> cancellable(std::in_place);
+    const gpu::GpuOptions go = gpuOptions(s, hooks);
+    std::optional<PendingContext> pending;
+    if (!s.reference)
+        pending.emplace(gpu::contextOptions(go));
+
+    Mesh mesh = loadInputs(s, r);
+    r.grid = placeGrid(bounds(mesh), s.grid);
+    const GridSpec& grid = r.grid;
+    spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
+                 num(grid.voxelSize), num(grid.origin[0]), num(grid.origin[1]), num(grid.origin[2]));
+    io::checkWritable(s.output, r.format, grid, s.maxRawBytes);
+
+    auto t0 = Clock::now();
+    SetupResult setup = setupTriangles(mesh, grid, s.surface);
+    r.outsideBounds = setup.outside;
+    if (setup.outside)
+        warn(r, std::to_string(setup.outside) + " triangle(s) lie outside --bounds and were skipped");
+    r.ms.emplace_back("setup", msSince(t0));
+    mesh = Mesh(); // only the records are needed from here on
+    throwIfCancelled();
+
+    VoxelSet set;
+    if (s.reference)
+    {
+        t0 = Clock::now();
+        set = voxelizeReference(setup.tris, grid);
+        r.ms.emplace_back("voxelize", msSince(t0));
+        r.mode = "reference";
+    }
+    else
+        set = voxelizeOnGpu(*pending, setup.tris, grid, go, r);
+    setup = SetupResult();
+    throwIfCancelled();
+    cancellable.reset(); // the write is short; a signal now removes the temporaries and ends the process
+    spdlog::info("{} occupied voxels ({}{})", set.count(), r.mode,
+                 r.mode == "msaa" ? ", " + std::to_string(r.samples) + " samples" : "");
+
+    r.occupied = set.count();
+    r.bricks = set.bricks().size();
+#ifdef __GLIBC__
+    // Hand the heap that the voxelization freed (driver, tiles, records) back before the writer's buffers grow.
+    malloc_trim(0);
+#endif
+    t0 = Clock::now();
+    io::writeVoxels(s.output, r.format, std::move(set), outputMetadata(s, r), s.maxRawBytes);
+    r.ms.emplace_back("write", msSince(t0));
+    r.ms.emplace_back("total", msSince(tTotal));
+    return r;
+}
+
+std::string statsJson(const Settings& s, const Result& r)
+{
+    using Json = nlohmann::ordered_json;
+    const GridSpec& g = r.grid;
+    Json j;
+    j["inputs"] = s.inputs;
+    j["output"] = s.output;
+    j["format"] = toString(r.format);
+    j["triangles_read"] = r.sanitize.trianglesRead;
+    j["triangles_skipped"] = {{"degenerate", r.sanitize.degenerate},
+                              {"non_finite", r.sanitize.nonFinite},
+                              {"outside_bounds", r.outsideBounds}};
+    j["primitives_skipped"] = r.skippedPrimitives;
+    j["dims"] = {g.dims[0], g.dims[1], g.dims[2]};
+    j["voxel_size"] = g.voxelSize;
+    j["origin"] = {g.origin[0], g.origin[1], g.origin[2]};
+    j["occupied"] = r.occupied;
+    j["bricks"] = r.bricks;
+    j["mode"] = r.mode;
+    j["surface"] = toString(s.surface);
+    j["samples"] = r.samples;
+    if (!r.device.empty())
+    {
+        j["device"] = r.device;
+        j["tiles"] = r.tiles;
+        j["tiles_drawn"] = r.tilesDrawn;
+        // (tile, triangle) pairs run by the compute pass and by the rasterizer; see --small-triangles.
+        j["hybrid"] = {{"small_triangle_area", r.smallTriangleArea},
+                       {"compute", r.computeEntries},
+                       {"raster", r.rasterEntries}};
+    }
+    Json ms = Json::object();
+    for (const auto& [stage, value] : r.ms)
+        ms[stage] = value;
+    j["ms"] = ms;
+    return j.dump(2) + "\n";
+}
+
+} // namespace vox::bake

@@ -1,0 +1,168 @@
+// The pipeline as a library call (bake/bake.h): the option rules every front end gets, the result's figures,
+// cancellation between tiles (through the real signal handler), and no output left by a failed bake.
+#include "bake/bake.h"
+#include "core/cancel.h"
+#include "core/draw_plan.h"
+#include "core/error.h"
+#include "io/voxel_io.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <csignal>
+#include <filesystem>
+
+using namespace vox;
+
+namespace
+{
+Settings torusSettings(const std::filesystem::path& dir, const char* output)
+{
+    Settings s;
+    s.inputs = {test::writeObj(dir / "torus.obj", test::torusMesh({0.5f, -1.0f, 2.0f}, 2.0f, 0.7f, 36)).string()};
+    s.output = (dir / output).string();
+    s.grid.resolution = 40;
+    return s;
+}
+
+template <class E> void expectThrows(const Settings& s, const char* fragment)
+{
+    try
+    {
+        bake::validate(s);
+        ADD_FAILURE() << "no error; expected one with '" << fragment << "'";
+    }
+    catch (const E& e)
+    {
+        EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+}
+} // namespace
+
+TEST(BakeRules, OptionsThatDoNotCombineAreUsageErrors)
+{
+    const auto dir = test::scratchDir();
+    const Settings base = torusSettings(dir, "t.vdb");
+    EXPECT_NO_THROW(bake::validate(base));
+    Settings s = base;
+    s.inputs.clear();
+    expectThrows<UsageError>(s, "no input");
+    s = base;
+    s.output.clear();
+    expectThrows<UsageError>(s, "no output");
+    s = base;
+    s.reference = true;
+    s.mode = Mode::None;
+    expectThrows<UsageError>(s, "mutually exclusive");
+    s = base;
+    s.reference = true;
+    s.smallTriangleArea = 16;
+    expectThrows<UsageError>(s, "--reference does not use it");
+    s = base;
+    s.mode = Mode::Msaa;
+    s.smallTriangleArea = 16;
+    expectThrows<UsageError>(s, "needs an exact mode");
+    s = base;
+    s.smallTriangleArea = kMaxSmallArea + 1;
+    expectThrows<UsageError>(s, "out of range");
+    s = base;
+    s.mode = Mode::None;
+    s.surface = Surface::Thin;
+    expectThrows<UsageError>(s, "--surface thin needs an exact mode");
+}
+
+TEST(BakeRules, OutputFormatFromTheExtensionOrTheSetting)
+{
+    Settings s;
+    s.output = "a/b.NHDR";
+    EXPECT_EQ(bake::outputFormat(s), Format::Raw);
+    s.output = "b.stl";
+    EXPECT_THROW(bake::outputFormat(s), UsageError);
+    s.format = Format::Ply;
+    EXPECT_EQ(bake::outputFormat(s), Format::Ply);
+}
+
+TEST(Bake, ResultMatchesTheWrittenFile)
+{
+    const auto dir = test::scratchDir();
+    Settings s = torusSettings(dir, "t.vdb");
+    s.validation = true;
+    const bake::Result r = bake::bake(s);
+    const io::VoxelFile f = io::readVoxels(s.output);
+    EXPECT_EQ(r.format, Format::Vdb);
+    EXPECT_EQ(r.grid, f.set.grid());
+    EXPECT_EQ(r.occupied, f.set.count());
+    EXPECT_EQ(r.bricks, f.set.bricks().size());
+    EXPECT_EQ(r.mode, "edge"); // lavapipe: auto resolves to edge
+    EXPECT_EQ(*f.meta.find("voxelize:mode"), r.mode);
+    EXPECT_EQ(r.sanitize.trianglesRead, r.computeEntries + r.rasterEntries); // one tile
+    EXPECT_TRUE(r.warnings.empty());
+    std::vector<std::string> stages;
+    for (const auto& [stage, ms] : r.ms)
+        stages.push_back(stage);
+    EXPECT_EQ(stages, (std::vector<std::string>{"load", "setup", "startup", "startup_context", "startup_pipelines",
+                                                 "bin", "upload", "voxelize", "gpu", "readback", "write", "total"}));
+    const std::string json = bake::statsJson(s, r);
+    EXPECT_NE(json.find("\"occupied\": " + std::to_string(r.occupied)), std::string::npos);
+}
+
+TEST(Bake, ReferenceAndGpuGiveTheSameVoxels)
+{
+    const auto dir = test::scratchDir();
+    Settings gpu = torusSettings(dir, "gpu.vdb");
+    Settings ref = gpu;
+    ref.output = (dir / "ref.vdb").string();
+    ref.reference = true;
+    const bake::Result a = bake::bake(gpu), b = bake::bake(ref);
+    EXPECT_EQ(b.mode, "reference");
+    EXPECT_TRUE(b.device.empty());
+    EXPECT_EQ(voxelHash(io::readVoxels(gpu.output).set), voxelHash(io::readVoxels(ref.output).set));
+    EXPECT_EQ(a.occupied, b.occupied);
+}
+
+TEST(Bake, OutputThatIsAnInputIsRefusedBeforeAnyWork)
+{
+    const auto dir = test::scratchDir();
+    Settings s = torusSettings(dir, "unused.vdb");
+    s.output = s.inputs[0];
+    s.format = Format::Ply;
+    const auto before = std::filesystem::file_size(s.inputs[0]);
+    EXPECT_THROW(bake::bake(s), UsageError);
+    EXPECT_EQ(std::filesystem::file_size(s.inputs[0]), before);
+}
+
+// SIGINT during the tile loop, delivered through the handlers the CLI installs: the bake stops at the next tile
+// with CancelledError and leaves no output or temporary behind. (The reference's polling: core_cancel_test.cpp.)
+TEST(Bake, SignalBetweenTilesCancelsAndWritesNothing)
+{
+    const auto dir = test::scratchDir();
+    io::removeTemporariesOnSignal();
+    Settings s = torusSettings(dir, "gpu.vdb");
+    s.grid.resolution = 64;
+    bake::Hooks hooks;
+    hooks.maxTileDim = 16;
+    uint32_t tilesSeen = 0, tilesTotal = 0;
+    hooks.tileProgress = [&](uint32_t done, uint32_t total) {
+        tilesSeen = done;
+        tilesTotal = total;
+        if (done == 2)
+            std::raise(SIGINT);
+    };
+    try
+    {
+        bake::bake(s, hooks);
+        ADD_FAILURE() << "the bake was not cancelled";
+    }
+    catch (const CancelledError& e)
+    {
+        EXPECT_EQ(e.signal, SIGINT);
+        EXPECT_EQ(e.code(), ExitCode::Cancelled);
+    }
+    clearCancel();
+    std::signal(SIGINT, SIG_DFL);
+    EXPECT_EQ(tilesSeen, 2u);
+    EXPECT_GT(tilesTotal, 2u);
+    EXPECT_FALSE(std::filesystem::exists(s.output));
+    for (const auto& entry : std::filesystem::directory_iterator(dir))
+        EXPECT_EQ(entry.path().extension(), ".obj") << entry.path();
+}
