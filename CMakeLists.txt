@@ -15,7 +15,47 @@ option(VOXELIZE_BUILD_TESTS "Build the GoogleTest suites" ON)
 # multiply-add contraction on the CPU side (the shaders mark the same expressions 'precise').
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
 
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+# OpenVDB on any architecture, or an OpenVDB of the user's own, in this order:
+# - a FindOpenVDB.cmake already on the user's CMAKE_MODULE_PATH;
+# - a config package (OpenVDBConfig.cmake: vcpkg, some source builds) through OpenVDB_DIR or CMAKE_PREFIX_PATH;
+# - the FindOpenVDB.cmake OpenVDB installs beside its helper modules (FindTBB, FindBlosc, ...) under
+#   <libdir>/cmake/OpenVDB: in OpenVDB_DIR itself, or under OpenVDB_ROOT or a prefix, in the multiarch libdir
+#   (Debian: lib/<triplet>), lib64 or lib.
+# That folder joins CMAKE_MODULE_PATH before TBB is looked for, as the fixed x86_64 path did, so TBB still comes
+# through OpenVDB's FindTBB, the way OpenVDB itself finds it.
+find_file(VOXELIZE_USER_FIND_OPENVDB FindOpenVDB.cmake PATHS ${CMAKE_MODULE_PATH} NO_DEFAULT_PATH NO_CACHE)
+if(NOT VOXELIZE_USER_FIND_OPENVDB)
+    # Read first: a config search that fails resets OpenVDB_DIR to OpenVDB_DIR-NOTFOUND.
+    set(_openvdb_hints "")
+    foreach(_hint IN ITEMS "${OpenVDB_DIR}" "${OpenVDB_ROOT}" "$ENV{OpenVDB_ROOT}")
+        if(_hint)
+            list(APPEND _openvdb_hints "${_hint}")
+        endif()
+    endforeach()
+    find_package(OpenVDB CONFIG QUIET)
+    if(NOT OpenVDB_FOUND)
+        set(_openvdb_suffixes lib64/cmake/OpenVDB lib/cmake/OpenVDB)
+        if(CMAKE_LIBRARY_ARCHITECTURE)
+            list(PREPEND _openvdb_suffixes lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB)
+        endif()
+        # find_path would look under <prefix>/include for the prefixes it knows: name them with the lib suffixes.
+        find_path(OpenVDB_MODULE_DIR FindOpenVDB.cmake
+                  HINTS ${_openvdb_hints}
+                  PATHS ${CMAKE_PREFIX_PATH} ${CMAKE_INSTALL_PREFIX} ${CMAKE_SYSTEM_PREFIX_PATH}
+                  PATH_SUFFIXES ${_openvdb_suffixes}
+                  DOC "Folder holding OpenVDB's FindOpenVDB.cmake")
+        if(NOT OpenVDB_MODULE_DIR)
+            list(JOIN _openvdb_suffixes ", " _openvdb_where)
+            message(FATAL_ERROR
+                "OpenVDB not found: no OpenVDBConfig.cmake, and no FindOpenVDB.cmake in ${_openvdb_where} under "
+                "OpenVDB_ROOT, CMAKE_PREFIX_PATH or the system prefixes. Install libopenvdb-dev (Debian, Ubuntu) or "
+                "your distribution's OpenVDB development package, or pass -DOpenVDB_DIR=<the folder holding "
+                "FindOpenVDB.cmake or OpenVDBConfig.cmake> for an OpenVDB of your own (Houdini, Blender, a source "
+                "build).")
+        endif()
+        list(APPEND CMAKE_MODULE_PATH "${OpenVDB_MODULE_DIR}")
+    endif()
+endif()
 
 find_package(Vulkan REQUIRED)
 find_package(TBB REQUIRED)
@@ -23,7 +63,13 @@ find_package(spdlog REQUIRED)
 find_package(fmt REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(tinyobjloader REQUIRED)
-find_package(OpenVDB REQUIRED)
+if(NOT OpenVDB_FOUND)
+    find_package(OpenVDB MODULE REQUIRED)
+endif()
+if(NOT TARGET OpenVDB::openvdb)
+    message(FATAL_ERROR "OpenVDB ${OpenVDB_VERSION} was found, but its CMake package defines no OpenVDB::openvdb "
+                        "target. Point OpenVDB_DIR at the folder holding OpenVDB's own FindOpenVDB.cmake.")
+endif()
 find_program(GLSLANG_VALIDATOR glslangValidator REQUIRED)
 
 add_subdirectory(core)
