@@ -1,8 +1,20 @@
 // All OpenVDB code lives in this one translation unit: each file including OpenVDB costs ~30 s to compile.
+//
+// Two .vdb writers, picked at build time (io/CMakeLists.txt, VOXELIZE_VDB_FAST_WRITER). The tree-less one
+// (writeVdbBricks) reproduces io::Archive's output from the sorted bricks and is compiled only where that was
+// verified against the OpenVDB in use (io_tests compares its bytes with io::File's); the portable one
+// (writeVdbTree) builds the FloatGrid and lets io::Archive write it, and compiles against any OpenVDB. Both write
+// the same grid, and on a verified OpenVDB the same bytes.
 #include "io/atomic_file.h"
 #include "io/voxel_io_internal.h"
 
+#ifndef VOXELIZE_VDB_FAST_WRITER
+#error "VOXELIZE_VDB_FAST_WRITER (0 or 1) comes from io/CMakeLists.txt"
+#endif
+
+#if VOXELIZE_VDB_FAST_WRITER
 #include <openvdb/io/DelayedLoadMetadata.h>
+#endif
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
@@ -52,13 +64,19 @@ void initOpenVdb()
     std::call_once(once, [] { openvdb::initialize(); });
 }
 
-// Archive::writeHeader is protected; deriving gives the writer (writeVdbBricks) the exact header io::File writes,
-// and the archive's default compression.
+// Archive's stream writers are protected; deriving gives both .vdb writers what io::File writes, with the archive's
+// default compression, on a stream of ours.
 class StreamArchive : public openvdb::io::Archive
 {
 public:
     // The file header (magic, versions, "has grid offsets", a UUID that getUniqueTag() then returns).
     void writeHeaderTo(std::ostream& os) const { writeHeader(os, /*seekable=*/true); }
+    // The whole file for one grid: the call io::File::write makes, but on our stream, whose errors we check
+    // (io::File closes its own without looking, so a full disk would go unnoticed).
+    void writeGridTo(std::ostream& os, const openvdb::GridBase::ConstPtr& grid) const
+    {
+        write(os, openvdb::GridCPtrVec{grid}, /*seekable=*/true, openvdb::MetaMap());
+    }
 };
 
 // Reads just the header, file metadata and grid descriptors, to find where the grid data ends without parsing it:
@@ -230,25 +248,6 @@ bool isReservedVdbKey(std::string_view key)
     return false;
 }
 
-using Internal4 = openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType; // 128^3 voxels, 16^3 leaves
-using Internal5 = openvdb::FloatTree::RootNodeType::ChildNodeType;                // 4096^3 voxels, 32^3 children
-static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writer assumes a 5-4-3 FloatTree");
-
-// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
-// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
-// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
-static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
-uint64_t treeOrderKey(const Vec3i& c)
-{
-    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
-    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
-    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
-    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
-    return root << 27 | mid << 12 | leaf;
-}
-constexpr int kRootShift = 27; // key >> kRootShift: the root child
-constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
-
 // The FloatGrid our files hold, without its tree: name, class, transform and metadata. OpenVDB puts voxel
 // centres on integer index coordinates; ours are at o + (i + 0.5) s, so index = our voxel index.
 openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
@@ -268,13 +267,6 @@ openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
     return grid;
 }
 
-// Tags a stream the way io::Archive does before node data is written: writeCompressedValues reads the
-// compression flags and the background from it.
-void tagStream(std::ios_base& os, uint32_t compression, const float* background)
-{
-    openvdb::io::setDataCompression(os, compression);
-    openvdb::io::setGridBackgroundValuePtr(os, background);
-}
 
 std::string stringMeta(const openvdb::GridBase& grid, std::string_view key)
 {
@@ -358,8 +350,351 @@ VoxelSet voxelsOf(const std::string& path, openvdb::FloatGrid& grid, const GridS
     return set;
 }
 
+// The fingerprint behind the UUID, the same for both writers: the order-independent brick sums, the leaf count,
+// the library version, the grid and the metadata.
+ContentHash contentHash(const BrickSum& sum, size_t leafCount, const GridSpec& spec, const Metadata& meta)
+{
+    ContentHash hash;
+    hash.add(sum.a);
+    hash.add(sum.b);
+    hash.add(uint64_t(leafCount));
+    hash.add(std::string_view(OPENVDB_LIBRARY_VERSION_STRING));
+    hash.add(gridOriginText(spec) + "|" + gridVoxelSizeText(spec) + "|" + gridDimsText(spec));
+    for (const auto& [key, value] : meta.entries)
+    {
+        hash.add(key);
+        hash.add(value);
+    }
+    return hash;
+}
+
+// The temporary, through a 1 MiB buffer: OpenVDB writes a file in many small pieces (masks, counts, leaf values).
+void openOutput(std::ofstream& os, std::vector<char>& buffer, const std::string& path, const AtomicFile& out)
+{
+    buffer.resize(size_t(1) << 20);
+    os.rdbuf()->pubsetbuf(buffer.data(), std::streamsize(buffer.size()));
+    errno = 0;
+    os.open(out.tempPath(), std::ios::binary | std::ios::trunc);
+    if (!os.is_open())
+        throw IoError(path + ": cannot create " + out.tempPath() + ": " + std::strerror(errno));
+}
+
+void closeOutput(std::ofstream& os, const std::string& path, const AtomicFile& out)
+{
+    os.close();
+    if (!os)
+        throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
+}
+
+// Runs a writer's OpenVDB part, turning what OpenVDB and the streams throw into our error types.
+template <typename F> void translateOpenVdbErrors(const std::string& path, const AtomicFile& out, F&& write)
+{
+    try
+    {
+        write();
+    }
+    catch (const openvdb::Exception& e)
+    {
+        throw RuntimeError(path + ": OpenVDB: " + e.what());
+    }
+    catch (const std::ios_base::failure& e)
+    {
+        // The stream's own message says nothing useful ("iostream error"); errno holds why (ENOSPC, EFBIG, ...).
+        throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
+    }
+}
+
+// Replaces OpenVDB's random UUID (`tag`, what the archive says it wrote) with one derived from the content: same
+// grid, same bytes. Checks the header layout this assumes against `tag`, so a future OpenVDB that moves the UUID
+// fails loudly instead of writing a corrupt or non-deterministic file.
+void replaceUuid(const std::string& path, const AtomicFile& out, const std::string& tag, const ContentHash& hash)
+{
+    errno = 0;
+    std::fstream f(out.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
+    if (!f.is_open())
+        throw IoError(path + ": reopening " + out.tempPath() + " failed: " + std::strerror(errno));
+    std::string head(kUuidOffset + kUuidLength, '\0');
+    f.read(head.data(), std::streamsize(head.size()));
+    if (f.gcount() != std::streamsize(head.size()) || head.compare(kUuidOffset, kUuidLength, tag) != 0)
+        throw RuntimeError(path + ": unexpected OpenVDB " OPENVDB_LIBRARY_VERSION_STRING
+                                  " header layout (UUID not at byte 21)");
+    f.clear();
+    f.seekp(std::streamoff(kUuidOffset));
+    const std::string uuid = contentUuid(hash);
+    f.write(uuid.data(), std::streamsize(uuid.size()));
+    f.close();
+    if (!f)
+        throw IoError(path + ": patching " + out.tempPath() + " failed: " + std::strerror(errno));
+}
+
+// The FloatGrid itself, for the portable writer: one leaf a brick, 1.0 on its voxels, the background 0 elsewhere.
+// Only long-standing API (LeafNode::setValueOn, Tree::addLeaf), so it builds against any OpenVDB. The leaves are
+// filled in parallel; inserting them, which creates the internal nodes, is serial.
+openvdb::FloatGrid::Ptr gridOf(const GridSpec& spec, std::span<const Brick> bricks, const Metadata& meta)
+{
+    const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
+    std::vector<std::unique_ptr<FloatLeaf>> leaves(bricks.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i)
+        {
+            const Brick& b = bricks[i];
+            auto leaf = std::make_unique<FloatLeaf>(
+                openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), 0.0f, false);
+            // Same bit order: bit n of the brick words is leaf offset n (x-major, then y, then z).
+            for (int w = 0; w < 8; ++w)
+                for (uint64_t bits = b.bits[w]; bits; bits &= bits - 1)
+                    leaf->setValueOn(openvdb::Index(w * 64 + std::countr_zero(bits)), 1.0f);
+            leaves[i] = std::move(leaf);
+        }
+    });
+    openvdb::FloatTree& tree = grid->tree();
+    for (auto& leaf : leaves)
+    {
+        tree.addLeaf(leaf.get()); // the tree owns it once added; until then a throw leaves it to the unique_ptr
+        leaf.release();
+    }
+    return grid;
+}
+
+#if VOXELIZE_VDB_FAST_WRITER
+
+using Internal4 = openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType; // 128^3 voxels, 16^3 leaves
+using Internal5 = openvdb::FloatTree::RootNodeType::ChildNodeType;                // 4096^3 voxels, 32^3 children
+static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writer assumes a 5-4-3 FloatTree");
+
+// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
+// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
+// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
+static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
+uint64_t treeOrderKey(const Vec3i& c)
+{
+    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
+    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
+    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
+    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
+    return root << 27 | mid << 12 | leaf;
+}
+constexpr int kRootShift = 27; // key >> kRootShift: the root child
+constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
+
+// compression flags and the background from it.
+void tagStream(std::ios_base& os, uint32_t compression, const float* background)
+{
+    openvdb::io::setDataCompression(os, compression);
+    openvdb::io::setGridBackgroundValuePtr(os, background);
+}
+
+// A leaf holds 1.0 on its active voxels and the background 0 elsewhere, so what io::writeCompressedValues writes
+// after its value mask (the mask-compression code, then the active values, compressed) and the size the
+// delayed-load metadata records depend only on how many voxels are active. Each count is encoded once, by
+// OpenVDB's own routines on a leaf with that many voxels on, and the leaves reuse the bytes.
+struct LeafCode
+{
+    int8_t metadata = 0;
+    int64_t delayedSize = 0;
+    std::string bytes; // everything writeCompressedValues writes for such a leaf
+};
+
+// codes[n] for each count n of active voxels some brick has; `sizes`: the delayed-load sizes are recorded.
+std::vector<LeafCode> leafCodes(const std::vector<Brick>& bricks, uint32_t compression, bool sizes, float background)
+{
+    std::vector<LeafCode> codes(FloatLeaf::SIZE + 1);
+    std::vector<char> present(FloatLeaf::SIZE + 1, 0);
+    for (const Brick& b : bricks)
+        present[b.count()] = 1;
+    tbb::parallel_for(size_t(1), codes.size(), [&](size_t n) {
+        if (!present[n])
+            return;
+        FloatLeaf::NodeMaskType mask;
+        float values[FloatLeaf::SIZE];
+        for (openvdb::Index v = 0; v < FloatLeaf::SIZE; ++v)
+        {
+            mask.set(v, v < n);
+            values[v] = v < n ? 1.0f : 0.0f;
+        }
+        const openvdb::io::MaskCompress<float, FloatLeaf::NodeMaskType> mc(mask, FloatLeaf::NodeMaskType(), values,
+                                                                          background);
+        codes[n].metadata = mc.metadata;
+        if (sizes)
+            codes[n].delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(
+                                       values, FloatLeaf::SIZE, mask, uint8_t(mc.metadata), false, compression)) +
+                                   8;
+        std::ostringstream blob;
+        tagStream(blob, compression, &background);
+        openvdb::io::writeCompressedValues(blob, values, FloatLeaf::SIZE, mask, FloatLeaf::NodeMaskType(), false);
+        codes[n].bytes = std::move(blob).str();
+    });
+    return codes;
+}
+
+struct LeafStats
+{
+    BrickSum sum;
+    uint64_t voxels = 0;
+    Vec3i lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
+};
+
+// One pass over the sorted bricks: each leaf's delayed-load entries, the statistics addStatsMetadata would record
+// (active voxel count and bounding box) and the brick sums behind the UUID.
+LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode>& codes, bool sizes,
+                    openvdb::io::DelayedLoadMetadata& delayed)
+{
+    return tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, bricks.size(), 4096), LeafStats{},
+        [&](const tbb::blocked_range<size_t>& r, LeafStats acc) {
+            for (size_t i = r.begin(); i < r.end(); ++i)
+            {
+                const Brick& b = bricks[i];
+                acc.sum.add(b);
+                const uint32_t n = b.count();
+                acc.voxels += n;
+                delayed.setMask(i, codes[n].metadata);
+                if (sizes)
+                    delayed.setCompressedSize(i, codes[n].delayedSize);
+                // The brick's occupied box: x from the non-empty words, y from the bytes, z from the bits.
+                int x0 = 8, x1 = -1;
+                uint64_t yz = 0;
+                for (int w = 0; w < 8; ++w)
+                    if (b.bits[w])
+                    {
+                        x0 = std::min(x0, w);
+                        x1 = w;
+                        yz |= b.bits[w];
+                    }
+                if (x1 < 0)
+                    continue;
+                uint64_t zs = yz;
+                zs |= zs >> 32;
+                zs |= zs >> 16;
+                zs |= zs >> 8;
+                const auto z8 = uint8_t(zs);
+                const Vec3i lo{x0, std::countr_zero(yz) / 8, std::countr_zero(z8)};
+                const Vec3i hi{x1, (63 - std::countl_zero(yz)) / 8, 7 - std::countl_zero(z8)};
+                for (int a = 0; a < 3; ++a)
+                {
+                    acc.lo[a] = std::min(acc.lo[a], b.coord[a] * kBrickDim + lo[a]);
+                    acc.hi[a] = std::max(acc.hi[a], b.coord[a] * kBrickDim + hi[a]);
+                }
+            }
+            return acc;
+        },
+        [](LeafStats x, const LeafStats& y) {
+            x.sum.merge(y.sum);
+            x.voxels += y.voxels;
+            for (int a = 0; a < 3; ++a)
+            {
+                x.lo[a] = std::min(x.lo[a], y.lo[a]);
+                x.hi[a] = std::max(x.hi[a], y.hi[a]);
+            }
+            return x;
+        });
+}
+
+// tools::memUsage(tree) of the equivalent tree: tree, root, internal nodes (values + two masks + origin),
+// leaves with their buffers allocated.
+uint64_t treeMemBytes(size_t rootChildren, size_t midNodes, size_t leafCount)
+{
+    const auto internalBytes = [](auto* node) {
+        using Node = std::remove_pointer_t<decltype(node)>;
+        return uint64_t(Node::NUM_VALUES * sizeof(typename Node::UnionType) +
+                        2 * typename Node::NodeMaskType().memUsage() + sizeof(openvdb::Coord));
+    };
+    const uint64_t leafBytes = FloatLeaf(openvdb::Coord(0), 0.0f, false).memUsage();
+    return sizeof(openvdb::FloatTree) + sizeof(openvdb::FloatTree::RootNodeType) +
+           rootChildren * internalBytes(static_cast<Internal5*>(nullptr)) +
+           midNodes * internalBytes(static_cast<Internal4*>(nullptr)) + leafCount * leafBytes;
+}
+
+// Topology, as Tree::writeTopology writes it: buffer count, background, tiles and children of the root, then each
+// root child depth first (origin, child and value masks, compressed tile values), its leaves' value masks.
+void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std::vector<uint64_t>& keys,
+                   size_t rootChildren, float background)
+{
+    const size_t leafCount = bricks.size();
+    const int32_t bufferCount = 1;
+    os.write(reinterpret_cast<const char*>(&bufferCount), sizeof bufferCount);
+    os.write(reinterpret_cast<const char*>(&background), sizeof background);
+    const openvdb::Index numTiles = 0, numChildren = openvdb::Index(rootChildren);
+    os.write(reinterpret_cast<const char*>(&numTiles), sizeof numTiles);
+    os.write(reinterpret_cast<const char*>(&numChildren), sizeof numChildren);
+    std::vector<float> zeros(Internal5::NUM_VALUES, 0.0f);
+    for (size_t r = 0; r < leafCount;)
+    {
+        size_t rEnd = r;
+        while (rEnd < leafCount && (keys[rEnd] >> kRootShift) == (keys[r] >> kRootShift))
+            ++rEnd;
+        const Vec3i& c = bricks[r].coord;
+        const int32_t origin[3] = {c[0] >> 9 << 12, c[1] >> 9 << 12, c[2] >> 9 << 12};
+        os.write(reinterpret_cast<const char*>(origin), sizeof origin);
+        Internal5::NodeMaskType childMask5, valueMask5;
+        for (size_t i = r; i < rEnd; ++i)
+            childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
+        childMask5.save(os);
+        valueMask5.save(os);
+        openvdb::io::writeCompressedValues(os, zeros.data(), Internal5::NUM_VALUES, valueMask5, childMask5, false);
+        for (size_t m = r; m < rEnd;)
+        {
+            size_t mEnd = m;
+            while (mEnd < rEnd && (keys[mEnd] >> kMidShift) == (keys[m] >> kMidShift))
+                ++mEnd;
+            Internal4::NodeMaskType childMask4, valueMask4;
+            for (size_t i = m; i < mEnd; ++i)
+                childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
+            childMask4.save(os);
+            valueMask4.save(os);
+            openvdb::io::writeCompressedValues(os, zeros.data(), Internal4::NUM_VALUES, valueMask4, childMask4, false);
+            for (size_t i = m; i < mEnd; ++i)
+                os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+            m = mEnd;
+        }
+        r = rEnd;
+    }
+}
+
+#endif // VOXELIZE_VDB_FAST_WRITER
+
 } // namespace
 
+// The portable writer: the FloatGrid our files hold, written by io::Archive exactly as io::File writes it (the same
+// grid, class, transform and metadata as writeVdbBricks, OpenVDB adding its statistics itself), then the UUID
+// derived from the content. Memory: unlike writeVdbBricks it builds the tree, held for as long as the write lasts
+// on top of the bricks: ~2.1 KiB a leaf (its 2 KiB value buffer, against 72 bytes a brick), 33 KiB a 128^3 node,
+// 264 KiB a 4096^3 node. That is ~1.9 GiB for the Stanford bunny at 4096^3 (0.9 M leaves), where writeVdbBricks
+// needs nothing beyond the bricks. Time: io::Archive compresses and writes the leaves one after another, and the
+// tree is inserted serially; ~10x the fast writer's time (torus knot at 1024^3, 2 cores: ~1.2 s against ~0.12 s).
+void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const Brick> bricks, const Metadata& meta)
+{
+    initOpenVdb();
+    const BrickSum sum = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, bricks.size(), 4096), BrickSum{},
+        [&](const tbb::blocked_range<size_t>& r, BrickSum acc) {
+            for (size_t i = r.begin(); i < r.end(); ++i)
+                acc.add(bricks[i]);
+            return acc;
+        },
+        [](BrickSum x, const BrickSum& y) {
+            x.merge(y);
+            return x;
+        });
+    const ContentHash hash = contentHash(sum, bricks.size(), spec, meta);
+
+    AtomicFile out(path);
+    std::string tag;
+    translateOpenVdbErrors(path, out, [&] {
+        const openvdb::FloatGrid::Ptr grid = gridOf(spec, bricks, meta);
+        std::vector<char> buffer;
+        std::ofstream os;
+        openOutput(os, buffer, path, out);
+        StreamArchive archive;
+        archive.writeGridTo(os, grid);
+        closeOutput(os, path, out);
+        tag = archive.getUniqueTag();
+    });
+    replaceUuid(path, out, tag, hash);
+    out.commit();
+}
+
+#if VOXELIZE_VDB_FAST_WRITER
 // Writes `bricks` (reordered here) as the file io::Archive would write for the equivalent FloatGrid: the
 // same header, descriptor, compression flags, metadata (with the statistics OpenVDB adds), transform,
 // topology and leaf buffers, each part serialized by OpenVDB's own routines (MetaMap, Transform,
@@ -367,9 +702,11 @@ VoxelSet voxelsOf(const std::string& path, openvdb::FloatGrid& grid, const GridS
 // byte what io::File writes for the tree (tests check it), UUID aside. What differs is that no tree is built:
 // the topology comes from the sorted bricks and the leaves are compressed in parallel, so memory stays at the
 // bricks' 72 bytes each instead of a FloatGrid's ~2.1 KiB a leaf.
-// It mirrors io::Archive::writeGrid of OpenVDB 10 (delayed-load metadata, statistics); another major version
-// needs checking against io_tests' byte comparison first.
-static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10, "writeVdbBricks mirrors OpenVDB 10's io::Archive");
+// It mirrors io::Archive::writeGrid of OpenVDB 10 (delayed-load metadata, statistics); io/CMakeLists.txt enables
+// it only for the versions where io_tests' byte comparison passed, and this is the backstop for a build that
+// bypasses that check.
+static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10,
+              "writeVdbBricks mirrors OpenVDB 10's io::Archive: configure with -DVOXELIZE_VDB_FAST_WRITER=OFF");
 void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta)
 {
     initOpenVdb();
@@ -401,131 +738,19 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         if (sizes)
             delayed->resizeCompressedSize(bricks.size());
     }
-    // A leaf holds 1.0 on its active voxels and the background 0 elsewhere, so what io::writeCompressedValues
-    // writes after its value mask (the mask-compression code, then the active values, compressed) and the size
-    // the delayed-load metadata records depend only on how many voxels are active. Each count is encoded once,
-    // by OpenVDB's own routines on a leaf with that many voxels on, and the leaves reuse the bytes.
-    struct LeafCode
-    {
-        int8_t metadata = 0;
-        int64_t delayedSize = 0;
-        std::string bytes; // everything writeCompressedValues writes for such a leaf
-    };
-    std::vector<LeafCode> codes(FloatLeaf::SIZE + 1);
-    {
-        std::vector<char> present(FloatLeaf::SIZE + 1, 0);
-        for (const Brick& b : bricks)
-            present[b.count()] = 1;
-        tbb::parallel_for(size_t(1), codes.size(), [&](size_t n) {
-            if (!present[n])
-                return;
-            FloatLeaf::NodeMaskType mask;
-            float values[FloatLeaf::SIZE];
-            for (openvdb::Index v = 0; v < FloatLeaf::SIZE; ++v)
-            {
-                mask.set(v, v < n);
-                values[v] = v < n ? 1.0f : 0.0f;
-            }
-            const openvdb::io::MaskCompress<float, FloatLeaf::NodeMaskType> mc(mask, FloatLeaf::NodeMaskType(), values,
-                                                                              background);
-            codes[n].metadata = mc.metadata;
-            if (sizes)
-                codes[n].delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(
-                                           values, FloatLeaf::SIZE, mask, uint8_t(mc.metadata), false, compression)) +
-                                       8;
-            std::ostringstream blob;
-            tagStream(blob, compression, &background);
-            openvdb::io::writeCompressedValues(blob, values, FloatLeaf::SIZE, mask, FloatLeaf::NodeMaskType(), false);
-            codes[n].bytes = std::move(blob).str();
-        });
-    }
-    struct Stats
-    {
-        BrickSum sum;
-        uint64_t voxels = 0;
-        Vec3i lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
-    };
-    const Stats stats = tbb::parallel_reduce(
-        tbb::blocked_range<size_t>(0, leafCount, 4096), Stats{},
-        [&](const tbb::blocked_range<size_t>& r, Stats acc) {
-            for (size_t i = r.begin(); i < r.end(); ++i)
-            {
-                const Brick& b = bricks[i];
-                acc.sum.add(b);
-                const uint32_t n = b.count();
-                acc.voxels += n;
-                delayed->setMask(i, codes[n].metadata);
-                if (sizes)
-                    delayed->setCompressedSize(i, codes[n].delayedSize);
-                // The brick's occupied box: x from the non-empty words, y from the bytes, z from the bits.
-                int x0 = 8, x1 = -1;
-                uint64_t yz = 0;
-                for (int w = 0; w < 8; ++w)
-                    if (b.bits[w])
-                    {
-                        x0 = std::min(x0, w);
-                        x1 = w;
-                        yz |= b.bits[w];
-                    }
-                if (x1 < 0)
-                    continue;
-                uint64_t zs = yz;
-                zs |= zs >> 32;
-                zs |= zs >> 16;
-                zs |= zs >> 8;
-                const auto z8 = uint8_t(zs);
-                const Vec3i lo{x0, std::countr_zero(yz) / 8, std::countr_zero(z8)};
-                const Vec3i hi{x1, (63 - std::countl_zero(yz)) / 8, 7 - std::countl_zero(z8)};
-                for (int a = 0; a < 3; ++a)
-                {
-                    acc.lo[a] = std::min(acc.lo[a], b.coord[a] * kBrickDim + lo[a]);
-                    acc.hi[a] = std::max(acc.hi[a], b.coord[a] * kBrickDim + hi[a]);
-                }
-            }
-            return acc;
-        },
-        [](Stats x, const Stats& y) {
-            x.sum.merge(y.sum);
-            x.voxels += y.voxels;
-            for (int a = 0; a < 3; ++a)
-            {
-                x.lo[a] = std::min(x.lo[a], y.lo[a]);
-                x.hi[a] = std::max(x.hi[a], y.hi[a]);
-            }
-            return x;
-        });
-    // tools::memUsage(tree) of the equivalent tree: tree, root, internal nodes (values + two masks + origin),
-    // leaves with their buffers allocated.
-    const auto internalBytes = [](auto* node) {
-        using Node = std::remove_pointer_t<decltype(node)>;
-        return uint64_t(Node::NUM_VALUES * sizeof(typename Node::UnionType) +
-                        2 * typename Node::NodeMaskType().memUsage() + sizeof(openvdb::Coord));
-    };
-    const uint64_t leafBytes = FloatLeaf(openvdb::Coord(0), 0.0f, false).memUsage();
-    const uint64_t memBytes = sizeof(openvdb::FloatTree) + sizeof(openvdb::FloatTree::RootNodeType) +
-                              rootChildren * internalBytes(static_cast<Internal5*>(nullptr)) +
-                              midNodes * internalBytes(static_cast<Internal4*>(nullptr)) + leafCount * leafBytes;
-
-    ContentHash hash;
-    hash.add(stats.sum.a);
-    hash.add(stats.sum.b);
-    hash.add(uint64_t(leafCount));
-    hash.add(std::string_view(OPENVDB_LIBRARY_VERSION_STRING));
-    hash.add(gridOriginText(spec) + "|" + gridVoxelSizeText(spec) + "|" + gridDimsText(spec));
-    for (const auto& [key, value] : meta.entries)
-    {
-        hash.add(key);
-        hash.add(value);
-    }
+    const std::vector<LeafCode> codes = leafCodes(bricks, compression, sizes, background);
+    const LeafStats stats = leafStats(bricks, codes, sizes, *delayed);
+    const uint64_t memBytes = treeMemBytes(rootChildren, midNodes, leafCount);
+    const ContentHash hash = contentHash(stats.sum, leafCount, spec, meta);
 
     AtomicFile out(path);
     std::string tag;
-    try
-    {
+    translateOpenVdbErrors(path, out, [&] {
         const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
-        const openvdb::CoordBBox bbox = leafCount == 0 ? openvdb::CoordBBox()
-                                                       : openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
-                                                                            openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
+        openvdb::CoordBBox bbox; // empty (min INT_MAX, max INT_MIN): what io::Archive records for an empty tree
+        if (leafCount != 0)
+            bbox = openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
+                                      openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
         grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(bbox.min().asVec3i()));
         grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MAX, openvdb::Vec3IMetadata(bbox.max().asVec3i()));
         grid->insertMeta(openvdb::GridBase::META_FILE_MEM_BYTES, openvdb::Int64Metadata(int64_t(memBytes)));
@@ -534,13 +759,9 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         grid->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
                          openvdb::StringMetadata(openvdb::io::compressionToString(compression)));
 
-        std::vector<char> osBuf(size_t(1) << 20);
+        std::vector<char> buffer;
         std::ofstream os;
-        os.rdbuf()->pubsetbuf(osBuf.data(), std::streamsize(osBuf.size()));
-        errno = 0;
-        os.open(out.tempPath(), std::ios::binary | std::ios::trunc);
-        if (!os.is_open())
-            throw IoError(path + ": cannot create " + out.tempPath() + ": " + std::strerror(errno));
+        openOutput(os, buffer, path, out);
         auto streamMeta = std::make_shared<openvdb::io::StreamMetadata>();
         openvdb::io::setStreamMetadataPtr(os, streamMeta, /*transfer=*/false);
         tagStream(os, compression, &background);
@@ -557,49 +778,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
         grid->writeMeta(os);
         grid->writeTransform(os);
-
-        // Topology: buffer count, background, tiles and children of the root, then each root child depth first.
-        const int32_t bufferCount = 1;
-        os.write(reinterpret_cast<const char*>(&bufferCount), sizeof bufferCount);
-        os.write(reinterpret_cast<const char*>(&background), sizeof background);
-        const openvdb::Index numTiles = 0, numChildren = openvdb::Index(rootChildren);
-        os.write(reinterpret_cast<const char*>(&numTiles), sizeof numTiles);
-        os.write(reinterpret_cast<const char*>(&numChildren), sizeof numChildren);
-        {
-            std::vector<float> zeros(Internal5::NUM_VALUES, 0.0f);
-            for (size_t r = 0; r < leafCount;)
-            {
-                size_t rEnd = r;
-                while (rEnd < leafCount && (keys[rEnd] >> kRootShift) == (keys[r] >> kRootShift))
-                    ++rEnd;
-                const Vec3i& c = bricks[r].coord;
-                const int32_t origin[3] = {c[0] >> 9 << 12, c[1] >> 9 << 12, c[2] >> 9 << 12};
-                os.write(reinterpret_cast<const char*>(origin), sizeof origin);
-                Internal5::NodeMaskType childMask5, valueMask5;
-                for (size_t i = r; i < rEnd; ++i)
-                    childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
-                childMask5.save(os);
-                valueMask5.save(os);
-                openvdb::io::writeCompressedValues(os, zeros.data(), Internal5::NUM_VALUES, valueMask5, childMask5, false);
-                for (size_t m = r; m < rEnd;)
-                {
-                    size_t mEnd = m;
-                    while (mEnd < rEnd && (keys[mEnd] >> kMidShift) == (keys[m] >> kMidShift))
-                        ++mEnd;
-                    Internal4::NodeMaskType childMask4, valueMask4;
-                    for (size_t i = m; i < mEnd; ++i)
-                        childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
-                    childMask4.save(os);
-                    valueMask4.save(os);
-                    openvdb::io::writeCompressedValues(os, zeros.data(), Internal4::NUM_VALUES, valueMask4, childMask4,
-                                                       false);
-                    for (size_t i = m; i < mEnd; ++i)
-                        os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
-                    m = mEnd;
-                }
-                r = rEnd;
-            }
-        }
+        writeTopology(os, bricks, keys, rootChildren, background);
         gd.setBlockPos(os.tellp());
 
         // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
@@ -613,42 +792,13 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         os.seekp(offsetPos);
         gd.writeStreamPos(os);
         os.seekp(0, std::ios::end);
-        os.close();
-        if (!os)
-            throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
+        closeOutput(os, path, out);
         tag = archive.getUniqueTag();
-    }
-    catch (const openvdb::Exception& e)
-    {
-        throw RuntimeError(path + ": OpenVDB: " + e.what());
-    }
-    catch (const std::ios_base::failure& e)
-    {
-        // The stream's own message says nothing useful ("iostream error"); errno holds why (ENOSPC, EFBIG, ...).
-        throw IoError(path + ": writing " + out.tempPath() + " failed: " + std::strerror(errno));
-    }
-
-    // Replace OpenVDB's random UUID with one derived from the content: same grid, same bytes. Check the header
-    // layout this assumes against what the library says it wrote, so a future OpenVDB that moves the UUID fails
-    // loudly instead of writing a corrupt or non-deterministic file.
-    errno = 0;
-    std::fstream f(out.tempPath(), std::ios::binary | std::ios::in | std::ios::out);
-    if (!f.is_open())
-        throw IoError(path + ": reopening " + out.tempPath() + " failed: " + std::strerror(errno));
-    std::string head(kUuidOffset + kUuidLength, '\0');
-    f.read(head.data(), std::streamsize(head.size()));
-    if (f.gcount() != std::streamsize(head.size()) || head.compare(kUuidOffset, kUuidLength, tag) != 0)
-        throw RuntimeError(path + ": unexpected OpenVDB " OPENVDB_LIBRARY_VERSION_STRING
-                                  " header layout (UUID not at byte 21)");
-    f.clear();
-    f.seekp(std::streamoff(kUuidOffset));
-    const std::string uuid = contentUuid(hash);
-    f.write(uuid.data(), std::streamsize(uuid.size()));
-    f.close();
-    if (!f)
-        throw IoError(path + ": patching " + out.tempPath() + " failed: " + std::strerror(errno));
+    });
+    replaceUuid(path, out, tag, hash);
     out.commit();
 }
+#endif // VOXELIZE_VDB_FAST_WRITER
 
 void checkVdbInput(const std::string& path, const VoxelSet& set, const Metadata& meta)
 {
@@ -660,14 +810,18 @@ void checkVdbInput(const std::string& path, const VoxelSet& set, const Metadata&
 void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta)
 {
     checkVdbInput(path, set, meta);
+#if VOXELIZE_VDB_FAST_WRITER
     std::vector<Brick> bricks = set.bricks();
     writeVdbBricks(path, set.grid(), bricks, meta);
+#else
+    writeVdbTree(path, set.grid(), set.bricks(), meta);
+#endif
 }
 
 void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
 {
     checkVdbInput(path, set, meta);
-    // The writer reorders the bricks in place; success or not, the set is left empty, never half sorted.
+    // The fast writer reorders the bricks in place; success or not, the set is left empty, never half sorted.
     struct Empty
     {
         VoxelSet& set;
@@ -677,7 +831,22 @@ void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
             set.mutableBricks().shrink_to_fit();
         }
     } empty{set};
+#if VOXELIZE_VDB_FAST_WRITER
     writeVdbBricks(path, set.grid(), set.mutableBricks(), meta);
+#else
+    writeVdbTree(path, set.grid(), set.bricks(), meta);
+#endif
+}
+
+void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metadata& meta)
+{
+    checkVdbInput(path, set, meta);
+    writeVdbTree(path, set.grid(), set.bricks(), meta);
+}
+
+bool vdbFastWriterEnabled()
+{
+    return VOXELIZE_VDB_FAST_WRITER != 0;
 }
 
 VoxelFile readVdb(const std::string& path)

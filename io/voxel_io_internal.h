@@ -85,9 +85,19 @@ std::vector<std::string_view> splitWords(std::string_view s);
 // The whole file; IoError when it cannot be read.
 std::string readWholeFile(const std::string& path);
 
+// Through the writer the build picked (vdbFastWriterEnabled()).
 void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta);
-// The same, sorting the set's own bricks into OpenVDB's node order instead of a copy; the set is left empty.
+// The same, consuming the set (the fast writer sorts the set's own bricks into OpenVDB's node order instead of a
+// copy); the set is left empty, also when the write fails.
 void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta);
+// The portable writer, compiled in every build: builds the OpenVDB FloatGrid and writes it through io::Archive as
+// io::File does, on any OpenVDB version; the same grid as the fast writer (and on a verified OpenVDB the same
+// bytes), at a FloatGrid's memory (~2.1 KiB a leaf). writeVdb uses it where the build has VOXELIZE_VDB_FAST_WRITER
+// off; tests call it to compare the two. Same checks and errors as writeVdb.
+void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metadata& meta);
+// Whether writeVdb uses the tree-less writer (CMake option VOXELIZE_VDB_FAST_WRITER, on by default for the OpenVDB
+// versions it was verified against).
+bool vdbFastWriterEnabled();
 VoxelFile readVdb(const std::string& path);
 
 void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta, uint64_t maxRawBytes);

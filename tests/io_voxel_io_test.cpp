@@ -3,6 +3,7 @@
 #include "core/error.h"
 #include "io/atomic_file.h"
 #include "io/voxel_io.h"
+#include "io/voxel_io_internal.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
@@ -466,8 +467,10 @@ TEST(VdbIoTest, UuidIsDerivedFromContent)
 }
 
 // Rewriting our file with plain io::File gives the same bytes but for the random UUID at [21, 57): the
-// writer, which builds no tree, produces exactly io::File's layout (grid offsets, compression, stats and
-// delayed-load metadata, node order).
+// writer in use produces exactly io::File's layout (grid offsets, compression, stats and delayed-load metadata,
+// node order). For the tree-less writer that is what makes it trustworthy, and what io/CMakeLists.txt's list of
+// verified OpenVDB versions rests on; for the portable one it checks that writing through io::Archive on our own
+// stream is io::File's write.
 void expectMatchesIoFile(const VoxelSet& set, const std::string& name)
 {
     const auto dir = test::scratchDir();
@@ -491,14 +494,9 @@ void expectMatchesIoFile(const VoxelSet& set, const std::string& name)
     EXPECT_NE(a.substr(21, 36), b.substr(21, 36));
 }
 
-TEST(VdbIoTest, MatchesIoFileExceptUuid)
+// Several 4096^3 root children and 128^3 nodes in every order, a full brick, single voxels.
+VoxelSet manyNodesSet()
 {
-    expectMatchesIoFile(testSet(), "small");
-}
-
-TEST(VdbIoTest, MatchesIoFileAcrossNodesAndEmpty)
-{
-    // Several 4096^3 root children and 128^3 nodes in every order, a full brick, single voxels; then no voxel.
     GridSpec g;
     g.dims = {9000, 300, 8300};
     g.voxelSize = 0.5;
@@ -515,8 +513,138 @@ TEST(VdbIoTest, MatchesIoFileAcrossNodesAndEmpty)
             for (int z = 0; z < 8; ++z)
                 voxels.push_back({4096 + x, 128 + y, 4088 + z});
     voxels.push_back({8999, 299, 8299});
-    expectMatchesIoFile(VoxelSet::fromVoxels(g, voxels), "nodes");
-    expectMatchesIoFile(VoxelSet(g), "empty");
+    return VoxelSet::fromVoxels(g, voxels);
+}
+
+TEST(VdbIoTest, MatchesIoFileExceptUuid)
+{
+    expectMatchesIoFile(testSet(), "small");
+}
+
+TEST(VdbIoTest, MatchesIoFileAcrossNodesAndEmpty)
+{
+    expectMatchesIoFile(manyNodesSet(), "nodes");
+    expectMatchesIoFile(VoxelSet(manyNodesSet().grid()), "empty");
+}
+
+// What 'voxelize info' prints (cli.cpp digestJson): format, grid, occupied count, bounding box, voxel hash and
+// metadata, the grid in shortest round-trip form so that any bit of a difference shows.
+std::string infoDigest(const io::VoxelFile& f)
+{
+    const GridSpec& g = f.set.grid();
+    std::ostringstream s;
+    s.precision(17);
+    s << "format " << int(f.format) << "\ndims " << g.dims[0] << " " << g.dims[1] << " " << g.dims[2] << "\norigin "
+      << g.origin[0] << " " << g.origin[1] << " " << g.origin[2] << "\nvoxel_size " << g.voxelSize << "\noccupied "
+      << f.set.count();
+    Vec3i lo, hi;
+    if (f.set.bbox(lo, hi))
+        s << "\nbbox " << lo[0] << " " << lo[1] << " " << lo[2] << " .. " << hi[0] << " " << hi[1] << " " << hi[2];
+    else
+        s << "\nbbox empty";
+    s << "\nhash " << std::hex << voxelHash(f.set) << std::dec;
+    for (const auto& [key, value] : sorted(f.meta.entries))
+        s << "\nmeta " << key << ": " << value;
+    return s.str();
+}
+
+struct WriterCase
+{
+    const char* name;
+    VoxelSet set;
+    Metadata meta;
+};
+
+// Several root nodes with a full brick, the small set with escapes in its metadata, an empty grid, no metadata.
+std::vector<WriterCase> writerCases()
+{
+    std::vector<WriterCase> cases;
+    cases.push_back({"nodes", manyNodesSet(), testMeta()});
+    cases.push_back({"small", testSet(), testMeta()});
+    cases.push_back({"empty", VoxelSet(testGrid()), testMeta()});
+    cases.push_back({"nometa", VoxelSet::fromVoxels(testGrid(), {{0, 0, 0}, {36, 20, 12}}), Metadata()});
+    return cases;
+}
+
+// Everything plain OpenVDB sees of the grid besides the tree: name, class, background, transform, all metadata
+// (OpenVDB's statistics included).
+std::string vdbHeaderDigest(const std::string& path)
+{
+    openvdb::initialize();
+    openvdb::io::File file(path);
+    file.open(false);
+    const openvdb::GridPtrVecPtr grids = file.getGrids();
+    file.close();
+    if (grids->size() != 1)
+        return "grids: " + std::to_string(grids->size());
+    const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>((*grids)[0]);
+    if (!grid)
+        return "not a FloatGrid";
+    std::ostringstream xf; // the transform as stored, bit for bit
+    grid->transform().write(xf);
+    std::ostringstream s;
+    s << "name " << grid->getName() << "\nclass " << openvdb::GridBase::gridClassToString(grid->getGridClass())
+      << "\nbackground " << grid->background() << "\ntransform " << grid->transform() << "\ntransform bytes"
+      << std::hex;
+    for (const char c : xf.str())
+        s << " " << int(uint8_t(c));
+    s << std::dec << "\nmeta " << grid->str();
+    return s.str();
+}
+
+TEST(VdbIoTest, PortableWriterStoresTheSameGrid)
+{
+    // The default writer (tree-less where the build enabled it) and the portable one, read back: the same digest
+    // as 'voxelize info' gives, the same set as was written, the same grid as plain OpenVDB sees it.
+    const auto dir = test::scratchDir();
+    for (const WriterCase& c : writerCases())
+    {
+        SCOPED_TRACE(c.name);
+        const std::string byDefault = (dir / (std::string(c.name) + "-default.vdb")).string();
+        const std::string portable = (dir / (std::string(c.name) + "-portable.vdb")).string();
+        io::writeVoxels(byDefault, Format::Vdb, c.set, c.meta);
+        io::detail::writeVdbPortable(portable, c.set, c.meta);
+        const io::VoxelFile a = io::readVoxels(byDefault);
+        const io::VoxelFile b = io::readVoxels(portable);
+        EXPECT_EQ(infoDigest(a), infoDigest(b));
+        expectSameSet(c.set, b.set);
+        EXPECT_EQ(b.meta.entries, sorted(c.meta.entries));
+        EXPECT_EQ(vdbHeaderDigest(byDefault), vdbHeaderDigest(portable));
+    }
+    EXPECT_FALSE(hasTemporaries(dir));
+}
+
+TEST(VdbIoTest, PortableWriterGivesTheFastWritersBytes)
+{
+    // Both derive the UUID from the content and the fast writer reproduces io::File, so on an OpenVDB it was
+    // verified against the files are identical, UUID included.
+    if (!io::detail::vdbFastWriterEnabled())
+        GTEST_SKIP() << "built with VOXELIZE_VDB_FAST_WRITER=OFF: the default writer is the portable one";
+    const auto dir = test::scratchDir();
+    for (const WriterCase& c : writerCases())
+    {
+        SCOPED_TRACE(c.name);
+        const std::string fast = (dir / (std::string(c.name) + "-fast.vdb")).string();
+        const std::string portable = (dir / (std::string(c.name) + "-portable.vdb")).string();
+        io::writeVoxels(fast, Format::Vdb, c.set, c.meta);
+        io::detail::writeVdbPortable(portable, c.set, c.meta);
+        const std::string a = readBytes(fast);
+        const std::string b = readBytes(portable);
+        ASSERT_EQ(a.size(), b.size());
+        EXPECT_TRUE(a == b) << "first difference at byte "
+                            << std::mismatch(a.begin(), a.end(), b.begin()).first - a.begin();
+    }
+}
+
+TEST(VdbIoTest, PortableWriterChecksItsInput)
+{
+    const auto dir = test::scratchDir();
+    Metadata reserved;
+    reserved.set("class", "level set");
+    expectThrows<UsageError>([&] { io::detail::writeVdbPortable((dir / "r.vdb").string(), testSet(), reserved); });
+    expectThrows<IoError>(
+        [&] { io::detail::writeVdbPortable((dir / "none" / "m.vdb").string(), testSet(), testMeta()); });
+    EXPECT_TRUE(listDir(dir).empty());
 }
 
 TEST(VdbIoTest, TruncatedFileIsInputError)
