@@ -372,7 +372,32 @@ void Context::endAndWait()
     VOX_VK_CHECK(vkWaitForFences(mDevice.get(), 1, &fence, VK_TRUE, UINT64_MAX));
 }
 
+namespace
+{
+// Memory properties an intent wants, and those it would rather avoid.
+std::pair<VkMemoryPropertyFlags, VkMemoryPropertyFlags> memoryFlags(MemoryIntent intent)
+{
+    switch (intent)
+    {
+    case MemoryIntent::DeviceLocal: return {VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, 0};
+    case MemoryIntent::Upload: return {VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT, VK_MEMORY_PROPERTY_HOST_CACHED_BIT};
+    case MemoryIntent::Readback: return {VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT, 0};
+    case MemoryIntent::Shared:
+        return {VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT |
+                    VK_MEMORY_PROPERTY_HOST_CACHED_BIT,
+                0};
+    }
+    return {0, 0};
+}
+} // namespace
+
 Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, MemoryIntent intent)
+    : Buffer(ctx, size, usage, memoryFlags(intent).first, memoryFlags(intent).second)
+{
+}
+
+Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, VkMemoryPropertyFlags want,
+               VkMemoryPropertyFlags avoid)
     : mDevice(ctx.device()), mBuffer({ctx.device()}), mMemory({ctx.device()}), mSize(size)
 {
     const VkDevice dev = ctx.device();
@@ -383,19 +408,6 @@ Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, Memory
     VOX_VK_CHECK(vkCreateBuffer(dev, &bi, nullptr, mBuffer.out()));
     VkMemoryRequirements req;
     vkGetBufferMemoryRequirements(dev, mBuffer.get(), &req);
-    VkMemoryPropertyFlags want = 0, avoid = 0;
-    switch (intent)
-    {
-    case MemoryIntent::DeviceLocal: want = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT; break;
-    case MemoryIntent::Upload:
-        want = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT;
-        avoid = VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
-        break;
-    case MemoryIntent::Readback: want = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT; break;
-    case MemoryIntent::Shared:
-        want = VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_CACHED_BIT;
-        break;
-    }
     uint32_t type;
     try
     {
@@ -403,6 +415,9 @@ Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, Memory
     }
     catch (const Error&)
     {
+        // Cached host memory is a preference (faster reads), not a need.
+        if (!(want & VK_MEMORY_PROPERTY_HOST_CACHED_BIT))
+            throw;
         type = ctx.memoryType(req.memoryTypeBits, want & ~VK_MEMORY_PROPERTY_HOST_CACHED_BIT);
     }
     VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
@@ -414,7 +429,7 @@ Buffer::Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, Memory
                                ctx.info().name + "'");
     VOX_VK_CHECK(r);
     VOX_VK_CHECK(vkBindBufferMemory(dev, mBuffer.get(), mMemory.get(), 0));
-    if (intent != MemoryIntent::DeviceLocal)
+    if (want & VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT)
     {
         VOX_VK_CHECK(vkMapMemory(dev, mMemory.get(), 0, VK_WHOLE_SIZE, 0, &mMapped));
         VkPhysicalDeviceMemoryProperties mp;

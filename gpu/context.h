@@ -52,6 +52,10 @@ public:
     Buffer() = default;
     // Throws UnsupportedError when the device is out of memory or has no memory type for `intent`.
     Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, MemoryIntent intent);
+    // The same with explicit memory properties: `want` all of them, `avoid` these where another type fits.
+    // Host-visible memory is mapped.
+    Buffer(Context& ctx, VkDeviceSize size, VkBufferUsageFlags usage, VkMemoryPropertyFlags want,
+           VkMemoryPropertyFlags avoid = 0);
 
     VkBuffer handle() const { return mBuffer.get(); }
     VkDeviceSize size() const { return mSize; }

@@ -16,7 +16,7 @@ endfunction()
 voxelize_test_suite(core "voxcore")
 # io_voxel_io_test.cpp opens outputs with plain OpenVDB to check them independently of our reader.
 voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb")
-voxelize_test_suite(gpu "voxgpu;voxcore")
+voxelize_test_suite(gpu "voxgpu;voxcore;spdlog::spdlog")
 voxelize_test_suite(bake "voxbake;voxio;voxgpu;voxcore")
 voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore")
 
