@@ -61,7 +61,8 @@ const char* kExitCodes = "Exit codes:\n"
                          "  3  invalid input (malformed mesh, no usable triangles)\n"
                          "  4  GPU or runtime error\n"
                          "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory)\n"
-                         "  7  compare: the outputs differ\n";
+                         "  7  compare: the outputs differ\n"
+                         "  128+N  stopped by signal N (SIGINT, SIGTERM, SIGHUP); nothing written\n";
 
 const char* kExamples = "Examples:\n"
                         "  voxelize bunny.obj -r 256 -o bunny.vdb\n"
