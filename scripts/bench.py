@@ -11,7 +11,10 @@ import resource
 import statistics
 import subprocess
 import sys
+import re
+import shutil
 import tempfile
+import time
 
 
 def run(cmd):
@@ -63,6 +66,73 @@ def gen_huge(path):
     return len(tris)
 
 
+def wall_ms(cmd, cwd=None):
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd)
+    ms = (time.perf_counter() - t0) * 1e3
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}): {p.stdout.strip()[:300]}")
+    return ms, p.stdout
+
+
+# Stages between the mesh in memory and the voxels on the host (start-up only as far as it holds up the run).
+T2V_STAGES = ("setup", "startup", "bin", "upload", "voxelize", "readback")
+
+
+def process_section(a, meshes, tmp):
+    """Whole processes, timed from outside and alternated rep by rep: ours, the --baseline build if given, and
+    cuda_voxelizer (its README: -s N along the longest axis, a copy of the mesh in a scratch folder), on its CPU
+    path, or its CUDA path with --cuda-gpu."""
+    peer = a.cuda_voxelizer if a.cuda_voxelizer and os.path.exists(a.cuda_voxelizer) else None
+    peer_args = [] if a.cuda_gpu else ["-cpu"]
+    peer_loop = r"Voxelization GPU time: ([0-9.]+) ms" if a.cuda_gpu else r"CPU voxelization time: ([0-9.]+) ms"
+    cols = ["mesh", "N", "ours ms"]
+    if a.baseline:
+        cols += ["baseline ms", "ours/baseline"]
+    if peer:
+        cols += ["cuda_voxelizer" + (" (CUDA)" if a.cuda_gpu else " -cpu") + " ms", "ours/theirs"]
+    cols += ["ours triangles-to-voxels ms"]
+    if peer:
+        cols += ["their voxelization loop ms", "ours/theirs (loop)"]
+    print("\nWhole process (medians of --reps, contenders alternated; ratios < 1 mean ours is faster):\n")
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    out = os.path.join(tmp, "process.vdb")
+    for mesh in meshes:
+        scratch = os.path.join(tmp, "cv")
+        os.makedirs(scratch, exist_ok=True)
+        copy = os.path.join(scratch, os.path.basename(mesh))
+        shutil.copyfile(mesh, copy)
+        for n in a.res.split():
+            ours, base, theirs, t2v, loop = [], [], [], [], []
+            for _ in range(a.reps):
+                ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--stats", "json"])
+                ours.append(ms)
+                stages = json.loads(text[text.index("{"):])["ms"]
+                t2v.append(sum(stages.get(k, 0.0) for k in T2V_STAGES))
+                if a.baseline:
+                    base.append(wall_ms([a.baseline, mesh, "-r", n, "-q", "-o", out])[0])
+                if peer:
+                    ms, text = wall_ms([peer, "-f", copy, "-s", n, "-o", "morton"] + peer_args)
+                    theirs.append(ms)
+                    m = re.search(peer_loop, text)
+                    loop.append(float(m.group(1)) if m else float("nan"))
+            med = statistics.median
+            cells = [os.path.basename(mesh), n, f"{med(ours):.0f}"]
+            if a.baseline:
+                cells += [f"{med(base):.0f}", f"{med(ours) / med(base):.2f}"]
+            if peer:
+                cells += [f"{med(theirs):.0f}", f"{med(ours) / med(theirs):.2f}"]
+            cells += [f"{med(t2v):.0f}"]
+            if peer:
+                cells += [f"{med(loop):.0f}", f"{med(t2v) / med(loop):.2f}"]
+            print("| " + " | ".join(cells) + " |", flush=True)
+        shutil.rmtree(scratch, ignore_errors=True)
+    print("\ntriangles-to-voxels = " + " + ".join(T2V_STAGES) + " from --stats json (the mesh in memory to the "
+          "voxels on the host); their loop = cuda_voxelizer's own '[Perf] " +
+          ("Voxelization GPU time" if a.cuda_gpu else "CPU voxelization time") + "'.")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bin", required=True)
@@ -71,6 +141,12 @@ def main():
     ap.add_argument("--modes", default="auto")
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument("--process", action="store_true", help="only the whole-process section")
+    ap.add_argument("--no-process", action="store_true", help="only the stage table")
+    ap.add_argument("--baseline", help="another voxelize build, timed as a process beside ours")
+    ap.add_argument("--cuda-gpu", action="store_true", help="cuda_voxelizer's CUDA path instead of -cpu")
+    ap.add_argument("--cuda-voxelizer", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
+                                                              "shared", "peers", "cuda_voxelizer", "cuda_voxelizer"))
     ap.add_argument("meshes", nargs="*")
     a = ap.parse_args()
 
@@ -100,6 +176,11 @@ def main():
 
     dev = subprocess.run([a.bin, "--list-devices"], stdout=subprocess.PIPE, text=True).stdout.splitlines()
     print(f"device: {dev[0] if dev else 'none'}; cores: {os.cpu_count()}; reps: {a.reps} (median)\n")
+    if not a.no_process:
+        process_section(a, meshes, tmp)
+    if a.process:
+        return
+    print()
     cols = ["mesh", "tris", "N", "mode", "occupied", "startup", "load", "upload", "voxelize", "readback", "write",
             "total", "Mvox/s", "Mtri/s", "RSS MiB", "reference", "ref/ours", "vdb udf", "udf/ours"]
     print("| " + " | ".join(cols) + " |")

@@ -2,7 +2,11 @@
 # Speed and memory benchmark: mesh x resolution x mode -> ms per stage, occupied voxels, voxels/s,
 # triangles/s, peak RSS, side by side with the peers timed in the same run (--reference, and OpenVDB's
 # meshToUnsignedDistanceField with a 1-voxel band on the same grid). Prints a Markdown table.
-#   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers] [MESH...]
+#   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers]
+#                    [--process | --no-process] [--baseline OTHER_VOXELIZE] [--cuda-voxelizer PATH] [MESH...]
+# First a whole-process table: voxelize, the --baseline build and cuda_voxelizer's CPU path (from
+# ../shared/peers, when present) run alternately as processes, medians and ratios, with our
+# "triangles to voxels" stages beside the peer's voxelization loop. Then the stage table.
 # A MESH of "@sphere-1m" or "@huge" stands for the generated mesh of that kind.
 # Default meshes: the Stanford bunny from ../shared/testdata when present, a generated 1M-triangle mesh,
 # a generated mesh of a few huge triangles spanning the grid, and a glTF scene from assimp-testmodels.

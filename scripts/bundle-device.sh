@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Packs .bundle/voxelize-bundle.tar.xz for a machine with an NVIDIA GPU (Ubuntu 24.04 + driver, no Vulkan
-# loader): the voxelize binary (and gpu_tests when built) plus the shared libraries they link that such a
+# loader): the voxelize binary (and gpu_tests when built; BASELINE=PATH adds another voxelize build as
+# voxelize-baseline for before/after timings; cuda_voxelizer from ../shared/peers when present) plus the shared libraries they link that such a
 # machine lacks (OpenVDB, TBB, Blosc, Imath, spdlog, fmt, boost, ...), and the Khronos validation layer.
 # glibc, libstdc++/libgcc and the Vulkan loader stay the target's own (the NVIDIA driver needs its newer
 # libstdc++); the loader comes from .gl/ (README, "Running on an NVIDIA GPU"). Compressed, because
@@ -12,9 +13,14 @@ stage=$(mktemp -d)/vox
 mkdir -p "$stage/lib" "$stage/layers"
 bins=("$build/cli/voxelize")
 for extra in tests/gpu_tests scripts/peers/vdb_udf; do [ -x "$build/$extra" ] && bins+=("$build/$extra"); done
+[ -n "${BASELINE:-}" ] && bins+=("$BASELINE")
+peer=$(dirname "$0")/../../shared/peers/cuda_voxelizer
+[ -x "$peer/cuda_voxelizer" ] && cp "$peer/cuda_voxelizer" "$peer/libcudart.so.13" "$stage/"
 for b in "${bins[@]}"; do
-    cp "$b" "$stage/"
-    strip "$stage/$(basename "$b")"
+    name=$(basename "$b")
+    [ "$b" = "${BASELINE:-}" ] && name=voxelize-baseline
+    cp "$b" "$stage/$name"
+    strip "$stage/$name"
     ldd "$b" | awk '/=> \//{print $3}' | while read -r lib; do
         case "$(basename "$lib")" in
         libc.so* | libm.so* | libdl.so* | libpthread.so* | librt.so* | ld-linux* | libstdc++* | libgcc_s* | libvulkan*) ;;

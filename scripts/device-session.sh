@@ -40,10 +40,15 @@ if has fidelity; then
 fi
 
 if has bench; then
-    echo "== bench (with peers)"
-    { timeout 150 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --res "256 512 1024 2048" --reps 3 "$bunny"
-      timeout 120 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --res 1024 --reps 3 @sphere-1m @huge \
-        "$models/2CylinderEngine.glb"; } 2>&1 | tee "$out/bench.md"
+    echo "== bench (with peers; the whole-process table alternates voxelize, the bundle's baseline build and"
+    echo "   cuda_voxelizer's CUDA path when the bundle has them)"
+    extra=()
+    [ -x /tmp/vox/voxelize-baseline ] && extra+=(--baseline /tmp/vox/voxelize-baseline)
+    [ -x /tmp/vox/cuda_voxelizer ] && extra+=(--cuda-voxelizer /tmp/vox/cuda_voxelizer --cuda-gpu)
+    { timeout 240 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf "${extra[@]}" --res "256 512 1024 2048" \
+        --reps 3 "$bunny"
+      timeout 120 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --no-process --res 1024 --reps 3 \
+        @sphere-1m @huge "$models/2CylinderEngine.glb"; } 2>&1 | tee "$out/bench.md"
 fi
 
 if has hybrid; then
