@@ -16,7 +16,9 @@
 #include <filesystem>
 #include <future>
 #include <memory>
+#include <thread>
 
+#include <sched.h>
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
@@ -100,14 +102,26 @@ Mesh loadInputs(const Settings& s, Result& r)
     return mesh;
 }
 
-// The Vulkan instance and device (~150 ms in NVIDIA's driver, ~30 ms on lavapipe), made on a second thread
-// while the mesh loads. A bad input still fails first: its error is thrown by the caller, and the context's
-// (if any) is dropped with the future.
+// Cores this process may run on (its affinity mask: taskset, cgroup cpusets), not the machine's count.
+unsigned availableCores()
+{
+    cpu_set_t set;
+    if (sched_getaffinity(0, sizeof set, &set) == 0)
+        return unsigned(CPU_COUNT(&set));
+    return std::max(1u, std::thread::hardware_concurrency());
+}
+
+// The Vulkan instance and device (~150 ms in NVIDIA's driver, ~45 ms on lavapipe), made on a second thread
+// while the mesh loads, where there is a second core: the single-threaded load leaves one free even on the
+// 2-core CI machine, so the creation is hidden (on one core it would only compete with the load, so it is
+// made when first needed). A bad input still fails first: its error is thrown by the caller, and the
+// context's (if any) is dropped with the future.
 class PendingContext
 {
 public:
     explicit PendingContext(const gpu::ContextOptions& options)
-        : mFuture(std::async(std::launch::async, [this, options] {
+        : mFuture(std::async(availableCores() >= 2 ? std::launch::async : std::launch::deferred,
+                             [this, options] {
               const auto t = Clock::now();
               auto ctx = std::make_unique<gpu::Context>(options);
               mCreateMs = msSince(t);
