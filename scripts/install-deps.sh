@@ -16,6 +16,9 @@ packages=(
     libcli11-dev libspdlog-dev libfmt-dev libgtest-dev
     # real OBJ/glTF models used by tests
     assimp-testmodels
+    # fuzzing (scripts/fuzz.sh): clang 14; its libFuzzer and sanitizer runtimes are only a Recommends of clang-14,
+    # which --no-install-recommends skips; llvm-symbolizer (llvm-14) for readable sanitizer stack traces
+    clang libclang-rt-14-dev llvm-14
 )
 
 missing=()
