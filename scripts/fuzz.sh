@@ -138,7 +138,8 @@ for t in "${targets[@]}"; do
     row[$t]="$replay|${execs:-?}|${rate:-?}|${cov:-?}|${ft:-?}|$what"
     state[$t]=ok
     if [ $new -gt 0 ] || [ $rc -ne 0 ]; then
-        open_defects=$(find "tests/fuzz/open/$t" -type f ! -name '*.md' 2>/dev/null | wc -l)
+        open_defects=0
+        [ -d "tests/fuzz/open/$t" ] && open_defects=$(find "tests/fuzz/open/$t" -type f ! -name '*.md' | wc -l)
         if [ $tolerate_open = 1 ] && [ "$open_defects" -gt 0 ]; then
             state[$t]=tolerated
         else
