@@ -4,8 +4,6 @@
 #include "core/error.h"
 #include "io/loaders_internal.h"
 
-#include <spdlog/spdlog.h>
-
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -14,94 +12,6 @@
 
 namespace vox::io
 {
-
-namespace detail
-{
-
-void throwInput(const std::string& path, std::string_view message)
-{
-    throw InputError(path + ": " + oneLine(message));
-}
-
-std::string oneLine(std::string_view text)
-{
-    std::string out;
-    size_t begin = 0;
-    while (begin <= text.size())
-    {
-        size_t end = text.find_first_of("\r\n", begin);
-        if (end == std::string_view::npos)
-            end = text.size();
-        std::string_view line = text.substr(begin, end - begin);
-        const size_t first = line.find_first_not_of(" \t");
-        if (first != std::string_view::npos)
-        {
-            line = line.substr(first, line.find_last_not_of(" \t") - first + 1);
-            if (!out.empty())
-                out += "; ";
-            out += line;
-        }
-        begin = end + 1;
-    }
-    return out;
-}
-
-void Warnings::add(std::string message)
-{
-    for (Entry& entry : mEntries)
-        if (entry.message == message)
-        {
-            ++entry.count;
-            return;
-        }
-    mEntries.push_back({std::move(message), 1});
-}
-
-void Warnings::addLines(std::string_view text)
-{
-    size_t begin = 0;
-    while (begin < text.size())
-    {
-        size_t end = text.find_first_of("\r\n", begin);
-        if (end == std::string_view::npos)
-            end = text.size();
-        std::string_view line = text.substr(begin, end - begin);
-        // tinyobjloader 2.0rc10 ends one warning with "\n." ("Degenerated face found\n."), which would glue a stray
-        // '.' to the start of the next line.
-        const size_t first = line.find_first_not_of(" \t.");
-        if (first != std::string_view::npos)
-            add(std::string(line.substr(first, line.find_last_not_of(" \t") - first + 1)));
-        begin = end + 1;
-    }
-}
-
-void Warnings::flush()
-{
-    for (const Entry& entry : mEntries)
-    {
-        if (entry.count == 1)
-            spdlog::warn("{}: {}", mPath, entry.message);
-        else
-            spdlog::warn("{}: {} ({} times)", mPath, entry.message, entry.count);
-    }
-    mEntries.clear();
-}
-
-void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments)
-{
-    if (points == 0 && segments == 0)
-        return;
-    std::string what;
-    if (points != 0)
-        what = std::to_string(points) + (points == 1 ? " point" : " points");
-    if (segments != 0)
-        what += (what.empty() ? "" : " and ") + std::to_string(segments) +
-                (segments == 1 ? " line segment" : " line segments");
-    warnings.add("skipped " + what + ": only triangles are voxelized");
-    mesh.skippedPrimitives += points + segments;
-}
-
-} // namespace detail
 
 namespace
 {
