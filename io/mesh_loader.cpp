@@ -2,13 +2,10 @@
 #include "io/mesh_loader.h"
 
 #include "core/error.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 
-#include <cerrno>
-#include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <memory>
 
 namespace vox::io
 {
@@ -31,33 +28,6 @@ std::string lowerExtension(const std::string& path)
     return ext;
 }
 
-// Reads the whole file. Everything that goes wrong here is an IoError: the content is not looked at yet.
-std::string readWholeFile(const std::string& path)
-{
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec))
-        throw IoError(path + ": is a directory, not a mesh file");
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
-    if (!file)
-        throw IoError(path + ": cannot open: " + std::strerror(errno));
-    std::string bytes;
-    if (const auto size = std::filesystem::file_size(path, ec); !ec)
-        bytes.reserve(size);
-    char chunk[1 << 16];
-    for (;;)
-    {
-        const size_t n = std::fread(chunk, 1, sizeof(chunk), file.get());
-        bytes.append(chunk, n);
-        if (n < sizeof(chunk))
-        {
-            if (std::ferror(file.get()))
-                throw IoError(path + ": read error: " + std::strerror(errno));
-            break;
-        }
-    }
-    return bytes;
-}
-
 // Unknown extensions: a GLB starts with its magic, glTF JSON with '{' (after an optional UTF-8 byte order mark and
 // white space); anything else is taken for OBJ, the one text format without a signature.
 Format sniff(const std::string& bytes)
@@ -74,7 +44,7 @@ Format sniff(const std::string& bytes)
 
 Mesh loadMesh(const std::string& path)
 {
-    std::string bytes = readWholeFile(path);
+    std::string bytes = detail::readWholeFile(path);
     if (bytes.empty())
         detail::throwInput(path, "empty file");
 

@@ -2,14 +2,11 @@
 
 #include "io/voxel_io_internal.h"
 
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <vector>
-
-#include <sys/stat.h>
 
 namespace vox::io
 {
@@ -76,12 +73,6 @@ std::string gridDimsText(const GridSpec& grid)
 {
     return std::to_string(grid.dims[0]) + " " + std::to_string(grid.dims[1]) + " " + std::to_string(grid.dims[2]);
 }
-
-namespace
-{
-
-
-} // namespace
 
 GridSpec parseGridSpec(const std::string& path, const std::string& origin, const std::string& voxelSize,
                        const std::string& dims)
@@ -228,63 +219,6 @@ bool endsWithNoCase(std::string_view s, std::string_view suffix)
             return false;
     }
     return true;
-}
-
-InFile::InFile(const std::string& path) : mPath(path)
-{
-    mFile = std::fopen(path.c_str(), "rb");
-    if (!mFile)
-    {
-        const int err = errno;
-        throw IoError(path + ": cannot open: " + std::strerror(err));
-    }
-    struct stat st
-    {
-    };
-    if (::fstat(::fileno(mFile), &st) != 0)
-    {
-        const int err = errno;
-        std::fclose(mFile);
-        throw IoError(path + ": cannot stat: " + std::strerror(err));
-    }
-    if (S_ISDIR(st.st_mode))
-    {
-        std::fclose(mFile);
-        throw IoError(path + ": is a directory");
-    }
-    mSize = uint64_t(st.st_size);
-}
-
-InFile::~InFile()
-{
-    if (mFile)
-        std::fclose(mFile);
-}
-
-size_t InFile::readSome(void* data, size_t size)
-{
-    const size_t n = std::fread(data, 1, size, mFile);
-    if (n < size && std::ferror(mFile))
-    {
-        const int err = errno;
-        throw IoError(mPath + ": read failed: " + std::strerror(err));
-    }
-    return n;
-}
-
-void InFile::read(void* data, size_t size)
-{
-    if (readSome(data, size) != size)
-        throw InputError(mPath + ": unexpected end of file (truncated?)");
-}
-
-std::string readWholeFile(const std::string& path)
-{
-    InFile in(path);
-    std::string bytes(size_t(in.size()), '\0');
-    const size_t n = in.readSome(bytes.data(), bytes.size());
-    bytes.resize(n);
-    return bytes;
 }
 
 } // namespace detail

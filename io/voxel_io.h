@@ -43,8 +43,8 @@ struct VoxelFile
 };
 
 // Reads any file writeVoxels produces, detecting the format from the content (a .raw is read through its
-// .nhdr beside it). .vdb metadata comes back sorted by key (OpenVDB keeps a sorted map).
-// Throws IoError or InputError naming the file.
+// .nhdr beside it). .vdb metadata comes back sorted by key (OpenVDB keeps a sorted map). Only regular files are
+// read (a FIFO or device is an IoError, never waited on). Throws IoError or InputError naming the file.
 VoxelFile readVoxels(const std::string& path);
 
 } // namespace vox::io

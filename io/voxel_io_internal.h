@@ -1,6 +1,7 @@
 #pragma once
 // Shared by the voxel writers and readers (voxel_io.cpp, vdb_io.cpp, raw_io.cpp, ply_io.cpp); not installed.
 #include "core/error.h"
+#include "io/input_file.h"
 #include "io/voxel_io.h"
 
 #include <cstdint>
@@ -57,33 +58,8 @@ void checkInsideGrid(const std::string& path, const VoxelSet& set);
 std::string_view trim(std::string_view s);
 bool endsWithNoCase(std::string_view s, std::string_view suffix);
 
-// Read-only file with errno-based errors: the constructor throws IoError naming the path and strerror.
-class InFile
-{
-public:
-    explicit InFile(const std::string& path);
-    ~InFile();
-    InFile(const InFile&) = delete;
-    InFile& operator=(const InFile&) = delete;
-
-    uint64_t size() const { return mSize; }
-    // Reads exactly `size` bytes; throws InputError (truncated) or IoError (read error).
-    void read(void* data, size_t size);
-    // Reads up to `size` bytes, returns the count; throws IoError on a read error.
-    size_t readSome(void* data, size_t size);
-    std::FILE* handle() { return mFile; }
-
-private:
-    std::string mPath;
-    std::FILE* mFile = nullptr;
-    uint64_t mSize = 0;
-};
-
 // Splits on runs of spaces and tabs.
 std::vector<std::string_view> splitWords(std::string_view s);
-
-// The whole file; IoError when it cannot be read.
-std::string readWholeFile(const std::string& path);
 
 void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta);
 // The same, sorting the set's own bricks into OpenVDB's node order instead of a copy; the set is left empty.

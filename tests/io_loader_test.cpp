@@ -7,15 +7,21 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <initializer_list>
 #include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using vox::Mesh;
@@ -228,6 +234,23 @@ TEST(MeshLoader, DirectoryIsIoError)
     const fs::path dir = vox::test::scratchDir() / "folder.gltf";
     fs::create_directories(dir);
     expectError<vox::IoError>(dir.string(), "directory");
+}
+
+TEST(MeshLoader, DevicesAndFifosAreIoErrors)
+{
+    // /dev/null reads as an empty file and /dev/zero never ends (16.8 GB read before failing): neither is a mesh.
+    expectError<vox::IoError>("/dev/null", "not a regular file");
+    // Opening a FIFO without a writer would block forever. Bounded here: if the load has not returned within 10 s,
+    // a writer is opened and closed so that it does, and the test fails.
+    const fs::path fifo = vox::test::scratchDir() / "pipe.obj";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    auto load = std::async(std::launch::async, [&] { expectError<vox::IoError>(fifo.string(), "not a regular file"); });
+    if (load.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
+    {
+        ADD_FAILURE() << "loading a FIFO blocked";
+        ::close(::open(fifo.c_str(), O_WRONLY | O_NONBLOCK));
+    }
+    load.get();
 }
 
 TEST(MeshLoader, EmptyFilesAreInputErrors)

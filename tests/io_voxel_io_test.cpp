@@ -11,13 +11,16 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <sstream>
 
+#include <fcntl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -242,6 +245,24 @@ TEST(VoxelIoTest, MissingFileIsIoError)
         const std::string msg = expectThrows<IoError>([&] { io::readVoxels(path); });
         EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
     }
+}
+
+TEST(VoxelIoTest, DevicesAndFifosAreIoErrors)
+{
+    const std::string msg = expectThrows<IoError>([&] { io::readVoxels("/dev/null"); });
+    EXPECT_NE(msg.find("not a regular file"), std::string::npos) << msg;
+    // A FIFO without a writer: opening it used to block forever. Bounded as in io_loader_test.cpp: after 10 s a writer
+    // comes and goes, so the read returns and the test fails.
+    const fs::path fifo = test::scratchDir() / "pipe.ply";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    auto read = std::async(std::launch::async,
+                           [&] { return expectThrows<IoError>([&] { io::readVoxels(fifo.string()); }); });
+    if (read.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
+    {
+        ADD_FAILURE() << "reading a FIFO blocked";
+        ::close(::open(fifo.c_str(), O_WRONLY | O_NONBLOCK));
+    }
+    EXPECT_NE(read.get().find("not a regular file"), std::string::npos);
 }
 
 TEST(VoxelIoTest, UnknownContentIsInputError)
