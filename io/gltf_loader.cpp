@@ -4,6 +4,7 @@
 // bufferView range, no index range, no node graph, and it neither applies sparse accessors nor refuses required
 // extensions. Everything read here is validated first, so bad input is an InputError and never an out-of-bounds read.
 #include "core/error.h"
+#include "core/printable.h"
 #include "io/loaders_internal.h"
 
 // The same configuration as io/extern.cpp, which compiles the implementation: TinyGLTF's default members name the
@@ -717,7 +718,7 @@ void checkExtensions(const std::string& path, const tinygltf::Model& model, Warn
     { return std::find(std::begin(list), std::end(list), name) != std::end(list); };
     for (const std::string& name : model.extensionsRequired)
         if (!listed(kDecodedExtensions, name) && !listed(kGeometryNeutralExtensions, name))
-            throwInput(path, "requires the glTF extension " + name +
+            throwInput(path, "requires the glTF extension " + printable(name, 200) +
                                  ", which voxelize cannot decode; re-export the file without it");
     if (listed(model.extensionsUsed, "EXT_mesh_gpu_instancing"))
         warnings.add("uses EXT_mesh_gpu_instancing, which is not decoded: each instanced mesh is placed once, at its "
@@ -808,7 +809,7 @@ Mesh loadGltf(const std::string& path, const std::string& data)
 
     if (model.asset.version.empty() || model.asset.version[0] != '2' ||
         (model.asset.version.size() > 1 && model.asset.version[1] != '.'))
-        throwInput(path, "glTF version " + model.asset.version + " is not supported (only 2.x)");
+        throwInput(path, "glTF version " + printable(model.asset.version, 100) + " is not supported (only 2.x)");
 
     return GltfReader(path, model, warnings).run();
 }

@@ -1,6 +1,7 @@
 #include "io/input_file.h"
 
 #include "core/error.h"
+#include "core/printable.h"
 
 #include <cerrno>
 #include <cstring>
@@ -20,7 +21,7 @@ InFile::InFile(const std::string& path) : mPath(path)
     if (fd < 0)
     {
         const int err = errno;
-        throw IoError(path + ": cannot open: " + std::strerror(err));
+        throw IoError(printable(path) + ": cannot open: " + std::strerror(err));
     }
     struct stat st
     {
@@ -29,24 +30,24 @@ InFile::InFile(const std::string& path) : mPath(path)
     {
         const int err = errno;
         ::close(fd);
-        throw IoError(path + ": cannot stat: " + std::strerror(err));
+        throw IoError(printable(path) + ": cannot stat: " + std::strerror(err));
     }
     if (S_ISDIR(st.st_mode))
     {
         ::close(fd);
-        throw IoError(path + ": is a directory, not a file");
+        throw IoError(printable(path) + ": is a directory, not a file");
     }
     if (!S_ISREG(st.st_mode))
     {
         ::close(fd);
-        throw IoError(path + ": not a regular file (a device, FIFO or socket); only regular files are read");
+        throw IoError(printable(path) + ": not a regular file (a device, FIFO or socket); only regular files are read");
     }
     mFile = ::fdopen(fd, "rb");
     if (!mFile)
     {
         const int err = errno;
         ::close(fd);
-        throw IoError(path + ": cannot open: " + std::strerror(err));
+        throw IoError(printable(path) + ": cannot open: " + std::strerror(err));
     }
     mSize = uint64_t(st.st_size);
 }
@@ -63,7 +64,7 @@ size_t InFile::readSome(void* data, size_t size)
     if (n < size && std::ferror(mFile))
     {
         const int err = errno;
-        throw IoError(mPath + ": read failed: " + std::strerror(err));
+        throw IoError(printable(mPath) + ": read failed: " + std::strerror(err));
     }
     return n;
 }
@@ -71,14 +72,14 @@ size_t InFile::readSome(void* data, size_t size)
 void InFile::read(void* data, size_t size)
 {
     if (readSome(data, size) != size)
-        throw InputError(mPath + ": unexpected end of file (truncated?)");
+        throw InputError(printable(mPath) + ": unexpected end of file (truncated?)");
 }
 
 std::string readWholeFile(const std::string& path, uint64_t maxBytes, std::string_view limitOption)
 {
     InFile in(path);
     if (in.size() > maxBytes)
-        throw UnsupportedError(path + ": " + std::to_string(in.size()) + " bytes, over the limit of " +
+        throw UnsupportedError(printable(path) + ": " + std::to_string(in.size()) + " bytes, over the limit of " +
                                std::to_string(maxBytes) + " bytes" +
                                (limitOption.empty() ? std::string() : "; raise it with " + std::string(limitOption)));
     // Sized from fstat, so the read allocates once; a file that shrank meanwhile is just shorter.

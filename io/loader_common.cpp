@@ -1,6 +1,7 @@
 // The little the mesh loaders share: one-line errors, deduplicated warnings, the skipped-primitive count. Kept out of
 // mesh_loader.cpp (which dispatches to the loaders) so that no io file both calls a loader and serves it.
 #include "core/error.h"
+#include "core/printable.h"
 #include "io/loaders_internal.h"
 
 #include <spdlog/spdlog.h>
@@ -13,7 +14,7 @@ namespace detail
 
 void throwInput(const std::string& path, std::string_view message)
 {
-    throw InputError(path + ": " + oneLine(message));
+    throw InputError(printable(path) + ": " + printable(oneLine(message)));
 }
 
 std::string oneLine(std::string_view text)
@@ -39,15 +40,22 @@ std::string oneLine(std::string_view text)
     return out;
 }
 
-void Warnings::add(std::string message)
+void Warnings::add(std::string_view message)
 {
-    for (Entry& entry : mEntries)
-        if (entry.message == message)
-        {
-            ++entry.count;
-            return;
-        }
-    mEntries.push_back({std::move(message), 1});
+    // Escaped and cut when added, so a file cannot make the list hold megabytes either.
+    std::string text = printable(message);
+    if (const auto it = mIndex.find(text); it != mIndex.end())
+    {
+        ++mEntries[it->second].count;
+        return;
+    }
+    if (mEntries.size() >= kMaxDistinct)
+    {
+        ++mOthers;
+        return;
+    }
+    mIndex.emplace(text, mEntries.size());
+    mEntries.push_back({std::move(text), 1});
 }
 
 void Warnings::addLines(std::string_view text)
@@ -63,21 +71,30 @@ void Warnings::addLines(std::string_view text)
         // '.' to the start of the next line.
         const size_t first = line.find_first_not_of(" \t.");
         if (first != std::string_view::npos)
-            add(std::string(line.substr(first, line.find_last_not_of(" \t") - first + 1)));
+            add(line.substr(first, line.find_last_not_of(" \t") - first + 1));
         begin = end + 1;
     }
 }
 
+std::vector<std::string> Warnings::lines() const
+{
+    const std::string path = printable(mPath);
+    std::vector<std::string> out;
+    for (const Entry& entry : mEntries)
+        out.push_back(path + ": " + entry.message +
+                      (entry.count == 1 ? std::string() : " (" + std::to_string(entry.count) + " times)"));
+    if (mOthers != 0)
+        out.push_back(path + ": " + std::to_string(mOthers) + " more warning(s) of other kinds not shown");
+    return out;
+}
+
 void Warnings::flush()
 {
-    for (const Entry& entry : mEntries)
-    {
-        if (entry.count == 1)
-            spdlog::warn("{}: {}", mPath, entry.message);
-        else
-            spdlog::warn("{}: {} ({} times)", mPath, entry.message, entry.count);
-    }
+    for (const std::string& line : lines())
+        spdlog::warn("{}", line);
     mEntries.clear();
+    mIndex.clear();
+    mOthers = 0;
 }
 
 void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments)

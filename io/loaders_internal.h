@@ -7,13 +7,15 @@
 #include <exception>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
 namespace vox::io::detail
 {
 
-// Throws InputError("<path>: <message>"), the message flattened to one line.
+// Throws InputError("<path>: <message>"), the message flattened to one line and passed through vox::printable()
+// (escaped and cut), as is the path: messages carry names, URIs and parser echoes from the file.
 [[noreturn]] void throwInput(const std::string& path, std::string_view message);
 
 // Joins the lines of a library's multi-line message with "; " and trims it, so that every error stays one line.
@@ -21,7 +23,9 @@ std::string oneLine(std::string_view text);
 
 // A loader's warnings, logged with spdlog::warn as "<path>: <message>" when flushed or destroyed (also when the
 // load fails: they may explain the error). Identical messages are logged once with a repeat count, in the order
-// first seen, so 10000 faces that use a missing material give one line rather than 10000.
+// first seen, so 10000 faces that use a missing material give one line rather than 10000. Messages are escaped and
+// cut (vox::printable) as they are added, and at most kMaxDistinct different ones are kept: a file that names
+// 100000 different missing materials gives 64 lines and a count of the rest, in linear time.
 class Warnings
 {
 public:
@@ -36,9 +40,13 @@ public:
             flush();
     }
 
-    void add(std::string message);
+    static constexpr size_t kMaxDistinct = 64;
+
+    void add(std::string_view message);
     // Adds each non-empty line of a library's warning text as its own warning.
     void addLines(std::string_view text);
+    // What flush() logs, one "<path>: <message>" string per line.
+    std::vector<std::string> lines() const;
     void flush();
 
 private:
@@ -49,6 +57,8 @@ private:
     };
     std::string mPath;
     std::vector<Entry> mEntries;
+    std::unordered_map<std::string, size_t> mIndex; // message -> entry
+    uint64_t mOthers = 0;                          // distinct messages past kMaxDistinct, counted only
     int mUncaught = std::uncaught_exceptions();
 };
 

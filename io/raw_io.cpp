@@ -171,7 +171,7 @@ NrrdHeader parseNrrd(const std::string& path, const std::string& text)
             continue;
         }
         if (field == std::string_view::npos)
-            throw InputError(path + ": malformed NRRD line '" + std::string(line) + "'");
+            throw InputError(path + ": malformed NRRD line '" + printable(line, 200) + "'");
         h.fields[lowercase(std::string(line.substr(0, field)))] = std::string(trim(line.substr(field + 2)));
     }
     if (first)
@@ -224,13 +224,13 @@ GridSpec gridFromNrrd(const std::string& path, const NrrdHeader& h, const Vec3i&
         double m[3][3];
         if (vecs.size() != 3 || !parseVector(vecs[0], m[0]) || !parseVector(vecs[1], m[1]) ||
             !parseVector(vecs[2], m[2]))
-            throw InputError(path + ": malformed 'space directions: " + *dirs + "'");
+            throw InputError(path + ": malformed 'space directions: " + printable(*dirs, 200) + "'");
         const double s = m[0][0];
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j)
                 if (m[i][j] != (i == j ? s : 0.0))
                     throw InputError(
-                        path + ": only axis-aligned cubic voxels are supported ('space directions: " + *dirs + "')");
+                        path + ": only axis-aligned cubic voxels are supported ('space directions: " + printable(*dirs, 200) + "')");
         g.voxelSize = s;
     }
     else if (const std::string* sp = field(h, "spacings"))
@@ -239,12 +239,12 @@ GridSpec gridFromNrrd(const std::string& path, const NrrdHeader& h, const Vec3i&
         double s[3];
         if (w.size() != 3 || !parseDouble(w[0], s[0]) || !parseDouble(w[1], s[1]) || !parseDouble(w[2], s[2]) ||
             s[0] != s[1] || s[0] != s[2])
-            throw InputError(path + ": only equal 'spacings' are supported ('" + *sp + "')");
+            throw InputError(path + ": only equal 'spacings' are supported ('" + printable(*sp, 200) + "')");
         g.voxelSize = s[0];
     }
     double centre[3] = {0, 0, 0};
     if (const std::string* o = field(h, "space origin"); o && !parseVector(*o, centre))
-        throw InputError(path + ": malformed 'space origin: " + *o + "'");
+        throw InputError(path + ": malformed 'space origin: " + printable(*o, 200) + "'");
     for (int a = 0; a < 3; ++a)
         g.origin[a] = centre[a] - 0.5 * g.voxelSize;
     validateGrid(path, g);
@@ -325,7 +325,7 @@ VoxelFile readRaw(const std::string& path)
         {
             int64_t n = 0;
             if (!parseInt64(w[a], n) || n < 0 || n > kMaxGridDim)
-                throw InputError(headerPath + ": malformed 'sizes: " + *sizesText + "'");
+                throw InputError(headerPath + ": malformed 'sizes: " + printable(*sizesText, 200) + "'");
             sizes[a] = int32_t(n);
         }
     }
@@ -350,7 +350,8 @@ VoxelFile readRaw(const std::string& path)
     {
         grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
         if (grid.dims != sizes)
-            throw InputError(headerPath + ": grid_dims '" + *dims + "' disagree with 'sizes: " + *sizesText + "'");
+            throw InputError(headerPath + ": grid_dims '" + printable(*dims, 200) + "' disagree with 'sizes: " +
+                             printable(*sizesText, 200) + "'");
     }
     else
     {
@@ -363,7 +364,7 @@ VoxelFile readRaw(const std::string& path)
     InFile in(rawPath.string());
     const uint64_t expected = grid.voxelCount();
     if (in.size() != expected)
-        throw InputError(rawPath.string() + ": " + std::to_string(in.size()) + " bytes, but '" + headerPath +
+        throw InputError(printable(rawPath.string()) + ": " + std::to_string(in.size()) + " bytes, but '" + headerPath +
                          "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) +
                          " voxels, one byte each)" + (in.size() < expected ? "; truncated?" : ""));
 

@@ -81,17 +81,17 @@ GridSpec parseGridSpec(const std::string& path, const std::string& origin, const
     const auto o = splitWords(origin);
     if (o.size() != 3 || !parseDouble(o[0], grid.origin[0]) || !parseDouble(o[1], grid.origin[1]) ||
         !parseDouble(o[2], grid.origin[2]))
-        throw InputError(path + ": malformed " + std::string(kGridOriginKey) + " '" + origin + "'");
+        throw InputError(path + ": malformed " + std::string(kGridOriginKey) + " '" + printable(origin, 200) + "'");
     if (!parseDouble(trim(voxelSize), grid.voxelSize))
-        throw InputError(path + ": malformed " + std::string(kGridVoxelSizeKey) + " '" + voxelSize + "'");
+        throw InputError(path + ": malformed " + std::string(kGridVoxelSizeKey) + " '" + printable(voxelSize, 200) + "'");
     const auto d = splitWords(dims);
     int64_t n[3];
     if (d.size() != 3 || !parseInt64(d[0], n[0]) || !parseInt64(d[1], n[1]) || !parseInt64(d[2], n[2]))
-        throw InputError(path + ": malformed " + std::string(kGridDimsKey) + " '" + dims + "'");
+        throw InputError(path + ": malformed " + std::string(kGridDimsKey) + " '" + printable(dims, 200) + "'");
     for (int i = 0; i < 3; ++i)
     {
         if (n[i] < 0 || n[i] > kMaxGridDim)
-            throw InputError(path + ": " + std::string(kGridDimsKey) + " '" + dims + "' out of range");
+            throw InputError(path + ": " + std::string(kGridDimsKey) + " '" + printable(dims, 200) + "' out of range");
         grid.dims[i] = int32_t(n[i]);
     }
     validateGrid(path, grid);

@@ -1,6 +1,7 @@
 #pragma once
 // Shared by the voxel writers and readers (voxel_io.cpp, vdb_io.cpp, raw_io.cpp, ply_io.cpp); not installed.
 #include "core/error.h"
+#include "core/printable.h"
 #include "io/input_file.h"
 #include "io/voxel_io.h"
 

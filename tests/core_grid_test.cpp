@@ -1,6 +1,7 @@
 #include "core/error.h"
 #include "core/grid.h"
 #include "core/mesh.h"
+#include "core/printable.h"
 #include "core/reference.h"
 #include "core/tiling.h"
 #include "test_support.h"
@@ -350,4 +351,36 @@ TEST(Reference, ThinSurfaceIsSixSeparating)
         ASSERT_FALSE(thin.contains(x, y, z));
         EXPECT_FALSE(seen[(size_t(z) * g.dims[1] + y) * g.dims[0] + x]) << "6-connected leak into the inside";
     }
+}
+
+// ======================================================================= printable (issue 13.6)
+
+TEST(Printable, EscapesTerminalControls)
+{
+    EXPECT_EQ(printable("plain name.bin"), "plain name.bin");
+    // ESC ] 0 ; title BEL would retitle the terminal; ESC [ 2 J would clear it; DEL and NUL are controls too.
+    EXPECT_EQ(printable("a\x1b]0;pwned\x07z"), "a\\x1b]0;pwned\\x07z");
+    EXPECT_EQ(printable(std::string("\x1b[2J\x7f\0x", 7)), "\\x1b[2J\\x7f\\x00x");
+    EXPECT_EQ(printable("two\nlines\r\tend"), "two\\nlines\\r\\tend");
+    // Well-formed UTF-8 stays readable; C1 controls (U+009B is CSI to xterm), bidirectional overrides and line
+    // separators are escaped byte by byte, as are bytes that are not UTF-8 at all.
+    EXPECT_EQ(printable("caf\xc3\xa9 \xe6\x97\xa5\xf0\x9f\x99\x82"), "caf\xc3\xa9 \xe6\x97\xa5\xf0\x9f\x99\x82");
+    EXPECT_EQ(printable("\xc2\x9b" "31m"), "\\xc2\\x9b31m");
+    EXPECT_EQ(printable("abc\xe2\x80\xae" "cba"), "abc\\xe2\\x80\\xaecba");
+    EXPECT_EQ(printable("x\xe2\x80\xa8y"), "x\\xe2\\x80\\xa8y");
+    EXPECT_EQ(printable("\xff\xfe\xc3"), "\\xff\\xfe\\xc3");
+    EXPECT_EQ(printable("\xc0\xaf"), "\\xc0\\xaf");         // overlong '/'
+    EXPECT_EQ(printable("\xed\xa0\x80"), "\\xed\\xa0\\x80"); // a UTF-16 surrogate
+    EXPECT_EQ(printable("C:\\models\\a.mtl"), "C:\\models\\a.mtl");
+}
+
+TEST(Printable, CutsLongTextAndSaysHowMuch)
+{
+    const std::string uri = "data:application/octet-stream;base64," + std::string(1000000, 'A');
+    const std::string out = printable(uri, 100);
+    EXPECT_EQ(out, uri.substr(0, 100) + "... (" + std::to_string(uri.size() - 100) + " more bytes)");
+    EXPECT_LE(printable(uri).size(), kPrintableBytes + 32);
+    // Never inside a character: the 3-byte character at bytes 9..11 does not fit in 10 bytes and is left out whole.
+    EXPECT_EQ(printable("123456789\xe2\x82\xac", 10), "123456789... (3 more bytes)");
+    EXPECT_EQ(printable("12345", 5), "12345");
 }

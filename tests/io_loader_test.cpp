@@ -1263,6 +1263,74 @@ TEST(Robustness, ArbitraryTextIsNotACrash)
         expectGraceful(dir / "text.bin", text, text);
 }
 
+namespace
+{
+
+// True when `text` holds no byte a terminal acts on (C0 controls, DEL, ESC sequences start with 0x1b).
+bool terminalSafe(const std::string& text)
+{
+    for (unsigned char c : text)
+        if (c < 0x20 || c == 0x7f)
+            return false;
+    return true;
+}
+
+} // namespace
+
+TEST(Robustness, FileTextInErrorsIsEscapedAndCut)
+{
+    const fs::path dir = vox::test::scratchDir();
+    // A corrupt data: URI of a million bytes: tinygltf echoes it whole in its error.
+    const std::string corrupt = R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":4,"uri":)"
+                                R"("data:application/octet-stream;base64,)" +
+                                std::string(1000000, '!') + R"("}]})";
+    const std::string path = vox::test::writeFile(dir / "corrupt.gltf", corrupt).string();
+    try
+    {
+        loadMesh(path);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::InputError& e)
+    {
+        const std::string message = e.what();
+        EXPECT_LT(message.size(), 2500u);
+        EXPECT_NE(message.find("more bytes)"), std::string::npos) << message.substr(0, 300);
+        EXPECT_TRUE(terminalSafe(message));
+    }
+    // A required extension whose name (JSON escapes) holds ESC ] 0 ; ... BEL, the sequence that retitles a terminal.
+    const TriangleDoc doc;
+    const std::string evil = R"(EVIL_\u001b]0;pwned\u0007)";
+    const std::string escaped = vox::test::writeFile(
+        dir / "evil.gltf", doc.with(R"("nodes")", R"("extensionsRequired":[")" + evil + R"("],"nodes")")).string();
+    try
+    {
+        loadMesh(escaped);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::InputError& e)
+    {
+        EXPECT_TRUE(terminalSafe(e.what())) << e.what();
+        EXPECT_NE(std::string(e.what()).find("EVIL_\\x1b]0;pwned\\x07"), std::string::npos) << e.what();
+    }
+}
+
+TEST(Robustness, WarningsAreEscapedCutAndBounded)
+{
+    vox::io::detail::Warnings warnings("odd\x1bname.obj");
+    warnings.add("material [ '\x1b[31mred\x07' ] not found in .mtl");
+    warnings.add("material [ '\x1b[31mred\x07' ] not found in .mtl");
+    // 100000 different names: kept to the first 64 kinds and a count, in linear time (this was quadratic).
+    for (int i = 0; i < 100000; ++i)
+        warnings.add("material [ 'm" + std::to_string(i) + "' ] not found in .mtl");
+    warnings.add(std::string(100000, 'x'));
+    const std::vector<std::string> lines = warnings.lines();
+    ASSERT_EQ(lines.size(), vox::io::detail::Warnings::kMaxDistinct + 1);
+    EXPECT_EQ(lines[0], "odd\\x1bname.obj: material [ '\\x1b[31mred\\x07' ] not found in .mtl (2 times)");
+    EXPECT_EQ(lines.back(), "odd\\x1bname.obj: 99938 more warning(s) of other kinds not shown");
+    for (const std::string& line : lines)
+        EXPECT_TRUE(terminalSafe(line)) << line;
+}
+
 TEST(ObjLoader, NanAndInfCoordinatesStayNonFinite)
 {
     // tinyobjloader reads "nan" as 0; the loader keeps it non-finite so sanitize() can skip the triangle.
