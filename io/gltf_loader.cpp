@@ -36,6 +36,11 @@ constexpr uint32_t kMaxVertices = std::numeric_limits<uint32_t>::max();
 // An accessor without a bufferView starts as zeros and costs no bytes in the file, so its count alone could ask for
 // any amount of memory. 2^26 elements is far beyond any real sparse-only accessor.
 constexpr size_t kMaxZeroFilledElements = size_t(1) << 26;
+// tinygltf converts JSON values (extras, extensions) to tinygltf::Value recursively, some 400-800 bytes of stack per
+// level in a release build and more under sanitizers: 20,000 nested arrays in 40 KB of "extras" overflow an 8 MiB
+// stack. Real glTF nests about 10 levels (extras and JSON-LD a few more); 256 keeps the parser under ~0.5 MiB of
+// stack even in a sanitizer build or on a thread with a small stack.
+constexpr size_t kMaxJsonDepth = 256;
 
 // Extensions that may be required without changing the geometry read here: materials, textures, lights, metadata.
 // Anything else that is required (KHR_draco_mesh_compression, EXT_meshopt_compression, EXT_mesh_gpu_instancing,
@@ -725,6 +730,36 @@ void checkExtensions(const std::string& path, const tinygltf::Model& model, Warn
                      "node");
 }
 
+// Refuses JSON nested deeper than kMaxJsonDepth before tinygltf sees it: a linear scan that counts '[' and '{' outside
+// strings. Malformed JSON passes through for tinygltf to report.
+void checkJsonDepth(const std::string& path, std::string_view json)
+{
+    size_t depth = 0;
+    bool inString = false;
+    for (size_t i = 0; i < json.size(); ++i)
+    {
+        const char c = json[i];
+        if (inString)
+        {
+            if (c == '\\')
+                ++i; // the escaped character, whatever it is, cannot end the string
+            else if (c == '"')
+                inString = false;
+        }
+        else if (c == '"')
+            inString = true;
+        else if (c == '[' || c == '{')
+        {
+            if (++depth > kMaxJsonDepth)
+                throwInput(path, "the JSON nests more than " + std::to_string(kMaxJsonDepth) + " levels deep (at byte " +
+                                     std::to_string(i) + "); glTF needs about 10, and deeper documents are refused "
+                                     "to keep the parser's stack bounded");
+        }
+        else if ((c == ']' || c == '}') && depth > 0)
+            --depth;
+    }
+}
+
 // tinygltf checks the GLB header but lets the BIN chunk end up to 8 bytes past the file; check it all here.
 // Returns the length to parse (the header's, when the file has trailing bytes).
 size_t checkGlbHeader(const std::string& path, const std::string& data, Warnings& warnings)
@@ -772,6 +807,14 @@ Mesh loadGltf(const std::string& path, const std::string& data)
         throwInput(path, "larger than 4 GiB, which tinygltf cannot read");
     const bool binary = data.compare(0, 4, "glTF") == 0;
     const size_t length = binary ? checkGlbHeader(path, data, warnings) : data.size();
+    if (binary)
+    {
+        uint32_t jsonLength;
+        std::memcpy(&jsonLength, data.data() + 12, 4); // checkGlbHeader made sure it lies in the file
+        checkJsonDepth(path, std::string_view(data).substr(20, jsonLength));
+    }
+    else
+        checkJsonDepth(path, data);
 
     std::string folder = std::filesystem::path(path).parent_path().string();
     if (folder.empty())

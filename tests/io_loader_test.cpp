@@ -1026,6 +1026,28 @@ TEST(GltfLoader, JsonAndVersionErrors)
     expectInputError(vox::test::writeFile(dir / "array.gltf", "[1, 2, 3]").string(), "not a JSON object");
 }
 
+TEST(GltfLoader, DeeplyNestedJsonIsRefusedBeforeParsing)
+{
+    // 20,000 nested arrays in "extras" (40 KB) overflowed the stack inside tinygltf's JSON conversion (SIGSEGV).
+    const fs::path dir = vox::test::scratchDir();
+    const TriangleDoc doc;
+    auto nested = [&](size_t depth)
+    { return R"("extras":)" + std::string(depth, '[') + std::string(depth, ']') + R"(,"nodes")"; };
+    const std::string deep = doc.with(R"("nodes")", nested(20000));
+    expectInputError(vox::test::writeFile(dir / "deep.gltf", deep).string(), "nests more than 256 levels deep");
+    const std::string deepJson =
+        replaced(R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":42}],)" + doc.body + "}", R"("nodes")",
+                 nested(20000));
+    expectInputError(vox::test::writeFile(dir / "deep.glb", glbContainer(deepJson, doc.bin.bytes())).string(),
+                     "nests more than 256 levels deep");
+    // Within the limit, and brackets inside strings (escaped quotes too) do not count.
+    EXPECT_EQ(loadMesh(vox::test::writeFile(dir / "ok.gltf", doc.with(R"("nodes")", nested(200))).string()).positions,
+              kTriangle);
+    const std::string quoted = R"("extras":{"s":"\"[[[[)" + std::string(5000, '[') + R"("},"nodes")";
+    EXPECT_EQ(loadMesh(vox::test::writeFile(dir / "quoted.gltf", doc.with(R"("nodes")", quoted)).string()).positions,
+              kTriangle);
+}
+
 TEST(GltfLoader, BrokenGlbContainers)
 {
     const fs::path dir = vox::test::scratchDir();
