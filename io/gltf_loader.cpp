@@ -5,6 +5,7 @@
 // extensions. Everything read here is validated first, so bad input is an InputError and never an out-of-bounds read.
 #include "core/error.h"
 #include "core/printable.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 
 // The same configuration as io/extern.cpp, which compiles the implementation: TinyGLTF's default members name the
@@ -19,6 +20,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <limits>
 
@@ -102,12 +104,79 @@ bool skipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int
     return true; // geometry only: images are never decoded
 }
 
-// tinygltf looks for an external file in base_dir and then in the working directory. Only the former is where the
-// glTF file is, so anything else is reported missing rather than silently read from wherever voxelize runs.
-bool fileExistsInFolder(const std::string& candidate, void* folderPrefix)
+// tinygltf's file callbacks, bound to one load. tinygltf looks for an external buffer as JoinPath(base_dir, uri)
+// (after percent-decoding the uri) and then in the working directory; only the former is where the glTF file is, so
+// anything else is reported missing rather than silently read from wherever voxelize runs. A buffer found there is
+// read through LoadContext::readReference: confined to the file's folder (or an allowed one), a regular file,
+// within the input's byte budget. tinygltf's own ReadWholeFile would read "../outside.bin", or try to allocate
+// 8 EiB for the folder "." (its size through an ifstream).
+struct BufferFiles
 {
-    const auto& prefix = *static_cast<const std::string*>(folderPrefix);
-    return candidate.compare(0, prefix.size(), prefix) == 0 && tinygltf::FileExists(candidate, nullptr);
+    const std::string& path;  // the glTF file, for messages
+    std::string folderPrefix; // the base_dir candidates start with this
+    LoadContext& context;
+    std::exception_ptr error; // the first refusal, thrown once tinygltf returns (never thrown through it)
+
+    // The buffer's name as the file spells it (decoded), or empty for a candidate outside base_dir.
+    std::string nameOf(const std::string& candidate) const
+    {
+        return candidate.compare(0, folderPrefix.size(), folderPrefix) == 0 ? candidate.substr(folderPrefix.size())
+                                                                            : std::string();
+    }
+    void refuse(const std::string& name, const std::string& problem, bool overBudget)
+    {
+        if (error)
+            return;
+        const std::string message =
+            printable(path) + ": buffer file '" + printable(name, 300) + "' is refused: " + printable(problem);
+        error = overBudget ? std::make_exception_ptr(UnsupportedError(message))
+                           : std::make_exception_ptr(InputError(message));
+    }
+};
+
+bool bufferFileExists(const std::string& candidate, void* user)
+{
+    auto& files = *static_cast<BufferFiles*>(user);
+    const std::string name = files.nameOf(candidate);
+    if (name.empty())
+        return false;
+    const Reference ref =
+        resolveReference(std::filesystem::path(files.path).parent_path().string(), name, files.context.options.allowedDirs);
+    if (!ref.found)
+        return false; // tinygltf says "File not found : <uri>"
+    if (!ref.problem.empty())
+    {
+        files.refuse(name, ref.problem, false);
+        return false;
+    }
+    return true;
+}
+
+bool readBufferFile(std::vector<unsigned char>* out, std::string* err, const std::string& candidate, void* user)
+{
+    auto& files = *static_cast<BufferFiles*>(user);
+    const std::string name = files.nameOf(candidate);
+    std::string problem;
+    try
+    {
+        const LoadContext::Read read = files.context.readReference(files.path, name, *out, problem);
+        if (read == LoadContext::Read::Ok)
+            return true;
+        files.refuse(name, problem, read == LoadContext::Read::OverBudget);
+    }
+    catch (const Error&)
+    {
+        if (!files.error)
+            files.error = std::current_exception();
+    }
+    if (err)
+        *err += "refused";
+    return false;
+}
+
+bool noWrite(std::string*, const std::string&, const std::vector<unsigned char>&, void*)
+{
+    return false; // a loader writes nothing
 }
 
 int componentSize(int componentType)
@@ -800,7 +869,7 @@ size_t checkGlbHeader(const std::string& path, const std::string& data, Warnings
 
 } // namespace
 
-Mesh loadGltf(const std::string& path, const std::string& data)
+Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& context)
 {
     Warnings warnings(path);
     if (data.size() > std::numeric_limits<uint32_t>::max())
@@ -819,12 +888,11 @@ Mesh loadGltf(const std::string& path, const std::string& data)
     std::string folder = std::filesystem::path(path).parent_path().string();
     if (folder.empty())
         folder = ".";
-    std::string folderPrefix = folder.back() == '/' ? folder : folder + "/";
+    BufferFiles files{path, folder.back() == '/' ? folder : folder + "/", context, nullptr};
 
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&skipImage, nullptr);
-    loader.SetFsCallbacks({&fileExistsInFolder, &tinygltf::ExpandFilePath, &tinygltf::ReadWholeFile,
-                           &tinygltf::WriteWholeFile, &folderPrefix});
+    loader.SetFsCallbacks({&bufferFileExists, &tinygltf::ExpandFilePath, &readBufferFile, &noWrite, &files});
     tinygltf::Model model;
     std::string err;
     std::string warn;
@@ -837,11 +905,18 @@ Mesh loadGltf(const std::string& path, const std::string& data)
         else
             ok = loader.LoadASCIIFromString(&model, &err, &warn, data.data(), unsigned(length), folder);
     }
+    catch (const std::bad_alloc&)
+    {
+        throw;
+    }
     catch (const std::exception& e)
     {
         // tinygltf catches the JSON parser's exceptions itself; this is for anything else it lets through.
         throwInput(path, std::string("tinygltf: ") + e.what());
     }
+    // A refused buffer file is the reason tinygltf failed ("File not found" or "File read error" otherwise).
+    if (files.error)
+        std::rethrow_exception(files.error);
     warnings.addLines(warn);
     // tinygltf fills extensionsRequired before it loads buffers or meshes, so even when it failed (a Draco
     // file's accessors have no bufferView, which it rejects) the real reason can be named.

@@ -4,7 +4,11 @@
 #include "core/printable.h"
 
 #include <cerrno>
+#include <climits>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <memory>
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -87,6 +91,72 @@ std::string readWholeFile(const std::string& path, uint64_t maxBytes, std::strin
     const size_t n = in.readSome(bytes.data(), bytes.size());
     bytes.resize(n);
     return bytes;
+}
+
+namespace
+{
+
+// realpath(3): every symbolic link, "." and ".." resolved; empty (errno set) when the path does not exist.
+std::string canonical(const std::string& path)
+{
+    std::unique_ptr<char, decltype(&std::free)> real(::realpath(path.c_str(), nullptr), &std::free);
+    return real ? std::string(real.get()) : std::string();
+}
+
+bool inside(const std::string& path, const std::string& root)
+{
+    if (root.empty())
+        return false;
+    if (path == root)
+        return true;
+    const size_t n = root.back() == '/' ? root.size() : root.size() + 1;
+    return path.size() > n && path.compare(0, root.size(), root) == 0 && path[n - 1] == '/';
+}
+
+} // namespace
+
+Reference resolveReference(const std::string& folder, const std::string& name,
+                           const std::vector<std::string>& allowedDirs)
+{
+    Reference ref;
+    const std::string base = folder.empty() ? std::string(".") : folder;
+    const std::filesystem::path candidate =
+        std::filesystem::path(name).is_absolute() ? std::filesystem::path(name) : std::filesystem::path(base) / name;
+    ref.resolved = canonical(candidate.string());
+    if (ref.resolved.empty())
+    {
+        const int err = errno;
+        ref.problem = err == ENOENT || err == ENOTDIR ? "not found" : std::string("cannot resolve: ") + std::strerror(err);
+        return ref;
+    }
+    ref.found = true;
+    const std::string home = canonical(base);
+    bool allowed = inside(ref.resolved, home);
+    for (const std::string& dir : allowedDirs)
+        allowed = allowed || inside(ref.resolved, canonical(dir));
+    if (!allowed)
+    {
+        ref.problem = "it resolves to '" + ref.resolved + "', outside the folder '" + (home.empty() ? base : home) +
+                      "' of the file that names it (allow another folder with --allow-dir)";
+        return ref;
+    }
+    struct stat st
+    {
+    };
+    if (::stat(ref.resolved.c_str(), &st) != 0)
+    {
+        const int err = errno;
+        ref.problem = std::string("cannot stat: ") + std::strerror(err);
+        return ref;
+    }
+    if (!S_ISREG(st.st_mode))
+    {
+        ref.problem = S_ISDIR(st.st_mode) ? "it is a folder, not a file"
+                                          : "not a regular file (a device, FIFO or socket); only regular files are read";
+        return ref;
+    }
+    ref.size = uint64_t(st.st_size);
+    return ref;
 }
 
 } // namespace vox::io::detail

@@ -6,6 +6,7 @@
 #include <limits>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace vox::io::detail
 {
@@ -40,5 +41,20 @@ private:
 // A file that grows while it is read is cut at the size it had when opened.
 std::string readWholeFile(const std::string& path, uint64_t maxBytes = std::numeric_limits<uint64_t>::max(),
                           std::string_view limitOption = {});
+
+// A file that a mesh names (an OBJ material library, a glTF buffer), checked before anything opens it. The rule
+// (README, "Inputs"): with every symbolic link resolved, it lies inside `folder`, the folder of the file that names
+// it, or inside one of `allowedDirs`; and it is a regular file. So "../secret", "/etc/hostname", a link out of the
+// folder, "." (the folder itself) or a FIFO are refused, however the name was spelled or percent-encoded.
+struct Reference
+{
+    bool found = false;   // the name resolves to something that exists
+    std::string resolved; // the canonical path, when found
+    uint64_t size = 0;    // bytes, when a regular file
+    std::string problem;  // empty when the file may be read; else why not, one phrase for a message
+};
+// `name` is relative to `folder` unless absolute. Never throws.
+Reference resolveReference(const std::string& folder, const std::string& name,
+                           const std::vector<std::string>& allowedDirs);
 
 } // namespace vox::io::detail

@@ -2,15 +2,52 @@
 // mesh_loader.cpp (which dispatches to the loaders) so that no io file both calls a loader and serves it.
 #include "core/error.h"
 #include "core/printable.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 
 #include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <filesystem>
 
 namespace vox::io
 {
 
 namespace detail
 {
+
+void throwOverLimit(const std::string& path, const std::string& what, uint64_t value, uint64_t limit,
+                    const char* option)
+{
+    throw UnsupportedError(printable(path) + ": " + what + " " + std::to_string(value) + ", over the limit of " +
+                           std::to_string(limit) + "; raise it with " + option);
+}
+
+LoadContext::Read LoadContext::readReference(const std::string& referrer, const std::string& name,
+                                             std::vector<unsigned char>& bytes, std::string& problem)
+{
+    const Reference ref =
+        resolveReference(std::filesystem::path(referrer).parent_path().string(), name, options.allowedDirs);
+    if (!ref.problem.empty())
+    {
+        problem = ref.problem;
+        return Read::Refused;
+    }
+    const uint64_t left = options.maxInputBytes - std::min(bytesRead, options.maxInputBytes);
+    if (ref.size > left)
+    {
+        problem = "its " + std::to_string(ref.size) + " bytes would take the input to " +
+                  std::to_string(bytesRead + ref.size) + " bytes, over the limit of " +
+                  std::to_string(options.maxInputBytes) + " (raise it with --max-input-bytes)";
+        return Read::OverBudget;
+    }
+    InFile in(ref.resolved);
+    // At most the size checked above, should the file have grown since.
+    bytes.resize(size_t(std::min(in.size(), ref.size)));
+    bytes.resize(in.readSome(bytes.data(), bytes.size()));
+    bytesRead += bytes.size();
+    return Read::Ok;
+}
 
 void throwInput(const std::string& path, std::string_view message)
 {

@@ -2,6 +2,7 @@
 // Internal to io/: the per-format mesh loaders behind loadMesh() and the little they share.
 // Not installed and not included outside io/ (and io_loader_test.cpp, which tests the helpers).
 #include "core/mesh.h"
+#include "io/mesh_loader.h"
 
 #include <cstdint>
 #include <exception>
@@ -13,6 +14,29 @@
 
 namespace vox::io::detail
 {
+
+// One loadMesh() call: its options and the bytes read so far for this input (the mesh file, then the files it names).
+struct LoadContext
+{
+    const LoadOptions& options;
+    uint64_t bytesRead = 0;
+
+    enum class Read
+    {
+        Ok,
+        Refused,    // missing, outside the allowed folders, or not a regular file
+        OverBudget, // would take this input over options.maxInputBytes
+    };
+    // Reads the file that the mesh `referrer` names as `name`, checked by resolveReference (io/input_file.h) and,
+    // by its size before any byte is read, against options.maxInputBytes. Unless Ok, `problem` says why, as a
+    // phrase for a message. Throws IoError when an accepted file cannot be read.
+    Read readReference(const std::string& referrer, const std::string& name, std::vector<unsigned char>& bytes,
+                       std::string& problem);
+};
+
+// Throws UnsupportedError("<path>: <what> <value>, over the limit of <limit>; raise it with <option>").
+[[noreturn]] void throwOverLimit(const std::string& path, const std::string& what, uint64_t value, uint64_t limit,
+                                 const char* option);
 
 // Throws InputError("<path>: <message>"), the message flattened to one line and passed through vox::printable()
 // (escaped and cut), as is the path: messages carry names, URIs and parser echoes from the file.
@@ -73,12 +97,12 @@ void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segme
 // folded so that no ear was left; the rest is then fanned, which keeps every corner but may overlap.
 bool triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out);
 
-// `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Never throws IoError: the caller read
-// the file already.
-Mesh loadObj(const std::string& path, std::string text);
+// `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Material libraries are read through
+// `context`; one that is missing or refused is ignored with a warning.
+Mesh loadObj(const std::string& path, std::string text, LoadContext& context);
 
 // `bytes` is the whole file: binary glTF when it starts with the "glTF" magic, else JSON. External buffers are
-// read relative to the file's folder.
-Mesh loadGltf(const std::string& path, const std::string& bytes);
+// read through `context`, relative to the file's folder.
+Mesh loadGltf(const std::string& path, const std::string& bytes, LoadContext& context);
 
 } // namespace vox::io::detail

@@ -42,9 +42,10 @@ Format sniff(const std::string& bytes)
 
 } // namespace
 
-Mesh loadMesh(const std::string& path)
+Mesh loadMesh(const std::string& path, const LoadOptions& options)
 {
-    std::string bytes = detail::readWholeFile(path);
+    std::string bytes = detail::readWholeFile(path, options.maxInputBytes, "--max-input-bytes");
+    detail::LoadContext context{options, bytes.size()};
     if (bytes.empty())
         detail::throwInput(path, "empty file");
 
@@ -61,8 +62,8 @@ Mesh loadMesh(const std::string& path)
         detail::throwInput(path, "not a binary glTF file: it does not start with the 'glTF' magic");
 
     if (format == Format::Obj)
-        return detail::loadObj(path, std::move(bytes));
-    return detail::loadGltf(path, bytes);
+        return detail::loadObj(path, std::move(bytes), context);
+    return detail::loadGltf(path, bytes, context);
 }
 
 } // namespace vox::io

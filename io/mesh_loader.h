@@ -2,16 +2,35 @@
 // Mesh loading: OBJ (tinyobjloader), glTF 2.0 .gltf/.glb (tinygltf). The only place those headers appear.
 #include "core/mesh.h"
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 namespace vox::io
 {
 
+// What a mesh file may make voxelize read and allocate. Meshes come from anywhere; these keep a file from reading
+// outside its folder or costing far more than its size. The defaults suit real assets; each limit has a CLI
+// option (named in the error) to raise it.
+struct LoadOptions
+{
+    // Folders, besides the folder of the file that names them, from which the files a mesh names (glTF buffers,
+    // OBJ material libraries) may be read (--allow-dir). Compared after symbolic links are resolved.
+    std::vector<std::string> allowedDirs;
+    // Bytes read for one input: the mesh file and every file it names, together (--max-input-bytes). 4 GiB is
+    // the most a .glb can hold and the most tinygltf reads.
+    uint64_t maxInputBytes = uint64_t(4) << 30;
+};
+
 // Loads one file into world space (glTF node transforms applied). The format comes from the extension
 // (.obj, .gltf, .glb; case-insensitive), else from the content. Loader warnings go to spdlog::warn, each
 // naming the file. Skipped points/lines are counted in Mesh::skippedPrimitives.
-// Throws IoError (missing, unreadable) or InputError (empty, truncated, malformed, indices out of range,
-// missing buffers, node cycles, required extension not supported); the message starts with the path.
-Mesh loadMesh(const std::string& path);
+// Files the mesh names are read only inside its folder or options.allowedDirs (README, "Inputs"): a glTF buffer
+// elsewhere, or one that is not a regular file, is an InputError; such an OBJ material library is ignored with
+// a warning (materials do not change the voxels).
+// Throws IoError (missing, unreadable, not a regular file), InputError (empty, truncated, malformed, indices out
+// of range, missing or refused buffers, node cycles, required extension not supported) or UnsupportedError (over
+// a limit of `options`, naming the limit's option); the message starts with the path.
+Mesh loadMesh(const std::string& path, const LoadOptions& options = {});
 
 } // namespace vox::io

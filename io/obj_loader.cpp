@@ -11,10 +11,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
 #include <limits>
 #include <map>
+#include <istream>
 #include <streambuf>
 
 namespace vox::io::detail
@@ -23,41 +22,54 @@ namespace vox::io::detail
 namespace
 {
 
-// An istream over the file already in memory, so the text is not copied again.
+// An istream over bytes already in memory, so the text is not copied again.
 class MemoryStreamBuf : public std::streambuf
 {
 public:
-    explicit MemoryStreamBuf(std::string& text)
-    {
-        char* begin = text.data();
-        setg(begin, begin, begin + text.size());
-    }
+    MemoryStreamBuf(char* begin, size_t size) { setg(begin, begin, begin + size); }
 };
 
-// Reads "mtllib" files from the OBJ's folder only. tinyobjloader's MaterialFileReader splits its search path at ':'
-// (a folder with a colon in its name breaks it) and falls back to the working directory. Materials do not matter
-// for voxelization; they are read only so that "usemtl" lines do not each warn about an unknown material.
+// Reads "mtllib" files through LoadContext::readReference: only inside the OBJ's folder (or an allowed one), only
+// regular files, within the input's byte budget. tinyobjloader's MaterialFileReader would open any path the file
+// names ("/etc/hostname", "../secret.mtl", "/dev/zero" until 2 GB, a FIFO forever), splits its search path at ':'
+// and falls back to the working directory. Materials do not matter for voxelization; they are read only so that
+// "usemtl" lines do not each warn about an unknown material, so a library that may not be read is ignored with a
+// warning rather than failing the load.
 class FolderMaterialReader : public tinyobj::MaterialReader
 {
 public:
-    explicit FolderMaterialReader(std::filesystem::path folder) : mFolder(std::move(folder)) {}
+    FolderMaterialReader(const std::string& path, LoadContext& context) : mPath(path), mContext(context) {}
 
     bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
                     std::map<std::string, int>* materialMap, std::string* warn, std::string* err) override
     {
-        std::ifstream in(mFolder / name, std::ios::binary);
-        if (!in)
+        std::vector<unsigned char> bytes;
+        std::string problem;
+        bool ok = false;
+        try
+        {
+            ok = mContext.readReference(mPath, name, bytes, problem) == LoadContext::Read::Ok;
+        }
+        catch (const IoError& e)
+        {
+            problem = e.what(); // unreadable: still only a material library
+        }
+        if (!ok)
         {
             if (warn)
-                *warn += "material library '" + name + "' not found (materials are not needed for voxelization)\n";
+                *warn += "material library '" + name + "' ignored: " + problem +
+                         " (materials are not needed for voxelization)\n";
             return false;
         }
+        MemoryStreamBuf buffer(reinterpret_cast<char*>(bytes.data()), bytes.size());
+        std::istream in(&buffer);
         tinyobj::LoadMtl(materialMap, materials, &in, warn, err);
         return true;
     }
 
 private:
-    std::filesystem::path mFolder;
+    const std::string& mPath;
+    LoadContext& mContext;
 };
 
 void appendUtf8(std::string& out, uint32_t c)
@@ -226,7 +238,7 @@ ObjScan scanElements(const std::string& text)
 
 } // namespace
 
-Mesh loadObj(const std::string& path, std::string text)
+Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
 {
     Warnings warnings(path);
     normalizeEncoding(text);
@@ -239,9 +251,9 @@ Mesh loadObj(const std::string& path, std::string text)
     std::vector<tinyobj::material_t> materials;
     std::string warn;
     std::string err;
-    MemoryStreamBuf buffer(text);
+    MemoryStreamBuf buffer(text.data(), text.size());
     std::istream in(&buffer);
-    FolderMaterialReader materialReader(std::filesystem::path(path).parent_path());
+    FolderMaterialReader materialReader(path, context);
     const bool ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &in, &materialReader,
                                      /*triangulate=*/false, /*default_vcols_fallback=*/false);
     warnings.addLines(warn);

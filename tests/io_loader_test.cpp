@@ -1,6 +1,7 @@
 // Mesh loaders: OBJ and glTF 2.0 (.gltf, .glb). Small meshes are written by the tests themselves, with exactly
 // known results; real files come from Debian's assimp-testmodels (/usr/share/assimp/models).
 #include "core/error.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 #include "io/mesh_loader.h"
 #include "test_support.h"
@@ -1074,6 +1075,143 @@ TEST(GltfLoader, BrokenGlbContainers)
     expectInputError(write("overlong.glb", overlong), "the BIN chunk (52 bytes) runs past the end");
     // Trailing bytes after the GLB are ignored with a warning.
     EXPECT_EQ(loadMesh(write("trailing.glb", good + "garbage!")).positions, kTriangle);
+}
+
+// ======================================================================= files a mesh names (issue 13.2)
+
+namespace
+{
+
+// Runs `load` on a thread; if it has not returned after 10 s (blocked opening a FIFO), opens and closes a writer on
+// each FIFO so that it does, and fails the test.
+template <typename F> void boundedByFifos(const std::vector<fs::path>& fifos, F load)
+{
+    auto done = std::async(std::launch::async, load);
+    if (done.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
+    {
+        ADD_FAILURE() << "the load blocked on a FIFO";
+        for (const fs::path& fifo : fifos)
+            ::close(::open(fifo.c_str(), O_WRONLY | O_NONBLOCK));
+    }
+    done.get();
+}
+
+} // namespace
+
+TEST(Confinement, ReferencesResolveInsideTheFolder)
+{
+    using vox::io::detail::resolveReference;
+    const fs::path dir = vox::test::scratchDir();
+    fs::create_directories(dir / "asset" / "sub");
+    fs::create_directories(dir / "elsewhere");
+    vox::test::writeFile(dir / "secret.mtl", "newmtl s\n");
+    vox::test::writeFile(dir / "asset" / "sub" / "in.bin", "1234");
+    vox::test::writeFile(dir / "elsewhere" / "lib.mtl", "newmtl e\n");
+    fs::create_symlink("../secret.mtl", dir / "asset" / "link_out.mtl");
+    fs::create_symlink("sub/in.bin", dir / "asset" / "link_in.bin");
+    const std::string asset = (dir / "asset").string();
+
+    const auto ok = resolveReference(asset, "sub/../sub/in.bin", {});
+    EXPECT_EQ(ok.problem, "");
+    EXPECT_EQ(ok.size, 4u);
+    EXPECT_EQ(ok.resolved, fs::canonical(dir / "asset" / "sub" / "in.bin").string());
+    EXPECT_EQ(resolveReference(asset, "link_in.bin", {}).problem, "");
+    for (const std::string& name :
+         std::vector<std::string>{"../secret.mtl", "link_out.mtl", "/etc/hostname", (dir / "secret.mtl").string()})
+    {
+        const auto ref = resolveReference(asset, name, {});
+        EXPECT_TRUE(ref.found) << name;
+        EXPECT_NE(ref.problem.find("outside the folder"), std::string::npos) << name << ": " << ref.problem;
+    }
+    EXPECT_NE(resolveReference(asset, ".", {}).problem.find("folder, not a file"), std::string::npos);
+    EXPECT_NE(resolveReference(asset, "/dev/zero", {dir.string()}).problem, "");
+    const auto missing = resolveReference(asset, "nothere.bin", {});
+    EXPECT_FALSE(missing.found);
+    EXPECT_EQ(missing.problem, "not found");
+    // An allowed folder: anything inside it, however named.
+    EXPECT_EQ(resolveReference(asset, "../elsewhere/lib.mtl", {(dir / "elsewhere").string()}).problem, "");
+    EXPECT_NE(resolveReference(asset, "../secret.mtl", {(dir / "elsewhere").string()}).problem, "");
+    // A folder whose name merely starts like the allowed one is not inside it.
+    fs::create_directories(dir / "elsewhere2");
+    vox::test::writeFile(dir / "elsewhere2" / "x.mtl", "");
+    EXPECT_NE(resolveReference(asset, "../elsewhere2/x.mtl", {(dir / "elsewhere").string()}).problem, "");
+}
+
+TEST(Confinement, GltfBuffersOutsideTheFolderAreRefused)
+{
+    const fs::path dir = vox::test::scratchDir();
+    fs::create_directories(dir / "asset");
+    const TriangleDoc doc;
+    vox::test::writeFile(dir / "outside.bin", doc.bin.bytes());
+    vox::test::writeFile(dir / "asset" / "inside.bin", doc.bin.bytes());
+    fs::create_symlink("../outside.bin", dir / "asset" / "link.bin");
+    auto gltf = [&](const std::string& name, const std::string& uri)
+    {
+        return vox::test::writeFile(dir / "asset" / name, document(doc.body, doc.bin, Store::External, uri)).string();
+    };
+    EXPECT_EQ(loadMesh(gltf("inside.gltf", "inside.bin")).positions, kTriangle);
+    // "../outside.bin" was read and the bake succeeded; percent-encoded dots are decoded before the check.
+    expectInputError(gltf("up.gltf", "../outside.bin"),
+                     "buffer file '../outside.bin' is refused: it resolves to '" +
+                         fs::canonical(dir / "outside.bin").string() + "', outside the folder");
+    expectInputError(gltf("encoded.gltf", "%2e%2e/outside.bin"), "buffer file '../outside.bin' is refused");
+    expectInputError(gltf("link.gltf", "link.bin"), "buffer file 'link.bin' is refused: it resolves to");
+    expectInputError(gltf("abs.gltf", (dir / "outside.bin").string()), "outside the folder");
+    // "." made tinygltf try to allocate 8 EiB (the folder's size through an ifstream).
+    expectInputError(gltf("dot.gltf", "."), "buffer file '.' is refused: it is a folder, not a file");
+    // With the folder allowed, the same file loads.
+    vox::io::LoadOptions allow;
+    allow.allowedDirs = {dir.string()};
+    EXPECT_EQ(loadMesh(gltf("up.gltf", "../outside.bin"), allow).positions, kTriangle);
+    EXPECT_EQ(loadMesh(gltf("link.gltf", "link.bin"), allow).positions, kTriangle);
+    // A FIFO buffer blocked tinygltf forever.
+    const fs::path fifo = dir / "asset" / "pipe.bin";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    boundedByFifos({fifo}, [&] { expectInputError(gltf("pipe.gltf", "pipe.bin"), "not a regular file"); });
+}
+
+TEST(Confinement, ObjMaterialLibrariesOutsideTheFolderAreIgnored)
+{
+    const fs::path dir = vox::test::scratchDir();
+    fs::create_directories(dir / "asset");
+    // FIFOs, so that opening them shows: the old reader opened every name and blocked on these forever.
+    const fs::path outside = dir / "outside.mtl";
+    const fs::path inside = dir / "asset" / "pipe.mtl";
+    ASSERT_EQ(::mkfifo(outside.c_str(), 0600), 0);
+    ASSERT_EQ(::mkfifo(inside.c_str(), 0600), 0);
+    const std::string obj = vox::test::writeFile(dir / "asset" / "m.obj", "mtllib ../outside.mtl\n"
+                                                                          "mtllib " + outside.string() + "\n"
+                                                                          "mtllib pipe.mtl\n"
+                                                                          "mtllib /dev/zero\n"
+                                                                          "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+                                .string();
+    boundedByFifos({outside, inside}, [&] { EXPECT_EQ(loadMesh(obj).triangles, (std::vector<Tri>{{0, 1, 2}})); });
+}
+
+TEST(Confinement, InputBytesAreCheckedBeforeReading)
+{
+    const fs::path dir = vox::test::scratchDir();
+    const TriangleDoc doc;
+    vox::test::writeFile(dir / "data.bin", doc.bin.bytes());
+    const std::string json = document(doc.body, doc.bin, Store::External, "data.bin");
+    const std::string path = vox::test::writeFile(dir / "m.gltf", json).string();
+    vox::io::LoadOptions small;
+    small.maxInputBytes = json.size() - 1;
+    try
+    {
+        loadMesh(path, small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_EQ(std::string(e.what()), path + ": " + std::to_string(json.size()) + " bytes, over the limit of " +
+                                             std::to_string(json.size() - 1) + " bytes; raise it with --max-input-bytes");
+    }
+    // The buffer file counts too: the .gltf fits, the two together do not.
+    small.maxInputBytes = json.size() + doc.bin.size() - 1;
+    EXPECT_THROW(loadMesh(path, small), vox::UnsupportedError);
+    small.maxInputBytes = json.size() + doc.bin.size();
+    EXPECT_EQ(loadMesh(path, small).positions, kTriangle);
 }
 
 // ======================================================================= glTF models from assimp
