@@ -1,3 +1,4 @@
+#include "core/budget.h"
 #include "core/error.h"
 #include "core/grid.h"
 #include "core/mesh.h"
@@ -383,4 +384,91 @@ TEST(Printable, CutsLongTextAndSaysHowMuch)
     // Never inside a character: the 3-byte character at bytes 9..11 does not fit in 10 bytes and is left out whole.
     EXPECT_EQ(printable("123456789\xe2\x82\xac", 10), "123456789... (3 more bytes)");
     EXPECT_EQ(printable("12345", 5), "12345");
+}
+
+// ======================================================================= output budget (issue 13.3)
+
+TEST(OutputBudget, EstimateBoundsTheReferenceFromAbove)
+{
+    struct Case
+    {
+        const char* name;
+        Mesh mesh;
+        int resolution;
+        double maxRatio; // estimate / exact count; measured 1.02 (large slanted) to 6.5 (the sphere at 32)
+    };
+    Mesh slanted;
+    slanted.positions = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    slanted.triangles = {{0, 1, 2}};
+    Mesh onPlane; // a right triangle lying on a grid plane: one layer of voxels
+    onPlane.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0.25f}};
+    onPlane.triangles = {{0, 1, 2}, {0, 1, 3}};
+    Mesh soup;
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int i = 0; i < 200; ++i)
+    {
+        const uint32_t b = uint32_t(soup.positions.size());
+        const Vec3f c{u(rng), u(rng), u(rng)};
+        const float r = 0.02f + 0.3f * u(rng) * u(rng);
+        for (int k = 0; k < 3; ++k)
+            soup.positions.push_back({c[0] + r * (u(rng) - 0.5f), c[1] + r * (u(rng) - 0.5f), c[2] + r * (u(rng) - 0.5f)});
+        soup.triangles.push_back({b, b + 1, b + 2});
+    }
+    const Case cases[] = {
+        {"slanted", slanted, 64, 1.3},
+        {"slanted", slanted, 256, 1.1},
+        {"on plane", onPlane, 128, 1.4},
+        {"sphere", test::sphereMesh({0, 0, 0}, 1, 24), 32, 8},
+        {"sphere", test::sphereMesh({0, 0, 0}, 1, 24), 256, 2},
+        {"sphere", test::sphereMesh({0, 0, 0}, 1, 24), 1024, 1.3},
+        {"torus", test::torusMesh({0, 0, 0}, 1, 0.3f, 48), 200, 2.5},
+        {"box", test::boxMesh({0, 0, 0}, {1, 2, 3}), 96, 1.3},
+        {"soup", soup, 128, 2},
+    };
+    for (const Case& c : cases)
+    {
+        Mesh mesh = c.mesh;
+        sanitize(mesh);
+        GridRequest request;
+        request.resolution = c.resolution;
+        const GridSpec grid = placeGrid(bounds(mesh), request);
+        const uint64_t exact = reference(mesh, grid).count();
+        const uint64_t estimate = estimateSurfaceVoxels(mesh, grid);
+        EXPECT_GE(estimate, exact) << c.name << " at " << c.resolution;
+        EXPECT_LE(double(estimate), c.maxRatio * double(exact)) << c.name << " at " << c.resolution;
+        EXPECT_LE(estimate, grid.voxelCount());
+    }
+}
+
+TEST(OutputBudget, AHugeGridIsRefusedBeforeVoxelizing)
+{
+    // 48 bytes of OBJ at -r 100000: ~5 * 10^9 voxels, 3-5 minutes and 3-5 GB before failing with exit 5.
+    Mesh tri;
+    tri.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+    tri.triangles = {{0, 1, 2}};
+    GridRequest request;
+    request.resolution = 100000;
+    const GridSpec grid = placeGrid(bounds(tri), request);
+    const uint64_t estimate = estimateSurfaceVoxels(tri, grid);
+    EXPECT_GT(estimate, uint64_t(4900000000));
+    EXPECT_LT(estimate, uint64_t(5100000000));
+    try
+    {
+        checkOutputBudget(tri, grid);
+        ADD_FAILURE() << "accepted";
+    }
+    catch (const UnsupportedError& e)
+    {
+        const std::string message = e.what();
+        EXPECT_NE(message.find("about " + std::to_string(estimate) + " voxels"), std::string::npos) << message;
+        EXPECT_NE(message.find("100000x100000x1 grid"), std::string::npos) << message;
+        EXPECT_NE(message.find("--max-voxels"), std::string::npos) << message;
+    }
+    EXPECT_NO_THROW(checkOutputBudget(tri, grid, estimate));
+    request.resolution = 4096;
+    EXPECT_NO_THROW(checkOutputBudget(tri, placeGrid(bounds(tri), request)));
+    // Triangles outside the grid (clipped by --bounds) cost nothing.
+    request.bounds = box(5, 5, 5, 6, 6, 6);
+    EXPECT_EQ(estimateSurfaceVoxels(tri, placeGrid(bounds(tri), request)), 0u);
 }
