@@ -35,9 +35,6 @@ static_assert(std::endian::native == std::endian::little, "GLB headers and buffe
 constexpr uint32_t kGlbMagic = 0x46546C67; // "glTF"
 constexpr uint32_t kChunkJson = 0x4E4F534A;
 constexpr uint32_t kMaxVertices = std::numeric_limits<uint32_t>::max();
-// An accessor without a bufferView starts as zeros and costs no bytes in the file, so its count alone could ask for
-// any amount of memory. 2^26 elements is far beyond any real sparse-only accessor.
-constexpr size_t kMaxZeroFilledElements = size_t(1) << 26;
 // tinygltf converts JSON values (extras, extensions) to tinygltf::Value recursively, some 400-800 bytes of stack per
 // level in a release build and more under sanitizers: 20,000 nested arrays in 40 KB of "extras" overflow an 8 MiB
 // stack. Real glTF nests about 10 levels (extras and JSON-LD a few more); 256 keeps the parser under ~0.5 MiB of
@@ -363,8 +360,8 @@ struct ElementView
 class GltfReader
 {
 public:
-    GltfReader(const std::string& path, const tinygltf::Model& model, Warnings& warnings)
-        : mPath(path), mModel(model), mWarnings(warnings)
+    GltfReader(const std::string& path, const tinygltf::Model& model, const LoadOptions& options, Warnings& warnings)
+        : mPath(path), mModel(model), mOptions(options), mWarnings(warnings)
     {
     }
 
@@ -380,8 +377,24 @@ private:
     // Calls apply(element, valueBytes) for each sparse substitution, after checking every index and range.
     template <typename Apply> void forEachSparse(int index, const tinygltf::Accessor& a, Apply apply) const;
 
+    // The accessor, checked to be VEC3 positions (or displacements) / SCALAR indices.
+    const tinygltf::Accessor& vec3Accessor(int index, const std::string& user) const;
+    const tinygltf::Accessor& indexAccessor(int index, const std::string& user) const;
     std::vector<Vec3d> readVec3(int index, const std::string& user) const;
     std::vector<uint32_t> readIndices(int index, const std::string& user) const;
+
+    struct Placement
+    {
+        int node; // a node with a mesh
+        Mat4 world;
+    };
+    // The nodes of the scene that place a mesh, with their world matrices, in depth-first order.
+    std::vector<Placement> placements() const;
+    const tinygltf::Mesh& meshOf(int nodeIndex) const;
+    std::string primitiveName(int nodeIndex, size_t primitive) const;
+    // The triangles and vertices placing `primitive` once reads, from its accessors' counts alone.
+    void countDeclared(const tinygltf::Primitive& primitive, const std::string& name, uint64_t& triangles,
+                       uint64_t& vertices) const;
 
     Mat4 localMatrix(int nodeIndex) const;
     void placeMesh(int nodeIndex, const Mat4& world, Mesh& out);
@@ -391,6 +404,7 @@ private:
 
     const std::string& mPath;
     const tinygltf::Model& mModel;
+    const LoadOptions& mOptions;
     Warnings& mWarnings;
     uint64_t mSkippedPoints = 0;
     uint64_t mSkippedSegments = 0;
@@ -432,13 +446,10 @@ ElementView GltfReader::elements(int index, const tinygltf::Accessor& a) const
     view.count = a.count;
     if (a.count > kMaxVertices)
         fail(name + " has " + std::to_string(a.count) + " elements; at most 4294967295 are supported");
+    // An accessor without a bufferView starts as zeros and costs no bytes in the file, so only the declared-size
+    // check (GltfReader::run, before anything is read) bounds what its count asks for.
     if (a.bufferView < 0)
-    {
-        if (a.count > kMaxZeroFilledElements)
-            fail(name + " has no bufferView and " + std::to_string(a.count) + " elements; at most " +
-                 std::to_string(kMaxZeroFilledElements) + " are supported for zero-filled accessors");
         return view;
-    }
     if (size_t(a.bufferView) >= mModel.bufferViews.size())
         fail(name + " uses bufferView " + std::to_string(a.bufferView) + ", which does not exist (the file has " +
              std::to_string(mModel.bufferViews.size()) + ")");
@@ -491,7 +502,7 @@ template <typename Apply> void GltfReader::forEachSparse(int index, const tinygl
     }
 }
 
-std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) const
+const tinygltf::Accessor& GltfReader::vec3Accessor(int index, const std::string& user) const
 {
     const tinygltf::Accessor& a = accessor(index, user);
     if (a.type != TINYGLTF_TYPE_VEC3 || !isPositionComponent(a.componentType))
@@ -499,6 +510,22 @@ std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) cons
              componentName(a.componentType) +
              "; it must be VEC3 of FLOAT, or (KHR_mesh_quantization) of BYTE, "
              "UNSIGNED_BYTE, SHORT or UNSIGNED_SHORT");
+    return a;
+}
+
+const tinygltf::Accessor& GltfReader::indexAccessor(int index, const std::string& user) const
+{
+    const tinygltf::Accessor& a = accessor(index, user);
+    if (a.type != TINYGLTF_TYPE_SCALAR || !isIndexComponent(a.componentType))
+        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
+             componentName(a.componentType) +
+             " for indices; they must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+    return a;
+}
+
+std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) const
+{
+    const tinygltf::Accessor& a = vec3Accessor(index, user);
     const ElementView view = elements(index, a);
     const size_t size = size_t(componentSize(a.componentType));
     auto read = [&](const uint8_t* p) -> Vec3d
@@ -516,11 +543,7 @@ std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) cons
 
 std::vector<uint32_t> GltfReader::readIndices(int index, const std::string& user) const
 {
-    const tinygltf::Accessor& a = accessor(index, user);
-    if (a.type != TINYGLTF_TYPE_SCALAR || !isIndexComponent(a.componentType))
-        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
-             componentName(a.componentType) +
-             " for indices; they must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+    const tinygltf::Accessor& a = indexAccessor(index, user);
     const ElementView view = elements(index, a);
     std::vector<uint32_t> out(view.count, 0);
     if (view.data)
@@ -613,19 +636,34 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
         return;
     }
 
-    std::vector<Vec3d> local = readVec3(position->second, name + "'s POSITION");
     // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
     // static pose, which is what a viewer shows before any animation.
+    std::vector<std::pair<size_t, int>> morphs; // (target, displacement accessor)
     for (size_t t = 0; t < primitive.targets.size() && t < weights.size(); ++t)
     {
         const auto displacement = primitive.targets[t].find("POSITION");
-        if (weights[t] == 0.0 || displacement == primitive.targets[t].end())
-            continue;
+        if (weights[t] != 0.0 && displacement != primitive.targets[t].end())
+            morphs.push_back({t, displacement->second});
+    }
+    // An accessor without a bufferView or sparse values is all zeros (valid glTF, and free in the file): every
+    // vertex at the origin, every triangle degenerate. Skipped without allocating its vertices.
+    const tinygltf::Accessor& positions = accessor(position->second, name + "'s POSITION");
+    if (positions.bufferView < 0 && !positions.sparse.isSparse && morphs.empty())
+    {
+        mWarnings.add(name + "'s POSITION accessor " + std::to_string(position->second) +
+                      " has no data (no bufferView, no sparse values): every vertex is at the origin; skipped");
+        return;
+    }
+    std::vector<Vec3d> local = readVec3(position->second, name + "'s POSITION");
+    for (const auto& [t, displacementAccessor] : morphs)
+    {
         const std::string user = name + "'s morph target " + std::to_string(t);
-        const std::vector<Vec3d> d = readVec3(displacement->second, user);
-        if (d.size() != local.size())
-            fail(user + " has " + std::to_string(d.size()) + " POSITION displacements for " +
+        // Compared before reading, so a mismatched target cannot allocate its own count first.
+        const size_t count = accessor(displacementAccessor, user).count;
+        if (count != local.size())
+            fail(user + " has " + std::to_string(count) + " POSITION displacements for " +
                  std::to_string(local.size()) + " vertices");
+        const std::vector<Vec3d> d = readVec3(displacementAccessor, user);
         for (size_t i = 0; i < local.size(); ++i)
             for (int k = 0; k < 3; ++k)
                 local[i][size_t(k)] += weights[t] * d[i][size_t(k)];
@@ -687,21 +725,29 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
     }
 }
 
-void GltfReader::placeMesh(int nodeIndex, const Mat4& world, Mesh& out)
+const tinygltf::Mesh& GltfReader::meshOf(int nodeIndex) const
 {
     const tinygltf::Node& node = mModel.nodes[size_t(nodeIndex)];
-    if (node.mesh < 0)
-        return;
     if (size_t(node.mesh) >= mModel.meshes.size())
         fail("node " + std::to_string(nodeIndex) + " uses mesh " + std::to_string(node.mesh) +
              ", which does not exist (the file has " + std::to_string(mModel.meshes.size()) + ")");
-    const tinygltf::Mesh& mesh = mModel.meshes[size_t(node.mesh)];
+    return mModel.meshes[size_t(node.mesh)];
+}
+
+std::string GltfReader::primitiveName(int nodeIndex, size_t primitive) const
+{
+    return "mesh " + std::to_string(mModel.nodes[size_t(nodeIndex)].mesh) + " primitive " + std::to_string(primitive);
+}
+
+void GltfReader::placeMesh(int nodeIndex, const Mat4& world, Mesh& out)
+{
+    const tinygltf::Node& node = mModel.nodes[size_t(nodeIndex)];
+    const tinygltf::Mesh& mesh = meshOf(nodeIndex);
     if (mesh.primitives.empty())
         mWarnings.add("mesh " + std::to_string(node.mesh) + " has no (valid) primitives");
     const std::vector<double>& weights = node.weights.empty() ? mesh.weights : node.weights;
     for (size_t p = 0; p < mesh.primitives.size(); ++p)
-        placePrimitive(mesh.primitives[p], "mesh " + std::to_string(node.mesh) + " primitive " + std::to_string(p),
-                       weights, world, out);
+        placePrimitive(mesh.primitives[p], primitiveName(nodeIndex, p), weights, world, out);
 }
 
 // Without a default scene, everything that is no node's child: a viewer's best guess, and what the issue asks for.
@@ -723,7 +769,7 @@ std::vector<int> GltfReader::rootNodes() const
     return roots;
 }
 
-Mesh GltfReader::run()
+std::vector<GltfReader::Placement> GltfReader::placements() const
 {
     std::vector<int> roots;
     if (mModel.defaultScene >= 0)
@@ -746,7 +792,7 @@ Mesh GltfReader::run()
     std::vector<std::pair<int, int>> stack; // (node, parent)
     for (auto it = roots.rbegin(); it != roots.rend(); ++it)
         stack.push_back({*it, -1});
-    Mesh out;
+    std::vector<Placement> out;
     while (!stack.empty())
     {
         const auto [node, from] = stack.back();
@@ -777,11 +823,59 @@ Mesh GltfReader::run()
         parent[size_t(node)] = from;
         const Mat4 local = localMatrix(node);
         world[size_t(node)] = from < 0 ? local : multiply(world[size_t(from)], local);
-        placeMesh(node, world[size_t(node)], out);
+        if (mModel.nodes[size_t(node)].mesh >= 0)
+            out.push_back({node, world[size_t(node)]});
         const std::vector<int>& children = mModel.nodes[size_t(node)].children;
         for (auto it = children.rbegin(); it != children.rend(); ++it)
             stack.push_back({*it, node});
     }
+    return out;
+}
+
+void GltfReader::countDeclared(const tinygltf::Primitive& primitive, const std::string& name, uint64_t& triangles,
+                               uint64_t& vertices) const
+{
+    triangles = vertices = 0;
+    const int mode = primitive.mode;
+    const auto position = primitive.attributes.find("POSITION");
+    // Points, lines and primitives without POSITION are only counted when placed; an invalid mode fails there.
+    if (mode < TINYGLTF_MODE_TRIANGLES || mode > TINYGLTF_MODE_TRIANGLE_FAN || position == primitive.attributes.end())
+        return;
+    // elements() checks each accessor against its bufferView and buffer (no allocation): a count the file's bytes
+    // cannot back is malformed input (exit 3), not a budget matter.
+    vertices = elements(position->second, vec3Accessor(position->second, name + "'s POSITION")).count;
+    const uint64_t n = primitive.indices >= 0
+                           ? uint64_t(elements(primitive.indices, indexAccessor(primitive.indices, name)).count)
+                           : vertices;
+    triangles = mode == TINYGLTF_MODE_TRIANGLES ? n / 3 : (n >= 3 ? n - 2 : 0);
+}
+
+Mesh GltfReader::run()
+{
+    const std::vector<Placement> placed = placements();
+    // What the file declares, counting a mesh again for every node that places it (8 nodes sharing one accessor of
+    // 2^26 zero-filled vertices, 231 bytes of JSON, asked for 5.5 GB), checked before anything is read or allocated.
+    uint64_t triangles = 0;
+    uint64_t vertices = 0;
+    auto add = [](uint64_t& total, uint64_t n) { total = n > UINT64_MAX - total ? UINT64_MAX : total + n; };
+    for (const Placement& p : placed)
+    {
+        const tinygltf::Mesh& mesh = meshOf(p.node);
+        for (size_t i = 0; i < mesh.primitives.size(); ++i)
+        {
+            uint64_t t = 0, v = 0;
+            countDeclared(mesh.primitives[i], primitiveName(p.node, i), t, v);
+            add(triangles, t);
+            add(vertices, v);
+        }
+    }
+    checkDeclaredSize(mPath, mOptions, triangles, vertices, " (a mesh counts once for every node that places it)");
+
+    Mesh out;
+    out.triangles.reserve(size_t(triangles));
+    out.positions.reserve(size_t(vertices));
+    for (const Placement& p : placed)
+        placeMesh(p.node, p.world, out);
     noteSkipped(out, mWarnings, mSkippedPoints, mSkippedSegments);
     return out;
 }
@@ -929,7 +1023,7 @@ Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& con
         (model.asset.version.size() > 1 && model.asset.version[1] != '.'))
         throwInput(path, "glTF version " + printable(model.asset.version, 100) + " is not supported (only 2.x)");
 
-    return GltfReader(path, model, warnings).run();
+    return GltfReader(path, model, context.options, warnings).run();
 }
 
 } // namespace vox::io::detail

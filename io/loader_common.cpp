@@ -16,11 +16,22 @@ namespace vox::io
 namespace detail
 {
 
-void throwOverLimit(const std::string& path, const std::string& what, uint64_t value, uint64_t limit,
-                    const char* option)
+void throwOverLimit(const std::string& path, const std::string& what, uint64_t limit, const std::string& option)
 {
-    throw UnsupportedError(printable(path) + ": " + what + " " + std::to_string(value) + ", over the limit of " +
-                           std::to_string(limit) + "; raise it with " + option);
+    throw UnsupportedError(printable(path) + ": " + what + ", over the limit of " + std::to_string(limit) +
+                           "; raise it with " + option);
+}
+
+void checkDeclaredSize(const std::string& path, const LoadOptions& options, uint64_t triangles, uint64_t vertices,
+                       const std::string& how)
+{
+    if (triangles > options.maxTriangles)
+        throwOverLimit(path, "declares " + std::to_string(triangles) + " triangles" + how, options.maxTriangles,
+                       "--max-triangles");
+    const uint64_t maxVertices = options.maxTriangles > UINT64_MAX / 3 ? UINT64_MAX : options.maxTriangles * 3;
+    if (vertices > maxVertices)
+        throwOverLimit(path, "declares " + std::to_string(vertices) + " vertices" + how, maxVertices,
+                       "--max-triangles (3 vertices are allowed per triangle)");
 }
 
 LoadContext::Read LoadContext::readReference(const std::string& referrer, const std::string& name,

@@ -34,9 +34,14 @@ struct LoadContext
                        std::string& problem);
 };
 
-// Throws UnsupportedError("<path>: <what> <value>, over the limit of <limit>; raise it with <option>").
-[[noreturn]] void throwOverLimit(const std::string& path, const std::string& what, uint64_t value, uint64_t limit,
-                                 const char* option);
+// Throws UnsupportedError("<path>: <what>, over the limit of <limit>; raise it with <option>").
+[[noreturn]] void throwOverLimit(const std::string& path, const std::string& what, uint64_t limit,
+                                 const std::string& option);
+
+// Checks what a file declares, before the loader allocates for it, against options.maxTriangles (and 3x that for
+// vertices); throws UnsupportedError naming the figure and --max-triangles. `how` says how they were counted.
+void checkDeclaredSize(const std::string& path, const LoadOptions& options, uint64_t triangles, uint64_t vertices,
+                       const std::string& how);
 
 // Throws InputError("<path>: <message>"), the message flattened to one line and passed through vox::printable()
 // (escaped and cut), as is the path: messages carry names, URIs and parser echoes from the file.

@@ -20,6 +20,11 @@ struct LoadOptions
     // Bytes read for one input: the mesh file and every file it names, together (--max-input-bytes). 4 GiB is
     // the most a .glb can hold and the most tinygltf reads.
     uint64_t maxInputBytes = uint64_t(4) << 30;
+    // Triangles one input may declare, counted before anything is allocated: OBJ faces as the triangles they
+    // split into, glTF primitives once per node that places their mesh (--max-triangles). The vertices read may
+    // be at most 3x this (a mesh without indices needs that many). 2^25 (33.5 million) takes ~16 GiB through the
+    // whole run (a triangle's setup record alone is 256 bytes); a scan of tens of millions of triangles fits.
+    uint64_t maxTriangles = uint64_t(1) << 25;
 };
 
 // Loads one file into world space (glTF node transforms applied). The format comes from the extension

@@ -149,6 +149,8 @@ struct ObjScan
     std::vector<std::pair<uint64_t, uint32_t>> nonFinite;
     // First 'v' line with fewer than three coordinates (tinyobjloader would fill the rest with 0), or 0.
     uint64_t shortVertexLine = 0;
+    uint64_t vertices = 0;
+    uint64_t triangles = 0; // what the faces split into, corners - 2 each
 };
 
 // A coordinate token that strtod would read as NaN or infinity.
@@ -221,6 +223,7 @@ ObjScan scanElements(const std::string& text)
         if (keyword == 'f' && tokens >= 3)
         {
             scan.faceSizes.push_back(uint32_t(std::min<uint64_t>(tokens, std::numeric_limits<uint32_t>::max())));
+            scan.triangles += tokens - 2;
             scan.faceLines.push_back(lineNumber);
         }
         else if (keyword == 'p')
@@ -228,6 +231,7 @@ ObjScan scanElements(const std::string& text)
         else if (keyword == 'l' && tokens >= 2)
             scan.segments += tokens - 1;
     }
+    scan.vertices = vertices;
     return scan;
 }
 
@@ -243,6 +247,9 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
     Warnings warnings(path);
     normalizeEncoding(text);
     const ObjScan scan = scanElements(text);
+    // Before tinyobjloader allocates ~100 bytes per face: text of ~8 bytes a triangle could otherwise ask for
+    // gigabytes.
+    checkDeclaredSize(path, context.options, scan.triangles, scan.vertices, "");
     if (scan.shortVertexLine)
         throwInput(path, "line " + std::to_string(scan.shortVertexLine) + ": vertex has fewer than 3 coordinates");
 

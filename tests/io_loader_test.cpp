@@ -392,6 +392,45 @@ TEST(ObjLoader, IndexOutOfRangeIsAnInputError)
     expectInputError(write("zero.obj", "f 0 1 2\n"), "zero value");
 }
 
+TEST(ObjLoader, DeclaredSizeIsCheckedBeforeParsing)
+{
+    const fs::path dir = vox::test::scratchDir();
+    vox::io::LoadOptions small;
+    small.maxTriangles = 4;
+    const std::string ok = vox::test::writeFile(dir / "ok.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+                                                                "f 1 2 3 4\nf 1 2 3\nf 1 3 4\n")
+                               .string();
+    EXPECT_EQ(loadMesh(ok, small).triangles.size(), 4u);
+    // A hexagon is 4 triangles, so one more triangle is over.
+    const std::string over = vox::test::writeFile(dir / "over.obj", "v 0 0 0\nv 1 0 0\nv 2 1 0\nv 1 2 0\nv 0 2 0\n"
+                                                                    "v -1 1 0\nf 1 2 3 4 5 6\nf 1 2 3\n")
+                                 .string();
+    try
+    {
+        loadMesh(over, small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_EQ(std::string(e.what()),
+                  over + ": declares 5 triangles, over the limit of 4; raise it with --max-triangles");
+    }
+    std::string cloud;
+    for (int i = 0; i < 13; ++i)
+        cloud += "v " + std::to_string(i) + " 0 0\n";
+    vox::test::writeFile(dir / "cloud.obj", cloud + "f 1 2 3\n");
+    try
+    {
+        loadMesh((dir / "cloud.obj").string(), small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_NE(std::string(e.what()).find("declares 13 vertices, over the limit of 12"), std::string::npos)
+            << e.what();
+    }
+}
+
 TEST(ObjLoader, PointsAndLinesAreSkippedAndCounted)
 {
     const fs::path path = vox::test::writeFile(vox::test::scratchDir() / "mixed.obj", R"(mtllib mixed.mtl
@@ -1047,6 +1086,63 @@ TEST(GltfLoader, DeeplyNestedJsonIsRefusedBeforeParsing)
     const std::string quoted = R"("extras":{"s":"\"[[[[)" + std::string(5000, '[') + R"("},"nodes")";
     EXPECT_EQ(loadMesh(vox::test::writeFile(dir / "quoted.gltf", doc.with(R"("nodes")", quoted)).string()).positions,
               kTriangle);
+}
+
+TEST(GltfLoader, DeclaredSizeIsCheckedBeforeAllocating)
+{
+    const fs::path dir = vox::test::scratchDir();
+    // 231 bytes: one accessor of 2^26 + 1 zeros (no bufferView: valid glTF, free in the file), placed by 8 nodes.
+    // 2^26 elements took 2.7 GB and 17 s; with 8 nodes 5.5 GB, then exit 5 after 57 s.
+    auto zeros = [](int nodes, const std::string& sparse)
+    {
+        std::string list, refs;
+        for (int i = 0; i < nodes; ++i)
+        {
+            list += std::string(i ? "," : "") + R"({"mesh":0})";
+            refs += std::string(i ? "," : "") + std::to_string(i);
+        }
+        return R"({"asset":{"version":"2.0"},)" + sparse +
+               R"("accessors":[{"componentType":5126,"count":67108865,"type":"VEC3"}],)"
+               R"("meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],"nodes":[)" +
+               list + R"(],"scene":0,"scenes":[{"nodes":[)" + refs + "]}]}";
+    };
+    const std::string eight = vox::test::writeFile(dir / "eight.gltf", zeros(8, "")).string();
+    try
+    {
+        loadMesh(eight);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_EQ(std::string(e.what()), eight + ": declares 178956968 triangles (a mesh counts once for every node "
+                                                 "that places it), over the limit of 33554432; raise it with "
+                                                 "--max-triangles");
+    }
+    // One node: within the budget, and all at the origin, so skipped with a warning without reading a vertex.
+    EXPECT_TRUE(loadMesh(vox::test::writeFile(dir / "one.gltf", zeros(1, "")).string()).positions.empty());
+    // Vertices count too (3 per allowed triangle): a few indices into a huge POSITION accessor.
+    vox::io::LoadOptions small;
+    small.maxTriangles = 1000;
+    const TriangleDoc doc;
+    vox::test::writeFile(dir / "vertices.gltf", doc.with(R"({"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"})",
+                                                         R"({"componentType":5126,"count":3001,"type":"VEC3"})"));
+    try
+    {
+        loadMesh((dir / "vertices.gltf").string(), small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_NE(std::string(e.what()).find("declares 3001 vertices (a mesh counts once for every node that places "
+                                             "it), over the limit of 3000; raise it with --max-triangles"),
+                  std::string::npos)
+            << e.what();
+    }
+    // Malformed counts stay input errors: bytes the file does not have are not a budget matter.
+    expectInputError(vox::test::writeFile(dir / "past.gltf", doc.with(R"("count":3,"type":"VEC3")",
+                                                                      R"("count":1000000000,"type":"VEC3")"))
+                         .string(),
+                     "reads past the end");
 }
 
 TEST(GltfLoader, BrokenGlbContainers)
