@@ -397,6 +397,10 @@ private:
                        uint64_t& vertices) const;
 
     Mat4 localMatrix(int nodeIndex) const;
+    // POSITION in the primitive's own space, morphed by the default weights; false (with a warning) when it has no
+    // data at all.
+    bool readPositions(const tinygltf::Primitive& primitive, const std::string& name,
+                       const std::vector<double>& weights, int positionAccessor, std::vector<Vec3d>& local) const;
     void placeMesh(int nodeIndex, const Mat4& world, Mesh& out);
     void placePrimitive(const tinygltf::Primitive& primitive, const std::string& name,
                         const std::vector<double>& weights, const Mat4& world, Mesh& out);
@@ -603,6 +607,44 @@ Mat4 GltfReader::localMatrix(int nodeIndex) const
     return m;
 }
 
+bool GltfReader::readPositions(const tinygltf::Primitive& primitive, const std::string& name,
+                               const std::vector<double>& weights, int positionAccessor, std::vector<Vec3d>& local) const
+{
+    // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
+    // static pose, which is what a viewer shows before any animation.
+    std::vector<std::pair<size_t, int>> morphs; // (target, displacement accessor)
+    for (size_t t = 0; t < primitive.targets.size() && t < weights.size(); ++t)
+    {
+        const auto displacement = primitive.targets[t].find("POSITION");
+        if (weights[t] != 0.0 && displacement != primitive.targets[t].end())
+            morphs.push_back({t, displacement->second});
+    }
+    // An accessor without a bufferView or sparse values is all zeros (valid glTF, and free in the file): every
+    // vertex at the origin, every triangle degenerate. Skipped without allocating its vertices.
+    const tinygltf::Accessor& positions = accessor(positionAccessor, name + "'s POSITION");
+    if (positions.bufferView < 0 && !positions.sparse.isSparse && morphs.empty())
+    {
+        mWarnings.add(name + "'s POSITION accessor " + std::to_string(positionAccessor) +
+                      " has no data (no bufferView, no sparse values): every vertex is at the origin; skipped");
+        return false;
+    }
+    local = readVec3(positionAccessor, name + "'s POSITION");
+    for (const auto& [t, displacementAccessor] : morphs)
+    {
+        const std::string user = name + "'s morph target " + std::to_string(t);
+        // Compared before reading, so a mismatched target cannot allocate its own count first.
+        const size_t count = accessor(displacementAccessor, user).count;
+        if (count != local.size())
+            fail(user + " has " + std::to_string(count) + " POSITION displacements for " +
+                 std::to_string(local.size()) + " vertices");
+        const std::vector<Vec3d> d = readVec3(displacementAccessor, user);
+        for (size_t i = 0; i < local.size(); ++i)
+            for (int k = 0; k < 3; ++k)
+                local[i][size_t(k)] += weights[t] * d[i][size_t(k)];
+    }
+    return true;
+}
+
 void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std::string& name,
                                 const std::vector<double>& weights, const Mat4& world, Mesh& out)
 {
@@ -636,38 +678,9 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
         return;
     }
 
-    // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
-    // static pose, which is what a viewer shows before any animation.
-    std::vector<std::pair<size_t, int>> morphs; // (target, displacement accessor)
-    for (size_t t = 0; t < primitive.targets.size() && t < weights.size(); ++t)
-    {
-        const auto displacement = primitive.targets[t].find("POSITION");
-        if (weights[t] != 0.0 && displacement != primitive.targets[t].end())
-            morphs.push_back({t, displacement->second});
-    }
-    // An accessor without a bufferView or sparse values is all zeros (valid glTF, and free in the file): every
-    // vertex at the origin, every triangle degenerate. Skipped without allocating its vertices.
-    const tinygltf::Accessor& positions = accessor(position->second, name + "'s POSITION");
-    if (positions.bufferView < 0 && !positions.sparse.isSparse && morphs.empty())
-    {
-        mWarnings.add(name + "'s POSITION accessor " + std::to_string(position->second) +
-                      " has no data (no bufferView, no sparse values): every vertex is at the origin; skipped");
+    std::vector<Vec3d> local;
+    if (!readPositions(primitive, name, weights, position->second, local))
         return;
-    }
-    std::vector<Vec3d> local = readVec3(position->second, name + "'s POSITION");
-    for (const auto& [t, displacementAccessor] : morphs)
-    {
-        const std::string user = name + "'s morph target " + std::to_string(t);
-        // Compared before reading, so a mismatched target cannot allocate its own count first.
-        const size_t count = accessor(displacementAccessor, user).count;
-        if (count != local.size())
-            fail(user + " has " + std::to_string(count) + " POSITION displacements for " +
-                 std::to_string(local.size()) + " vertices");
-        const std::vector<Vec3d> d = readVec3(displacementAccessor, user);
-        for (size_t i = 0; i < local.size(); ++i)
-            for (int k = 0; k < 3; ++k)
-                local[i][size_t(k)] += weights[t] * d[i][size_t(k)];
-    }
 
     std::vector<uint32_t> indices;
     if (primitive.indices >= 0)

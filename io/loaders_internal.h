@@ -96,11 +96,30 @@ private:
 // segments, a glTF LINE_LOOP of n vertices is n), the same unit for OBJ and glTF.
 void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments);
 
+enum class Triangulation
+{
+    Simple,     // ear clipping succeeded
+    Tangled,    // self-intersecting or folded: no ear was left, and the rest was fanned (every corner kept, but the
+                // triangles may overlap)
+    TooComplex, // the work limit was reached (only for polygons built to defeat the algorithm); nothing appended
+};
+
+// The work (corner visits, grid cells scanned, corner tests) triangulatePolygon may spend: this much per corner, on
+// top of a fixed allowance. Convex, concave and finely sampled outlines take 10-30 a corner; a spiral strip or a star
+// of long spikes with tens of thousands of corners needs far more and stops at the limit, well under a second even at
+// 262,144 corners.
+constexpr uint64_t kTriangulationWorkPerCorner = 256;
+constexpr uint64_t kTriangulationWorkBase = uint64_t(1) << 24;
+
 // Triangulates one planar-ish polygon given by `count` 3D points (ear clipping in the plane of its Newell normal,
 // so concave faces come out right and convex ones as the fan (0, i, i + 1)). Appends triangles of local corner
-// numbers 0..count-1 to `out`, wound like the polygon. Returns false if the polygon is self-intersecting or
-// folded so that no ear was left; the rest is then fanned, which keeps every corner but may overlap.
-bool triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out);
+// numbers 0..count-1 to `out`, wound like the polygon; straight corners (collinear with their neighbours, repeated
+// points) bound no area and get no triangle. Near-linear in `count` for convex and ordinary concave polygons
+// (io/triangulate.cpp). It spends from `*workLeft` when given (a loader shares one allowance among all the faces of
+// a file, so that many small pathological faces cannot add up either), else from its own allowance of
+// kTriangulationWorkBase + kTriangulationWorkPerCorner * count.
+Triangulation triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out,
+                                 uint64_t* workLeft = nullptr);
 
 // `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Material libraries are read through
 // `context`; one that is missing or refused is ignored with a warning.

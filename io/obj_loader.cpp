@@ -273,6 +273,7 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
         throwInput(path, "more than 4294967295 vertices");
     Mesh mesh;
     mesh.positions.resize(vertexCount);
+    mesh.triangles.reserve(size_t(scan.triangles));
     for (size_t i = 0; i < vertexCount; ++i)
         mesh.positions[i] = {float(attrib.vertices[3 * i]), float(attrib.vertices[3 * i + 1]),
                              float(attrib.vertices[3 * i + 2])};
@@ -284,6 +285,10 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
 
     size_t face = 0;
     uint64_t tangled = 0;
+    // One triangulation allowance for the whole file, proportional to its polygons' corners.
+    uint64_t work = kTriangulationWorkBase;
+    for (const uint32_t size : scan.faceSizes)
+        work += size > 3 ? kTriangulationWorkPerCorner * size : 0;
     std::vector<Vec3f> corners;
     std::vector<std::array<uint32_t, 3>> local;
     for (const tinyobj::shape_t& shape : shapes)
@@ -321,8 +326,13 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
                 for (uint32_t k = 0; k < size; ++k)
                     corners[k] = mesh.positions[size_t(corner[k].vertex_index)];
                 local.clear();
-                if (!triangulatePolygon(corners.data(), size, local))
-                    ++tangled;
+                const Triangulation result = triangulatePolygon(corners.data(), size, local, &work);
+                if (result == Triangulation::TooComplex)
+                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) + ": a face of " +
+                                         std::to_string(size) + " corners is too convoluted to triangulate within " +
+                                         "the work limit (" + std::to_string(kTriangulationWorkPerCorner) +
+                                         " steps a corner of the file's polygons); split it into simpler faces");
+                tangled += result == Triangulation::Tangled;
                 for (const auto& t : local)
                     mesh.triangles.push_back({uint32_t(corner[t[0]].vertex_index), uint32_t(corner[t[1]].vertex_index),
                                               uint32_t(corner[t[2]].vertex_index)});

@@ -11,11 +11,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <future>
 #include <initializer_list>
 #include <limits>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -29,6 +31,7 @@ using vox::Mesh;
 using vox::Vec3f;
 using vox::io::loadMesh;
 using Tri = std::array<uint32_t, 3>;
+using vox::io::detail::Triangulation;
 
 namespace
 {
@@ -502,22 +505,22 @@ TEST(Triangulate, ConvexDegenerateAndFolded)
 {
     std::vector<Tri> out;
     const Vec3f square[] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(square, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(square, 4, out), Triangulation::Simple);
     EXPECT_EQ(out, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
     // Clockwise seen from +z (normal -z): still fanned from corner 0 with the polygon's winding.
     out.clear();
     const Vec3f clockwise[] = {{0, 0, 0}, {0, 1, 0}, {1, 1, 0}, {1, 0, 0}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(clockwise, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(clockwise, 4, out), Triangulation::Simple);
     EXPECT_EQ(out, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
     // In a plane other than z, and non-planar: a tilted square in y-z.
     out.clear();
     const Vec3f tilted[] = {{0, 0, 0}, {0.1f, 1, 0}, {0, 1, 1}, {-0.1f, 0, 1}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(tilted, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(tilted, 4, out), Triangulation::Simple);
     EXPECT_EQ(out.size(), 2u);
     // Collinear corners: no area, fanned.
     out.clear();
     const Vec3f line[] = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {3, 0, 0}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(line, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(line, 4, out), Triangulation::Simple);
     EXPECT_EQ(out, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
     // A pentagram (self-intersecting): every corner is kept, n - 2 triangles.
     out.clear();
@@ -535,6 +538,136 @@ TEST(Triangulate, ConvexDegenerateAndFolded)
     const Vec3f broken[] = {{0, 0, 0}, {nan, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0.5f, nan}};
     vox::io::detail::triangulatePolygon(broken, 5, out);
     EXPECT_EQ(out.size(), 3u);
+}
+
+namespace
+{
+
+// Twice the signed area of a polygon's projection on z (positive counter-clockwise).
+double polygonArea(const std::vector<Vec3f>& p)
+{
+    double area = 0;
+    for (size_t i = 0; i < p.size(); ++i)
+    {
+        const Vec3f& a = p[i];
+        const Vec3f& b = p[(i + 1) % p.size()];
+        area += double(a[0]) * b[1] - double(b[0]) * a[1];
+    }
+    return 0.5 * area;
+}
+
+// Triangulates `p` with a work allowance of `workPerCorner` a corner; checks winding and total area.
+Triangulation triangulateChecked(const std::vector<Vec3f>& p, uint64_t workPerCorner, size_t& triangles)
+{
+    std::vector<Tri> out;
+    uint64_t work = workPerCorner * p.size();
+    const Triangulation result = vox::io::detail::triangulatePolygon(p.data(), uint32_t(p.size()), out, &work);
+    triangles = out.size();
+    if (result == Triangulation::Simple)
+    {
+        Mesh mesh;
+        mesh.positions = p;
+        mesh.triangles = out;
+        expectTriangulates(mesh, polygonArea(p), 2);
+    }
+    return result;
+}
+
+} // namespace
+
+TEST(Triangulate, RandomSimplePolygons)
+{
+    // Star-shaped about the origin (simple by construction), concave, with repeated and collinear corners mixed in.
+    std::mt19937 rng(3);
+    for (int trial = 0; trial < 300; ++trial)
+    {
+        const int n = 4 + int(rng() % 200);
+        std::vector<Vec3f> p;
+        for (int i = 0; i < n; ++i)
+        {
+            const double a = 2 * std::acos(-1.0) * i / n;
+            const double r = 0.2 + (rng() % 1000) / 1000.0;
+            p.push_back({float(r * std::cos(a)), float(r * std::sin(a)), 0});
+            if (rng() % 17 == 0)
+                p.push_back(p.back()); // a repeated corner
+        }
+        if (trial % 2)
+            std::reverse(p.begin(), p.end()); // clockwise
+        size_t triangles = 0;
+        EXPECT_EQ(triangulateChecked(p, 256, triangles), Triangulation::Simple) << trial;
+        EXPECT_LE(triangles, p.size() - 2);
+    }
+}
+
+TEST(Triangulate, LargeFacesInNearLinearWork)
+{
+    // 262,144 corners on a circle (float rounding makes many of them straight or slightly reflex) took 146 s; 65,536
+    // corners cycling through one triangle's three points (131 KB of OBJ) 9 s. Both now fit in 32 steps a corner.
+    const double pi = std::acos(-1.0);
+    std::vector<Vec3f> circle(262144);
+    for (size_t i = 0; i < circle.size(); ++i)
+        circle[i] = {float(std::cos(2 * pi * double(i) / double(circle.size()))),
+                     float(std::sin(2 * pi * double(i) / double(circle.size()))), 0};
+    size_t triangles = 0;
+    EXPECT_EQ(triangulateChecked(circle, 32, triangles), Triangulation::Simple);
+    std::vector<Vec3f> cycling(65536);
+    for (size_t i = 0; i < cycling.size(); ++i)
+        cycling[i] = {float(i % 3 == 1), float(i % 3 == 2), 0};
+    std::vector<Tri> out;
+    uint64_t work = 32 * cycling.size();
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(cycling.data(), uint32_t(cycling.size()), out, &work),
+              Triangulation::Simple);
+    EXPECT_EQ(out.size(), 21845u); // the triangle, once per turn round it
+    // Finely sampled concave outlines: a gear (256 teeth of 256 corners) and a U whose edges are split into
+    // 8,192 collinear pieces each (those corners bound no area and get no triangle).
+    std::vector<Vec3f> gear(65536);
+    for (size_t i = 0; i < gear.size(); ++i)
+    {
+        const double a = 2 * pi * double(i) / double(gear.size());
+        const double r = (i / 128) % 2 ? 1.1 : 1.0;
+        gear[i] = {float(r * std::cos(a)), float(r * std::sin(a)), 0};
+    }
+    EXPECT_EQ(triangulateChecked(gear, 32, triangles), Triangulation::Simple);
+    const double u[8][2] = {{0, 2}, {0, 0}, {3, 0}, {3, 2}, {2, 2}, {2, 1}, {1, 1}, {1, 2}};
+    std::vector<Vec3f> fineU;
+    for (int e = 0; e < 8; ++e)
+        for (int j = 0; j < 8192; ++j)
+        {
+            const double t = j / 8192.0;
+            fineU.push_back({float(u[e][0] + (u[(e + 1) % 8][0] - u[e][0]) * t),
+                             float(u[e][1] + (u[(e + 1) % 8][1] - u[e][1]) * t), 0});
+        }
+    EXPECT_EQ(triangulateChecked(fineU, 32, triangles), Triangulation::Simple);
+    EXPECT_EQ(triangles, 6u);
+}
+
+TEST(Triangulate, PathologicalFacesStopAtTheWorkLimit)
+{
+    // 65,536 long thin spikes: every ear's box holds thousands of reflex corners. Refused within the allowance
+    // (well under a second) rather than run for minutes.
+    const double pi = std::acos(-1.0);
+    std::vector<Vec3f> star(65536);
+    for (size_t i = 0; i < star.size(); ++i)
+    {
+        const double a = 2 * pi * double(i) / double(star.size());
+        const double r = i % 2 ? 1.0 : 0.5;
+        star[i] = {float(r * std::cos(a)), float(r * std::sin(a)), 0};
+    }
+    std::vector<Tri> out;
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(star.data(), uint32_t(star.size()), out), Triangulation::TooComplex);
+    EXPECT_TRUE(out.empty());
+    // Through the OBJ loader: an error naming the line.
+    std::ostringstream obj;
+    obj.precision(9);
+    obj << "v 0 0 -1\nv 1 0 -1\nv 0 1 -1\nf 1 2 3\n";
+    for (const Vec3f& p : star)
+        obj << "v " << p[0] << ' ' << p[1] << " 0\n";
+    obj << 'f';
+    for (size_t i = 0; i < star.size(); ++i)
+        obj << ' ' << i + 4;
+    obj << '\n';
+    expectInputError(vox::test::writeFile(vox::test::scratchDir() / "star.obj", obj.str()).string(),
+                     "line 65541: a face of 65536 corners is too convoluted to triangulate");
 }
 
 // ----------------------------------------------------------------------- OBJ models from assimp
