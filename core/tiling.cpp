@@ -1,5 +1,7 @@
 #include "core/tiling.h"
 
+#include "core/grid.h"
+
 #include <algorithm>
 #include <cmath>
 #include <unordered_map>
@@ -9,9 +11,18 @@ namespace vox
 
 namespace
 {
-int paddedDim(const GridSpec& grid, int a)
+// In int64: dims is at most kMaxGridDim once checkGrid has passed, but the arithmetic must not overflow before that.
+int64_t paddedDim(const GridSpec& grid, int a)
 {
-    return (grid.dims[a] + kBrickDim - 1) / kBrickDim * kBrickDim;
+    return (int64_t(grid.dims[a]) + kBrickDim - 1) / kBrickDim * kBrickDim;
+}
+
+// floor(value) as an int clamped to [lo, hi]; NaN (a record whose plane could not be computed) gives `fallback`.
+int clampedFloor(double value, int lo, int hi, int fallback)
+{
+    if (std::isnan(value))
+        return fallback;
+    return int(std::clamp(std::floor(value), double(lo), double(hi)));
 }
 } // namespace
 
@@ -21,19 +32,23 @@ Tile TileLattice::tile(int i, int j, int k) const
     const int idx[3] = {i, j, k};
     for (int a = 0; a < 3; ++a)
     {
-        t.origin[a] = idx[a] * step[a];
-        t.dims[a] = std::min(step[a], paddedDim(grid, a) - t.origin[a]);
+        const int64_t origin = int64_t(idx[a]) * step[a];
+        t.origin[a] = int32_t(origin);
+        t.dims[a] = int32_t(std::min<int64_t>(step[a], paddedDim(grid, a) - origin));
     }
     return t;
 }
 
 TileLattice planTiles(const GridSpec& grid, const Vec3i& maxDims)
 {
+    // A grid that placeGrid would refuse (non-finite, over kMaxGridDim) must not reach the int arithmetic below:
+    // --bounds -1e308 .. 1e308 once overflowed it here (UBSan) and then asked for an impossible vector.
+    checkGrid(grid);
     TileLattice l;
     l.grid = grid;
     for (int a = 0; a < 3; ++a)
     {
-        const int padded = paddedDim(grid, a);
+        const int padded = int(paddedDim(grid, a));
         l.step[a] = std::max(kBrickDim, std::min(maxDims[a] / kBrickDim * kBrickDim, padded));
         l.count[a] = (padded + l.step[a] - 1) / l.step[a];
     }
@@ -52,9 +67,12 @@ std::vector<BinnedTile> binTriangles(const std::vector<TriSetup>& tris, const Ti
         const int w = t.lo[3];
         int au, av;
         projectionAxes(w, au, av);
-        const int u0 = t.lo[au] / step[au], u1 = t.hi[au] / step[au];
-        const int v0 = t.lo[av] / step[av], v1 = t.hi[av] / step[av];
-        const int w0 = t.lo[w] / step[w], w1 = t.hi[w] / step[w];
+        // A record's box is clamped to the grid by setupTriangles; clamped again to the lattice here, so that a
+        // record from elsewhere can only cost tiles that exist.
+        auto tileOf = [&](int32_t voxel, int a) { return std::clamp(voxel / step[a], 0, count[a] - 1); };
+        const int u0 = tileOf(t.lo[au], au), u1 = tileOf(t.hi[au], au);
+        const int v0 = tileOf(t.lo[av], av), v1 = tileOf(t.hi[av], av);
+        const int w0 = tileOf(t.lo[w], w), w1 = tileOf(t.hi[w], w);
         for (int tu = u0; tu <= u1; ++tu)
             for (int tv = v0; tv <= v1; ++tv)
             {
@@ -63,12 +81,20 @@ std::vector<BinnedTile> binTriangles(const std::vector<TriSetup>& tris, const Ti
                 {
                     // Plane depth over the footprint clipped to the box; one voxel of slack covers rounding.
                     double lo, hi;
-                    planeDepthExtent(t, std::max(tu * step[au], t.lo[au]) - t.lo[au],
-                                     std::min((tu + 1) * step[au], t.hi[au] + 1) - t.lo[au],
-                                     std::max(tv * step[av], t.lo[av]) - t.lo[av],
-                                     std::min((tv + 1) * step[av], t.hi[av] + 1) - t.lo[av], lo, hi);
-                    k0 = std::max(w0, int(std::floor((t.lo[w] + lo - 1.0) / step[w])));
-                    k1 = std::min(w1, int(std::floor((t.lo[w] + hi + 1.0) / step[w])));
+                    planeDepthExtent(t, double(std::max<int64_t>(int64_t(tu) * step[au], t.lo[au]) - t.lo[au]),
+                                     double(std::min<int64_t>(int64_t(tu + 1) * step[au], int64_t(t.hi[au]) + 1) -
+                                            t.lo[au]),
+                                     double(std::max<int64_t>(int64_t(tv) * step[av], t.lo[av]) - t.lo[av]),
+                                     double(std::min<int64_t>(int64_t(tv + 1) * step[av], int64_t(t.hi[av]) + 1) -
+                                            t.lo[av]),
+                                     lo, hi);
+                    // Converted only after clamping (a NaN or huge depth made int() undefined); an unknown depth
+                    // range keeps the whole box, which can only add tiles, never lose voxels.
+                    if (lo <= hi) // else NaN: planeDepthExtent's min/max skip NaNs and leave lo > hi
+                    {
+                        k0 = clampedFloor((t.lo[w] + lo - 1.0) / step[w], w0, w1, w0);
+                        k1 = clampedFloor((t.lo[w] + hi + 1.0) / step[w], w0, w1, w1);
+                    }
                 }
                 int c[3];
                 c[au] = tu;

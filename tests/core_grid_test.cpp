@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <random>
 
 using namespace vox;
@@ -471,4 +473,117 @@ TEST(OutputBudget, AHugeGridIsRefusedBeforeVoxelizing)
     // Triangles outside the grid (clipped by --bounds) cost nothing.
     request.bounds = box(5, 5, 5, 6, 6, 6);
     EXPECT_EQ(estimateSurfaceVoxels(tri, placeGrid(bounds(tri), request)), 0u);
+}
+
+// ======================================================================= non-finite grids (issue 13.5)
+
+TEST(GridPlacement, NonFiniteOrUnrepresentableGridsAreUsageErrors)
+{
+    auto message = [](const Aabb& mesh, const GridRequest& request)
+    {
+        try
+        {
+            placeGrid(mesh, request);
+        }
+        catch (const UsageError& e)
+        {
+            return std::string(e.what());
+        }
+        return std::string("accepted");
+    };
+    const Aabb unit = box(0, 0, 0, 1, 1, 1);
+    // Exited 4 ("cannot create std::vector larger than max_size()") after a signed overflow in tiling.
+    GridRequest huge;
+    huge.bounds = box(-1e308, -1e308, -1e308, 1e308, 1e308, 1e308);
+    EXPECT_NE(message(unit, huge).find("--bounds span -1e+308 .. 1e+308 on axis x"), std::string::npos)
+        << message(unit, huge);
+    // Exited 0 with a .vdb whose origin was -inf.
+    GridRequest padded;
+    padded.voxelSize = 1e306;
+    padded.pad = 1000;
+    EXPECT_NE(message(unit, padded).find("-inf on axis x"), std::string::npos) << message(unit, padded);
+    EXPECT_NE(message(unit, padded).find("--pad"), std::string::npos);
+    // Far from the origin, a voxel that a double cannot place; the same voxel nearer is fine.
+    GridRequest fine;
+    fine.voxelSize = 1e-3;
+    EXPECT_NE(message(box(1e10, 1e10, 1e10, 1e10 + 1, 1e10 + 1, 1e10 + 1), fine).find("too small"), std::string::npos);
+    EXPECT_EQ(message(box(6e6, 0, 0, 6e6 + 1, 1, 1), fine), "accepted");
+}
+
+TEST(GridPlacement, EveryExtremeRequestGivesAUsableGridOrAUsageError)
+{
+    const double tiny = std::numeric_limits<double>::denorm_min();
+    const std::optional<Aabb> boundsCases[] = {std::nullopt, box(-1e308, 0, 0, 1e308, 1, 1),
+                                               box(1e300, 1e300, 1e300, 1.5e300, 1.5e300, 1.5e300),
+                                               box(-1e-300, 0, 0, 1e-300, 1e-300, 1e-300), box(0, 0, 0, tiny, 1, 1)};
+    const Aabb meshCases[] = {box(0, 0, 0, 1, 1, 1), box(-3e38, -3e38, -3e38, 3e38, 3e38, 3e38),
+                              box(1e30, 0, 0, 1e30, 1, 1)};
+    const std::optional<double> sizes[] = {std::nullopt, 1e-300, 1e-9, 1, 1e300, 1e306, 1e308, tiny};
+    const std::optional<int> resolutions[] = {std::nullopt, 1, kMaxGridDim};
+    int accepted = 0;
+    for (const auto& bounds : boundsCases)
+        for (const Aabb& mesh : meshCases)
+            for (const auto& size : sizes)
+                for (const auto& resolution : resolutions)
+                    for (int pad : {0, 4096})
+                    {
+                        if (size && resolution)
+                            continue;
+                        GridRequest request;
+                        request.bounds = bounds;
+                        request.voxelSize = size;
+                        request.resolution = resolution;
+                        request.pad = pad;
+                        GridSpec grid;
+                        try
+                        {
+                            grid = placeGrid(mesh, request);
+                        }
+                        catch (const UsageError&)
+                        {
+                            continue;
+                        }
+                        catch (const InputError&)
+                        {
+                            continue; // zero extent without --voxel-size
+                        }
+                        ++accepted;
+                        EXPECT_NO_THROW(checkGrid(grid));
+                        const TileLattice lattice = planTiles(grid, {1024, 1024, 1024});
+                        EXPECT_GE(lattice.total(), 1u);
+                        for (int a = 0; a < 3; ++a)
+                            EXPECT_TRUE(std::isfinite(grid.origin[a] + grid.dims[a] * grid.voxelSize));
+                    }
+    EXPECT_GT(accepted, 10);
+}
+
+TEST(Tiling, UnusableGridsAndRecordsStayInsideTheLattice)
+{
+    GridSpec inf;
+    inf.voxelSize = std::numeric_limits<double>::infinity();
+    inf.dims = {1, 1, 1};
+    EXPECT_THROW(planTiles(inf, {64, 64, 64}), UsageError);
+    GridSpec tooLarge = unitGrid(8);
+    tooLarge.dims[1] = kMaxGridDim + 1;
+    EXPECT_THROW(planTiles(tooLarge, {64, 64, 64}), UsageError);
+    // A record whose plane is NaN (its depth range unknown) is binned to its whole box, never to tiles outside the
+    // lattice nor to none (int(NaN) once dropped it).
+    const GridSpec g = unitGrid(64);
+    const TileLattice lattice = planTiles(g, {16, 16, 16});
+    TriSetup t{};
+    t.lo[0] = 3, t.lo[1] = 3, t.lo[2] = 3, t.lo[3] = 2;
+    t.hi[0] = 40, t.hi[1] = 5, t.hi[2] = 60;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (float& f : t.normal)
+        f = nan;
+    for (float& f : t.plane)
+        f = nan;
+    const auto bins = binTriangles({t}, lattice);
+    EXPECT_EQ(bins.size(), 3u * 1u * 4u);
+    for (const BinnedTile& b : bins)
+        for (int a = 0; a < 3; ++a)
+        {
+            EXPECT_GE(b.tile.origin[a], 0);
+            EXPECT_LT(b.tile.origin[a], g.dims[a]);
+        }
 }
