@@ -131,6 +131,103 @@ void normalizeEncoding(std::string& text)
     text.swap(out);
 }
 
+// In an f, l or p line (the element text from `begin` to `end`), keeps only the vertex index of each reference and
+// makes a face of two corners a line and one of one corner a point. Returns the new end; the text only shrinks.
+size_t normalizeElement(std::string& text, size_t begin, size_t end)
+{
+    size_t i = begin;
+    while (i < end && (text[i] == ' ' || text[i] == '\t'))
+        ++i;
+    if (i + 1 >= end || (text[i] != 'f' && text[i] != 'l' && text[i] != 'p') ||
+        (text[i + 1] != ' ' && text[i + 1] != '\t'))
+        return end;
+    const size_t keyword = i;
+    size_t out = i + 1;
+    size_t pos = i + 1;
+    uint64_t references = 0;
+    auto separator = [&](size_t k) { return text[k] == ' ' || text[k] == '\t' || text[k] == '\r'; };
+    while (true)
+    {
+        while (pos < end && separator(pos))
+            ++pos;
+        if (pos >= end)
+            break;
+        text[out++] = ' ';
+        const size_t first = out;
+        while (pos < end && !separator(pos) && text[pos] != '/')
+            text[out++] = text[pos++];
+        if (out == first)
+            text[out++] = '0'; // "/2": no vertex index, which tinyobjloader rightly calls a zero index
+        while (pos < end && !separator(pos))
+            ++pos; // the texture and normal indices, possibly empty ("1//", "2/2/")
+        ++references;
+    }
+    if (text[keyword] == 'f' && references == 2)
+        text[keyword] = 'l';
+    else if (text[keyword] == 'f' && references == 1)
+        text[keyword] = 'p';
+    return out;
+}
+
+// Rewrites the text in place so that tinyobjloader reads what Blender, assimp and trimesh read. tinyobjloader 2.0rc10
+// reads an empty texture or normal index ("1//", "2/2/", both in trimesh's test models) as 0 and fails the file with
+// "zero value for face index", and knows no line continuation; voxelization needs only vertex indices. So:
+// - a line ending in '\' (the OBJ spec's continuation) is joined with the next; the joined line is followed by as
+//   many line breaks as it consumed, so every line keeps its number in messages. Comment lines do not continue
+//   (a Windows path in a comment may end in '\');
+// - in f, l and p lines only the vertex index of each reference is kept ("3/4/5" becomes "3");
+// - a face of two corners becomes a line and one of one corner a point, skipped and counted like other lines and
+//   points (tinyobjloader dropped them with a warning).
+// Lines end as tinyobjloader ends them: "\n", "\r\n" or a lone "\r".
+void normalizeObjText(std::string& text)
+{
+    const size_t n = text.size();
+    size_t r = 0; // read cursor
+    size_t w = 0; // write cursor, never past r: every rewrite shrinks or keeps the text
+    auto copy = [&](size_t from, size_t to)
+    {
+        for (size_t k = from; k < to; ++k)
+            text[w++] = text[k];
+    };
+    while (r < n)
+    {
+        const size_t lineStart = w;
+        const size_t first = text.find_first_not_of(" \t", r);
+        const bool comment = first != std::string::npos && text[first] == '#';
+        size_t breaks = 0; // line breaks this logical line consumed
+        while (true)
+        {
+            size_t end = text.find_first_of("\r\n", r);
+            if (end == std::string::npos)
+                end = n;
+            const size_t breakBytes = end == n ? 0 : (text.compare(end, 2, "\r\n") == 0 ? 2 : 1);
+            size_t last = end;
+            while (last > r && (text[last - 1] == ' ' || text[last - 1] == '\t'))
+                --last;
+            const bool continues = !comment && last > r && text[last - 1] == '\\';
+            if (continues)
+            {
+                copy(r, last - 1);
+                text[w++] = ' ';
+            }
+            else
+                copy(r, end);
+            breaks += breakBytes != 0;
+            r = end + breakBytes;
+            if (continues && r < n)
+                continue;
+            w = normalizeElement(text, lineStart, w);
+            if (breaks == 1 && !continues)
+                copy(end, end + breakBytes); // a plain line keeps its own line ending (still unread at `end`)
+            else
+                for (size_t k = 0; k < breaks; ++k)
+                    text[w++] = '\n';
+            break;
+        }
+    }
+    text.resize(w);
+}
+
 // What a plain pass over the text finds, following tinyobjloader's line rules ("\n", "\r\n" or a lone "\r" ends a
 // line; a NUL ends its content; vertex references are separated by spaces, tabs or "\r").
 struct ObjScan
@@ -246,6 +343,7 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
 {
     Warnings warnings(path);
     normalizeEncoding(text);
+    normalizeObjText(text);
     const ObjScan scan = scanElements(text);
     // Before tinyobjloader allocates ~100 bytes per face: text of ~8 bytes a triangle could otherwise ask for
     // gigabytes.

@@ -395,6 +395,38 @@ TEST(ObjLoader, IndexOutOfRangeIsAnInputError)
     expectInputError(write("zero.obj", "f 0 1 2\n"), "zero value");
 }
 
+TEST(ObjLoader, EmptyTextureAndNormalIndicesAndLineContinuations)
+{
+    // Faces written "1//" and "2/2/" and lines continued with '\\' (trimesh's test models; trimesh, Blender and
+    // assimp load them) failed with "zero value for face index", though no index is zero.
+    const fs::path dir = vox::test::scratchDir();
+    const std::string head = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvn 0 0 1\n";
+    const Mesh slashes = loadMesh(
+        vox::test::writeFile(dir / "slashes.obj", head + "f 1// 2// 3//\nf 1/1/ 2/1/ 4/1/\nf 1/1/1 3//1 4/1\n").string());
+    EXPECT_EQ(slashes.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 1, 3}, {0, 2, 3}}));
+    const Mesh continued = loadMesh(
+        vox::test::writeFile(dir / "continued.obj", "v 0 0 0\nv 1 \\\n 0 0\nv 0 1 0\r\nf 1 2 \\\r\n  3\nf 1 \\  \n2 \\\n3\n")
+            .string());
+    EXPECT_EQ(continued.positions, kTriangle);
+    EXPECT_EQ(continued.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 1, 2}}));
+    // Line numbers stay the file's after a continuation; a comment ending in '\\' does not swallow the next line.
+    expectInputError(vox::test::writeFile(dir / "numbers.obj", "v 0 0 0\nv 1 0 \\\n0\nv 0 1 0\n# C:\\models\\\nf 1 2 9\n")
+                         .string(),
+                     "line 6: face refers to vertex 9");
+    // A face of two corners is a line segment and one of one corner a point: skipped and counted.
+    const Mesh lines =
+        loadMesh(vox::test::writeFile(dir / "lines.obj", head + "f 1 2\nf 1/1 3/1\nf 4\nf 1 2 3\n").string());
+    EXPECT_EQ(lines.triangles, (std::vector<Tri>{{0, 1, 2}}));
+    EXPECT_EQ(lines.skippedPrimitives, 3u);
+    // A reference with no vertex index at all is still an error, as a zero index is.
+    expectInputError(vox::test::writeFile(dir / "novertex.obj", head + "f /1 2 3\n").string(), "zero value");
+    // trimesh's own regression, a quad with normals only and a CRLF continuation inside the face.
+    const Mesh quad = loadMesh(
+        vox::test::writeFile(dir / "quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 \\\r\n3//1 4//1\n")
+            .string());
+    EXPECT_EQ(quad.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
+}
+
 TEST(ObjLoader, DeclaredSizeIsCheckedBeforeParsing)
 {
     const fs::path dir = vox::test::scratchDir();
