@@ -4,7 +4,9 @@
 #include "io/voxel_io.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -61,35 +63,63 @@ std::string folderOf(const std::string& path)
     return dir.empty() ? std::string(".") : dir;
 }
 
-// Temporaries that a signal handler removes: fixed slots, since a handler may not allocate or lock.
+// Temporaries that a signal handler removes: fixed slots, since a handler may not allocate or lock. A slot is
+// free (0), being filled (2) or holds a path (1); atomics (lock-free, so a handler may read them) let writers on
+// several threads claim slots without taking each other's, and a handler, on any thread, never reads a half-copied
+// path.
 constexpr int kSlots = 32;
 char gTempSlots[kSlots][4096];
-volatile sig_atomic_t gTempUsed[kSlots];
+std::atomic<int> gTempUsed[kSlots];
 
 int registerTemp(const std::string& path)
 {
     if (path.size() >= sizeof gTempSlots[0])
         return -1;
     for (int i = 0; i < kSlots; ++i)
-        if (!gTempUsed[i])
+    {
+        int expected = 0;
+        if (gTempUsed[i].compare_exchange_strong(expected, 2, std::memory_order_acquire))
         {
             std::memcpy(gTempSlots[i], path.c_str(), path.size() + 1);
-            gTempUsed[i] = 1;
+            gTempUsed[i].store(1, std::memory_order_release);
             return i;
         }
+    }
     return -1;
 }
 
 void unregisterTemp(int slot)
 {
     if (slot >= 0)
-        gTempUsed[slot] = 0;
+        gTempUsed[slot].store(0, std::memory_order_release);
+}
+
+// Six characters from [A-Za-z0-9], as mkstemp uses; from getentropy, falling back to the clock and a counter.
+std::string randomSuffix()
+{
+    static const char kChars[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789";
+    static std::atomic<uint64_t> counter{0};
+    unsigned char bytes[6];
+    if (::getentropy(bytes, sizeof bytes) != 0)
+    {
+        uint64_t x = uint64_t(std::chrono::steady_clock::now().time_since_epoch().count()) ^
+                     (counter.fetch_add(1) * 0x9E3779B97F4A7C15ull) ^ uint64_t(::getpid());
+        for (unsigned char& b : bytes)
+        {
+            b = uint8_t(x);
+            x = x >> 8 | x << 56;
+        }
+    }
+    std::string out;
+    for (unsigned char b : bytes)
+        out += kChars[b % 62];
+    return out;
 }
 
 void removeTempsAndReraise(int sig)
 {
     for (int i = 0; i < kSlots; ++i)
-        if (gTempUsed[i])
+        if (gTempUsed[i].load(std::memory_order_acquire) == 1)
             ::unlink(gTempSlots[i]);
     ::signal(sig, SIG_DFL);
     ::raise(sig);
@@ -134,17 +164,25 @@ AtomicFile::AtomicFile(std::string path) : mPath(std::move(path)), mTarget(resol
     if (name.empty() || name == "." || name == "..")
         throw IoError(mPath + ": not a file name");
 
-    std::string pattern = (std::filesystem::path(dir) / ("." + name + ".tmp.XXXXXX")).string();
-    std::vector<char> buf(pattern.begin(), pattern.end());
-    buf.push_back('\0');
-    mFd = ::mkostemp(buf.data(), O_CLOEXEC);
-    if (mFd < 0)
+    // Like mkostemp, but the name is registered for the signal handler before the file exists: creating a file
+    // takes tens of microseconds on a journaling file system, and a signal arriving meanwhile is handled when
+    // open() returns, so registering after it (as before) leaked one temporary in ~50 SIGTERMs.
+    for (int attempt = 0;; ++attempt)
     {
+        const std::string candidate = (std::filesystem::path(dir) / ("." + name + ".tmp." + randomSuffix())).string();
+        mSlot = registerTemp(candidate);
+        mFd = ::open(candidate.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+        if (mFd >= 0)
+        {
+            mTempPath = candidate;
+            break;
+        }
         const int err = errno;
-        throw IoError(mPath + ": cannot create a file in '" + dir + "': " + errnoText(err));
+        unregisterTemp(mSlot);
+        mSlot = -1;
+        if (err != EEXIST || attempt == 99)
+            throw IoError(mPath + ": cannot create a file in '" + dir + "': " + errnoText(err));
     }
-    mTempPath.assign(buf.data());
-    mSlot = registerTemp(mTempPath);
 
     // mkstemp creates 0600; the result should look like any other file the user writes, and replacing a file
     // should not change who may read it.
