@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -16,7 +17,9 @@
 #include <csignal>
 
 #include <fcntl.h>
+#include <sched.h>
 #include <stdlib.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -116,13 +119,72 @@ std::string randomSuffix()
     return out;
 }
 
+// A commitPair() is between its two renames: a signal then is only recorded, and commitPair raises it again once
+// the pair is whole. Lock-free atomics, so the handler may touch them. gHandling closes the race with a handler
+// already running in another thread when the commit starts (each side writes its flag, then reads the other's).
+static_assert(std::atomic<int>::is_always_lock_free);
+std::atomic<int> gInPairCommit{0};
+std::atomic<int> gDeferredSignal{0};
+std::atomic<int> gHandling{0};
+
 void removeTempsAndReraise(int sig)
 {
+    gHandling.store(1);
+    if (gInPairCommit.load())
+    {
+        gDeferredSignal.store(sig);
+        return;
+    }
     for (int i = 0; i < kSlots; ++i)
         if (gTempUsed[i].load(std::memory_order_acquire) == 1)
             ::unlink(gTempSlots[i]);
     ::signal(sig, SIG_DFL);
     ::raise(sig);
+}
+
+// Once any handler has run (gHandling), the process is ending: that handler either removes the temporaries and dies
+// of the signal, or it found a pair commit under way and deferred. This waits for the second case and acts for it.
+[[noreturn]] void dieOfDeferredSignal()
+{
+    gInPairCommit.store(0);
+    int sig;
+    while ((sig = gDeferredSignal.exchange(0)) == 0)
+        ::sched_yield();
+    removeTempsAndReraise(sig);
+    std::abort(); // not reached: the default action of these signals ends the process
+}
+
+// Defers SIGINT/SIGTERM/SIGHUP/SIGPIPE while alive (see gInPairCommit); a deferred one ends the process once the
+// scope is left. Each side stores its flag before it loads the other's, so a handler racing with either end is
+// seen by one of them.
+class SignalDeferral
+{
+public:
+    SignalDeferral()
+    {
+        gInPairCommit.store(1);
+        if (gHandling.load())
+            dieOfDeferredSignal();
+    }
+    ~SignalDeferral()
+    {
+        gInPairCommit.store(0);
+        if (gHandling.load())
+            dieOfDeferredSignal();
+    }
+    SignalDeferral(const SignalDeferral&) = delete;
+    SignalDeferral& operator=(const SignalDeferral&) = delete;
+};
+
+void syncFolder(const std::string& folder)
+{
+    // Makes renames durable; a failure here cannot undo them, so it is not an error.
+    const int dirFd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dirFd >= 0)
+    {
+        ::fsync(dirFd);
+        ::close(dirFd);
+    }
 }
 
 // The file a write to `path` must replace: symbolic links followed, so writing through a link updates its
@@ -281,9 +343,8 @@ void AtomicFile::finish()
     mBuffer.shrink_to_fit();
 }
 
-void AtomicFile::commit()
+void AtomicFile::renameIntoPlace()
 {
-    finish();
     if (::rename(mTempPath.c_str(), mTarget.c_str()) != 0)
     {
         const int err = errno;
@@ -292,13 +353,56 @@ void AtomicFile::commit()
     mCommitted = true;
     unregisterTemp(mSlot);
     mSlot = -1;
-    // Make the rename itself durable; a failure here cannot undo the write, so it is not an error.
-    const int dirFd = ::open(folderOf(mTarget).c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (dirFd >= 0)
+}
+
+void AtomicFile::commit()
+{
+    finish();
+    renameIntoPlace();
+    syncFolder(folder());
+}
+
+std::string AtomicFile::folder() const
+{
+    return folderOf(mTarget);
+}
+
+FolderLock::FolderLock(const std::string& folder, bool exclusive)
+{
+    mFd = ::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (mFd < 0)
+        return;
+    int rc;
+    do
+        rc = ::flock(mFd, exclusive ? LOCK_EX : LOCK_SH);
+    while (rc != 0 && errno == EINTR);
+    if (rc != 0)
+        release(); // no flock here (ENOLCK, EOPNOTSUPP, EBADF on NFS): unlocked, as before
+}
+
+void FolderLock::release()
+{
+    if (mFd >= 0)
     {
-        ::fsync(dirFd);
-        ::close(dirFd);
+        ::close(mFd); // closing the only descriptor of the description releases the flock
+        mFd = -1;
     }
+}
+
+void commitPair(AtomicFile& first, AtomicFile& second)
+{
+    // The slow part, fsyncing both files, before the lock: the critical section is two renames.
+    first.finish();
+    second.finish();
+    {
+        const FolderLock lock(second.folder(), true);
+        const SignalDeferral deferral;
+        first.renameIntoPlace();
+        second.renameIntoPlace();
+    }
+    syncFolder(first.folder());
+    if (second.folder() != first.folder())
+        syncFolder(second.folder());
 }
 
 } // namespace vox::io

@@ -30,12 +30,18 @@ public:
     // Renames the finished temporary onto the destination (finishing it first if needed). Throws IoError.
     void commit();
 
+    // The folder of the destination (symbolic links followed), which commit() and commitPair() change.
+    std::string folder() const;
+
     const std::string& path() const { return mPath; }
     const std::string& tempPath() const { return mTempPath; }
 
 private:
+    friend void commitPair(AtomicFile& first, AtomicFile& second);
     void flushBuffer();
     void closeQuietly();
+    // The rename alone: no fsync of the folder.
+    void renameIntoPlace();
 
     std::string mPath;   // as given (messages)
     std::string mTarget; // mPath with symbolic links followed: the file the rename replaces
@@ -47,5 +53,32 @@ private:
     bool mFinished = false;
     bool mCommitted = false;
 };
+
+// An advisory lock (flock) on a folder, held from construction to release() or destruction: exclusive while
+// commitPair() replaces a pair of files in it, shared while a reader opens both files of a pair. flock locks belong to
+// an open file description, so threads of one process exclude each other as processes do. Where the file system
+// has no flock for folders (some network file systems), the lock holds nothing and says so through held().
+class FolderLock
+{
+public:
+    FolderLock(const std::string& folder, bool exclusive);
+    ~FolderLock() { release(); }
+    FolderLock(const FolderLock&) = delete;
+    FolderLock& operator=(const FolderLock&) = delete;
+
+    bool held() const { return mFd >= 0; }
+    void release();
+
+private:
+    int mFd = -1;
+};
+
+// Renames `first`, then `second`, into place (both finished first) as one step for readers that hold a shared
+// FolderLock on the folder of `second` while they open the two files: an exclusive FolderLock on that folder is
+// held over the two renames, and SIGINT/SIGTERM/SIGHUP/SIGPIPE arriving meanwhile, in any thread, take effect only
+// once both are done (the temporaries are then gone, the pair whole). A SIGKILL or a crash between the two renames
+// still leaves `first` new and `second` old: readers must check that the two agree (the .nhdr records the size and a
+// hash of its .raw). Throws IoError.
+void commitPair(AtomicFile& first, AtomicFile& second);
 
 } // namespace vox::io

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <map>
@@ -20,6 +21,55 @@ namespace
 {
 
 constexpr uint8_t kOccupied = 255;
+
+// The .nhdr records a hash of the .raw it was written with, so that a reader can tell a pair whose two files come
+// from different writes (left by a SIGKILL or crash between the two renames, by writers on a file system without
+// flock, or by hand) from a whole one. Format-internal like grid_*: stripped from the metadata readers return.
+constexpr std::string_view kDataHashKey = "data_hash";
+constexpr std::string_view kDataHashPrefix = "fnv1a64-words:";
+
+// FNV-1a (64-bit) over the data taken as little-endian 64-bit words, the last one zero-padded: a multiply per 8
+// bytes, not per byte, as the raw is hashed while it is written and read. It only has to tell one write from another.
+class DataHash
+{
+public:
+    void add(const uint8_t* p, size_t size)
+    {
+        for (size_t i = 0; i < size; ++i)
+        {
+            if (mFill == 0 && size - i >= 8)
+            {
+                uint64_t word;
+                std::memcpy(&word, p + i, 8);
+                mix(word);
+                i += 7;
+                continue;
+            }
+            mPending |= uint64_t(p[i]) << (8 * mFill);
+            if (++mFill == 8)
+            {
+                mix(mPending);
+                mPending = 0;
+                mFill = 0;
+            }
+        }
+    }
+    std::string text() const
+    {
+        uint64_t h = mHash;
+        if (mFill != 0)
+            h = (h ^ mPending) * 0x100000001b3ull;
+        char hex[17];
+        std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+        return std::string(kDataHashPrefix) + hex;
+    }
+
+private:
+    void mix(uint64_t word) { mHash = (mHash ^ word) * 0x100000001b3ull; }
+    uint64_t mHash = 0xcbf29ce484222325ull;
+    uint64_t mPending = 0;
+    int mFill = 0;
+};
 
 struct RawPaths
 {
@@ -46,7 +96,8 @@ std::string gibText(uint64_t bytes)
     return std::string(buf, res.ptr);
 }
 
-std::string nrrdHeader(const VoxelSet& set, const Metadata& meta, const std::string& dataFile)
+std::string nrrdHeader(const VoxelSet& set, const Metadata& meta, const std::string& dataFile,
+                       const std::string& dataHash)
 {
     const GridSpec& g = set.grid();
     const std::string s = formatDouble(g.voxelSize);
@@ -69,13 +120,14 @@ std::string nrrdHeader(const VoxelSet& set, const Metadata& meta, const std::str
     h += std::string(kGridDimsKey) + ":=" + gridDimsText(g) + "\n";
     for (const auto& [key, value] : meta.entries)
         h += key + ":=" + escapeValue(value) + "\n";
+    h += std::string(kDataHashKey) + ":=" + dataHash + "\n";
     h += "data file: " + dataFile + "\n";
     return h;
 }
 
 // Streams the volume row by row (x fastest) straight from the bricks, so memory stays at one row plus an index
-// of the bricks, whatever the grid size.
-void writeRawData(AtomicFile& out, const VoxelSet& set)
+// of the bricks, whatever the grid size. Returns the data's hash (DataHash).
+std::string writeRawData(AtomicFile& out, const VoxelSet& set)
 {
     const Vec3i& dims = set.grid().dims;
     const auto& bricks = set.bricks();
@@ -91,6 +143,7 @@ void writeRawData(AtomicFile& out, const VoxelSet& set)
               });
 
     std::vector<uint8_t> row(static_cast<size_t>(dims[0]));
+    DataHash hash;
     size_t layerBegin = 0;
     for (int z = 0; z < dims[2]; ++z)
     {
@@ -116,8 +169,10 @@ void writeRawData(AtomicFile& out, const VoxelSet& set)
                         row[size_t(x0 + x)] = kOccupied;
             }
             out.write(row.data(), row.size());
+            hash.add(row.data(), row.size());
         }
     }
+    return hash.text();
 }
 
 struct NrrdHeader
@@ -263,12 +318,12 @@ void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta
                          "x" + std::to_string(g.dims[2]) + " voxels is " + std::to_string(bytes) + " bytes (" +
                          gibText(bytes) + " GiB), over the limit of " + std::to_string(maxRawBytes) + " bytes (" +
                          gibText(maxRawBytes) + " GiB); raise --max-raw-bytes or write a sparse .vdb");
-    checkMetadataKeys(path, meta);
+    const std::string_view reserved[] = {kDataHashKey};
+    checkMetadataKeys(path, meta, reserved);
     checkInsideGrid(path, set);
 
     const RawPaths paths = outputPaths(path);
     const std::string dataFile = std::filesystem::path(paths.raw).filename().string();
-    const std::string header = nrrdHeader(set, meta, dataFile);
 
     // Both temporaries are complete before either is renamed, so a failure leaves neither file replaced.
     // The file the caller named is created first, so an unwritable folder is reported under that name.
@@ -277,12 +332,12 @@ void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta
     std::optional<AtomicFile> second(std::in_place, headerFirst ? paths.raw : paths.header);
     AtomicFile& raw = headerFirst ? *second : *first;
     AtomicFile& hdr = headerFirst ? *first : *second;
-    writeRawData(raw, set);
-    hdr.write(header);
-    raw.finish();
-    hdr.finish();
-    raw.commit();
-    hdr.commit();
+    const std::string dataHash = writeRawData(raw, set);
+    hdr.write(nrrdHeader(set, meta, dataFile, dataHash));
+    // The data first, the header last, as one step for readRaw (commitPair): concurrent writers to one .nhdr
+    // left a mismatched pair in 1 of 200 trials, and a SIGTERM between the renames the new .raw under the old
+    // .nhdr. The names stay out.nhdr and out.raw, which the README promises and users open in other tools.
+    commitPair(raw, hdr);
 }
 
 VoxelFile readRaw(const std::string& path)
@@ -298,6 +353,15 @@ VoxelFile readRaw(const std::string& path)
                 throw IoError(path + ": cannot open: No such file or directory");
             throw IoError(path + ": no NRRD header '" + headerPath + "' beside the raw file");
         }
+    }
+    // Held while the header is read and the raw opened, so no commitPair of this folder is between its renames;
+    // what follows reads through the open files, which later renames do not change.
+    std::optional<FolderLock> lock;
+    {
+        std::error_code ec;
+        const std::filesystem::path real = std::filesystem::canonical(headerPath, ec);
+        if (!ec)
+            lock.emplace(real.parent_path().string(), false);
     }
     const NrrdHeader h = parseNrrd(headerPath, readWholeFile(headerPath));
 
@@ -358,10 +422,12 @@ VoxelFile readRaw(const std::string& path)
         grid = gridFromNrrd(headerPath, h, sizes);
     }
     for (const auto& [key, value] : h.keyValues.entries)
-        if (!isGridKey(key))
+        if (!isGridKey(key) && key != kDataHashKey)
             file.meta.entries.emplace_back(key, value);
+    const std::string* dataHash = h.keyValues.find(std::string(kDataHashKey));
 
     InFile in(rawPath.string());
+    lock.reset();
     const uint64_t expected = grid.voxelCount();
     if (in.size() != expected)
         throw InputError(printable(rawPath.string()) + ": " + std::to_string(in.size()) + " bytes, but '" + headerPath +
@@ -377,11 +443,13 @@ VoxelFile readRaw(const std::string& path)
     std::vector<int32_t> slot(bx * by, -1);
     std::vector<Brick> layer;
     std::vector<uint8_t> row(size_t(X) + sizeof(uint64_t));
+    DataHash hash;
     for (int z = 0; z < Z; ++z)
     {
         for (int y = 0; y < Y; ++y)
         {
             in.read(row.data(), size_t(X));
+            hash.add(row.data(), size_t(X));
             for (int x = 0; x < X; ++x)
             {
                 // Rows are mostly empty: skip eight zero bytes at a time.
@@ -416,6 +484,11 @@ VoxelFile readRaw(const std::string& path)
             layer.clear();
         }
     }
+    // Checked when the header records a hash (voxelize's own pairs); another tool's header has none.
+    if (dataHash && *dataHash != hash.text())
+        throw InputError(printable(rawPath.string()) + ": its bytes are not the ones '" + printable(headerPath) +
+                         "' was written with (its data_hash differs): the two files come from different writes, "
+                         "e.g. a run killed between replacing one and the other; write the pair again");
     set.canonicalize();
     file.set = std::move(set);
     return file;

@@ -10,6 +10,7 @@
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <chrono>
 #include <cmath>
@@ -18,11 +19,15 @@
 #include <filesystem>
 #include <fstream>
 #include <future>
+#include <mutex>
+#include <random>
 #include <sstream>
+#include <thread>
 
 #include <fcntl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 namespace
@@ -623,7 +628,19 @@ TEST(RawIoTest, HeaderLayout)
                                            "mode:=edge\n"
                                            "inputs:=a b.obj\\nc\\\\d.gltf\n"
                                            "empty:=\n"
+                                           "data_hash:=fnv1a64-words:eee36d00c0312e52\n"
                                            "data file: vol.raw\n");
+    // The hash, computed independently: FNV-1a 64 over little-endian 64-bit words, the last one zero-padded.
+    const std::string raw = readBytes(dir / "vol.raw");
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (size_t i = 0; i < raw.size(); i += 8)
+    {
+        uint64_t word = 0;
+        for (size_t k = 0; k < 8 && i + k < raw.size(); ++k)
+            word |= uint64_t(uint8_t(raw[i + k])) << (8 * k);
+        h = (h ^ word) * 0x100000001b3ull;
+    }
+    EXPECT_EQ(h, 0xeee36d00c0312e52ull);
 }
 
 TEST(RawIoTest, RawBytesAreXFastest)
@@ -687,6 +704,158 @@ TEST(RawIoTest, OverLimitIsRefusedBeforeTouchingFiles)
         expectThrows<UsageError>([&] { io::writeVoxels(big, Format::Raw, VoxelSet(huge), Metadata()); });
     EXPECT_NE(hugeMsg.find("4.00 GiB"), std::string::npos) << hugeMsg;
     EXPECT_EQ(listDir(dir), (std::vector<std::string>{"vol.nhdr", "vol.raw"}));
+}
+
+namespace
+{
+
+// Three versions of one .nhdr/.raw pair: A and B differ in grid (so in the raw's size), A and C only in their voxels.
+// Each carries its own tag in the metadata, which the header holds: a read whose tag and voxels disagree saw the
+// header of one version and the raw of another.
+struct PairVersion
+{
+    std::string tag;
+    VoxelSet set;
+};
+
+std::vector<PairVersion> pairVersions()
+{
+    GridSpec other = testGrid();
+    other.dims = {40, 16, 9};
+    GridSpec same = testGrid();
+    VoxelSet c = VoxelSet::fromVoxels(same, {{1, 2, 3}, {30, 20, 12}});
+    return {{"A", testSet()}, {"B", testSet(other)}, {"C", std::move(c)}};
+}
+
+Metadata tagged(const std::string& tag)
+{
+    Metadata m;
+    m.set("tag", tag);
+    return m;
+}
+
+// "" when the pair at `path` is one whole version (or absent, if allowed); else what was mixed.
+std::string checkPair(const std::string& path, const std::vector<PairVersion>& versions, bool mayBeAbsent)
+{
+    io::VoxelFile file;
+    try
+    {
+        file = io::readVoxels(path);
+    }
+    catch (const IoError& e)
+    {
+        return mayBeAbsent ? "" : std::string("unreadable: ") + e.what();
+    }
+    catch (const std::exception& e)
+    {
+        return std::string("mixed: ") + e.what();
+    }
+    const std::string* tag = file.meta.find("tag");
+    for (const PairVersion& v : versions)
+        if (tag && *tag == v.tag)
+            return file.set.grid() == v.set.grid() && voxelHash(file.set) == voxelHash(v.set)
+                       ? ""
+                       : "mixed: header of " + v.tag + ", voxels of another version";
+    return "no tag";
+}
+
+} // namespace
+
+TEST(RawIoTest, MismatchedPairIsRefused)
+{
+    // What a SIGKILL between the two renames can still leave: a raw of the same size from another write.
+    const auto dir = test::scratchDir();
+    const std::vector<PairVersion> versions = pairVersions();
+    io::writeVoxels((dir / "a.nhdr").string(), Format::Raw, versions[0].set, tagged("A"));
+    io::writeVoxels((dir / "c.nhdr").string(), Format::Raw, versions[2].set, tagged("C"));
+    fs::copy_file(dir / "c.raw", dir / "a.raw", fs::copy_options::overwrite_existing);
+    const std::string msg = expectThrows<InputError>([&] { io::readVoxels((dir / "a.nhdr").string()); });
+    EXPECT_NE(msg.find("come from different writes"), std::string::npos) << msg;
+    EXPECT_EQ(msg.rfind((dir / "a.raw").string(), 0), 0u) << msg;
+    // The key is the format's own.
+    Metadata meta;
+    meta.set("data_hash", "x");
+    expectThrows<UsageError>([&] { io::writeVoxels((dir / "d.nhdr").string(), Format::Raw, testSet(), meta); });
+}
+
+TEST(RawIoTest, ConcurrentWritersAndReadersSeeWholePairs)
+{
+    // Two runs writing the same .nhdr left a mismatched pair in 1 of 200 trials (both exiting 0), and a reader
+    // between a writer's two renames sees one too.
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "out.nhdr").string();
+    const std::vector<PairVersion> versions = pairVersions();
+    io::writeVoxels(path, Format::Raw, versions[0].set, tagged("A"));
+    std::atomic<bool> done{false};
+    std::atomic<int> mixes{0};
+    std::string firstMix;
+    std::mutex firstMixLock;
+    auto note = [&](const std::string& problem)
+    {
+        if (problem.empty())
+            return;
+        if (mixes++ == 0)
+        {
+            std::lock_guard<std::mutex> lock(firstMixLock);
+            firstMix = problem;
+        }
+    };
+    std::thread reader(
+        [&]
+        {
+            while (!done)
+                note(checkPair(path, versions, false));
+        });
+    std::vector<std::thread> writers;
+    for (const PairVersion& v : versions)
+        writers.emplace_back(
+            [&, v = &v]
+            {
+                for (int trial = 0; trial < 50; ++trial)
+                    io::writeVoxels(path, Format::Raw, v->set, tagged(v->tag));
+            });
+    for (std::thread& w : writers)
+        w.join();
+    done = true;
+    reader.join();
+    note(checkPair(path, versions, false));
+    EXPECT_EQ(mixes.load(), 0) << firstMix;
+    EXPECT_EQ(listDir(dir), (std::vector<std::string>{"out.nhdr", "out.raw"}));
+}
+
+TEST(RawIoTest, SigtermNeverLeavesAMixedPair)
+{
+    // A SIGTERM between the two renames left the new .raw under the old .nhdr. A child process rewrites the pair in
+    // a loop, alternating two versions, and is killed at a random moment; the pair left must be one version.
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "out.nhdr").string();
+    const std::vector<PairVersion> versions = pairVersions();
+    std::mt19937 rng(11);
+    int mixes = 0;
+    std::string firstMix;
+    for (int trial = 0; trial < 40; ++trial)
+    {
+        io::writeVoxels(path, Format::Raw, versions[0].set, tagged("A"));
+        const pid_t child = ::fork();
+        ASSERT_GE(child, 0);
+        if (child == 0)
+        {
+            io::removeTemporariesOnSignal();
+            for (size_t i = 1;; ++i)
+                io::writeVoxels(path, Format::Raw, versions[i % 2 ? 1 : 2].set, tagged(versions[i % 2 ? 1 : 2].tag));
+        }
+        std::this_thread::sleep_for(std::chrono::microseconds(2000 + rng() % 30000));
+        ::kill(child, SIGTERM);
+        int status = 0;
+        ::waitpid(child, &status, 0);
+        EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGTERM);
+        const std::string problem = checkPair(path, versions, false);
+        if (!problem.empty() && mixes++ == 0)
+            firstMix = problem;
+        // A signal while open() created a temporary leaked it (it was registered for removal only afterwards).
+        EXPECT_FALSE(hasTemporaries(dir)) << "trial " << trial << ": " << ::testing::PrintToString(listDir(dir));
+    }
+    EXPECT_EQ(mixes, 0) << firstMix;
 }
 
 TEST(RawIoTest, WrongRawSizeIsInputError)
