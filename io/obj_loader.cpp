@@ -186,6 +186,11 @@ void normalizeObjText(std::string& text)
     size_t w = 0; // write cursor, never past r: every rewrite shrinks or keeps the text
     auto copy = [&](size_t from, size_t to)
     {
+        if (w == from) // nothing removed yet: the common case, no bytes move
+        {
+            w = to;
+            return;
+        }
         for (size_t k = from; k < to; ++k)
             text[w++] = text[k];
     };
