@@ -5,13 +5,15 @@
 // One OBJ face of 65,536 corners (131 KB of text) took 9 s, 262,144 corners 146 s. Here:
 // - a polygon whose corners all turn the same way and that winds once is convex: it is the fan (0, i, i + 1),
 //   in linear time, as before;
-// - otherwise the corners form a linked ring (a clip is O(1)), and a candidate ear is tested only against the
-//   corners that can lie in an ear of a simple polygon, the reflex and straight ones, found through a uniform
-//   grid over the polygon's bounding box (as mapbox/earcut does with its z-order hash);
+// - otherwise the corners form a linked ring (a clip is O(1)); straight corners (collinear, repeated points,
+//   zero-width spikes) bound no area and are dropped as soon as they appear; a candidate ear is tested only
+//   against the corners that can lie in an ear of a simple polygon, the reflex ones, found through a sparse grid
+//   whose cells are twice the ring's mean edge, rebuilt each time half the ring is gone (mapbox/earcut hashes by
+//   z-order for the same purpose);
 // - after a clip the search goes on one corner further, as earcut does: the ears stay small (fewer slivers, and a
 //   small box for the grid query) instead of fanning from one corner across the whole polygon.
-// Inputs built to defeat the grid (many reflex corners packed into long ears) stop at a work limit proportional to
-// the corner count.
+// Inputs built to defeat any box culling (thousands of long thin spikes, a long spiral strip) stop at a work limit
+// proportional to the corner count.
 #include "io/loaders_internal.h"
 
 #include <algorithm>
