@@ -86,12 +86,11 @@ GridSpec placeGrid(const Aabb& meshBounds, const GridRequest& request)
         grid.origin[i] = box.min[i] - request.pad * size;
         const double far = grid.origin[i] + grid.dims[i] * size;
         if (!std::isfinite(grid.origin[i]) || !std::isfinite(far))
-            throw UsageError(std::string("the grid would reach ") +
-                             num(std::isfinite(grid.origin[i]) ? far : grid.origin[i]) +
-                             " on axis " + "xyz"[i] + " (" + std::to_string(grid.dims[i]) + " voxels of " + num(size) +
-                             (request.pad ? ", --pad " + std::to_string(request.pad) : std::string()) +
-                             "), which is not a finite number; use a smaller --voxel-size" +
-                             (request.pad ? " or --pad" : ""));
+            throw UsageError(
+                std::string("the grid would reach ") + num(std::isfinite(grid.origin[i]) ? far : grid.origin[i]) +
+                " on axis " + "xyz"[i] + " (" + std::to_string(grid.dims[i]) + " voxels of " + num(size) +
+                (request.pad ? ", --pad " + std::to_string(request.pad) : std::string()) +
+                "), which is not a finite number; use a smaller --voxel-size" + (request.pad ? " or --pad" : ""));
     }
     checkGrid(grid);
     return grid;

@@ -81,13 +81,12 @@ std::vector<BinnedTile> binTriangles(const std::vector<TriSetup>& tris, const Ti
                 {
                     // Plane depth over the footprint clipped to the box; one voxel of slack covers rounding.
                     double lo, hi;
-                    planeDepthExtent(t, double(std::max<int64_t>(int64_t(tu) * step[au], t.lo[au]) - t.lo[au]),
-                                     double(std::min<int64_t>(int64_t(tu + 1) * step[au], int64_t(t.hi[au]) + 1) -
-                                            t.lo[au]),
-                                     double(std::max<int64_t>(int64_t(tv) * step[av], t.lo[av]) - t.lo[av]),
-                                     double(std::min<int64_t>(int64_t(tv + 1) * step[av], int64_t(t.hi[av]) + 1) -
-                                            t.lo[av]),
-                                     lo, hi);
+                    planeDepthExtent(
+                        t, double(std::max<int64_t>(int64_t(tu) * step[au], t.lo[au]) - t.lo[au]),
+                        double(std::min<int64_t>(int64_t(tu + 1) * step[au], int64_t(t.hi[au]) + 1) - t.lo[au]),
+                        double(std::max<int64_t>(int64_t(tv) * step[av], t.lo[av]) - t.lo[av]),
+                        double(std::min<int64_t>(int64_t(tv + 1) * step[av], int64_t(t.hi[av]) + 1) - t.lo[av]), lo,
+                        hi);
                     // Converted only after clamping (a NaN or huge depth made int() undefined); an unknown depth
                     // range keeps the whole box, which can only add tiles, never lose voxels.
                     if (lo <= hi) // else NaN: planeDepthExtent's min/max skip NaNs and leave lo > hi

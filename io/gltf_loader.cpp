@@ -137,8 +137,8 @@ bool bufferFileExists(const std::string& candidate, void* user)
     const std::string name = files.nameOf(candidate);
     if (name.empty())
         return false;
-    const Reference ref =
-        resolveReference(std::filesystem::path(files.path).parent_path().string(), name, files.context.options.allowedDirs);
+    const Reference ref = resolveReference(std::filesystem::path(files.path).parent_path().string(), name,
+                                           files.context.options.allowedDirs);
     if (!ref.found)
         return false; // tinygltf says "File not found : <uri>"
     if (!ref.problem.empty())
@@ -608,7 +608,8 @@ Mat4 GltfReader::localMatrix(int nodeIndex) const
 }
 
 bool GltfReader::readPositions(const tinygltf::Primitive& primitive, const std::string& name,
-                               const std::vector<double>& weights, int positionAccessor, std::vector<Vec3d>& local) const
+                               const std::vector<double>& weights, int positionAccessor,
+                               std::vector<Vec3d>& local) const
 {
     // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
     // static pose, which is what a viewer shows before any animation.
@@ -927,8 +928,9 @@ void checkJsonDepth(const std::string& path, std::string_view json)
         else if (c == '[' || c == '{')
         {
             if (++depth > kMaxJsonDepth)
-                throwInput(path, "the JSON nests more than " + std::to_string(kMaxJsonDepth) + " levels deep (at byte " +
-                                     std::to_string(i) + "); glTF needs about 10, and deeper documents are refused "
+                throwInput(path, "the JSON nests more than " + std::to_string(kMaxJsonDepth) +
+                                     " levels deep (at byte " + std::to_string(i) +
+                                     "); glTF needs about 10, and deeper documents are refused "
                                      "to keep the parser's stack bounded");
         }
         else if ((c == ']' || c == '}') && depth > 0)

@@ -126,7 +126,8 @@ Reference resolveReference(const std::string& folder, const std::string& name,
     if (ref.resolved.empty())
     {
         const int err = errno;
-        ref.problem = err == ENOENT || err == ENOTDIR ? "not found" : std::string("cannot resolve: ") + std::strerror(err);
+        ref.problem =
+            err == ENOENT || err == ENOTDIR ? "not found" : std::string("cannot resolve: ") + std::strerror(err);
         return ref;
     }
     ref.found = true;
@@ -151,8 +152,9 @@ Reference resolveReference(const std::string& folder, const std::string& name,
     }
     if (!S_ISREG(st.st_mode))
     {
-        ref.problem = S_ISDIR(st.st_mode) ? "it is a folder, not a file"
-                                          : "not a regular file (a device, FIFO or socket); only regular files are read";
+        ref.problem = S_ISDIR(st.st_mode)
+                          ? "it is a folder, not a file"
+                          : "not a regular file (a device, FIFO or socket); only regular files are read";
         return ref;
     }
     ref.size = uint64_t(st.st_size);

@@ -87,7 +87,7 @@ private:
     std::string mPath;
     std::vector<Entry> mEntries;
     std::unordered_map<std::string, size_t> mIndex; // message -> entry
-    uint64_t mOthers = 0;                          // distinct messages past kMaxDistinct, counted only
+    uint64_t mOthers = 0;                           // distinct messages past kMaxDistinct, counted only
     int mUncaught = std::uncaught_exceptions();
 };
 

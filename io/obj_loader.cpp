@@ -11,9 +11,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <istream>
 #include <limits>
 #include <map>
-#include <istream>
 #include <streambuf>
 
 namespace vox::io::detail

@@ -83,7 +83,10 @@ PlyLayout parseHeader(const std::string& path, InFile& in)
         pos = end + 1;
     }
     auto fail = [&](const std::string& why)
-    { return InputError(printable(path) + ": " + printable(why) + " (voxelize reads the binary little-endian point clouds it writes)"); };
+    {
+        return InputError(printable(path) + ": " + printable(why) +
+                          " (voxelize reads the binary little-endian point clouds it writes)");
+    };
     if (lines.size() < 2 || lines[0] != "ply")
         throw fail("not a PLY file");
     if (lines[1] != "format binary_little_endian 1.0")

@@ -284,8 +284,8 @@ GridSpec gridFromNrrd(const std::string& path, const NrrdHeader& h, const Vec3i&
         for (int i = 0; i < 3; ++i)
             for (int j = 0; j < 3; ++j)
                 if (m[i][j] != (i == j ? s : 0.0))
-                    throw InputError(
-                        path + ": only axis-aligned cubic voxels are supported ('space directions: " + printable(*dirs, 200) + "')");
+                    throw InputError(path + ": only axis-aligned cubic voxels are supported ('space directions: " +
+                                     printable(*dirs, 200) + "')");
         g.voxelSize = s;
     }
     else if (const std::string* sp = field(h, "spacings"))
@@ -414,8 +414,8 @@ VoxelFile readRaw(const std::string& path)
     {
         grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
         if (grid.dims != sizes)
-            throw InputError(headerPath + ": grid_dims '" + printable(*dims, 200) + "' disagree with 'sizes: " +
-                             printable(*sizesText, 200) + "'");
+            throw InputError(headerPath + ": grid_dims '" + printable(*dims, 200) +
+                             "' disagree with 'sizes: " + printable(*sizesText, 200) + "'");
     }
     else
     {

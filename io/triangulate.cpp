@@ -113,7 +113,7 @@ private:
     std::vector<uint32_t> mListed;
     uint32_t mBuiltAt = 0; // corners in the ring when the grid was built
     uint32_t mRemaining = 0;
-    uint32_t mSurvivor = 0;           // a corner still in the ring, next to the last one removed
+    uint32_t mSurvivor = 0;         // a corner still in the ring, next to the last one removed
     std::vector<uint32_t> mPending; // dropStraight's work list
     uint64_t& mWorkLeft;            // corner visits, grid cells scanned and corner tests still allowed
 };

@@ -83,7 +83,8 @@ GridSpec parseGridSpec(const std::string& path, const std::string& origin, const
         !parseDouble(o[2], grid.origin[2]))
         throw InputError(path + ": malformed " + std::string(kGridOriginKey) + " '" + printable(origin, 200) + "'");
     if (!parseDouble(trim(voxelSize), grid.voxelSize))
-        throw InputError(path + ": malformed " + std::string(kGridVoxelSizeKey) + " '" + printable(voxelSize, 200) + "'");
+        throw InputError(path + ": malformed " + std::string(kGridVoxelSizeKey) + " '" + printable(voxelSize, 200) +
+                         "'");
     const auto d = splitWords(dims);
     int64_t n[3];
     if (d.size() != 3 || !parseInt64(d[0], n[0]) || !parseInt64(d[1], n[1]) || !parseInt64(d[2], n[2]))

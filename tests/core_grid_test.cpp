@@ -368,11 +368,15 @@ TEST(Printable, EscapesTerminalControls)
     // Well-formed UTF-8 stays readable; C1 controls (U+009B is CSI to xterm), bidirectional overrides and line
     // separators are escaped byte by byte, as are bytes that are not UTF-8 at all.
     EXPECT_EQ(printable("caf\xc3\xa9 \xe6\x97\xa5\xf0\x9f\x99\x82"), "caf\xc3\xa9 \xe6\x97\xa5\xf0\x9f\x99\x82");
-    EXPECT_EQ(printable("\xc2\x9b" "31m"), "\\xc2\\x9b31m");
-    EXPECT_EQ(printable("abc\xe2\x80\xae" "cba"), "abc\\xe2\\x80\\xaecba");
+    EXPECT_EQ(printable("\xc2\x9b"
+                        "31m"),
+              "\\xc2\\x9b31m");
+    EXPECT_EQ(printable("abc\xe2\x80\xae"
+                        "cba"),
+              "abc\\xe2\\x80\\xaecba");
     EXPECT_EQ(printable("x\xe2\x80\xa8y"), "x\\xe2\\x80\\xa8y");
     EXPECT_EQ(printable("\xff\xfe\xc3"), "\\xff\\xfe\\xc3");
-    EXPECT_EQ(printable("\xc0\xaf"), "\\xc0\\xaf");         // overlong '/'
+    EXPECT_EQ(printable("\xc0\xaf"), "\\xc0\\xaf");          // overlong '/'
     EXPECT_EQ(printable("\xed\xa0\x80"), "\\xed\\xa0\\x80"); // a UTF-16 surrogate
     EXPECT_EQ(printable("C:\\models\\a.mtl"), "C:\\models\\a.mtl");
 }
@@ -414,7 +418,8 @@ TEST(OutputBudget, EstimateBoundsTheReferenceFromAbove)
         const Vec3f c{u(rng), u(rng), u(rng)};
         const float r = 0.02f + 0.3f * u(rng) * u(rng);
         for (int k = 0; k < 3; ++k)
-            soup.positions.push_back({c[0] + r * (u(rng) - 0.5f), c[1] + r * (u(rng) - 0.5f), c[2] + r * (u(rng) - 0.5f)});
+            soup.positions.push_back(
+                {c[0] + r * (u(rng) - 0.5f), c[1] + r * (u(rng) - 0.5f), c[2] + r * (u(rng) - 0.5f)});
         soup.triangles.push_back({b, b + 1, b + 2});
     }
     const Case cases[] = {

@@ -8,10 +8,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <future>
@@ -401,18 +401,20 @@ TEST(ObjLoader, EmptyTextureAndNormalIndicesAndLineContinuations)
     // assimp load them) failed with "zero value for face index", though no index is zero.
     const fs::path dir = vox::test::scratchDir();
     const std::string head = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvn 0 0 1\n";
-    const Mesh slashes = loadMesh(
-        vox::test::writeFile(dir / "slashes.obj", head + "f 1// 2// 3//\nf 1/1/ 2/1/ 4/1/\nf 1/1/1 3//1 4/1\n").string());
+    const Mesh slashes =
+        loadMesh(vox::test::writeFile(dir / "slashes.obj", head + "f 1// 2// 3//\nf 1/1/ 2/1/ 4/1/\nf 1/1/1 3//1 4/1\n")
+                     .string());
     EXPECT_EQ(slashes.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 1, 3}, {0, 2, 3}}));
-    const Mesh continued = loadMesh(
-        vox::test::writeFile(dir / "continued.obj", "v 0 0 0\nv 1 \\\n 0 0\nv 0 1 0\r\nf 1 2 \\\r\n  3\nf 1 \\  \n2 \\\n3\n")
-            .string());
+    const Mesh continued =
+        loadMesh(vox::test::writeFile(dir / "continued.obj",
+                                      "v 0 0 0\nv 1 \\\n 0 0\nv 0 1 0\r\nf 1 2 \\\r\n  3\nf 1 \\  \n2 \\\n3\n")
+                     .string());
     EXPECT_EQ(continued.positions, kTriangle);
     EXPECT_EQ(continued.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 1, 2}}));
     // Line numbers stay the file's after a continuation; a comment ending in '\\' does not swallow the next line.
-    expectInputError(vox::test::writeFile(dir / "numbers.obj", "v 0 0 0\nv 1 0 \\\n0\nv 0 1 0\n# C:\\models\\\nf 1 2 9\n")
-                         .string(),
-                     "line 6: face refers to vertex 9");
+    expectInputError(
+        vox::test::writeFile(dir / "numbers.obj", "v 0 0 0\nv 1 0 \\\n0\nv 0 1 0\n# C:\\models\\\nf 1 2 9\n").string(),
+        "line 6: face refers to vertex 9");
     // A face of two corners is a line segment and one of one corner a point: skipped and counted.
     const Mesh lines =
         loadMesh(vox::test::writeFile(dir / "lines.obj", head + "f 1 2\nf 1/1 3/1\nf 4\nf 1 2 3\n").string());
@@ -421,9 +423,10 @@ TEST(ObjLoader, EmptyTextureAndNormalIndicesAndLineContinuations)
     // A reference with no vertex index at all is still an error, as a zero index is.
     expectInputError(vox::test::writeFile(dir / "novertex.obj", head + "f /1 2 3\n").string(), "zero value");
     // trimesh's own regression, a quad with normals only and a CRLF continuation inside the face.
-    const Mesh quad = loadMesh(
-        vox::test::writeFile(dir / "quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 \\\r\n3//1 4//1\n")
-            .string());
+    const Mesh quad =
+        loadMesh(vox::test::writeFile(dir / "quad.obj",
+                                      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 \\\r\n3//1 4//1\n")
+                     .string());
     EXPECT_EQ(quad.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
 }
 
@@ -1240,9 +1243,8 @@ TEST(GltfLoader, DeeplyNestedJsonIsRefusedBeforeParsing)
     { return R"("extras":)" + std::string(depth, '[') + std::string(depth, ']') + R"(,"nodes")"; };
     const std::string deep = doc.with(R"("nodes")", nested(20000));
     expectInputError(vox::test::writeFile(dir / "deep.gltf", deep).string(), "nests more than 256 levels deep");
-    const std::string deepJson =
-        replaced(R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":42}],)" + doc.body + "}", R"("nodes")",
-                 nested(20000));
+    const std::string deepJson = replaced(
+        R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":42}],)" + doc.body + "}", R"("nodes")", nested(20000));
     expectInputError(vox::test::writeFile(dir / "deep.glb", glbContainer(deepJson, doc.bin.bytes())).string(),
                      "nests more than 256 levels deep");
     // Within the limit, and brackets inside strings (escaped quotes too) do not count.
@@ -1289,8 +1291,9 @@ TEST(GltfLoader, DeclaredSizeIsCheckedBeforeAllocating)
     vox::io::LoadOptions small;
     small.maxTriangles = 1000;
     const TriangleDoc doc;
-    vox::test::writeFile(dir / "vertices.gltf", doc.with(R"({"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"})",
-                                                         R"({"componentType":5126,"count":3001,"type":"VEC3"})"));
+    vox::test::writeFile(dir / "vertices.gltf",
+                         doc.with(R"({"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"})",
+                                  R"({"componentType":5126,"count":3001,"type":"VEC3"})"));
     try
     {
         loadMesh((dir / "vertices.gltf").string(), small);
@@ -1304,8 +1307,8 @@ TEST(GltfLoader, DeclaredSizeIsCheckedBeforeAllocating)
             << e.what();
     }
     // Malformed counts stay input errors: bytes the file does not have are not a budget matter.
-    expectInputError(vox::test::writeFile(dir / "past.gltf", doc.with(R"("count":3,"type":"VEC3")",
-                                                                      R"("count":1000000000,"type":"VEC3")"))
+    expectInputError(vox::test::writeFile(dir / "past.gltf",
+                                          doc.with(R"("count":3,"type":"VEC3")", R"("count":1000000000,"type":"VEC3")"))
                          .string(),
                      "reads past the end");
 }
@@ -1407,14 +1410,12 @@ TEST(Confinement, GltfBuffersOutsideTheFolderAreRefused)
     vox::test::writeFile(dir / "asset" / "inside.bin", doc.bin.bytes());
     fs::create_symlink("../outside.bin", dir / "asset" / "link.bin");
     auto gltf = [&](const std::string& name, const std::string& uri)
-    {
-        return vox::test::writeFile(dir / "asset" / name, document(doc.body, doc.bin, Store::External, uri)).string();
-    };
+    { return vox::test::writeFile(dir / "asset" / name, document(doc.body, doc.bin, Store::External, uri)).string(); };
     EXPECT_EQ(loadMesh(gltf("inside.gltf", "inside.bin")).positions, kTriangle);
     // "../outside.bin" was read and the bake succeeded; percent-encoded dots are decoded before the check.
-    expectInputError(gltf("up.gltf", "../outside.bin"),
-                     "buffer file '../outside.bin' is refused: it resolves to '" +
-                         fs::canonical(dir / "outside.bin").string() + "', outside the folder");
+    expectInputError(gltf("up.gltf", "../outside.bin"), "buffer file '../outside.bin' is refused: it resolves to '" +
+                                                            fs::canonical(dir / "outside.bin").string() +
+                                                            "', outside the folder");
     expectInputError(gltf("encoded.gltf", "%2e%2e/outside.bin"), "buffer file '../outside.bin' is refused");
     expectInputError(gltf("link.gltf", "link.bin"), "buffer file 'link.bin' is refused: it resolves to");
     expectInputError(gltf("abs.gltf", (dir / "outside.bin").string()), "outside the folder");
@@ -1441,10 +1442,12 @@ TEST(Confinement, ObjMaterialLibrariesOutsideTheFolderAreIgnored)
     ASSERT_EQ(::mkfifo(outside.c_str(), 0600), 0);
     ASSERT_EQ(::mkfifo(inside.c_str(), 0600), 0);
     const std::string obj = vox::test::writeFile(dir / "asset" / "m.obj", "mtllib ../outside.mtl\n"
-                                                                          "mtllib " + outside.string() + "\n"
-                                                                          "mtllib pipe.mtl\n"
-                                                                          "mtllib /dev/zero\n"
-                                                                          "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+                                                                          "mtllib " +
+                                                                              outside.string() +
+                                                                              "\n"
+                                                                              "mtllib pipe.mtl\n"
+                                                                              "mtllib /dev/zero\n"
+                                                                              "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
                                 .string();
     boundedByFifos({outside, inside}, [&] { EXPECT_EQ(loadMesh(obj).triangles, (std::vector<Tri>{{0, 1, 2}})); });
 }
@@ -1466,7 +1469,8 @@ TEST(Confinement, InputBytesAreCheckedBeforeReading)
     catch (const vox::UnsupportedError& e)
     {
         EXPECT_EQ(std::string(e.what()), path + ": " + std::to_string(json.size()) + " bytes, over the limit of " +
-                                             std::to_string(json.size() - 1) + " bytes; raise it with --max-input-bytes");
+                                             std::to_string(json.size() - 1) +
+                                             " bytes; raise it with --max-input-bytes");
     }
     // The buffer file counts too: the .gltf fits, the two together do not.
     small.maxInputBytes = json.size() + doc.bin.size() - 1;
@@ -1721,8 +1725,10 @@ TEST(Robustness, FileTextInErrorsIsEscapedAndCut)
     // A required extension whose name (JSON escapes) holds ESC ] 0 ; ... BEL, the sequence that retitles a terminal.
     const TriangleDoc doc;
     const std::string evil = R"(EVIL_\u001b]0;pwned\u0007)";
-    const std::string escaped = vox::test::writeFile(
-        dir / "evil.gltf", doc.with(R"("nodes")", R"("extensionsRequired":[")" + evil + R"("],"nodes")")).string();
+    const std::string escaped =
+        vox::test::writeFile(dir / "evil.gltf",
+                             doc.with(R"("nodes")", R"("extensionsRequired":[")" + evil + R"("],"nodes")"))
+            .string();
     try
     {
         loadMesh(escaped);

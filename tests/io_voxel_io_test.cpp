@@ -260,8 +260,8 @@ TEST(VoxelIoTest, DevicesAndFifosAreIoErrors)
     // comes and goes, so the read returns and the test fails.
     const fs::path fifo = test::scratchDir() / "pipe.ply";
     ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-    auto read = std::async(std::launch::async,
-                           [&] { return expectThrows<IoError>([&] { io::readVoxels(fifo.string()); }); });
+    auto read =
+        std::async(std::launch::async, [&] { return expectThrows<IoError>([&] { io::readVoxels(fifo.string()); }); });
     if (read.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
     {
         ADD_FAILURE() << "reading a FIFO blocked";
