@@ -1,5 +1,6 @@
 #include "bake/bake.h"
 
+#include "core/budget.h"
 #include "core/cancel.h"
 #include "core/error.h"
 #include "core/reference.h"
@@ -81,10 +82,14 @@ void refuseInputAsOutput(const Settings& s, Format format)
 Mesh loadInputs(const Settings& s, Result& r)
 {
     const auto t0 = Clock::now();
+    io::LoadOptions options;
+    options.allowedDirs = s.allowedDirs;
+    options.maxInputBytes = s.maxInputBytes;
+    options.maxTriangles = s.maxTriangles;
     Mesh mesh;
     for (const auto& in : s.inputs)
     {
-        mesh.append(io::loadMesh(in));
+        mesh.append(io::loadMesh(in, options));
         throwIfCancelled();
     }
     r.skippedPrimitives = mesh.skippedPrimitives;
@@ -258,12 +263,14 @@ Result bake(const Settings& s, const Hooks& hooks)
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
                  num(grid.voxelSize), num(grid.origin[0]), num(grid.origin[1]), num(grid.origin[2]));
     io::checkWritable(s.output, r.format, grid, s.maxRawBytes);
+    checkOutputBudget(mesh, grid, s.maxVoxels); // before minutes of work on a grid far too fine
 
     auto t0 = Clock::now();
     SetupResult setup = setupTriangles(mesh, grid, s.surface);
     r.outsideBounds = setup.outside;
     if (setup.outside)
-        warn(r, std::to_string(setup.outside) + " triangle(s) lie outside --bounds and were skipped");
+        warn(r, std::to_string(setup.outside) + " triangle(s) lie outside " +
+                    (s.grid.bounds ? "--bounds" : "the grid") + " and were skipped");
     r.ms.emplace_back("setup", msSince(t0));
     mesh = Mesh(); // only the records are needed from here on
     throwIfCancelled();

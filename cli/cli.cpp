@@ -4,6 +4,7 @@
 #include "core/cancel.h"
 #include "core/draw_plan.h"
 #include "core/error.h"
+#include "core/printable.h"
 #include "core/settings.h"
 #include "gpu/context.h"
 #include "gpu/voxelizer.h"
@@ -60,7 +61,7 @@ const char* kExitCodes = "Exit codes:\n"
                          "  2  I/O error (a file could not be read or written)\n"
                          "  3  invalid input (malformed mesh, no usable triangles)\n"
                          "  4  GPU or runtime error\n"
-                         "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory)\n"
+                         "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory, over a --max-* limit)\n"
                          "  7  compare: the outputs differ\n"
                          "  128+N  stopped by signal N (SIGINT, SIGTERM, SIGHUP); nothing written\n";
 
@@ -265,6 +266,22 @@ void addOptions(CLI::App& app, Options& o)
     app.add_option("--max-raw-bytes", s.maxRawBytes, "Refuse .raw outputs larger than this")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
+    app.add_option("--allow-dir", s.allowedDirs,
+                   "A folder besides an input's own from which the files it names (glTF buffers, OBJ material "
+                   "libraries) may be read; repeatable")
+        ->type_name("DIR");
+    app.add_option("--max-input-bytes", s.maxInputBytes,
+                   "Refuse an input whose file and the files it names exceed this many bytes")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    app.add_option("--max-triangles", s.maxTriangles,
+                   "Refuse an input declaring more triangles (instancing counted) before reading them")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    app.add_option("--max-voxels", s.maxVoxels,
+                   "Refuse a run whose occupied voxels, estimated from the triangles' areas, exceed this")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
     app.add_flag("--validation", s.validation, "Enable the Vulkan validation layer; its errors fail the run");
     app.add_flag("-q,--quiet", o.quiet, "Only errors on stderr");
     app.add_flag("-v,--verbose", o.verbose, "More log output (-vv for debug)");
@@ -345,12 +362,13 @@ int run(int argc, char** argv)
     }
     catch (const CancelledError& e)
     {
-        spdlog::error("{}", e.what());
+        spdlog::error("{}", printable(e.what()));
         return int(ExitCode::Cancelled) + e.signal;
     }
     catch (const Error& e)
     {
-        spdlog::error("{}", e.what());
+        // Messages quote file contents (names, URIs, a parser's echo): escaped and cut, one line on a terminal.
+        spdlog::error("{}", printable(e.what()));
         return int(e.code());
     }
     catch (const std::bad_alloc&)
@@ -360,7 +378,7 @@ int run(int argc, char** argv)
     }
     catch (const std::exception& e)
     {
-        spdlog::error("{}", e.what());
+        spdlog::error("{}", printable(e.what()));
         return int(ExitCode::Runtime);
     }
 }

@@ -1,5 +1,6 @@
 #pragma once
 // Every option of a run, as one plain struct with defaults; the CLI fills it, the libraries read it.
+#include "core/budget.h"
 #include "core/grid.h"
 
 #include <optional>
@@ -49,6 +50,13 @@ struct Settings
     // Hybrid pipeline threshold in pixels (gpu::GpuOptions::smallTriangleArea); empty = the device's default.
     std::optional<int> smallTriangleArea;
     uint64_t maxRawBytes = uint64_t(4) << 30;
+    // Limits for meshes from anywhere (io::LoadOptions, core/budget.h; README "Inputs"): folders besides an input's
+    // own that the files it names may come from, the bytes one input may make us read, the triangles it may
+    // declare, and the occupied voxels a run may estimate before voxelizing.
+    std::vector<std::string> allowedDirs;
+    uint64_t maxInputBytes = kDefaultMaxInputBytes;
+    uint64_t maxTriangles = kDefaultMaxTriangles;
+    uint64_t maxVoxels = kDefaultMaxVoxels;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

@@ -4,6 +4,8 @@
 // bufferView range, no index range, no node graph, and it neither applies sparse accessors nor refuses required
 // extensions. Everything read here is validated first, so bad input is an InputError and never an out-of-bounds read.
 #include "core/error.h"
+#include "core/printable.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 
 // The same configuration as io/extern.cpp, which compiles the implementation: TinyGLTF's default members name the
@@ -18,6 +20,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <limits>
 
@@ -32,9 +35,11 @@ static_assert(std::endian::native == std::endian::little, "GLB headers and buffe
 constexpr uint32_t kGlbMagic = 0x46546C67; // "glTF"
 constexpr uint32_t kChunkJson = 0x4E4F534A;
 constexpr uint32_t kMaxVertices = std::numeric_limits<uint32_t>::max();
-// An accessor without a bufferView starts as zeros and costs no bytes in the file, so its count alone could ask for
-// any amount of memory. 2^26 elements is far beyond any real sparse-only accessor.
-constexpr size_t kMaxZeroFilledElements = size_t(1) << 26;
+// tinygltf converts JSON values (extras, extensions) to tinygltf::Value recursively, some 400-800 bytes of stack per
+// level in a release build and more under sanitizers: 20,000 nested arrays in 40 KB of "extras" overflow an 8 MiB
+// stack. Real glTF nests about 10 levels (extras and JSON-LD a few more); 256 keeps the parser under ~0.5 MiB of
+// stack even in a sanitizer build or on a thread with a small stack.
+constexpr size_t kMaxJsonDepth = 256;
 
 // Extensions that may be required without changing the geometry read here: materials, textures, lights, metadata.
 // Anything else that is required (KHR_draco_mesh_compression, EXT_meshopt_compression, EXT_mesh_gpu_instancing,
@@ -96,12 +101,79 @@ bool skipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int
     return true; // geometry only: images are never decoded
 }
 
-// tinygltf looks for an external file in base_dir and then in the working directory. Only the former is where the
-// glTF file is, so anything else is reported missing rather than silently read from wherever voxelize runs.
-bool fileExistsInFolder(const std::string& candidate, void* folderPrefix)
+// tinygltf's file callbacks, bound to one load. tinygltf looks for an external buffer as JoinPath(base_dir, uri)
+// (after percent-decoding the uri) and then in the working directory; only the former is where the glTF file is, so
+// anything else is reported missing rather than silently read from wherever voxelize runs. A buffer found there is
+// read through LoadContext::readReference: confined to the file's folder (or an allowed one), a regular file,
+// within the input's byte budget. tinygltf's own ReadWholeFile would read "../outside.bin", or try to allocate
+// 8 EiB for the folder "." (its size through an ifstream).
+struct BufferFiles
 {
-    const auto& prefix = *static_cast<const std::string*>(folderPrefix);
-    return candidate.compare(0, prefix.size(), prefix) == 0 && tinygltf::FileExists(candidate, nullptr);
+    const std::string& path;  // the glTF file, for messages
+    std::string folderPrefix; // the base_dir candidates start with this
+    LoadContext& context;
+    std::exception_ptr error; // the first refusal, thrown once tinygltf returns (never thrown through it)
+
+    // The buffer's name as the file spells it (decoded), or empty for a candidate outside base_dir.
+    std::string nameOf(const std::string& candidate) const
+    {
+        return candidate.compare(0, folderPrefix.size(), folderPrefix) == 0 ? candidate.substr(folderPrefix.size())
+                                                                            : std::string();
+    }
+    void refuse(const std::string& name, const std::string& problem, bool overBudget)
+    {
+        if (error)
+            return;
+        const std::string message =
+            printable(path) + ": buffer file '" + printable(name, 300) + "' is refused: " + printable(problem);
+        error = overBudget ? std::make_exception_ptr(UnsupportedError(message))
+                           : std::make_exception_ptr(InputError(message));
+    }
+};
+
+bool bufferFileExists(const std::string& candidate, void* user)
+{
+    auto& files = *static_cast<BufferFiles*>(user);
+    const std::string name = files.nameOf(candidate);
+    if (name.empty())
+        return false;
+    const Reference ref = resolveReference(std::filesystem::path(files.path).parent_path().string(), name,
+                                           files.context.options.allowedDirs);
+    if (!ref.found)
+        return false; // tinygltf says "File not found : <uri>"
+    if (!ref.problem.empty())
+    {
+        files.refuse(name, ref.problem, false);
+        return false;
+    }
+    return true;
+}
+
+bool readBufferFile(std::vector<unsigned char>* out, std::string* err, const std::string& candidate, void* user)
+{
+    auto& files = *static_cast<BufferFiles*>(user);
+    const std::string name = files.nameOf(candidate);
+    std::string problem;
+    try
+    {
+        const LoadContext::Read read = files.context.readReference(files.path, name, *out, problem);
+        if (read == LoadContext::Read::Ok)
+            return true;
+        files.refuse(name, problem, read == LoadContext::Read::OverBudget);
+    }
+    catch (const Error&)
+    {
+        if (!files.error)
+            files.error = std::current_exception();
+    }
+    if (err)
+        *err += "refused";
+    return false;
+}
+
+bool noWrite(std::string*, const std::string&, const std::vector<unsigned char>&, void*)
+{
+    return false; // a loader writes nothing
 }
 
 int componentSize(int componentType)
@@ -288,8 +360,8 @@ struct ElementView
 class GltfReader
 {
 public:
-    GltfReader(const std::string& path, const tinygltf::Model& model, Warnings& warnings)
-        : mPath(path), mModel(model), mWarnings(warnings)
+    GltfReader(const std::string& path, const tinygltf::Model& model, const LoadOptions& options, Warnings& warnings)
+        : mPath(path), mModel(model), mOptions(options), mWarnings(warnings)
     {
     }
 
@@ -305,10 +377,30 @@ private:
     // Calls apply(element, valueBytes) for each sparse substitution, after checking every index and range.
     template <typename Apply> void forEachSparse(int index, const tinygltf::Accessor& a, Apply apply) const;
 
+    // The accessor, checked to be VEC3 positions (or displacements) / SCALAR indices.
+    const tinygltf::Accessor& vec3Accessor(int index, const std::string& user) const;
+    const tinygltf::Accessor& indexAccessor(int index, const std::string& user) const;
     std::vector<Vec3d> readVec3(int index, const std::string& user) const;
     std::vector<uint32_t> readIndices(int index, const std::string& user) const;
 
+    struct Placement
+    {
+        int node; // a node with a mesh
+        Mat4 world;
+    };
+    // The nodes of the scene that place a mesh, with their world matrices, in depth-first order.
+    std::vector<Placement> placements() const;
+    const tinygltf::Mesh& meshOf(int nodeIndex) const;
+    std::string primitiveName(int nodeIndex, size_t primitive) const;
+    // The triangles and vertices placing `primitive` once reads, from its accessors' counts alone.
+    void countDeclared(const tinygltf::Primitive& primitive, const std::string& name, uint64_t& triangles,
+                       uint64_t& vertices) const;
+
     Mat4 localMatrix(int nodeIndex) const;
+    // POSITION in the primitive's own space, morphed by the default weights; false (with a warning) when it has no
+    // data at all.
+    bool readPositions(const tinygltf::Primitive& primitive, const std::string& name,
+                       const std::vector<double>& weights, int positionAccessor, std::vector<Vec3d>& local) const;
     void placeMesh(int nodeIndex, const Mat4& world, Mesh& out);
     void placePrimitive(const tinygltf::Primitive& primitive, const std::string& name,
                         const std::vector<double>& weights, const Mat4& world, Mesh& out);
@@ -316,6 +408,7 @@ private:
 
     const std::string& mPath;
     const tinygltf::Model& mModel;
+    const LoadOptions& mOptions;
     Warnings& mWarnings;
     uint64_t mSkippedPoints = 0;
     uint64_t mSkippedSegments = 0;
@@ -357,13 +450,10 @@ ElementView GltfReader::elements(int index, const tinygltf::Accessor& a) const
     view.count = a.count;
     if (a.count > kMaxVertices)
         fail(name + " has " + std::to_string(a.count) + " elements; at most 4294967295 are supported");
+    // An accessor without a bufferView starts as zeros and costs no bytes in the file, so only the declared-size
+    // check (GltfReader::run, before anything is read) bounds what its count asks for.
     if (a.bufferView < 0)
-    {
-        if (a.count > kMaxZeroFilledElements)
-            fail(name + " has no bufferView and " + std::to_string(a.count) + " elements; at most " +
-                 std::to_string(kMaxZeroFilledElements) + " are supported for zero-filled accessors");
         return view;
-    }
     if (size_t(a.bufferView) >= mModel.bufferViews.size())
         fail(name + " uses bufferView " + std::to_string(a.bufferView) + ", which does not exist (the file has " +
              std::to_string(mModel.bufferViews.size()) + ")");
@@ -416,7 +506,7 @@ template <typename Apply> void GltfReader::forEachSparse(int index, const tinygl
     }
 }
 
-std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) const
+const tinygltf::Accessor& GltfReader::vec3Accessor(int index, const std::string& user) const
 {
     const tinygltf::Accessor& a = accessor(index, user);
     if (a.type != TINYGLTF_TYPE_VEC3 || !isPositionComponent(a.componentType))
@@ -424,6 +514,22 @@ std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) cons
              componentName(a.componentType) +
              "; it must be VEC3 of FLOAT, or (KHR_mesh_quantization) of BYTE, "
              "UNSIGNED_BYTE, SHORT or UNSIGNED_SHORT");
+    return a;
+}
+
+const tinygltf::Accessor& GltfReader::indexAccessor(int index, const std::string& user) const
+{
+    const tinygltf::Accessor& a = accessor(index, user);
+    if (a.type != TINYGLTF_TYPE_SCALAR || !isIndexComponent(a.componentType))
+        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
+             componentName(a.componentType) +
+             " for indices; they must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+    return a;
+}
+
+std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) const
+{
+    const tinygltf::Accessor& a = vec3Accessor(index, user);
     const ElementView view = elements(index, a);
     const size_t size = size_t(componentSize(a.componentType));
     auto read = [&](const uint8_t* p) -> Vec3d
@@ -441,11 +547,7 @@ std::vector<Vec3d> GltfReader::readVec3(int index, const std::string& user) cons
 
 std::vector<uint32_t> GltfReader::readIndices(int index, const std::string& user) const
 {
-    const tinygltf::Accessor& a = accessor(index, user);
-    if (a.type != TINYGLTF_TYPE_SCALAR || !isIndexComponent(a.componentType))
-        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
-             componentName(a.componentType) +
-             " for indices; they must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+    const tinygltf::Accessor& a = indexAccessor(index, user);
     const ElementView view = elements(index, a);
     std::vector<uint32_t> out(view.count, 0);
     if (view.data)
@@ -505,6 +607,45 @@ Mat4 GltfReader::localMatrix(int nodeIndex) const
     return m;
 }
 
+bool GltfReader::readPositions(const tinygltf::Primitive& primitive, const std::string& name,
+                               const std::vector<double>& weights, int positionAccessor,
+                               std::vector<Vec3d>& local) const
+{
+    // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
+    // static pose, which is what a viewer shows before any animation.
+    std::vector<std::pair<size_t, int>> morphs; // (target, displacement accessor)
+    for (size_t t = 0; t < primitive.targets.size() && t < weights.size(); ++t)
+    {
+        const auto displacement = primitive.targets[t].find("POSITION");
+        if (weights[t] != 0.0 && displacement != primitive.targets[t].end())
+            morphs.push_back({t, displacement->second});
+    }
+    // An accessor without a bufferView or sparse values is all zeros (valid glTF, and free in the file): every
+    // vertex at the origin, every triangle degenerate. Skipped without allocating its vertices.
+    const tinygltf::Accessor& positions = accessor(positionAccessor, name + "'s POSITION");
+    if (positions.bufferView < 0 && !positions.sparse.isSparse && morphs.empty())
+    {
+        mWarnings.add(name + "'s POSITION accessor " + std::to_string(positionAccessor) +
+                      " has no data (no bufferView, no sparse values): every vertex is at the origin; skipped");
+        return false;
+    }
+    local = readVec3(positionAccessor, name + "'s POSITION");
+    for (const auto& [t, displacementAccessor] : morphs)
+    {
+        const std::string user = name + "'s morph target " + std::to_string(t);
+        // Compared before reading, so a mismatched target cannot allocate its own count first.
+        const size_t count = accessor(displacementAccessor, user).count;
+        if (count != local.size())
+            fail(user + " has " + std::to_string(count) + " POSITION displacements for " +
+                 std::to_string(local.size()) + " vertices");
+        const std::vector<Vec3d> d = readVec3(displacementAccessor, user);
+        for (size_t i = 0; i < local.size(); ++i)
+            for (int k = 0; k < 3; ++k)
+                local[i][size_t(k)] += weights[t] * d[i][size_t(k)];
+    }
+    return true;
+}
+
 void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std::string& name,
                                 const std::vector<double>& weights, const Mat4& world, Mesh& out)
 {
@@ -538,23 +679,9 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
         return;
     }
 
-    std::vector<Vec3d> local = readVec3(position->second, name + "'s POSITION");
-    // Morph targets displace POSITION by the default weights (the node's, else the mesh's); a voxelizer takes the
-    // static pose, which is what a viewer shows before any animation.
-    for (size_t t = 0; t < primitive.targets.size() && t < weights.size(); ++t)
-    {
-        const auto displacement = primitive.targets[t].find("POSITION");
-        if (weights[t] == 0.0 || displacement == primitive.targets[t].end())
-            continue;
-        const std::string user = name + "'s morph target " + std::to_string(t);
-        const std::vector<Vec3d> d = readVec3(displacement->second, user);
-        if (d.size() != local.size())
-            fail(user + " has " + std::to_string(d.size()) + " POSITION displacements for " +
-                 std::to_string(local.size()) + " vertices");
-        for (size_t i = 0; i < local.size(); ++i)
-            for (int k = 0; k < 3; ++k)
-                local[i][size_t(k)] += weights[t] * d[i][size_t(k)];
-    }
+    std::vector<Vec3d> local;
+    if (!readPositions(primitive, name, weights, position->second, local))
+        return;
 
     std::vector<uint32_t> indices;
     if (primitive.indices >= 0)
@@ -612,21 +739,29 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
     }
 }
 
-void GltfReader::placeMesh(int nodeIndex, const Mat4& world, Mesh& out)
+const tinygltf::Mesh& GltfReader::meshOf(int nodeIndex) const
 {
     const tinygltf::Node& node = mModel.nodes[size_t(nodeIndex)];
-    if (node.mesh < 0)
-        return;
     if (size_t(node.mesh) >= mModel.meshes.size())
         fail("node " + std::to_string(nodeIndex) + " uses mesh " + std::to_string(node.mesh) +
              ", which does not exist (the file has " + std::to_string(mModel.meshes.size()) + ")");
-    const tinygltf::Mesh& mesh = mModel.meshes[size_t(node.mesh)];
+    return mModel.meshes[size_t(node.mesh)];
+}
+
+std::string GltfReader::primitiveName(int nodeIndex, size_t primitive) const
+{
+    return "mesh " + std::to_string(mModel.nodes[size_t(nodeIndex)].mesh) + " primitive " + std::to_string(primitive);
+}
+
+void GltfReader::placeMesh(int nodeIndex, const Mat4& world, Mesh& out)
+{
+    const tinygltf::Node& node = mModel.nodes[size_t(nodeIndex)];
+    const tinygltf::Mesh& mesh = meshOf(nodeIndex);
     if (mesh.primitives.empty())
         mWarnings.add("mesh " + std::to_string(node.mesh) + " has no (valid) primitives");
     const std::vector<double>& weights = node.weights.empty() ? mesh.weights : node.weights;
     for (size_t p = 0; p < mesh.primitives.size(); ++p)
-        placePrimitive(mesh.primitives[p], "mesh " + std::to_string(node.mesh) + " primitive " + std::to_string(p),
-                       weights, world, out);
+        placePrimitive(mesh.primitives[p], primitiveName(nodeIndex, p), weights, world, out);
 }
 
 // Without a default scene, everything that is no node's child: a viewer's best guess, and what the issue asks for.
@@ -648,7 +783,7 @@ std::vector<int> GltfReader::rootNodes() const
     return roots;
 }
 
-Mesh GltfReader::run()
+std::vector<GltfReader::Placement> GltfReader::placements() const
 {
     std::vector<int> roots;
     if (mModel.defaultScene >= 0)
@@ -671,7 +806,7 @@ Mesh GltfReader::run()
     std::vector<std::pair<int, int>> stack; // (node, parent)
     for (auto it = roots.rbegin(); it != roots.rend(); ++it)
         stack.push_back({*it, -1});
-    Mesh out;
+    std::vector<Placement> out;
     while (!stack.empty())
     {
         const auto [node, from] = stack.back();
@@ -702,11 +837,59 @@ Mesh GltfReader::run()
         parent[size_t(node)] = from;
         const Mat4 local = localMatrix(node);
         world[size_t(node)] = from < 0 ? local : multiply(world[size_t(from)], local);
-        placeMesh(node, world[size_t(node)], out);
+        if (mModel.nodes[size_t(node)].mesh >= 0)
+            out.push_back({node, world[size_t(node)]});
         const std::vector<int>& children = mModel.nodes[size_t(node)].children;
         for (auto it = children.rbegin(); it != children.rend(); ++it)
             stack.push_back({*it, node});
     }
+    return out;
+}
+
+void GltfReader::countDeclared(const tinygltf::Primitive& primitive, const std::string& name, uint64_t& triangles,
+                               uint64_t& vertices) const
+{
+    triangles = vertices = 0;
+    const int mode = primitive.mode;
+    const auto position = primitive.attributes.find("POSITION");
+    // Points, lines and primitives without POSITION are only counted when placed; an invalid mode fails there.
+    if (mode < TINYGLTF_MODE_TRIANGLES || mode > TINYGLTF_MODE_TRIANGLE_FAN || position == primitive.attributes.end())
+        return;
+    // elements() checks each accessor against its bufferView and buffer (no allocation): a count the file's bytes
+    // cannot back is malformed input (exit 3), not a budget matter.
+    vertices = elements(position->second, vec3Accessor(position->second, name + "'s POSITION")).count;
+    const uint64_t n = primitive.indices >= 0
+                           ? uint64_t(elements(primitive.indices, indexAccessor(primitive.indices, name)).count)
+                           : vertices;
+    triangles = mode == TINYGLTF_MODE_TRIANGLES ? n / 3 : (n >= 3 ? n - 2 : 0);
+}
+
+Mesh GltfReader::run()
+{
+    const std::vector<Placement> placed = placements();
+    // What the file declares, counting a mesh again for every node that places it (8 nodes sharing one accessor of
+    // 2^26 zero-filled vertices, 231 bytes of JSON, asked for 5.5 GB), checked before anything is read or allocated.
+    uint64_t triangles = 0;
+    uint64_t vertices = 0;
+    auto add = [](uint64_t& total, uint64_t n) { total = n > UINT64_MAX - total ? UINT64_MAX : total + n; };
+    for (const Placement& p : placed)
+    {
+        const tinygltf::Mesh& mesh = meshOf(p.node);
+        for (size_t i = 0; i < mesh.primitives.size(); ++i)
+        {
+            uint64_t t = 0, v = 0;
+            countDeclared(mesh.primitives[i], primitiveName(p.node, i), t, v);
+            add(triangles, t);
+            add(vertices, v);
+        }
+    }
+    checkDeclaredSize(mPath, mOptions, triangles, vertices, " (a mesh counts once for every node that places it)");
+
+    Mesh out;
+    out.triangles.reserve(size_t(triangles));
+    out.positions.reserve(size_t(vertices));
+    for (const Placement& p : placed)
+        placeMesh(p.node, p.world, out);
     noteSkipped(out, mWarnings, mSkippedPoints, mSkippedSegments);
     return out;
 }
@@ -717,11 +900,42 @@ void checkExtensions(const std::string& path, const tinygltf::Model& model, Warn
     { return std::find(std::begin(list), std::end(list), name) != std::end(list); };
     for (const std::string& name : model.extensionsRequired)
         if (!listed(kDecodedExtensions, name) && !listed(kGeometryNeutralExtensions, name))
-            throwInput(path, "requires the glTF extension " + name +
+            throwInput(path, "requires the glTF extension " + printable(name, 200) +
                                  ", which voxelize cannot decode; re-export the file without it");
     if (listed(model.extensionsUsed, "EXT_mesh_gpu_instancing"))
         warnings.add("uses EXT_mesh_gpu_instancing, which is not decoded: each instanced mesh is placed once, at its "
                      "node");
+}
+
+// Refuses JSON nested deeper than kMaxJsonDepth before tinygltf sees it: a linear scan that counts '[' and '{' outside
+// strings. Malformed JSON passes through for tinygltf to report.
+void checkJsonDepth(const std::string& path, std::string_view json)
+{
+    size_t depth = 0;
+    bool inString = false;
+    for (size_t i = 0; i < json.size(); ++i)
+    {
+        const char c = json[i];
+        if (inString)
+        {
+            if (c == '\\')
+                ++i; // the escaped character, whatever it is, cannot end the string
+            else if (c == '"')
+                inString = false;
+        }
+        else if (c == '"')
+            inString = true;
+        else if (c == '[' || c == '{')
+        {
+            if (++depth > kMaxJsonDepth)
+                throwInput(path, "the JSON nests more than " + std::to_string(kMaxJsonDepth) +
+                                     " levels deep (at byte " + std::to_string(i) +
+                                     "); glTF needs about 10, and deeper documents are refused "
+                                     "to keep the parser's stack bounded");
+        }
+        else if ((c == ']' || c == '}') && depth > 0)
+            --depth;
+    }
 }
 
 // tinygltf checks the GLB header but lets the BIN chunk end up to 8 bytes past the file; check it all here.
@@ -764,23 +978,30 @@ size_t checkGlbHeader(const std::string& path, const std::string& data, Warnings
 
 } // namespace
 
-Mesh loadGltf(const std::string& path, const std::string& data)
+Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& context)
 {
     Warnings warnings(path);
     if (data.size() > std::numeric_limits<uint32_t>::max())
         throwInput(path, "larger than 4 GiB, which tinygltf cannot read");
     const bool binary = data.compare(0, 4, "glTF") == 0;
     const size_t length = binary ? checkGlbHeader(path, data, warnings) : data.size();
+    if (binary)
+    {
+        uint32_t jsonLength;
+        std::memcpy(&jsonLength, data.data() + 12, 4); // checkGlbHeader made sure it lies in the file
+        checkJsonDepth(path, std::string_view(data).substr(20, jsonLength));
+    }
+    else
+        checkJsonDepth(path, data);
 
     std::string folder = std::filesystem::path(path).parent_path().string();
     if (folder.empty())
         folder = ".";
-    std::string folderPrefix = folder.back() == '/' ? folder : folder + "/";
+    BufferFiles files{path, folder.back() == '/' ? folder : folder + "/", context, nullptr};
 
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&skipImage, nullptr);
-    loader.SetFsCallbacks({&fileExistsInFolder, &tinygltf::ExpandFilePath, &tinygltf::ReadWholeFile,
-                           &tinygltf::WriteWholeFile, &folderPrefix});
+    loader.SetFsCallbacks({&bufferFileExists, &tinygltf::ExpandFilePath, &readBufferFile, &noWrite, &files});
     tinygltf::Model model;
     std::string err;
     std::string warn;
@@ -793,11 +1014,18 @@ Mesh loadGltf(const std::string& path, const std::string& data)
         else
             ok = loader.LoadASCIIFromString(&model, &err, &warn, data.data(), unsigned(length), folder);
     }
+    catch (const std::bad_alloc&)
+    {
+        throw;
+    }
     catch (const std::exception& e)
     {
         // tinygltf catches the JSON parser's exceptions itself; this is for anything else it lets through.
         throwInput(path, std::string("tinygltf: ") + e.what());
     }
+    // A refused buffer file is the reason tinygltf failed ("File not found" or "File read error" otherwise).
+    if (files.error)
+        std::rethrow_exception(files.error);
     warnings.addLines(warn);
     // tinygltf fills extensionsRequired before it loads buffers or meshes, so even when it failed (a Draco
     // file's accessors have no bufferView, which it rejects) the real reason can be named.
@@ -808,9 +1036,9 @@ Mesh loadGltf(const std::string& path, const std::string& data)
 
     if (model.asset.version.empty() || model.asset.version[0] != '2' ||
         (model.asset.version.size() > 1 && model.asset.version[1] != '.'))
-        throwInput(path, "glTF version " + model.asset.version + " is not supported (only 2.x)");
+        throwInput(path, "glTF version " + printable(model.asset.version, 100) + " is not supported (only 2.x)");
 
-    return GltfReader(path, model, warnings).run();
+    return GltfReader(path, model, context.options, warnings).run();
 }
 
 } // namespace vox::io::detail

@@ -2,18 +2,49 @@
 // Internal to io/: the per-format mesh loaders behind loadMesh() and the little they share.
 // Not installed and not included outside io/ (and io_loader_test.cpp, which tests the helpers).
 #include "core/mesh.h"
+#include "io/mesh_loader.h"
 
 #include <cstdint>
 #include <exception>
 #include <string>
 #include <string_view>
+#include <unordered_map>
 #include <utility>
 #include <vector>
 
 namespace vox::io::detail
 {
 
-// Throws InputError("<path>: <message>"), the message flattened to one line.
+// One loadMesh() call: its options and the bytes read so far for this input (the mesh file, then the files it names).
+struct LoadContext
+{
+    const LoadOptions& options;
+    uint64_t bytesRead = 0;
+
+    enum class Read
+    {
+        Ok,
+        Refused,    // missing, outside the allowed folders, or not a regular file
+        OverBudget, // would take this input over options.maxInputBytes
+    };
+    // Reads the file that the mesh `referrer` names as `name`, checked by resolveReference (io/input_file.h) and,
+    // by its size before any byte is read, against options.maxInputBytes. Unless Ok, `problem` says why, as a
+    // phrase for a message. Throws IoError when an accepted file cannot be read.
+    Read readReference(const std::string& referrer, const std::string& name, std::vector<unsigned char>& bytes,
+                       std::string& problem);
+};
+
+// Throws UnsupportedError("<path>: <what>, over the limit of <limit>; raise it with <option>").
+[[noreturn]] void throwOverLimit(const std::string& path, const std::string& what, uint64_t limit,
+                                 const std::string& option);
+
+// Checks what a file declares, before the loader allocates for it, against options.maxTriangles (and 3x that for
+// vertices); throws UnsupportedError naming the figure and --max-triangles. `how` says how they were counted.
+void checkDeclaredSize(const std::string& path, const LoadOptions& options, uint64_t triangles, uint64_t vertices,
+                       const std::string& how);
+
+// Throws InputError("<path>: <message>"), the message flattened to one line and passed through vox::printable()
+// (escaped and cut), as is the path: messages carry names, URIs and parser echoes from the file.
 [[noreturn]] void throwInput(const std::string& path, std::string_view message);
 
 // Joins the lines of a library's multi-line message with "; " and trims it, so that every error stays one line.
@@ -21,7 +52,9 @@ std::string oneLine(std::string_view text);
 
 // A loader's warnings, logged with spdlog::warn as "<path>: <message>" when flushed or destroyed (also when the
 // load fails: they may explain the error). Identical messages are logged once with a repeat count, in the order
-// first seen, so 10000 faces that use a missing material give one line rather than 10000.
+// first seen, so 10000 faces that use a missing material give one line rather than 10000. Messages are escaped and
+// cut (vox::printable) as they are added, and at most kMaxDistinct different ones are kept: a file that names
+// 100000 different missing materials gives 64 lines and a count of the rest, in linear time.
 class Warnings
 {
 public:
@@ -36,9 +69,13 @@ public:
             flush();
     }
 
-    void add(std::string message);
+    static constexpr size_t kMaxDistinct = 64;
+
+    void add(std::string_view message);
     // Adds each non-empty line of a library's warning text as its own warning.
     void addLines(std::string_view text);
+    // What flush() logs, one "<path>: <message>" string per line.
+    std::vector<std::string> lines() const;
     void flush();
 
 private:
@@ -49,6 +86,8 @@ private:
     };
     std::string mPath;
     std::vector<Entry> mEntries;
+    std::unordered_map<std::string, size_t> mIndex; // message -> entry
+    uint64_t mOthers = 0;                           // distinct messages past kMaxDistinct, counted only
     int mUncaught = std::uncaught_exceptions();
 };
 
@@ -57,18 +96,37 @@ private:
 // segments, a glTF LINE_LOOP of n vertices is n), the same unit for OBJ and glTF.
 void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments);
 
+enum class Triangulation
+{
+    Simple,     // ear clipping succeeded
+    Tangled,    // self-intersecting or folded: no ear was left, and the rest was fanned (every corner kept, but the
+                // triangles may overlap)
+    TooComplex, // the work limit was reached (only for polygons built to defeat the algorithm); nothing appended
+};
+
+// The work (corner visits, grid cells scanned, corner tests) triangulatePolygon may spend: this much per corner, on
+// top of a fixed allowance. Convex, concave and finely sampled outlines take 10-30 a corner; a spiral strip or a star
+// of long spikes with tens of thousands of corners needs far more and stops at the limit, well under a second even at
+// 262,144 corners.
+constexpr uint64_t kTriangulationWorkPerCorner = 256;
+constexpr uint64_t kTriangulationWorkBase = uint64_t(1) << 24;
+
 // Triangulates one planar-ish polygon given by `count` 3D points (ear clipping in the plane of its Newell normal,
 // so concave faces come out right and convex ones as the fan (0, i, i + 1)). Appends triangles of local corner
-// numbers 0..count-1 to `out`, wound like the polygon. Returns false if the polygon is self-intersecting or
-// folded so that no ear was left; the rest is then fanned, which keeps every corner but may overlap.
-bool triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out);
+// numbers 0..count-1 to `out`, wound like the polygon; straight corners (collinear with their neighbours, repeated
+// points) bound no area and get no triangle. Near-linear in `count` for convex and ordinary concave polygons
+// (io/triangulate.cpp). It spends from `*workLeft` when given (a loader shares one allowance among all the faces of
+// a file, so that many small pathological faces cannot add up either), else from its own allowance of
+// kTriangulationWorkBase + kTriangulationWorkPerCorner * count.
+Triangulation triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out,
+                                 uint64_t* workLeft = nullptr);
 
-// `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Never throws IoError: the caller read
-// the file already.
-Mesh loadObj(const std::string& path, std::string text);
+// `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Material libraries are read through
+// `context`; one that is missing or refused is ignored with a warning.
+Mesh loadObj(const std::string& path, std::string text, LoadContext& context);
 
 // `bytes` is the whole file: binary glTF when it starts with the "glTF" magic, else JSON. External buffers are
-// read relative to the file's folder.
-Mesh loadGltf(const std::string& path, const std::string& bytes);
+// read through `context`, relative to the file's folder.
+Mesh loadGltf(const std::string& path, const std::string& bytes, LoadContext& context);
 
 } // namespace vox::io::detail

@@ -2,106 +2,13 @@
 #include "io/mesh_loader.h"
 
 #include "core/error.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 
-#include <spdlog/spdlog.h>
-
-#include <cerrno>
-#include <cstdio>
-#include <cstring>
 #include <filesystem>
-#include <memory>
 
 namespace vox::io
 {
-
-namespace detail
-{
-
-void throwInput(const std::string& path, std::string_view message)
-{
-    throw InputError(path + ": " + oneLine(message));
-}
-
-std::string oneLine(std::string_view text)
-{
-    std::string out;
-    size_t begin = 0;
-    while (begin <= text.size())
-    {
-        size_t end = text.find_first_of("\r\n", begin);
-        if (end == std::string_view::npos)
-            end = text.size();
-        std::string_view line = text.substr(begin, end - begin);
-        const size_t first = line.find_first_not_of(" \t");
-        if (first != std::string_view::npos)
-        {
-            line = line.substr(first, line.find_last_not_of(" \t") - first + 1);
-            if (!out.empty())
-                out += "; ";
-            out += line;
-        }
-        begin = end + 1;
-    }
-    return out;
-}
-
-void Warnings::add(std::string message)
-{
-    for (Entry& entry : mEntries)
-        if (entry.message == message)
-        {
-            ++entry.count;
-            return;
-        }
-    mEntries.push_back({std::move(message), 1});
-}
-
-void Warnings::addLines(std::string_view text)
-{
-    size_t begin = 0;
-    while (begin < text.size())
-    {
-        size_t end = text.find_first_of("\r\n", begin);
-        if (end == std::string_view::npos)
-            end = text.size();
-        std::string_view line = text.substr(begin, end - begin);
-        // tinyobjloader 2.0rc10 ends one warning with "\n." ("Degenerated face found\n."), which would glue a stray
-        // '.' to the start of the next line.
-        const size_t first = line.find_first_not_of(" \t.");
-        if (first != std::string_view::npos)
-            add(std::string(line.substr(first, line.find_last_not_of(" \t") - first + 1)));
-        begin = end + 1;
-    }
-}
-
-void Warnings::flush()
-{
-    for (const Entry& entry : mEntries)
-    {
-        if (entry.count == 1)
-            spdlog::warn("{}: {}", mPath, entry.message);
-        else
-            spdlog::warn("{}: {} ({} times)", mPath, entry.message, entry.count);
-    }
-    mEntries.clear();
-}
-
-void noteSkipped(Mesh& mesh, Warnings& warnings, uint64_t points, uint64_t segments)
-{
-    if (points == 0 && segments == 0)
-        return;
-    std::string what;
-    if (points != 0)
-        what = std::to_string(points) + (points == 1 ? " point" : " points");
-    if (segments != 0)
-        what += (what.empty() ? "" : " and ") + std::to_string(segments) +
-                (segments == 1 ? " line segment" : " line segments");
-    warnings.add("skipped " + what + ": only triangles are voxelized");
-    mesh.skippedPrimitives += points + segments;
-}
-
-} // namespace detail
 
 namespace
 {
@@ -121,33 +28,6 @@ std::string lowerExtension(const std::string& path)
     return ext;
 }
 
-// Reads the whole file. Everything that goes wrong here is an IoError: the content is not looked at yet.
-std::string readWholeFile(const std::string& path)
-{
-    std::error_code ec;
-    if (std::filesystem::is_directory(path, ec))
-        throw IoError(path + ": is a directory, not a mesh file");
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
-    if (!file)
-        throw IoError(path + ": cannot open: " + std::strerror(errno));
-    std::string bytes;
-    if (const auto size = std::filesystem::file_size(path, ec); !ec)
-        bytes.reserve(size);
-    char chunk[1 << 16];
-    for (;;)
-    {
-        const size_t n = std::fread(chunk, 1, sizeof(chunk), file.get());
-        bytes.append(chunk, n);
-        if (n < sizeof(chunk))
-        {
-            if (std::ferror(file.get()))
-                throw IoError(path + ": read error: " + std::strerror(errno));
-            break;
-        }
-    }
-    return bytes;
-}
-
 // Unknown extensions: a GLB starts with its magic, glTF JSON with '{' (after an optional UTF-8 byte order mark and
 // white space); anything else is taken for OBJ, the one text format without a signature.
 Format sniff(const std::string& bytes)
@@ -162,9 +42,10 @@ Format sniff(const std::string& bytes)
 
 } // namespace
 
-Mesh loadMesh(const std::string& path)
+Mesh loadMesh(const std::string& path, const LoadOptions& options)
 {
-    std::string bytes = readWholeFile(path);
+    std::string bytes = detail::readWholeFile(path, options.maxInputBytes, "--max-input-bytes");
+    detail::LoadContext context{options, bytes.size()};
     if (bytes.empty())
         detail::throwInput(path, "empty file");
 
@@ -181,8 +62,8 @@ Mesh loadMesh(const std::string& path)
         detail::throwInput(path, "not a binary glTF file: it does not start with the 'glTF' magic");
 
     if (format == Format::Obj)
-        return detail::loadObj(path, std::move(bytes));
-    return detail::loadGltf(path, bytes);
+        return detail::loadObj(path, std::move(bytes), context);
+    return detail::loadGltf(path, bytes, context);
 }
 
 } // namespace vox::io

@@ -11,11 +11,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
-#include <fstream>
+#include <istream>
 #include <limits>
 #include <map>
-#include <numeric>
 #include <streambuf>
 
 namespace vox::io::detail
@@ -24,41 +22,54 @@ namespace vox::io::detail
 namespace
 {
 
-// An istream over the file already in memory, so the text is not copied again.
+// An istream over bytes already in memory, so the text is not copied again.
 class MemoryStreamBuf : public std::streambuf
 {
 public:
-    explicit MemoryStreamBuf(std::string& text)
-    {
-        char* begin = text.data();
-        setg(begin, begin, begin + text.size());
-    }
+    MemoryStreamBuf(char* begin, size_t size) { setg(begin, begin, begin + size); }
 };
 
-// Reads "mtllib" files from the OBJ's folder only. tinyobjloader's MaterialFileReader splits its search path at ':'
-// (a folder with a colon in its name breaks it) and falls back to the working directory. Materials do not matter
-// for voxelization; they are read only so that "usemtl" lines do not each warn about an unknown material.
+// Reads "mtllib" files through LoadContext::readReference: only inside the OBJ's folder (or an allowed one), only
+// regular files, within the input's byte budget. tinyobjloader's MaterialFileReader would open any path the file
+// names ("/etc/hostname", "../secret.mtl", "/dev/zero" until 2 GB, a FIFO forever), splits its search path at ':'
+// and falls back to the working directory. Materials do not matter for voxelization; they are read only so that
+// "usemtl" lines do not each warn about an unknown material, so a library that may not be read is ignored with a
+// warning rather than failing the load.
 class FolderMaterialReader : public tinyobj::MaterialReader
 {
 public:
-    explicit FolderMaterialReader(std::filesystem::path folder) : mFolder(std::move(folder)) {}
+    FolderMaterialReader(const std::string& path, LoadContext& context) : mPath(path), mContext(context) {}
 
     bool operator()(const std::string& name, std::vector<tinyobj::material_t>* materials,
                     std::map<std::string, int>* materialMap, std::string* warn, std::string* err) override
     {
-        std::ifstream in(mFolder / name, std::ios::binary);
-        if (!in)
+        std::vector<unsigned char> bytes;
+        std::string problem;
+        bool ok = false;
+        try
+        {
+            ok = mContext.readReference(mPath, name, bytes, problem) == LoadContext::Read::Ok;
+        }
+        catch (const IoError& e)
+        {
+            problem = e.what(); // unreadable: still only a material library
+        }
+        if (!ok)
         {
             if (warn)
-                *warn += "material library '" + name + "' not found (materials are not needed for voxelization)\n";
+                *warn += "material library '" + name + "' ignored: " + problem +
+                         " (materials are not needed for voxelization)\n";
             return false;
         }
+        MemoryStreamBuf buffer(reinterpret_cast<char*>(bytes.data()), bytes.size());
+        std::istream in(&buffer);
         tinyobj::LoadMtl(materialMap, materials, &in, warn, err);
         return true;
     }
 
 private:
-    std::filesystem::path mFolder;
+    const std::string& mPath;
+    LoadContext& mContext;
 };
 
 void appendUtf8(std::string& out, uint32_t c)
@@ -120,6 +131,108 @@ void normalizeEncoding(std::string& text)
     text.swap(out);
 }
 
+// In an f, l or p line (the element text from `begin` to `end`), keeps only the vertex index of each reference and
+// makes a face of two corners a line and one of one corner a point. Returns the new end; the text only shrinks.
+size_t normalizeElement(std::string& text, size_t begin, size_t end)
+{
+    size_t i = begin;
+    while (i < end && (text[i] == ' ' || text[i] == '\t'))
+        ++i;
+    if (i + 1 >= end || (text[i] != 'f' && text[i] != 'l' && text[i] != 'p') ||
+        (text[i + 1] != ' ' && text[i + 1] != '\t'))
+        return end;
+    const size_t keyword = i;
+    size_t out = i + 1;
+    size_t pos = i + 1;
+    uint64_t references = 0;
+    auto separator = [&](size_t k) { return text[k] == ' ' || text[k] == '\t' || text[k] == '\r'; };
+    while (true)
+    {
+        while (pos < end && separator(pos))
+            ++pos;
+        if (pos >= end)
+            break;
+        text[out++] = ' ';
+        const size_t first = out;
+        while (pos < end && !separator(pos) && text[pos] != '/')
+            text[out++] = text[pos++];
+        if (out == first)
+            text[out++] = '0'; // "/2": no vertex index, which tinyobjloader rightly calls a zero index
+        while (pos < end && !separator(pos))
+            ++pos; // the texture and normal indices, possibly empty ("1//", "2/2/")
+        ++references;
+    }
+    if (text[keyword] == 'f' && references == 2)
+        text[keyword] = 'l';
+    else if (text[keyword] == 'f' && references == 1)
+        text[keyword] = 'p';
+    return out;
+}
+
+// Rewrites the text in place so that tinyobjloader reads what Blender, assimp and trimesh read. tinyobjloader 2.0rc10
+// reads an empty texture or normal index ("1//", "2/2/", both in trimesh's test models) as 0 and fails the file with
+// "zero value for face index", and knows no line continuation; voxelization needs only vertex indices. So:
+// - a line ending in '\' (the OBJ spec's continuation) is joined with the next; the joined line is followed by as
+//   many line breaks as it consumed, so every line keeps its number in messages. Comment lines do not continue
+//   (a Windows path in a comment may end in '\');
+// - in f, l and p lines only the vertex index of each reference is kept ("3/4/5" becomes "3");
+// - a face of two corners becomes a line and one of one corner a point, skipped and counted like other lines and
+//   points (tinyobjloader dropped them with a warning).
+// Lines end as tinyobjloader ends them: "\n", "\r\n" or a lone "\r".
+void normalizeObjText(std::string& text)
+{
+    const size_t n = text.size();
+    size_t r = 0; // read cursor
+    size_t w = 0; // write cursor, never past r: every rewrite shrinks or keeps the text
+    auto copy = [&](size_t from, size_t to)
+    {
+        if (w == from) // nothing removed yet: the common case, no bytes move
+        {
+            w = to;
+            return;
+        }
+        for (size_t k = from; k < to; ++k)
+            text[w++] = text[k];
+    };
+    while (r < n)
+    {
+        const size_t lineStart = w;
+        const size_t first = text.find_first_not_of(" \t", r);
+        const bool comment = first != std::string::npos && text[first] == '#';
+        size_t breaks = 0; // line breaks this logical line consumed
+        while (true)
+        {
+            size_t end = text.find_first_of("\r\n", r);
+            if (end == std::string::npos)
+                end = n;
+            const size_t breakBytes = end == n ? 0 : (text.compare(end, 2, "\r\n") == 0 ? 2 : 1);
+            size_t last = end;
+            while (last > r && (text[last - 1] == ' ' || text[last - 1] == '\t'))
+                --last;
+            const bool continues = !comment && last > r && text[last - 1] == '\\';
+            if (continues)
+            {
+                copy(r, last - 1);
+                text[w++] = ' ';
+            }
+            else
+                copy(r, end);
+            breaks += breakBytes != 0;
+            r = end + breakBytes;
+            if (continues && r < n)
+                continue;
+            w = normalizeElement(text, lineStart, w);
+            if (breaks == 1 && !continues)
+                copy(end, end + breakBytes); // a plain line keeps its own line ending (still unread at `end`)
+            else
+                for (size_t k = 0; k < breaks; ++k)
+                    text[w++] = '\n';
+            break;
+        }
+    }
+    text.resize(w);
+}
+
 // What a plain pass over the text finds, following tinyobjloader's line rules ("\n", "\r\n" or a lone "\r" ends a
 // line; a NUL ends its content; vertex references are separated by spaces, tabs or "\r").
 struct ObjScan
@@ -138,6 +251,8 @@ struct ObjScan
     std::vector<std::pair<uint64_t, uint32_t>> nonFinite;
     // First 'v' line with fewer than three coordinates (tinyobjloader would fill the rest with 0), or 0.
     uint64_t shortVertexLine = 0;
+    uint64_t vertices = 0;
+    uint64_t triangles = 0; // what the faces split into, corners - 2 each
 };
 
 // A coordinate token that strtod would read as NaN or infinity.
@@ -210,6 +325,7 @@ ObjScan scanElements(const std::string& text)
         if (keyword == 'f' && tokens >= 3)
         {
             scan.faceSizes.push_back(uint32_t(std::min<uint64_t>(tokens, std::numeric_limits<uint32_t>::max())));
+            scan.triangles += tokens - 2;
             scan.faceLines.push_back(lineNumber);
         }
         else if (keyword == 'p')
@@ -217,6 +333,7 @@ ObjScan scanElements(const std::string& text)
         else if (keyword == 'l' && tokens >= 2)
             scan.segments += tokens - 1;
     }
+    scan.vertices = vertices;
     return scan;
 }
 
@@ -227,109 +344,15 @@ ObjScan scanElements(const std::string& text)
 
 } // namespace
 
-bool triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out)
-{
-    std::vector<uint32_t> ring(count);
-    std::iota(ring.begin(), ring.end(), 0u);
-    auto fan = [&]
-    {
-        for (size_t k = 1; k + 1 < ring.size(); ++k)
-            out.push_back({ring[0], ring[k], ring[k + 1]});
-    };
-    if (count <= 3)
-    {
-        fan();
-        return true;
-    }
-
-    // Newell's normal: the polygon's area vector, well defined for non-planar and concave polygons alike.
-    double normal[3] = {0, 0, 0};
-    for (uint32_t i = 0; i < count; ++i)
-    {
-        const Vec3f& a = points[i];
-        const Vec3f& b = points[(i + 1) % count];
-        normal[0] += (double(a[1]) - b[1]) * (double(a[2]) + b[2]);
-        normal[1] += (double(a[2]) - b[2]) * (double(a[0]) + b[0]);
-        normal[2] += (double(a[0]) - b[0]) * (double(a[1]) + b[1]);
-    }
-    int axis = 0;
-    for (int k = 1; k < 3; ++k)
-        if (std::fabs(normal[k]) > std::fabs(normal[axis]))
-            axis = k;
-    if (!std::isfinite(normal[0]) || !std::isfinite(normal[1]) || !std::isfinite(normal[2]) || normal[axis] == 0.0)
-    {
-        // No area (collinear corners) or non-finite coordinates: every split is as good, and core::sanitize drops
-        // and counts the resulting triangles.
-        fan();
-        return true;
-    }
-
-    // Project along the dominant axis; with (u, v) = (axis + 1, axis + 2) the Newell component along `axis` is twice
-    // the signed 2D area, so its sign says which way the polygon turns.
-    const int u = (axis + 1) % 3;
-    const int v = (axis + 2) % 3;
-    const double turn = normal[axis] > 0 ? 1.0 : -1.0;
-    auto orient = [&](uint32_t a, uint32_t b, uint32_t c)
-    {
-        const double abx = double(points[b][u]) - points[a][u];
-        const double aby = double(points[b][v]) - points[a][v];
-        const double acx = double(points[c][u]) - points[a][u];
-        const double acy = double(points[c][v]) - points[a][v];
-        return turn * (abx * acy - aby * acx);
-    };
-    auto samePoint = [&](uint32_t a, uint32_t b)
-    { return points[a][u] == points[b][u] && points[a][v] == points[b][v]; };
-    auto isEar = [&](size_t at)
-    {
-        const size_t m = ring.size();
-        const uint32_t p = ring[(at + m - 1) % m];
-        const uint32_t c = ring[at];
-        const uint32_t n = ring[(at + 1) % m];
-        if (orient(p, c, n) <= 0)
-            return false; // reflex or straight corner
-        for (uint32_t q : ring)
-        {
-            if (q == p || q == c || q == n || samePoint(q, p) || samePoint(q, c) || samePoint(q, n))
-                continue;
-            if (orient(p, c, q) >= 0 && orient(c, n, q) >= 0 && orient(n, p, q) >= 0)
-                return false; // another corner inside or on the candidate triangle
-        }
-        return true;
-    };
-
-    // Clip at `at`, which then holds the next corner: a convex polygon comes out as the fan (0, i, i + 1).
-    size_t at = 1;
-    size_t misses = 0;
-    while (ring.size() > 3)
-    {
-        const size_t m = ring.size();
-        if (isEar(at))
-        {
-            out.push_back({ring[(at + m - 1) % m], ring[at], ring[(at + 1) % m]});
-            ring.erase(ring.begin() + ptrdiff_t(at));
-            if (at == ring.size())
-                at = 0;
-            misses = 0;
-        }
-        else
-        {
-            at = (at + 1) % m;
-            if (++misses >= m)
-            {
-                fan(); // no ear left: self-intersecting or folded
-                return false;
-            }
-        }
-    }
-    fan();
-    return true;
-}
-
-Mesh loadObj(const std::string& path, std::string text)
+Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
 {
     Warnings warnings(path);
     normalizeEncoding(text);
+    normalizeObjText(text);
     const ObjScan scan = scanElements(text);
+    // Before tinyobjloader allocates ~100 bytes per face: text of ~8 bytes a triangle could otherwise ask for
+    // gigabytes.
+    checkDeclaredSize(path, context.options, scan.triangles, scan.vertices, "");
     if (scan.shortVertexLine)
         throwInput(path, "line " + std::to_string(scan.shortVertexLine) + ": vertex has fewer than 3 coordinates");
 
@@ -338,9 +361,9 @@ Mesh loadObj(const std::string& path, std::string text)
     std::vector<tinyobj::material_t> materials;
     std::string warn;
     std::string err;
-    MemoryStreamBuf buffer(text);
+    MemoryStreamBuf buffer(text.data(), text.size());
     std::istream in(&buffer);
-    FolderMaterialReader materialReader(std::filesystem::path(path).parent_path());
+    FolderMaterialReader materialReader(path, context);
     const bool ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &in, &materialReader,
                                      /*triangulate=*/false, /*default_vcols_fallback=*/false);
     warnings.addLines(warn);
@@ -353,6 +376,7 @@ Mesh loadObj(const std::string& path, std::string text)
         throwInput(path, "more than 4294967295 vertices");
     Mesh mesh;
     mesh.positions.resize(vertexCount);
+    mesh.triangles.reserve(size_t(scan.triangles));
     for (size_t i = 0; i < vertexCount; ++i)
         mesh.positions[i] = {float(attrib.vertices[3 * i]), float(attrib.vertices[3 * i + 1]),
                              float(attrib.vertices[3 * i + 2])};
@@ -364,6 +388,10 @@ Mesh loadObj(const std::string& path, std::string text)
 
     size_t face = 0;
     uint64_t tangled = 0;
+    // One triangulation allowance for the whole file, proportional to its polygons' corners.
+    uint64_t work = kTriangulationWorkBase;
+    for (const uint32_t size : scan.faceSizes)
+        work += size > 3 ? kTriangulationWorkPerCorner * size : 0;
     std::vector<Vec3f> corners;
     std::vector<std::array<uint32_t, 3>> local;
     for (const tinyobj::shape_t& shape : shapes)
@@ -401,8 +429,13 @@ Mesh loadObj(const std::string& path, std::string text)
                 for (uint32_t k = 0; k < size; ++k)
                     corners[k] = mesh.positions[size_t(corner[k].vertex_index)];
                 local.clear();
-                if (!triangulatePolygon(corners.data(), size, local))
-                    ++tangled;
+                const Triangulation result = triangulatePolygon(corners.data(), size, local, &work);
+                if (result == Triangulation::TooComplex)
+                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) + ": a face of " +
+                                         std::to_string(size) + " corners is too convoluted to triangulate within " +
+                                         "the work limit (" + std::to_string(kTriangulationWorkPerCorner) +
+                                         " steps a corner of the file's polygons); split it into simpler faces");
+                tangled += result == Triangulation::Tangled;
                 for (const auto& t : local)
                     mesh.triangles.push_back({uint32_t(corner[t[0]].vertex_index), uint32_t(corner[t[1]].vertex_index),
                                               uint32_t(corner[t[2]].vertex_index)});

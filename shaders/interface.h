@@ -48,6 +48,10 @@ template <class T> struct alignas(16) Vec4
     T v[4];
     constexpr T& operator[](int i) { return v[i]; }
     constexpr const T& operator[](int i) const { return v[i]; }
+    constexpr T* begin() { return v; }
+    constexpr T* end() { return v + 4; }
+    constexpr const T* begin() const { return v; }
+    constexpr const T* end() const { return v + 4; }
 };
 using ivec4 = Vec4<int32_t>;
 using vec4 = Vec4<float>;

@@ -1,6 +1,8 @@
+#include "core/budget.h"
 #include "core/error.h"
 #include "core/grid.h"
 #include "core/mesh.h"
+#include "core/printable.h"
 #include "core/reference.h"
 #include "core/tiling.h"
 #include "test_support.h"
@@ -8,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <random>
 
 using namespace vox;
@@ -350,4 +354,241 @@ TEST(Reference, ThinSurfaceIsSixSeparating)
         ASSERT_FALSE(thin.contains(x, y, z));
         EXPECT_FALSE(seen[(size_t(z) * g.dims[1] + y) * g.dims[0] + x]) << "6-connected leak into the inside";
     }
+}
+
+// ======================================================================= printable (issue 13.6)
+
+TEST(Printable, EscapesTerminalControls)
+{
+    EXPECT_EQ(printable("plain name.bin"), "plain name.bin");
+    // ESC ] 0 ; title BEL would retitle the terminal; ESC [ 2 J would clear it; DEL and NUL are controls too.
+    EXPECT_EQ(printable("a\x1b]0;pwned\x07z"), "a\\x1b]0;pwned\\x07z");
+    EXPECT_EQ(printable(std::string("\x1b[2J\x7f\0x", 7)), "\\x1b[2J\\x7f\\x00x");
+    EXPECT_EQ(printable("two\nlines\r\tend"), "two\\nlines\\r\\tend");
+    // Well-formed UTF-8 stays readable; C1 controls (U+009B is CSI to xterm), bidirectional overrides and line
+    // separators are escaped byte by byte, as are bytes that are not UTF-8 at all.
+    EXPECT_EQ(printable("caf\xc3\xa9 \xe6\x97\xa5\xf0\x9f\x99\x82"), "caf\xc3\xa9 \xe6\x97\xa5\xf0\x9f\x99\x82");
+    EXPECT_EQ(printable("\xc2\x9b"
+                        "31m"),
+              "\\xc2\\x9b31m");
+    EXPECT_EQ(printable("abc\xe2\x80\xae"
+                        "cba"),
+              "abc\\xe2\\x80\\xaecba");
+    EXPECT_EQ(printable("x\xe2\x80\xa8y"), "x\\xe2\\x80\\xa8y");
+    EXPECT_EQ(printable("\xff\xfe\xc3"), "\\xff\\xfe\\xc3");
+    EXPECT_EQ(printable("\xc0\xaf"), "\\xc0\\xaf");          // overlong '/'
+    EXPECT_EQ(printable("\xed\xa0\x80"), "\\xed\\xa0\\x80"); // a UTF-16 surrogate
+    EXPECT_EQ(printable("C:\\models\\a.mtl"), "C:\\models\\a.mtl");
+}
+
+TEST(Printable, CutsLongTextAndSaysHowMuch)
+{
+    const std::string uri = "data:application/octet-stream;base64," + std::string(1000000, 'A');
+    const std::string out = printable(uri, 100);
+    EXPECT_EQ(out, uri.substr(0, 100) + "... (" + std::to_string(uri.size() - 100) + " more bytes)");
+    EXPECT_LE(printable(uri).size(), kPrintableBytes + 32);
+    // Never inside a character: the 3-byte character at bytes 9..11 does not fit in 10 bytes and is left out whole.
+    EXPECT_EQ(printable("123456789\xe2\x82\xac", 10), "123456789... (3 more bytes)");
+    EXPECT_EQ(printable("12345", 5), "12345");
+}
+
+// ======================================================================= output budget (issue 13.3)
+
+TEST(OutputBudget, EstimateBoundsTheReferenceFromAbove)
+{
+    struct Case
+    {
+        const char* name;
+        Mesh mesh;
+        int resolution;
+        double maxRatio; // estimate / exact count; measured 1.02 (large slanted) to 6.5 (the sphere at 32)
+    };
+    Mesh slanted;
+    slanted.positions = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    slanted.triangles = {{0, 1, 2}};
+    Mesh onPlane; // a right triangle lying on a grid plane: one layer of voxels
+    onPlane.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0.25f}};
+    onPlane.triangles = {{0, 1, 2}, {0, 1, 3}};
+    Mesh soup;
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int i = 0; i < 200; ++i)
+    {
+        const uint32_t b = uint32_t(soup.positions.size());
+        const Vec3f c{u(rng), u(rng), u(rng)};
+        const float r = 0.02f + 0.3f * u(rng) * u(rng);
+        for (int k = 0; k < 3; ++k)
+            soup.positions.push_back(
+                {c[0] + r * (u(rng) - 0.5f), c[1] + r * (u(rng) - 0.5f), c[2] + r * (u(rng) - 0.5f)});
+        soup.triangles.push_back({b, b + 1, b + 2});
+    }
+    const Case cases[] = {
+        {"slanted", slanted, 64, 1.3},
+        {"slanted", slanted, 256, 1.1},
+        {"on plane", onPlane, 128, 1.4},
+        {"sphere", test::sphereMesh({0, 0, 0}, 1, 24), 32, 8},
+        {"sphere", test::sphereMesh({0, 0, 0}, 1, 24), 256, 2},
+        {"sphere", test::sphereMesh({0, 0, 0}, 1, 24), 1024, 1.3},
+        {"torus", test::torusMesh({0, 0, 0}, 1, 0.3f, 48), 200, 2.5},
+        {"box", test::boxMesh({0, 0, 0}, {1, 2, 3}), 96, 1.3},
+        {"soup", soup, 128, 2},
+    };
+    for (const Case& c : cases)
+    {
+        Mesh mesh = c.mesh;
+        sanitize(mesh);
+        GridRequest request;
+        request.resolution = c.resolution;
+        const GridSpec grid = placeGrid(bounds(mesh), request);
+        const uint64_t exact = reference(mesh, grid).count();
+        const uint64_t estimate = estimateSurfaceVoxels(mesh, grid);
+        EXPECT_GE(estimate, exact) << c.name << " at " << c.resolution;
+        EXPECT_LE(double(estimate), c.maxRatio * double(exact)) << c.name << " at " << c.resolution;
+        EXPECT_LE(estimate, grid.voxelCount());
+    }
+}
+
+TEST(OutputBudget, AHugeGridIsRefusedBeforeVoxelizing)
+{
+    // 48 bytes of OBJ at -r 100000: ~5 * 10^9 voxels, 3-5 minutes and 3-5 GB before failing with exit 5.
+    Mesh tri;
+    tri.positions = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+    tri.triangles = {{0, 1, 2}};
+    GridRequest request;
+    request.resolution = 100000;
+    const GridSpec grid = placeGrid(bounds(tri), request);
+    const uint64_t estimate = estimateSurfaceVoxels(tri, grid);
+    EXPECT_GT(estimate, uint64_t(4900000000));
+    EXPECT_LT(estimate, uint64_t(5100000000));
+    try
+    {
+        checkOutputBudget(tri, grid);
+        ADD_FAILURE() << "accepted";
+    }
+    catch (const UnsupportedError& e)
+    {
+        const std::string message = e.what();
+        EXPECT_NE(message.find("about " + std::to_string(estimate) + " voxels"), std::string::npos) << message;
+        EXPECT_NE(message.find("100000x100000x1 grid"), std::string::npos) << message;
+        EXPECT_NE(message.find("--max-voxels"), std::string::npos) << message;
+    }
+    EXPECT_NO_THROW(checkOutputBudget(tri, grid, estimate));
+    request.resolution = 4096;
+    EXPECT_NO_THROW(checkOutputBudget(tri, placeGrid(bounds(tri), request)));
+    // Triangles outside the grid (clipped by --bounds) cost nothing.
+    request.bounds = box(5, 5, 5, 6, 6, 6);
+    EXPECT_EQ(estimateSurfaceVoxels(tri, placeGrid(bounds(tri), request)), 0u);
+}
+
+// ======================================================================= non-finite grids (issue 13.5)
+
+TEST(GridPlacement, NonFiniteOrUnrepresentableGridsAreUsageErrors)
+{
+    auto message = [](const Aabb& mesh, const GridRequest& request)
+    {
+        try
+        {
+            placeGrid(mesh, request);
+        }
+        catch (const UsageError& e)
+        {
+            return std::string(e.what());
+        }
+        return std::string("accepted");
+    };
+    const Aabb unit = box(0, 0, 0, 1, 1, 1);
+    // Exited 4 ("cannot create std::vector larger than max_size()") after a signed overflow in tiling.
+    GridRequest huge;
+    huge.bounds = box(-1e308, -1e308, -1e308, 1e308, 1e308, 1e308);
+    EXPECT_NE(message(unit, huge).find("--bounds span -1e+308 .. 1e+308 on axis x"), std::string::npos)
+        << message(unit, huge);
+    // Exited 0 with a .vdb whose origin was -inf.
+    GridRequest padded;
+    padded.voxelSize = 1e306;
+    padded.pad = 1000;
+    EXPECT_NE(message(unit, padded).find("-inf on axis x"), std::string::npos) << message(unit, padded);
+    EXPECT_NE(message(unit, padded).find("--pad"), std::string::npos);
+    // Far from the origin, a voxel that a double cannot place; the same voxel nearer is fine.
+    GridRequest fine;
+    fine.voxelSize = 1e-3;
+    EXPECT_NE(message(box(1e10, 1e10, 1e10, 1e10 + 1, 1e10 + 1, 1e10 + 1), fine).find("too small"), std::string::npos);
+    EXPECT_EQ(message(box(6e6, 0, 0, 6e6 + 1, 1, 1), fine), "accepted");
+}
+
+TEST(GridPlacement, EveryExtremeRequestGivesAUsableGridOrAUsageError)
+{
+    const double tiny = std::numeric_limits<double>::denorm_min();
+    const std::optional<Aabb> boundsCases[] = {std::nullopt, box(-1e308, 0, 0, 1e308, 1, 1),
+                                               box(1e300, 1e300, 1e300, 1.5e300, 1.5e300, 1.5e300),
+                                               box(-1e-300, 0, 0, 1e-300, 1e-300, 1e-300), box(0, 0, 0, tiny, 1, 1)};
+    const Aabb meshCases[] = {box(0, 0, 0, 1, 1, 1), box(-3e38, -3e38, -3e38, 3e38, 3e38, 3e38),
+                              box(1e30, 0, 0, 1e30, 1, 1)};
+    const std::optional<double> sizes[] = {std::nullopt, 1e-300, 1e-9, 1, 1e300, 1e306, 1e308, tiny};
+    const std::optional<int> resolutions[] = {std::nullopt, 1, kMaxGridDim};
+    int accepted = 0;
+    for (const auto& bounds : boundsCases)
+        for (const Aabb& mesh : meshCases)
+            for (const auto& size : sizes)
+                for (const auto& resolution : resolutions)
+                    for (int pad : {0, 4096})
+                    {
+                        if (size && resolution)
+                            continue;
+                        GridRequest request;
+                        request.bounds = bounds;
+                        request.voxelSize = size;
+                        request.resolution = resolution;
+                        request.pad = pad;
+                        GridSpec grid;
+                        try
+                        {
+                            grid = placeGrid(mesh, request);
+                        }
+                        catch (const UsageError&)
+                        {
+                            continue;
+                        }
+                        catch (const InputError&)
+                        {
+                            continue; // zero extent without --voxel-size
+                        }
+                        ++accepted;
+                        EXPECT_NO_THROW(checkGrid(grid));
+                        const TileLattice lattice = planTiles(grid, {1024, 1024, 1024});
+                        EXPECT_GE(lattice.total(), 1u);
+                        for (int a = 0; a < 3; ++a)
+                            EXPECT_TRUE(std::isfinite(grid.origin[a] + grid.dims[a] * grid.voxelSize));
+                    }
+    EXPECT_GT(accepted, 10);
+}
+
+TEST(Tiling, UnusableGridsAndRecordsStayInsideTheLattice)
+{
+    GridSpec inf;
+    inf.voxelSize = std::numeric_limits<double>::infinity();
+    inf.dims = {1, 1, 1};
+    EXPECT_THROW(planTiles(inf, {64, 64, 64}), UsageError);
+    GridSpec tooLarge = unitGrid(8);
+    tooLarge.dims[1] = kMaxGridDim + 1;
+    EXPECT_THROW(planTiles(tooLarge, {64, 64, 64}), UsageError);
+    // A record whose plane is NaN (its depth range unknown) is binned to its whole box, never to tiles outside the
+    // lattice nor to none (int(NaN) once dropped it).
+    const GridSpec g = unitGrid(64);
+    const TileLattice lattice = planTiles(g, {16, 16, 16});
+    TriSetup t{};
+    t.lo[0] = 3, t.lo[1] = 3, t.lo[2] = 3, t.lo[3] = 2;
+    t.hi[0] = 40, t.hi[1] = 5, t.hi[2] = 60;
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (float& f : t.normal)
+        f = nan;
+    for (float& f : t.plane)
+        f = nan;
+    const auto bins = binTriangles({t}, lattice);
+    EXPECT_EQ(bins.size(), 3u * 1u * 4u);
+    for (const BinnedTile& b : bins)
+        for (int a = 0; a < 3; ++a)
+        {
+            EXPECT_GE(b.tile.origin[a], 0);
+            EXPECT_LT(b.tile.origin[a], g.dims[a]);
+        }
 }

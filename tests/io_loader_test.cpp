@@ -1,27 +1,37 @@
 // Mesh loaders: OBJ and glTF 2.0 (.gltf, .glb). Small meshes are written by the tests themselves, with exactly
 // known results; real files come from Debian's assimp-testmodels (/usr/share/assimp/models).
 #include "core/error.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 #include "io/mesh_loader.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <initializer_list>
 #include <limits>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 namespace fs = std::filesystem;
 using vox::Mesh;
 using vox::Vec3f;
 using vox::io::loadMesh;
 using Tri = std::array<uint32_t, 3>;
+using vox::io::detail::Triangulation;
 
 namespace
 {
@@ -230,6 +240,23 @@ TEST(MeshLoader, DirectoryIsIoError)
     expectError<vox::IoError>(dir.string(), "directory");
 }
 
+TEST(MeshLoader, DevicesAndFifosAreIoErrors)
+{
+    // /dev/null reads as an empty file and /dev/zero never ends (16.8 GB read before failing): neither is a mesh.
+    expectError<vox::IoError>("/dev/null", "not a regular file");
+    // Opening a FIFO without a writer would block forever. Bounded here: if the load has not returned within 10 s,
+    // a writer is opened and closed so that it does, and the test fails.
+    const fs::path fifo = vox::test::scratchDir() / "pipe.obj";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    auto load = std::async(std::launch::async, [&] { expectError<vox::IoError>(fifo.string(), "not a regular file"); });
+    if (load.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
+    {
+        ADD_FAILURE() << "loading a FIFO blocked";
+        ::close(::open(fifo.c_str(), O_WRONLY | O_NONBLOCK));
+    }
+    load.get();
+}
+
 TEST(MeshLoader, EmptyFilesAreInputErrors)
 {
     const fs::path dir = vox::test::scratchDir();
@@ -368,6 +395,80 @@ TEST(ObjLoader, IndexOutOfRangeIsAnInputError)
     expectInputError(write("zero.obj", "f 0 1 2\n"), "zero value");
 }
 
+TEST(ObjLoader, EmptyTextureAndNormalIndicesAndLineContinuations)
+{
+    // Faces written "1//" and "2/2/" and lines continued with '\\' (trimesh's test models; trimesh, Blender and
+    // assimp load them) failed with "zero value for face index", though no index is zero.
+    const fs::path dir = vox::test::scratchDir();
+    const std::string head = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvn 0 0 1\n";
+    const Mesh slashes =
+        loadMesh(vox::test::writeFile(dir / "slashes.obj", head + "f 1// 2// 3//\nf 1/1/ 2/1/ 4/1/\nf 1/1/1 3//1 4/1\n")
+                     .string());
+    EXPECT_EQ(slashes.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 1, 3}, {0, 2, 3}}));
+    const Mesh continued =
+        loadMesh(vox::test::writeFile(dir / "continued.obj",
+                                      "v 0 0 0\nv 1 \\\n 0 0\nv 0 1 0\r\nf 1 2 \\\r\n  3\nf 1 \\  \n2 \\\n3\n")
+                     .string());
+    EXPECT_EQ(continued.positions, kTriangle);
+    EXPECT_EQ(continued.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 1, 2}}));
+    // Line numbers stay the file's after a continuation; a comment ending in '\\' does not swallow the next line.
+    expectInputError(
+        vox::test::writeFile(dir / "numbers.obj", "v 0 0 0\nv 1 0 \\\n0\nv 0 1 0\n# C:\\models\\\nf 1 2 9\n").string(),
+        "line 6: face refers to vertex 9");
+    // A face of two corners is a line segment and one of one corner a point: skipped and counted.
+    const Mesh lines =
+        loadMesh(vox::test::writeFile(dir / "lines.obj", head + "f 1 2\nf 1/1 3/1\nf 4\nf 1 2 3\n").string());
+    EXPECT_EQ(lines.triangles, (std::vector<Tri>{{0, 1, 2}}));
+    EXPECT_EQ(lines.skippedPrimitives, 3u);
+    // A reference with no vertex index at all is still an error, as a zero index is.
+    expectInputError(vox::test::writeFile(dir / "novertex.obj", head + "f /1 2 3\n").string(), "zero value");
+    // trimesh's own regression, a quad with normals only and a CRLF continuation inside the face.
+    const Mesh quad =
+        loadMesh(vox::test::writeFile(dir / "quad.obj",
+                                      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 \\\r\n3//1 4//1\n")
+                     .string());
+    EXPECT_EQ(quad.triangles, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
+}
+
+TEST(ObjLoader, DeclaredSizeIsCheckedBeforeParsing)
+{
+    const fs::path dir = vox::test::scratchDir();
+    vox::io::LoadOptions small;
+    small.maxTriangles = 4;
+    const std::string ok = vox::test::writeFile(dir / "ok.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
+                                                                "f 1 2 3 4\nf 1 2 3\nf 1 3 4\n")
+                               .string();
+    EXPECT_EQ(loadMesh(ok, small).triangles.size(), 4u);
+    // A hexagon is 4 triangles, so one more triangle is over.
+    const std::string over = vox::test::writeFile(dir / "over.obj", "v 0 0 0\nv 1 0 0\nv 2 1 0\nv 1 2 0\nv 0 2 0\n"
+                                                                    "v -1 1 0\nf 1 2 3 4 5 6\nf 1 2 3\n")
+                                 .string();
+    try
+    {
+        loadMesh(over, small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_EQ(std::string(e.what()),
+                  over + ": declares 5 triangles, over the limit of 4; raise it with --max-triangles");
+    }
+    std::string cloud;
+    for (int i = 0; i < 13; ++i)
+        cloud += "v " + std::to_string(i) + " 0 0\n";
+    vox::test::writeFile(dir / "cloud.obj", cloud + "f 1 2 3\n");
+    try
+    {
+        loadMesh((dir / "cloud.obj").string(), small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_NE(std::string(e.what()).find("declares 13 vertices, over the limit of 12"), std::string::npos)
+            << e.what();
+    }
+}
+
 TEST(ObjLoader, PointsAndLinesAreSkippedAndCounted)
 {
     const fs::path path = vox::test::writeFile(vox::test::scratchDir() / "mixed.obj", R"(mtllib mixed.mtl
@@ -439,22 +540,22 @@ TEST(Triangulate, ConvexDegenerateAndFolded)
 {
     std::vector<Tri> out;
     const Vec3f square[] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(square, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(square, 4, out), Triangulation::Simple);
     EXPECT_EQ(out, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
     // Clockwise seen from +z (normal -z): still fanned from corner 0 with the polygon's winding.
     out.clear();
     const Vec3f clockwise[] = {{0, 0, 0}, {0, 1, 0}, {1, 1, 0}, {1, 0, 0}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(clockwise, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(clockwise, 4, out), Triangulation::Simple);
     EXPECT_EQ(out, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
     // In a plane other than z, and non-planar: a tilted square in y-z.
     out.clear();
     const Vec3f tilted[] = {{0, 0, 0}, {0.1f, 1, 0}, {0, 1, 1}, {-0.1f, 0, 1}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(tilted, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(tilted, 4, out), Triangulation::Simple);
     EXPECT_EQ(out.size(), 2u);
     // Collinear corners: no area, fanned.
     out.clear();
     const Vec3f line[] = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {3, 0, 0}};
-    EXPECT_TRUE(vox::io::detail::triangulatePolygon(line, 4, out));
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(line, 4, out), Triangulation::Simple);
     EXPECT_EQ(out, (std::vector<Tri>{{0, 1, 2}, {0, 2, 3}}));
     // A pentagram (self-intersecting): every corner is kept, n - 2 triangles.
     out.clear();
@@ -472,6 +573,136 @@ TEST(Triangulate, ConvexDegenerateAndFolded)
     const Vec3f broken[] = {{0, 0, 0}, {nan, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0.5f, nan}};
     vox::io::detail::triangulatePolygon(broken, 5, out);
     EXPECT_EQ(out.size(), 3u);
+}
+
+namespace
+{
+
+// Twice the signed area of a polygon's projection on z (positive counter-clockwise).
+double polygonArea(const std::vector<Vec3f>& p)
+{
+    double area = 0;
+    for (size_t i = 0; i < p.size(); ++i)
+    {
+        const Vec3f& a = p[i];
+        const Vec3f& b = p[(i + 1) % p.size()];
+        area += double(a[0]) * b[1] - double(b[0]) * a[1];
+    }
+    return 0.5 * area;
+}
+
+// Triangulates `p` with a work allowance of `workPerCorner` a corner; checks winding and total area.
+Triangulation triangulateChecked(const std::vector<Vec3f>& p, uint64_t workPerCorner, size_t& triangles)
+{
+    std::vector<Tri> out;
+    uint64_t work = workPerCorner * p.size();
+    const Triangulation result = vox::io::detail::triangulatePolygon(p.data(), uint32_t(p.size()), out, &work);
+    triangles = out.size();
+    if (result == Triangulation::Simple)
+    {
+        Mesh mesh;
+        mesh.positions = p;
+        mesh.triangles = out;
+        expectTriangulates(mesh, polygonArea(p), 2);
+    }
+    return result;
+}
+
+} // namespace
+
+TEST(Triangulate, RandomSimplePolygons)
+{
+    // Star-shaped about the origin (simple by construction), concave, with repeated and collinear corners mixed in.
+    std::mt19937 rng(3);
+    for (int trial = 0; trial < 300; ++trial)
+    {
+        const int n = 4 + int(rng() % 200);
+        std::vector<Vec3f> p;
+        for (int i = 0; i < n; ++i)
+        {
+            const double a = 2 * std::acos(-1.0) * i / n;
+            const double r = 0.2 + (rng() % 1000) / 1000.0;
+            p.push_back({float(r * std::cos(a)), float(r * std::sin(a)), 0});
+            if (rng() % 17 == 0)
+                p.push_back(p.back()); // a repeated corner
+        }
+        if (trial % 2)
+            std::reverse(p.begin(), p.end()); // clockwise
+        size_t triangles = 0;
+        EXPECT_EQ(triangulateChecked(p, 256, triangles), Triangulation::Simple) << trial;
+        EXPECT_LE(triangles, p.size() - 2);
+    }
+}
+
+TEST(Triangulate, LargeFacesInNearLinearWork)
+{
+    // 262,144 corners on a circle (float rounding makes many of them straight or slightly reflex) took 146 s; 65,536
+    // corners cycling through one triangle's three points (131 KB of OBJ) 9 s. Both now fit in 32 steps a corner.
+    const double pi = std::acos(-1.0);
+    std::vector<Vec3f> circle(262144);
+    for (size_t i = 0; i < circle.size(); ++i)
+        circle[i] = {float(std::cos(2 * pi * double(i) / double(circle.size()))),
+                     float(std::sin(2 * pi * double(i) / double(circle.size()))), 0};
+    size_t triangles = 0;
+    EXPECT_EQ(triangulateChecked(circle, 32, triangles), Triangulation::Simple);
+    std::vector<Vec3f> cycling(65536);
+    for (size_t i = 0; i < cycling.size(); ++i)
+        cycling[i] = {float(i % 3 == 1), float(i % 3 == 2), 0};
+    std::vector<Tri> out;
+    uint64_t work = 32 * cycling.size();
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(cycling.data(), uint32_t(cycling.size()), out, &work),
+              Triangulation::Simple);
+    EXPECT_EQ(out.size(), 21845u); // the triangle, once per turn round it
+    // Finely sampled concave outlines: a gear (256 teeth of 256 corners) and a U whose edges are split into
+    // 8,192 collinear pieces each (those corners bound no area and get no triangle).
+    std::vector<Vec3f> gear(65536);
+    for (size_t i = 0; i < gear.size(); ++i)
+    {
+        const double a = 2 * pi * double(i) / double(gear.size());
+        const double r = (i / 128) % 2 ? 1.1 : 1.0;
+        gear[i] = {float(r * std::cos(a)), float(r * std::sin(a)), 0};
+    }
+    EXPECT_EQ(triangulateChecked(gear, 32, triangles), Triangulation::Simple);
+    const double u[8][2] = {{0, 2}, {0, 0}, {3, 0}, {3, 2}, {2, 2}, {2, 1}, {1, 1}, {1, 2}};
+    std::vector<Vec3f> fineU;
+    for (int e = 0; e < 8; ++e)
+        for (int j = 0; j < 8192; ++j)
+        {
+            const double t = j / 8192.0;
+            fineU.push_back({float(u[e][0] + (u[(e + 1) % 8][0] - u[e][0]) * t),
+                             float(u[e][1] + (u[(e + 1) % 8][1] - u[e][1]) * t), 0});
+        }
+    EXPECT_EQ(triangulateChecked(fineU, 32, triangles), Triangulation::Simple);
+    EXPECT_EQ(triangles, 6u);
+}
+
+TEST(Triangulate, PathologicalFacesStopAtTheWorkLimit)
+{
+    // 65,536 long thin spikes: every ear's box holds thousands of reflex corners. Refused within the allowance
+    // (well under a second) rather than run for minutes.
+    const double pi = std::acos(-1.0);
+    std::vector<Vec3f> star(65536);
+    for (size_t i = 0; i < star.size(); ++i)
+    {
+        const double a = 2 * pi * double(i) / double(star.size());
+        const double r = i % 2 ? 1.0 : 0.5;
+        star[i] = {float(r * std::cos(a)), float(r * std::sin(a)), 0};
+    }
+    std::vector<Tri> out;
+    EXPECT_EQ(vox::io::detail::triangulatePolygon(star.data(), uint32_t(star.size()), out), Triangulation::TooComplex);
+    EXPECT_TRUE(out.empty());
+    // Through the OBJ loader: an error naming the line.
+    std::ostringstream obj;
+    obj.precision(9);
+    obj << "v 0 0 -1\nv 1 0 -1\nv 0 1 -1\nf 1 2 3\n";
+    for (const Vec3f& p : star)
+        obj << "v " << p[0] << ' ' << p[1] << " 0\n";
+    obj << 'f';
+    for (size_t i = 0; i < star.size(); ++i)
+        obj << ' ' << i + 4;
+    obj << '\n';
+    expectInputError(vox::test::writeFile(vox::test::scratchDir() / "star.obj", obj.str()).string(),
+                     "line 65541: a face of 65536 corners is too convoluted to triangulate");
 }
 
 // ----------------------------------------------------------------------- OBJ models from assimp
@@ -1003,6 +1234,85 @@ TEST(GltfLoader, JsonAndVersionErrors)
     expectInputError(vox::test::writeFile(dir / "array.gltf", "[1, 2, 3]").string(), "not a JSON object");
 }
 
+TEST(GltfLoader, DeeplyNestedJsonIsRefusedBeforeParsing)
+{
+    // 20,000 nested arrays in "extras" (40 KB) overflowed the stack inside tinygltf's JSON conversion (SIGSEGV).
+    const fs::path dir = vox::test::scratchDir();
+    const TriangleDoc doc;
+    auto nested = [&](size_t depth)
+    { return R"("extras":)" + std::string(depth, '[') + std::string(depth, ']') + R"(,"nodes")"; };
+    const std::string deep = doc.with(R"("nodes")", nested(20000));
+    expectInputError(vox::test::writeFile(dir / "deep.gltf", deep).string(), "nests more than 256 levels deep");
+    const std::string deepJson = replaced(
+        R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":42}],)" + doc.body + "}", R"("nodes")", nested(20000));
+    expectInputError(vox::test::writeFile(dir / "deep.glb", glbContainer(deepJson, doc.bin.bytes())).string(),
+                     "nests more than 256 levels deep");
+    // Within the limit, and brackets inside strings (escaped quotes too) do not count.
+    EXPECT_EQ(loadMesh(vox::test::writeFile(dir / "ok.gltf", doc.with(R"("nodes")", nested(200))).string()).positions,
+              kTriangle);
+    const std::string quoted = R"("extras":{"s":"\"[[[[)" + std::string(5000, '[') + R"("},"nodes")";
+    EXPECT_EQ(loadMesh(vox::test::writeFile(dir / "quoted.gltf", doc.with(R"("nodes")", quoted)).string()).positions,
+              kTriangle);
+}
+
+TEST(GltfLoader, DeclaredSizeIsCheckedBeforeAllocating)
+{
+    const fs::path dir = vox::test::scratchDir();
+    // 231 bytes: one accessor of 2^26 + 1 zeros (no bufferView: valid glTF, free in the file), placed by 8 nodes.
+    // 2^26 elements took 2.7 GB and 17 s; with 8 nodes 5.5 GB, then exit 5 after 57 s.
+    auto zeros = [](int nodes, const std::string& sparse)
+    {
+        std::string list, refs;
+        for (int i = 0; i < nodes; ++i)
+        {
+            list += std::string(i ? "," : "") + R"({"mesh":0})";
+            refs += std::string(i ? "," : "") + std::to_string(i);
+        }
+        return R"({"asset":{"version":"2.0"},)" + sparse +
+               R"("accessors":[{"componentType":5126,"count":67108865,"type":"VEC3"}],)"
+               R"("meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],"nodes":[)" +
+               list + R"(],"scene":0,"scenes":[{"nodes":[)" + refs + "]}]}";
+    };
+    const std::string eight = vox::test::writeFile(dir / "eight.gltf", zeros(8, "")).string();
+    try
+    {
+        loadMesh(eight);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_EQ(std::string(e.what()), eight + ": declares 178956968 triangles (a mesh counts once for every node "
+                                                 "that places it), over the limit of 33554432; raise it with "
+                                                 "--max-triangles");
+    }
+    // One node: within the budget, and all at the origin, so skipped with a warning without reading a vertex.
+    EXPECT_TRUE(loadMesh(vox::test::writeFile(dir / "one.gltf", zeros(1, "")).string()).positions.empty());
+    // Vertices count too (3 per allowed triangle): a few indices into a huge POSITION accessor.
+    vox::io::LoadOptions small;
+    small.maxTriangles = 1000;
+    const TriangleDoc doc;
+    vox::test::writeFile(dir / "vertices.gltf",
+                         doc.with(R"({"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"})",
+                                  R"({"componentType":5126,"count":3001,"type":"VEC3"})"));
+    try
+    {
+        loadMesh((dir / "vertices.gltf").string(), small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_NE(std::string(e.what()).find("declares 3001 vertices (a mesh counts once for every node that places "
+                                             "it), over the limit of 3000; raise it with --max-triangles"),
+                  std::string::npos)
+            << e.what();
+    }
+    // Malformed counts stay input errors: bytes the file does not have are not a budget matter.
+    expectInputError(vox::test::writeFile(dir / "past.gltf",
+                                          doc.with(R"("count":3,"type":"VEC3")", R"("count":1000000000,"type":"VEC3")"))
+                         .string(),
+                     "reads past the end");
+}
+
 TEST(GltfLoader, BrokenGlbContainers)
 {
     const fs::path dir = vox::test::scratchDir();
@@ -1029,6 +1339,144 @@ TEST(GltfLoader, BrokenGlbContainers)
     expectInputError(write("overlong.glb", overlong), "the BIN chunk (52 bytes) runs past the end");
     // Trailing bytes after the GLB are ignored with a warning.
     EXPECT_EQ(loadMesh(write("trailing.glb", good + "garbage!")).positions, kTriangle);
+}
+
+// ======================================================================= files a mesh names (issue 13.2)
+
+namespace
+{
+
+// Runs `load` on a thread; if it has not returned after 10 s (blocked opening a FIFO), opens and closes a writer on
+// each FIFO so that it does, and fails the test.
+template <typename F> void boundedByFifos(const std::vector<fs::path>& fifos, F load)
+{
+    auto done = std::async(std::launch::async, load);
+    if (done.wait_for(std::chrono::seconds(10)) != std::future_status::ready)
+    {
+        ADD_FAILURE() << "the load blocked on a FIFO";
+        for (const fs::path& fifo : fifos)
+            ::close(::open(fifo.c_str(), O_WRONLY | O_NONBLOCK));
+    }
+    done.get();
+}
+
+} // namespace
+
+TEST(Confinement, ReferencesResolveInsideTheFolder)
+{
+    using vox::io::detail::resolveReference;
+    const fs::path dir = vox::test::scratchDir();
+    fs::create_directories(dir / "asset" / "sub");
+    fs::create_directories(dir / "elsewhere");
+    vox::test::writeFile(dir / "secret.mtl", "newmtl s\n");
+    vox::test::writeFile(dir / "asset" / "sub" / "in.bin", "1234");
+    vox::test::writeFile(dir / "elsewhere" / "lib.mtl", "newmtl e\n");
+    fs::create_symlink("../secret.mtl", dir / "asset" / "link_out.mtl");
+    fs::create_symlink("sub/in.bin", dir / "asset" / "link_in.bin");
+    const std::string asset = (dir / "asset").string();
+
+    const auto ok = resolveReference(asset, "sub/../sub/in.bin", {});
+    EXPECT_EQ(ok.problem, "");
+    EXPECT_EQ(ok.size, 4u);
+    EXPECT_EQ(ok.resolved, fs::canonical(dir / "asset" / "sub" / "in.bin").string());
+    EXPECT_EQ(resolveReference(asset, "link_in.bin", {}).problem, "");
+    for (const std::string& name :
+         std::vector<std::string>{"../secret.mtl", "link_out.mtl", "/etc/hostname", (dir / "secret.mtl").string()})
+    {
+        const auto ref = resolveReference(asset, name, {});
+        EXPECT_TRUE(ref.found) << name;
+        EXPECT_NE(ref.problem.find("outside the folder"), std::string::npos) << name << ": " << ref.problem;
+    }
+    EXPECT_NE(resolveReference(asset, ".", {}).problem.find("folder, not a file"), std::string::npos);
+    EXPECT_NE(resolveReference(asset, "/dev/zero", {dir.string()}).problem, "");
+    const auto missing = resolveReference(asset, "nothere.bin", {});
+    EXPECT_FALSE(missing.found);
+    EXPECT_EQ(missing.problem, "not found");
+    // An allowed folder: anything inside it, however named.
+    EXPECT_EQ(resolveReference(asset, "../elsewhere/lib.mtl", {(dir / "elsewhere").string()}).problem, "");
+    EXPECT_NE(resolveReference(asset, "../secret.mtl", {(dir / "elsewhere").string()}).problem, "");
+    // A folder whose name merely starts like the allowed one is not inside it.
+    fs::create_directories(dir / "elsewhere2");
+    vox::test::writeFile(dir / "elsewhere2" / "x.mtl", "");
+    EXPECT_NE(resolveReference(asset, "../elsewhere2/x.mtl", {(dir / "elsewhere").string()}).problem, "");
+}
+
+TEST(Confinement, GltfBuffersOutsideTheFolderAreRefused)
+{
+    const fs::path dir = vox::test::scratchDir();
+    fs::create_directories(dir / "asset");
+    const TriangleDoc doc;
+    vox::test::writeFile(dir / "outside.bin", doc.bin.bytes());
+    vox::test::writeFile(dir / "asset" / "inside.bin", doc.bin.bytes());
+    fs::create_symlink("../outside.bin", dir / "asset" / "link.bin");
+    auto gltf = [&](const std::string& name, const std::string& uri)
+    { return vox::test::writeFile(dir / "asset" / name, document(doc.body, doc.bin, Store::External, uri)).string(); };
+    EXPECT_EQ(loadMesh(gltf("inside.gltf", "inside.bin")).positions, kTriangle);
+    // "../outside.bin" was read and the bake succeeded; percent-encoded dots are decoded before the check.
+    expectInputError(gltf("up.gltf", "../outside.bin"), "buffer file '../outside.bin' is refused: it resolves to '" +
+                                                            fs::canonical(dir / "outside.bin").string() +
+                                                            "', outside the folder");
+    expectInputError(gltf("encoded.gltf", "%2e%2e/outside.bin"), "buffer file '../outside.bin' is refused");
+    expectInputError(gltf("link.gltf", "link.bin"), "buffer file 'link.bin' is refused: it resolves to");
+    expectInputError(gltf("abs.gltf", (dir / "outside.bin").string()), "outside the folder");
+    // "." made tinygltf try to allocate 8 EiB (the folder's size through an ifstream).
+    expectInputError(gltf("dot.gltf", "."), "buffer file '.' is refused: it is a folder, not a file");
+    // With the folder allowed, the same file loads.
+    vox::io::LoadOptions allow;
+    allow.allowedDirs = {dir.string()};
+    EXPECT_EQ(loadMesh(gltf("up.gltf", "../outside.bin"), allow).positions, kTriangle);
+    EXPECT_EQ(loadMesh(gltf("link.gltf", "link.bin"), allow).positions, kTriangle);
+    // A FIFO buffer blocked tinygltf forever.
+    const fs::path fifo = dir / "asset" / "pipe.bin";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    boundedByFifos({fifo}, [&] { expectInputError(gltf("pipe.gltf", "pipe.bin"), "not a regular file"); });
+}
+
+TEST(Confinement, ObjMaterialLibrariesOutsideTheFolderAreIgnored)
+{
+    const fs::path dir = vox::test::scratchDir();
+    fs::create_directories(dir / "asset");
+    // FIFOs, so that opening them shows: the old reader opened every name and blocked on these forever.
+    const fs::path outside = dir / "outside.mtl";
+    const fs::path inside = dir / "asset" / "pipe.mtl";
+    ASSERT_EQ(::mkfifo(outside.c_str(), 0600), 0);
+    ASSERT_EQ(::mkfifo(inside.c_str(), 0600), 0);
+    const std::string obj = vox::test::writeFile(dir / "asset" / "m.obj", "mtllib ../outside.mtl\n"
+                                                                          "mtllib " +
+                                                                              outside.string() +
+                                                                              "\n"
+                                                                              "mtllib pipe.mtl\n"
+                                                                              "mtllib /dev/zero\n"
+                                                                              "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+                                .string();
+    boundedByFifos({outside, inside}, [&] { EXPECT_EQ(loadMesh(obj).triangles, (std::vector<Tri>{{0, 1, 2}})); });
+}
+
+TEST(Confinement, InputBytesAreCheckedBeforeReading)
+{
+    const fs::path dir = vox::test::scratchDir();
+    const TriangleDoc doc;
+    vox::test::writeFile(dir / "data.bin", doc.bin.bytes());
+    const std::string json = document(doc.body, doc.bin, Store::External, "data.bin");
+    const std::string path = vox::test::writeFile(dir / "m.gltf", json).string();
+    vox::io::LoadOptions small;
+    small.maxInputBytes = json.size() - 1;
+    try
+    {
+        loadMesh(path, small);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::UnsupportedError& e)
+    {
+        EXPECT_EQ(std::string(e.what()), path + ": " + std::to_string(json.size()) + " bytes, over the limit of " +
+                                             std::to_string(json.size() - 1) +
+                                             " bytes; raise it with --max-input-bytes");
+    }
+    // The buffer file counts too: the .gltf fits, the two together do not.
+    small.maxInputBytes = json.size() + doc.bin.size() - 1;
+    EXPECT_THROW(loadMesh(path, small), vox::UnsupportedError);
+    small.maxInputBytes = json.size() + doc.bin.size();
+    EXPECT_EQ(loadMesh(path, small).positions, kTriangle);
 }
 
 // ======================================================================= glTF models from assimp
@@ -1238,6 +1686,76 @@ TEST(Robustness, ArbitraryTextIsNotACrash)
     for (const char* text : {"\x00\x01\x02", "f", "f \n", "v\nf 1 1 1\n", "vt 1 2\nvn 0 0 1\nf 1/1/1 1/1/1 1/1/1\n",
                              "f 1/ 2/ 3/\n", "v 0 0 0\nf 1 1 1 1 1 1 1\n", "glTF", "{", "{\"asset\":{\"version\":2}}"})
         expectGraceful(dir / "text.bin", text, text);
+}
+
+namespace
+{
+
+// True when `text` holds no byte a terminal acts on (C0 controls, DEL, ESC sequences start with 0x1b).
+bool terminalSafe(const std::string& text)
+{
+    for (unsigned char c : text)
+        if (c < 0x20 || c == 0x7f)
+            return false;
+    return true;
+}
+
+} // namespace
+
+TEST(Robustness, FileTextInErrorsIsEscapedAndCut)
+{
+    const fs::path dir = vox::test::scratchDir();
+    // A corrupt data: URI of a million bytes: tinygltf echoes it whole in its error.
+    const std::string corrupt = R"({"asset":{"version":"2.0"},"buffers":[{"byteLength":4,"uri":)"
+                                R"("data:application/octet-stream;base64,)" +
+                                std::string(1000000, '!') + R"("}]})";
+    const std::string path = vox::test::writeFile(dir / "corrupt.gltf", corrupt).string();
+    try
+    {
+        loadMesh(path);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::InputError& e)
+    {
+        const std::string message = e.what();
+        EXPECT_LT(message.size(), 2500u);
+        EXPECT_NE(message.find("more bytes)"), std::string::npos) << message.substr(0, 300);
+        EXPECT_TRUE(terminalSafe(message));
+    }
+    // A required extension whose name (JSON escapes) holds ESC ] 0 ; ... BEL, the sequence that retitles a terminal.
+    const TriangleDoc doc;
+    const std::string evil = R"(EVIL_\u001b]0;pwned\u0007)";
+    const std::string escaped =
+        vox::test::writeFile(dir / "evil.gltf",
+                             doc.with(R"("nodes")", R"("extensionsRequired":[")" + evil + R"("],"nodes")"))
+            .string();
+    try
+    {
+        loadMesh(escaped);
+        ADD_FAILURE() << "loaded";
+    }
+    catch (const vox::InputError& e)
+    {
+        EXPECT_TRUE(terminalSafe(e.what())) << e.what();
+        EXPECT_NE(std::string(e.what()).find("EVIL_\\x1b]0;pwned\\x07"), std::string::npos) << e.what();
+    }
+}
+
+TEST(Robustness, WarningsAreEscapedCutAndBounded)
+{
+    vox::io::detail::Warnings warnings("odd\x1bname.obj");
+    warnings.add("material [ '\x1b[31mred\x07' ] not found in .mtl");
+    warnings.add("material [ '\x1b[31mred\x07' ] not found in .mtl");
+    // 100000 different names: kept to the first 64 kinds and a count, in linear time (this was quadratic).
+    for (int i = 0; i < 100000; ++i)
+        warnings.add("material [ 'm" + std::to_string(i) + "' ] not found in .mtl");
+    warnings.add(std::string(100000, 'x'));
+    const std::vector<std::string> lines = warnings.lines();
+    ASSERT_EQ(lines.size(), vox::io::detail::Warnings::kMaxDistinct + 1);
+    EXPECT_EQ(lines[0], "odd\\x1bname.obj: material [ '\\x1b[31mred\\x07' ] not found in .mtl (2 times)");
+    EXPECT_EQ(lines.back(), "odd\\x1bname.obj: 99938 more warning(s) of other kinds not shown");
+    for (const std::string& line : lines)
+        EXPECT_TRUE(terminalSafe(line)) << line;
 }
 
 TEST(ObjLoader, NanAndInfCoordinatesStayNonFinite)
