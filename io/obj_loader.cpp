@@ -132,12 +132,21 @@ void normalizeEncoding(std::string& text)
 }
 
 // In an f, l or p line (the element text from `begin` to `end`), keeps only the vertex index of each reference and
-// makes a face of two corners a line and one of one corner a point. Returns the new end; the text only shrinks.
+// makes a face of two corners a line and one of one corner a point; a vw line becomes a comment. Returns the new
+// end; the text only shrinks.
 size_t normalizeElement(std::string& text, size_t begin, size_t end)
 {
     size_t i = begin;
     while (i < end && (text[i] == ' ' || text[i] == '\t'))
         ++i;
+    // Skin weights ("vw VERTEX JOINT WEIGHT..."): tinyobjloader 2.0rc10 converts the joint id with int(float), which
+    // is undefined behaviour past int's range (found by fuzz_obj, "vw 1 1e38 1"); voxels need no weights, so the
+    // line becomes a comment.
+    if (i + 2 < end && text[i] == 'v' && text[i + 1] == 'w' && (text[i + 2] == ' ' || text[i + 2] == '\t'))
+    {
+        text[i] = '#';
+        return end;
+    }
     if (i + 1 >= end || (text[i] != 'f' && text[i] != 'l' && text[i] != 'p') ||
         (text[i + 1] != ' ' && text[i + 1] != '\t'))
         return end;

@@ -440,7 +440,9 @@ VoxelFile readRaw(const std::string& path)
     const int X = grid.dims[0], Y = grid.dims[1], Z = grid.dims[2];
     const size_t bx = size_t((X + kBrickDim - 1) / kBrickDim);
     const size_t by = size_t((Y + kBrickDim - 1) / kBrickDim);
-    std::vector<int32_t> slot(bx * by, -1);
+    // Sized by X and Y alone, so a grid with no voxels (a zero size: an empty data file passes the size check) gets
+    // none: "sizes: 1048576 1048576 0" would otherwise ask for 64 GiB (found by fuzz_nhdr).
+    std::vector<int32_t> slot(expected == 0 ? 0 : bx * by, -1);
     std::vector<Brick> layer;
     std::vector<uint8_t> row(size_t(X) + sizeof(uint64_t));
     DataHash hash;

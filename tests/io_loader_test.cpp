@@ -1790,3 +1790,14 @@ TEST(ObjLoader, VertexWithTwoCoordinatesIsAnError)
         EXPECT_EQ(std::string(e.what()), path.string() + ": line 2: vertex has fewer than 3 coordinates");
     }
 }
+
+// fuzz_obj: tinyobjloader converts a skin weight's joint id with int(float), undefined past int's range; the
+// loader turns vw lines into comments before it parses (tests/fuzz/regressions/obj/ubsan-tinyobj-vw-joint-id).
+TEST(MeshLoader, SkinWeightLinesAreIgnored)
+{
+    const auto dir = vox::test::scratchDir();
+    const std::string obj = "v 0 0 0\nvw 1 1e38 1\nv 1 0 0\n  vw 2 -1e38 0.5\nv 0 1 0\nf 1 2 3\n";
+    const Mesh mesh = loadMesh(vox::test::writeFile(dir / "weights.obj", obj).string());
+    EXPECT_EQ(mesh.positions, kTriangle);
+    EXPECT_EQ(mesh.triangles, (std::vector<Tri>{{0, 1, 2}}));
+}

@@ -1231,3 +1231,16 @@ TEST(AtomicFileTest, SymlinkIsWrittenThrough)
 }
 
 } // namespace
+
+// fuzz_nhdr: a header with a zero size passes the data size check with an empty file, and the reader sized its
+// brick table by the other two sizes alone (64 GiB here; tests/fuzz/regressions/nhdr/oom-raw-slot-table).
+TEST(RawIoTest, ZeroSizedGridReadsEmptyWithoutAllocating)
+{
+    const auto dir = test::scratchDir();
+    test::writeFile(dir / "in.nhdr", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1048576 1048576 0\n"
+                                     "encoding: raw\ndata file: in.raw\n\n");
+    test::writeFile(dir / "in.raw", "");
+    const io::VoxelFile f = io::readVoxels((dir / "in.nhdr").string());
+    EXPECT_EQ(f.set.count(), 0u);
+    EXPECT_EQ(f.set.grid().dims, (Vec3i{1048576, 1048576, 0}));
+}
