@@ -88,10 +88,7 @@ Mesh loadInputs(const Settings& s, Result& r)
     options.maxTriangles = s.maxTriangles;
     Mesh mesh;
     for (const auto& in : s.inputs)
-    {
         mesh.append(io::loadMesh(in, options));
-        throwIfCancelled();
-    }
     r.skippedPrimitives = mesh.skippedPrimitives;
     r.ms.emplace_back("load", msSince(t0));
     r.sanitize = sanitize(mesh);
@@ -250,14 +247,15 @@ Result bake(const Settings& s, const Hooks& hooks)
     Result r;
     r.format = outputFormat(s);
     refuseInputAsOutput(s, r.format);
-    // From here until the write, a first SIGINT/SIGTERM/SIGHUP stops the bake between units of work.
-    std::optional<CancelScope> cancellable(std::in_place);
     const gpu::GpuOptions go = gpuOptions(s, hooks);
     std::optional<PendingContext> pending;
     if (!s.reference)
         pending.emplace(gpu::contextOptions(go));
 
     Mesh mesh = loadInputs(s, r);
+    // From here until the write, a first SIGINT/SIGTERM/SIGHUP stops the bake between units of work (the loaders do
+    // not poll: a signal during the load ends the process at once, before any output exists).
+    std::optional<CancelScope> cancellable(std::in_place);
     r.grid = placeGrid(bounds(mesh), s.grid);
     const GridSpec& grid = r.grid;
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],

@@ -1,7 +1,8 @@
 #pragma once
 // Cooperative cancellation of a long bake. The signal handlers (io/atomic_file.cpp) request it while a
-// CancelScope is open; the stages that loop for long (the GPU tile loop, the CPU reference, between inputs
-// and stages) call throwIfCancelled() between units of work, so the bake unwinds normally: Vulkan objects are
+// CancelScope is open (bake::bake opens one from after the load until the write); the stages that loop for long
+// (the GPU tile loop, the CPU reference, and the bake between its stages) call throwIfCancelled() between units
+// of work, so the bake unwinds normally: Vulkan objects are
 // freed and temporaries removed. Outside a scope, or at a second signal, the handler removes the temporaries
 // and the process dies of the signal at once, as before.
 #include "core/error.h"
