@@ -15,15 +15,16 @@
 #if VOXELIZE_VDB_FAST_WRITER
 #include <openvdb/io/DelayedLoadMetadata.h>
 #endif
+#include <openvdb/io/Archive.h>
+#include <openvdb/io/Compression.h>
 #include <openvdb/io/GridDescriptor.h>
-#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
 
-
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <climits>
@@ -34,9 +35,12 @@
 #include <ios>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <span>
 #include <sstream>
 #include <streambuf>
+#include <string_view>
+#include <type_traits>
 
 namespace vox::io::detail
 {
@@ -76,41 +80,6 @@ public:
     void writeGridTo(std::ostream& os, const openvdb::GridBase::ConstPtr& grid) const
     {
         write(os, openvdb::GridCPtrVec{grid}, /*seekable=*/true, openvdb::MetaMap());
-    }
-};
-
-// Reads just the header, file metadata and grid descriptors, to find where the grid data ends without parsing it:
-// OpenVDB leaks the nodes it was filling when a read throws part way (RootNode::readTopology), so a truncated file
-// is refused before the trees are read.
-class DescriptorReader : public openvdb::io::Archive
-{
-public:
-    // The end offset of the last grid, or 0 for a stream without grid offsets (io::Stream output).
-    int64_t gridDataEnd(std::istream& is, int64_t fileSize)
-    {
-        readHeader(is);
-        if (!inputHasGridOffsets())
-            return 0;
-        auto streamMeta = std::make_shared<openvdb::io::StreamMetadata>();
-        openvdb::io::setStreamMetadataPtr(is, streamMeta, /*transfer=*/false);
-        setFormatVersion(is);
-        setLibraryVersion(is);
-        setDataCompression(is);
-        openvdb::MetaMap fileMeta;
-        fileMeta.readMeta(is);
-        int64_t end = int64_t(is.tellg());
-        for (int32_t i = 0, n = readGridCount(is); i < n; ++i)
-        {
-            openvdb::io::GridDescriptor gd;
-            gd.read(is);
-            if (gd.getEndPos() < int64_t(is.tellg()))
-                throw openvdb::IoError("grid descriptor offsets out of order");
-            end = gd.getEndPos();
-            if (end > fileSize)
-                break;
-            gd.seekToEnd(is);
-        }
-        return end;
     }
 };
 
@@ -201,6 +170,31 @@ struct BrickSum
     }
 };
 
+// The occupied box of a brick's (or leaf's) voxels, inclusive, in its own 0..7 coordinates; false if it has none.
+// x from the non-empty words, y from the bytes, z from the bits.
+bool brickExtent(const uint64_t (&bits)[8], Vec3i& lo, Vec3i& hi)
+{
+    int x0 = 8, x1 = -1;
+    uint64_t yz = 0;
+    for (int w = 0; w < 8; ++w)
+        if (bits[w])
+        {
+            x0 = std::min(x0, w);
+            x1 = w;
+            yz |= bits[w];
+        }
+    if (x1 < 0)
+        return false;
+    uint64_t zs = yz;
+    zs |= zs >> 32;
+    zs |= zs >> 16;
+    zs |= zs >> 8;
+    const auto z8 = uint8_t(zs);
+    lo = {x0, std::countr_zero(yz) / 8, std::countr_zero(z8)};
+    hi = {x1, (63 - std::countl_zero(yz)) / 8, 7 - std::countl_zero(z8)};
+    return true;
+}
+
 // RFC 9562 layout: version 8 (custom) and variant 10, so it still reads as a well-formed UUID.
 std::string contentUuid(const ContentHash& h)
 {
@@ -267,88 +261,6 @@ openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
     return grid;
 }
 
-
-std::string stringMeta(const openvdb::GridBase& grid, std::string_view key)
-{
-    const auto m = grid.getMetadata<openvdb::StringMetadata>(std::string(key));
-    return m ? m->value() : std::string();
-}
-
-// GridSpec and index offset (file index = our index + offset) of a grid written without grid_* metadata (by
-// another tool): the grid is the active bounding box, placed by the transform.
-GridSpec gridFromTransform(const std::string& path, const openvdb::FloatGrid& grid, openvdb::Coord& offset)
-{
-    const openvdb::math::Transform& xf = grid.transform();
-    const openvdb::Vec3d base = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
-    const openvdb::Vec3d ex = xf.indexToWorld(openvdb::Vec3d(1, 0, 0)) - base;
-    const openvdb::Vec3d ey = xf.indexToWorld(openvdb::Vec3d(0, 1, 0)) - base;
-    const openvdb::Vec3d ez = xf.indexToWorld(openvdb::Vec3d(0, 0, 1)) - base;
-    const double s = ex[0];
-    const double tol = 1e-9 * std::abs(s);
-    const bool axisAligned = xf.isLinear() && std::abs(ex[1]) <= tol && std::abs(ex[2]) <= tol &&
-                             std::abs(ey[0]) <= tol && std::abs(ey[2]) <= tol && std::abs(ez[0]) <= tol &&
-                             std::abs(ez[1]) <= tol && std::abs(ey[1] - s) <= tol && std::abs(ez[2] - s) <= tol;
-    if (!axisAligned || !(s > 0))
-        throw InputError(path + ": grid '" + grid.getName() +
-                         "' has a rotated, non-uniform or non-linear transform; only axis-aligned cubic voxels are "
-                         "supported");
-    GridSpec spec;
-    spec.voxelSize = s;
-    const openvdb::CoordBBox bbox = grid.evalActiveVoxelBoundingBox();
-    offset = bbox.empty() ? openvdb::Coord(0, 0, 0) : bbox.min();
-    const openvdb::Vec3d corner = xf.indexToWorld(offset.asVec3d()) - openvdb::Vec3d(0.5 * s);
-    for (int a = 0; a < 3; ++a)
-    {
-        spec.origin[a] = corner[a];
-        spec.dims[a] = bbox.empty() ? 0 : int32_t(bbox.dim()[a]);
-    }
-    validateGrid(path, spec);
-    return spec;
-}
-
-VoxelSet voxelsOf(const std::string& path, openvdb::FloatGrid& grid, const GridSpec& spec, const openvdb::Coord& offset)
-{
-    openvdb::FloatTree& tree = grid.tree();
-    // Files from other tools may hold active tiles (pruned constant regions); ours never do.
-    if (tree.hasActiveTiles())
-        tree.voxelizeActiveTiles();
-
-    const openvdb::CoordBBox bbox = grid.evalActiveVoxelBoundingBox();
-    if (!bbox.empty())
-        for (int a = 0; a < 3; ++a)
-            if (bbox.min()[a] - offset[a] < 0 || bbox.max()[a] - offset[a] >= spec.dims[a])
-                throw InputError(path + ": active voxels lie outside the grid " + gridDimsText(spec));
-
-    VoxelSet set(spec);
-    auto& bricks = set.mutableBricks();
-    const bool aligned = (offset.x() & 7) == 0 && (offset.y() & 7) == 0 && (offset.z() & 7) == 0;
-    for (auto it = tree.cbeginLeaf(); it; ++it)
-    {
-        const FloatLeaf& leaf = *it;
-        const FloatLeaf::NodeMaskType& mask = leaf.getValueMask();
-        const openvdb::Coord o = leaf.origin() - offset;
-        if (aligned)
-        {
-            // Same bit order: the mask words are the brick words.
-            Brick b;
-            b.coord = {o.x() >> kBrickLog2, o.y() >> kBrickLog2, o.z() >> kBrickLog2};
-            for (openvdb::Index w = 0; w < 8; ++w)
-                b.bits[w] = mask.getWord<uint64_t>(w);
-            bricks.push_back(b);
-            continue;
-        }
-        for (auto on = mask.beginOn(); on; ++on)
-        {
-            const openvdb::Coord v = o + FloatLeaf::offsetToLocalCoord(on.pos());
-            Brick b;
-            b.coord = {v.x() >> kBrickLog2, v.y() >> kBrickLog2, v.z() >> kBrickLog2};
-            b.set(v.x(), v.y(), v.z());
-            bricks.push_back(b);
-        }
-    }
-    set.canonicalize();
-    return set;
-}
 
 // The fingerprint behind the UUID, the same for both writers: the order-independent brick sums, the leaf count,
 // the library version, the grid and the metadata.
@@ -551,25 +463,9 @@ LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode
                 delayed.setMask(i, codes[n].metadata);
                 if (sizes)
                     delayed.setCompressedSize(i, codes[n].delayedSize);
-                // The brick's occupied box: x from the non-empty words, y from the bytes, z from the bits.
-                int x0 = 8, x1 = -1;
-                uint64_t yz = 0;
-                for (int w = 0; w < 8; ++w)
-                    if (b.bits[w])
-                    {
-                        x0 = std::min(x0, w);
-                        x1 = w;
-                        yz |= b.bits[w];
-                    }
-                if (x1 < 0)
+                Vec3i lo, hi;
+                if (!brickExtent(b.bits, lo, hi))
                     continue;
-                uint64_t zs = yz;
-                zs |= zs >> 32;
-                zs |= zs >> 16;
-                zs |= zs >> 8;
-                const auto z8 = uint8_t(zs);
-                const Vec3i lo{x0, std::countr_zero(yz) / 8, std::countr_zero(z8)};
-                const Vec3i hi{x1, (63 - std::countl_zero(yz)) / 8, 7 - std::countl_zero(z8)};
                 for (int a = 0; a < 3; ++a)
                 {
                     acc.lo[a] = std::min(acc.lo[a], b.coord[a] * kBrickDim + lo[a]);
@@ -849,88 +745,809 @@ bool vdbFastWriterEnabled()
     return VOXELIZE_VDB_FAST_WRITER != 0;
 }
 
+// ---- Reading ----
+//
+// readVdb parses the file itself; OpenVDB's io::Stream and io::File are not used for reading, because they trust
+// the file (issue 13, tests/fuzz/README.md): MetaMap::readMeta, GridDescriptor::read and Transform::read size a
+// string from a 32-bit length before reading it (GBs from a 175-byte file), io::bloscFromStream and
+// io::unzipFromStream allocate a block's stated size first (64 GiB+), RootNode::readTopology reads a tile's flag
+// byte straight into a bool, and a read that throws part way leaks the node being filled.
+//
+// Of the two ways out, a strict walk of the whole file before OpenVDB reads it (a) or a bounded reader of our own
+// for the subset we read (b), this is (b). A walk in front of OpenVDB has to take every byte exactly as OpenVDB's
+// reader will (code that lives in the library, not its headers, and changes between versions: 13.0 dropped the
+// old formats' paths), and wherever the two disagree the hole is open again; with one parser, what is checked is
+// what is read. It also never builds the tree, whose nodes are where the leaks were: the voxel set needs only the
+// value masks (a leaf costs its 72-byte brick instead of a FloatTree's ~2.1 KiB), and the file is parsed once.
+// OpenVDB still does two things, on bytes already bounded: Transform::read, over exactly the bytes of a linear
+// map, and the blosc / zlib decompression of each node's values, into a buffer of the size the node needs, which
+// checks the values as OpenVDB's own reader would although the set needs only the masks.
+//
+// What is read: file format versions 222 (per-grid compression) to 224 (OpenVDB 10's), little-endian as every
+// OpenVDB writes; of the grids, the FloatGrid (type Tree_float_5_4_3, values stored as float or half) named
+// "density", else the first FloatGrid. Other grids are skipped through their descriptor's offsets; a file
+// without offsets (io::Stream's) can only skip instances. Everything else is refused as malformed, with what and
+// where: an unknown grid type, tree configuration, value or map type, compression flag or code, a tile flag other
+// than 0/1, a length past the end, nodes out of order or overlapping, offsets that disagree with the content,
+// trailing bytes. Each read checks the bytes left first, lengths are views into the file, counts only drive
+// loops that consume the file, and active tiles, the one thing in a .vdb that is worth more voxels than bytes,
+// are expanded only up to kTileVoxelsPerByte a byte of the file.
+
+namespace
+{
+
+static_assert(std::endian::native == std::endian::little, "the .vdb reader takes OpenVDB's fields as they are");
+static_assert(openvdb::FloatTree::RootNodeType::ChildNodeType::LOG2DIM == 5 &&
+                  openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType::LOG2DIM == 4 &&
+                  FloatLeaf::LOG2DIM == 3,
+              "the .vdb reader reads OpenVDB's FloatTree, a 5-4-3 tree");
+
+constexpr std::string_view kHalfFloatSuffix = "_HalfFloat"; // GridDescriptor: the values are stored as halves
+constexpr char kUniqueNameSeparator = '\x1e';               // GridDescriptor: "name\x1e1" for a second "name"
+constexpr int kRootChildLog2 = 12;                          // a root child spans 4096 voxels a side
+constexpr size_t kBloscHeaderBytes = 16;                    // c-blosc 1.x BLOSC_MAX_OVERHEAD
+// Active tiles may add this many voxels a byte of the file, and 2^24 in any file: a fog volume from a level set
+// (its interior as tiles) holds a few tens a byte; the digest and the set then stay proportionate to the file.
+constexpr uint64_t kTileVoxelsPerByte = 256;
+constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
+
+using Coord3 = std::array<int32_t, 3>;
+
+const std::string& floatGridType()
+{
+    static const std::string type = openvdb::FloatGrid::gridType(); // "Tree_float_5_4_3"
+    return type;
+}
+
+// A name from the file, fit for a message: quoted, printable ASCII only, at most 64 characters.
+std::string shownName(std::string_view s)
+{
+    std::string out = "'";
+    for (size_t i = 0; i < s.size() && i < 64; ++i)
+        out += s[i] >= 0x20 && s[i] < 0x7f ? s[i] : '?';
+    return out + (s.size() > 64 ? "...'" : "'");
+}
+
+// A cursor over the file's bytes. Every read checks the bytes left first, so no length or count from the file
+// can make it read past the end or allocate: strings come back as views into the file.
+class VdbCursor
+{
+public:
+    VdbCursor(const std::string& path, std::string_view bytes) : mPath(path), mBytes(bytes) {}
+
+    const std::string& path() const { return mPath; }
+    std::string_view bytes() const { return mBytes; }
+    size_t pos() const { return mPos; }
+    size_t left() const { return mBytes.size() - mPos; }
+    void seek(size_t pos) { mPos = std::min(pos, mBytes.size()); }
+
+    [[noreturn]] void fail(const std::string& why) const
+    {
+        throw InputError(mPath + ": malformed .vdb file at byte " + std::to_string(mPos) + ": " + why);
+    }
+    std::string_view take(uint64_t n, std::string_view what)
+    {
+        if (n > left())
+            throw InputError(mPath + ": truncated or malformed .vdb file: " + std::string(what) + " at byte " +
+                             std::to_string(mPos) + " needs " + std::to_string(n) + " bytes, " +
+                             std::to_string(left()) + " are left");
+        const std::string_view s = mBytes.substr(mPos, size_t(n));
+        mPos += size_t(n);
+        return s;
+    }
+    template <typename T> T get(std::string_view what)
+    {
+        static_assert(std::is_trivially_copyable_v<T>);
+        T v;
+        std::memcpy(&v, take(sizeof(T), what).data(), sizeof(T));
+        return v;
+    }
+    // openvdb::writeString's layout, and Metadata::write's: a uint32 byte count, then the bytes.
+    std::string_view string(std::string_view what) { return take(get<uint32_t>(what), what); }
+
+private:
+    const std::string& mPath;
+    std::string_view mBytes;
+    size_t mPos = 0;
+};
+
+struct VdbHeader
+{
+    uint32_t fileVersion = 0;
+    bool gridOffsets = false; // io::File writes them; io::Stream does not
+};
+
+// Archive::writeHeader: int64 magic, uint32 file format version, uint32 x2 library version, char "has grid
+// offsets", 36-character UUID (from version 222 on, no file-wide compression flag).
+VdbHeader readVdbHeader(VdbCursor& in)
+{
+    if (in.get<int64_t>("the magic number") != openvdb::OPENVDB_MAGIC)
+        in.fail("not an OpenVDB file (no magic number)");
+    VdbHeader h;
+    h.fileVersion = in.get<uint32_t>("the file format version");
+    if (h.fileVersion < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION ||
+        h.fileVersion > openvdb::OPENVDB_FILE_VERSION)
+        in.fail("file format version " + std::to_string(h.fileVersion) + "; this reader knows versions " +
+                std::to_string(openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) + " to " +
+                std::to_string(openvdb::OPENVDB_FILE_VERSION));
+    in.take(8, "the library version");
+    const auto offsets = in.get<uint8_t>("the grid offsets flag");
+    if (offsets > 1)
+        in.fail("the grid offsets flag is " + std::to_string(offsets) + ", not 0 or 1");
+    h.gridOffsets = offsets == 1;
+    in.take(kUuidLength, "the UUID");
+    return h;
+}
+
+using StringEntries = std::vector<std::pair<std::string_view, std::string_view>>;
+
+// MetaMap::writeMeta: uint32 count, then each entry's name, type name and value (a byte count, then the bytes).
+// Returns the entries of type "string" (StringMetadata); the others are skipped by their byte count. A name
+// twice is refused (OpenVDB would keep the last).
+StringEntries readMetaMap(VdbCursor& in, std::string_view what)
+{
+    const auto count = in.get<uint32_t>("a metadata count");
+    std::vector<std::string_view> names;
+    StringEntries strings;
+    for (uint32_t i = 0; i < count; ++i) // each entry takes 12 bytes or more: a false count runs out of file
+    {
+        const std::string_view name = in.string("a metadata name");
+        const std::string_view type = in.string("a metadata type name");
+        const std::string_view value = in.string("a metadata value");
+        names.push_back(name);
+        if (type == openvdb::StringMetadata::staticTypeName())
+            strings.emplace_back(name, value);
+    }
+    std::sort(names.begin(), names.end());
+    if (const auto twice = std::adjacent_find(names.begin(), names.end()); twice != names.end())
+        in.fail("the " + std::string(what) + " name " + shownName(*twice) + " appears twice");
+    return strings;
+}
+
+struct VdbDescriptor
+{
+    std::string_view uniqueName, type, parent;
+    bool half = false;
+    int64_t gridPos = 0, blockPos = 0, endPos = 0;
+
+    std::string_view name() const { return uniqueName.substr(0, uniqueName.find(kUniqueNameSeparator)); }
+    std::string what() const { return "grid " + shownName(name()) + " (" + shownName(type) + ")"; }
+};
+
+// GridDescriptor::writeHeader and writeStreamPos: unique name, type (with kHalfFloatSuffix where the values are
+// halves), instance parent name, then the grid's start, buffers and end offsets (zeros without grid offsets).
+// With offsets, they must describe the grid that follows: it starts here, its buffers and end lie within the file.
+VdbDescriptor readDescriptor(VdbCursor& in, const VdbHeader& h)
+{
+    VdbDescriptor d;
+    d.uniqueName = in.string("a grid name");
+    d.type = in.string("a grid type");
+    if (d.type.ends_with(kHalfFloatSuffix))
+    {
+        d.half = true;
+        d.type.remove_suffix(kHalfFloatSuffix.size());
+    }
+    d.parent = in.string("a grid's instance parent name");
+    d.gridPos = in.get<int64_t>("a grid's start offset");
+    d.blockPos = in.get<int64_t>("a grid's buffers offset");
+    d.endPos = in.get<int64_t>("a grid's end offset");
+    const auto here = int64_t(in.pos());
+    const auto size = int64_t(in.bytes().size());
+    // An instance has no buffers (Archive::writeGridInstance leaves their offset at 0).
+    const bool blockFits = d.parent.empty() ? d.blockPos >= here && d.blockPos <= d.endPos : d.blockPos == 0;
+    if (h.gridOffsets && (d.gridPos != here || d.endPos < here || d.endPos > size || !blockFits))
+        in.fail(d.what() + ": its offsets (start " + std::to_string(d.gridPos) + ", buffers " +
+                std::to_string(d.blockPos) + ", end " + std::to_string(d.endPos) + ") do not fit a file of " +
+                std::to_string(size) + " bytes with the grid starting here");
+    return d;
+}
+
+// Grid::writeTransform: the map's type name, then its fields (math/Maps.h), all doubles. Only the linear maps,
+// of fixed size, are accepted; OpenVDB's Transform::read then reads exactly those bytes.
+openvdb::math::Transform::Ptr readTransform(VdbCursor& in, uint32_t fileVersion, const VdbDescriptor& d)
+{
+    struct MapLayout
+    {
+        std::string_view type;
+        size_t bytes;
+    };
+    static constexpr MapLayout kMaps[] = {
+        {"AffineMap", 16 * 8}, // a Mat4d
+        {"UnitaryMap", 16 * 8},
+        {"ScaleMap", 5 * 24}, // scale, voxel size and three inverses, Vec3ds
+        {"UniformScaleMap", 5 * 24},
+        {"TranslationMap", 24},
+        {"ScaleTranslateMap", 6 * 24}, // the translation, then a ScaleMap's fields
+        {"UniformScaleTranslateMap", 6 * 24},
+    };
+    const size_t start = in.pos();
+    const std::string_view type = in.string("the transform's map type");
+    const auto map =
+        std::find_if(std::begin(kMaps), std::end(kMaps), [&](const MapLayout& m) { return m.type == type; });
+    if (map == std::end(kMaps))
+        throw InputError(in.path() + ": " + d.what() + " has a " + shownName(type) +
+                         " transform; only linear ones, with axis-aligned cubic voxels, are supported");
+    in.take(map->bytes, "the transform");
+    MemoryBuffer buffer(in.bytes().data() + start, in.pos() - start);
+    std::istream is(&buffer);
+    is.exceptions(std::ios_base::failbit | std::ios_base::badbit);
+    openvdb::io::setVersion(
+        is, openvdb::VersionId(openvdb::OPENVDB_LIBRARY_MAJOR_VERSION, openvdb::OPENVDB_LIBRARY_MINOR_VERSION),
+        fileVersion);
+    auto transform = std::make_shared<openvdb::math::Transform>();
+    transform->read(is);
+    return transform;
+}
+
+// A node's values, as io::writeCompressedValues writes them (io/Compression.h): a code byte saying what follows,
+// up to two inactive values (full floats, also in a grid of halves) and a selection mask, then the values: all
+// of them, or with COMPRESS_ACTIVE_MASK and any code but NO_MASK_AND_ALL_VALS only the active ones; as floats or
+// halves, in a blosc or zip block (readData) or stored as they are.
+class NodeValues
+{
+public:
+    NodeValues(VdbCursor& in, uint32_t compression, bool half)
+        : mIn(in), mBuffer(in.bytes().data(), in.bytes().size()), mStream(&mBuffer), mCompression(compression),
+          mHalf(half)
+    {
+        mStream.exceptions(std::ios_base::failbit | std::ios_base::badbit);
+    }
+
+    // `slots`: the node's value count (512 for a leaf); `valueMask`: its slots / 64 value mask words.
+    void read(const uint64_t* valueMask, uint32_t slots)
+    {
+        using namespace openvdb::io;
+        const auto code = mIn.get<int8_t>("a node's value compression code");
+        if (code < NO_MASK_OR_INACTIVE_VALS || code > NO_MASK_AND_ALL_VALS)
+            mIn.fail("value compression code " + std::to_string(code) + ", not 0 to 6");
+        if (code == NO_MASK_AND_ONE_INACTIVE_VAL || code == MASK_AND_ONE_INACTIVE_VAL)
+            mIn.take(sizeof(float), "an inactive value");
+        else if (code == MASK_AND_TWO_INACTIVE_VALS)
+            mIn.take(2 * sizeof(float), "two inactive values");
+        if (code == MASK_AND_NO_INACTIVE_VALS || code == MASK_AND_ONE_INACTIVE_VAL ||
+            code == MASK_AND_TWO_INACTIVE_VALS)
+            mIn.take(slots / 8, "a selection mask");
+        uint64_t count = slots;
+        if ((mCompression & COMPRESS_ACTIVE_MASK) && code != NO_MASK_AND_ALL_VALS)
+        {
+            count = 0;
+            for (uint32_t w = 0; w < slots / 64; ++w)
+                count += uint64_t(std::popcount(valueMask[w]));
+        }
+        if (mHalf && count == 0)
+            return; // HalfReader::read returns before reading anything
+        const size_t bytes = size_t(count) * (mHalf ? 2 : 4);
+        if (mCompression & (COMPRESS_BLOSC | COMPRESS_ZIP))
+            block(bytes);
+        else
+            mIn.take(bytes, "a node's values");
+    }
+
+private:
+    // readData's block (io::bloscFromStream, io::unzipFromStream): an int64 size, then that many compressed bytes,
+    // or for a size <= 0 its magnitude of bytes as they are. OpenVDB allocates the size before reading; here it is
+    // bounded first, by what `valueBytes` can compress to and by the bytes left. blosc_decompress trusts the sizes
+    // in the block's own header over the buffer it is given, so the header must agree with both.
+    void block(size_t valueBytes)
+    {
+        const size_t start = mIn.pos();
+        const auto stored = mIn.get<int64_t>("a compressed block's size");
+        if (stored <= 0)
+        {
+            if (stored != -int64_t(valueBytes))
+                mIn.fail("an uncompressed block's size is " + std::to_string(stored) + ", not -" +
+                         std::to_string(valueBytes));
+            mIn.take(valueBytes, "a node's values");
+            return;
+        }
+        const bool blosc = mCompression & openvdb::io::COMPRESS_BLOSC;
+        // blosc adds at most its header; zlib's compressBound a thousandth and a few bytes (io::zipToStream keeps
+        // only smaller output, but other versions need not).
+        const uint64_t bound = blosc ? valueBytes + kBloscHeaderBytes : valueBytes + valueBytes / 1000 + 64;
+        if (uint64_t(stored) > bound)
+            mIn.fail("a compressed block of " + std::to_string(stored) + " bytes for " + std::to_string(valueBytes) +
+                     " bytes of values");
+        const std::string_view data = mIn.take(uint64_t(stored), "a compressed block");
+        if (blosc)
+            checkBloscHeader(data, valueBytes);
+        mScratch.resize(valueBytes);
+        try
+        {
+            mStream.clear();
+            mStream.seekg(std::streamoff(start));
+            if (blosc)
+                openvdb::io::bloscFromStream(mStream, mScratch.data(), valueBytes);
+            else
+                openvdb::io::unzipFromStream(mStream, mScratch.data(), valueBytes);
+        }
+        catch (const openvdb::Exception& e)
+        {
+            mIn.fail(std::string("a block that does not decompress: ") + e.what());
+        }
+    }
+
+    // c-blosc 1.x header: version, compressor version, flags, type size, then uint32 uncompressed size, block
+    // size and compressed size.
+    void checkBloscHeader(std::string_view data, size_t valueBytes)
+    {
+        uint32_t nbytes = 0, blocksize = 0, cbytes = 0;
+        if (data.size() >= kBloscHeaderBytes)
+        {
+            std::memcpy(&nbytes, data.data() + 4, 4);
+            std::memcpy(&blocksize, data.data() + 8, 4);
+            std::memcpy(&cbytes, data.data() + 12, 4);
+        }
+        if (data.size() < kBloscHeaderBytes || data[3] == 0 || nbytes != valueBytes || cbytes != data.size() ||
+            (nbytes != 0 && blocksize == 0))
+            mIn.fail("a blosc block of " + std::to_string(data.size()) + " bytes for " + std::to_string(valueBytes) +
+                     " bytes of values whose header says " + std::to_string(cbytes) + " for " + std::to_string(nbytes));
+    }
+
+    VdbCursor& mIn;
+    MemoryBuffer mBuffer; // the whole file, for OpenVDB's decompression, positioned at each block in turn
+    std::istream mStream;
+    std::vector<char> mScratch; // one node's values, decompressed and dropped: the set needs only the masks
+    uint32_t mCompression;
+    bool mHalf;
+};
+
+struct VdbLeaf
+{
+    Coord3 origin;
+    uint64_t bits[8]; // value mask: the same bit order as Brick::bits
+};
+
+struct VdbTile // an active tile: a cube of `dim` voxels a side, all active
+{
+    Coord3 origin;
+    int32_t dim;
+};
+
+struct VdbGrid
+{
+    std::string name;
+    StringEntries strings; // its string metadata, views into the file
+    openvdb::math::Transform::Ptr transform;
+    std::vector<VdbLeaf> leaves; // in topology order, which is also the buffers' order
+    std::vector<VdbTile> tiles;
+    uint64_t tileVoxels = 0;
+};
+
+// The tree: Tree::writeTopology (int32 buffer count, then RootNode::writeTopology: background, uint32 tile and
+// child counts, the tiles as origin, value and active byte, then each child's origin and topology, depth first),
+// then Tree::writeBuffers (each leaf's value mask again and its values, in the same order).
+class TreeReader
+{
+public:
+    TreeReader(VdbCursor& in, NodeValues& values, VdbGrid& grid)
+        : mIn(in), mValues(values), mGrid(grid),
+          mTileBudget(std::max(kTileVoxelsFloor, kTileVoxelsPerByte * uint64_t(in.bytes().size())))
+    {
+    }
+
+    void topology()
+    {
+        const auto buffers = mIn.get<int32_t>("the tree's buffer count");
+        if (buffers != 1)
+            mIn.fail("a tree of " + std::to_string(buffers) + " buffers (OpenVDB writes 1)");
+        mIn.get<float>("the background value");
+        const auto tileCount = mIn.get<uint32_t>("the root's tile count");
+        const auto childCount = mIn.get<uint32_t>("the root's child count");
+        // A tile takes 17 bytes, a child far more: false counts run out of file, not of memory.
+        std::vector<Coord3> tiles;
+        for (uint32_t i = 0; i < tileCount; ++i)
+        {
+            const Coord3 origin = rootOrigin(tiles.empty() ? nullptr : &tiles.back(), "a root tile");
+            mIn.get<float>("a root tile's value");
+            const auto active = mIn.get<uint8_t>("a root tile's active flag");
+            if (active > 1)
+                mIn.fail("a root tile's active flag is " + std::to_string(active) + ", not 0 or 1");
+            tiles.push_back(origin);
+            if (active)
+                addTile(origin, kRootChildLog2);
+        }
+        Coord3 previous{};
+        for (uint32_t i = 0; i < childCount; ++i)
+        {
+            const Coord3 origin = rootOrigin(i == 0 ? nullptr : &previous, "a root child");
+            if (std::binary_search(tiles.begin(), tiles.end(), origin))
+                mIn.fail("a root child where there is a root tile");
+            previous = origin;
+            internal(origin, 5);
+        }
+    }
+
+    void buffers()
+    {
+        for (const VdbLeaf& leaf : mGrid.leaves)
+        {
+            if (std::memcmp(mIn.take(sizeof leaf.bits, "a leaf's value mask").data(), leaf.bits, sizeof leaf.bits))
+                mIn.fail("a leaf's value mask differs from the one in the topology");
+            mValues.read(leaf.bits, FloatLeaf::SIZE);
+        }
+    }
+
+private:
+    // A root tile's or child's origin: a multiple of 4096, after the previous one in the order RootNode writes
+    // its table (a std::map by Coord: x, then y, then z).
+    Coord3 rootOrigin(const Coord3* previous, const std::string& what)
+    {
+        Coord3 o;
+        std::memcpy(o.data(), mIn.take(sizeof o, what + "'s origin").data(), sizeof o);
+        for (const int32_t c : o)
+            if ((c & ((1 << kRootChildLog2) - 1)) != 0)
+                mIn.fail(what + "'s origin " + std::to_string(c) + " is not a multiple of 4096");
+        if (previous && !(*previous < o))
+            mIn.fail(what + " out of order (or twice)");
+        return o;
+    }
+
+    // InternalNode::writeTopology: child mask, value mask, the node's values, then each child's topology in mask
+    // order. A node of 32^3 slots (log2Dim 5) has nodes of 16^3 slots as children, those have leaves
+    // (LeafNode::writeTopology: the value mask). A slot is a child or a tile; an active tile is a cube of voxels.
+    void internal(const Coord3& origin, int log2Dim)
+    {
+        const int childLog2 = log2Dim == 5 ? 7 : 3; // a child spans 128 voxels, or 8 (a leaf)
+        const uint32_t slots = 1u << (3 * log2Dim);
+        const size_t maskBytes = slots / 8, words = slots / 64;
+        std::array<uint64_t, 512> childMask, valueMask; // 32^3 bits, the larger node's
+        std::memcpy(childMask.data(), mIn.take(maskBytes, "an internal node's child mask").data(), maskBytes);
+        std::memcpy(valueMask.data(), mIn.take(maskBytes, "an internal node's value mask").data(), maskBytes);
+        for (size_t w = 0; w < words; ++w)
+            if (childMask[w] & valueMask[w])
+                mIn.fail("an internal node slot that is both a child and an active tile");
+        mValues.read(valueMask.data(), slots);
+        const auto slotOrigin = [&](size_t w, uint64_t bits)
+        {
+            const auto i = uint32_t(w * 64 + size_t(std::countr_zero(bits)));
+            const uint32_t m = (1u << log2Dim) - 1;
+            return Coord3{origin[0] + int32_t((i >> (2 * log2Dim)) << childLog2),
+                          origin[1] + int32_t(((i >> log2Dim) & m) << childLog2),
+                          origin[2] + int32_t((i & m) << childLog2)};
+        };
+        for (size_t w = 0; w < words; ++w)
+            for (uint64_t bits = valueMask[w]; bits; bits &= bits - 1)
+                addTile(slotOrigin(w, bits), childLog2);
+        for (size_t w = 0; w < words; ++w)
+            for (uint64_t bits = childMask[w]; bits; bits &= bits - 1)
+            {
+                const Coord3 child = slotOrigin(w, bits);
+                if (log2Dim == 5)
+                {
+                    internal(child, 4);
+                    continue;
+                }
+                VdbLeaf& leaf = mGrid.leaves.emplace_back();
+                leaf.origin = child;
+                std::memcpy(leaf.bits, mIn.take(sizeof leaf.bits, "a leaf's value mask").data(), sizeof leaf.bits);
+            }
+    }
+
+    void addTile(const Coord3& origin, int log2Dim)
+    {
+        mGrid.tileVoxels += uint64_t(1) << (3 * log2Dim);
+        if (mGrid.tileVoxels > mTileBudget)
+            throw InputError(mIn.path() + ": grid " + shownName(mGrid.name) + ": its active tiles (constant regions) " +
+                             "hold more than " + std::to_string(mTileBudget) + " voxels, the most this reader " +
+                             "expands for a file of " + std::to_string(mIn.bytes().size()) + " bytes (" +
+                             std::to_string(kTileVoxelsPerByte) + " a byte, at least " +
+                             std::to_string(kTileVoxelsFloor) + ")");
+        mGrid.tiles.push_back({origin, int32_t(1) << log2Dim});
+    }
+
+    VdbCursor& mIn;
+    NodeValues& mValues;
+    VdbGrid& mGrid;
+    uint64_t mTileBudget;
+};
+
+// Archive::writeGrid after the descriptor: uint32 compression flags, the grid's metadata, its transform, the
+// topology, then the buffers; with grid offsets, these end where the descriptor says.
+VdbGrid readFloatGrid(VdbCursor& in, const VdbHeader& h, const VdbDescriptor& d)
+{
+    using namespace openvdb::io;
+    VdbGrid grid;
+    grid.name = std::string(d.name());
+    const auto compression = in.get<uint32_t>("a grid's compression flags");
+    if (compression & ~uint32_t(COMPRESS_ZIP | COMPRESS_ACTIVE_MASK | COMPRESS_BLOSC))
+        in.fail(d.what() + ": unknown compression flags " + std::to_string(compression));
+    grid.strings = readMetaMap(in, "grid metadata");
+    grid.transform = readTransform(in, h.fileVersion, d);
+    NodeValues values(in, compression, d.half);
+    TreeReader tree(in, values, grid);
+    tree.topology();
+    if (h.gridOffsets && int64_t(in.pos()) != d.blockPos)
+        in.fail(d.what() + ": its topology ends here, but its descriptor puts its buffers at byte " +
+                std::to_string(d.blockPos));
+    tree.buffers();
+    if (h.gridOffsets && int64_t(in.pos()) != d.endPos)
+        in.fail(d.what() + ": its buffers end here, but its descriptor says at byte " + std::to_string(d.endPos));
+    return grid;
+}
+
+// What Archive::writeGridInstance writes for a grid sharing another's tree: no topology or buffers.
+void skipInstance(VdbCursor& in, const VdbHeader& h, const VdbDescriptor& d)
+{
+    in.get<uint32_t>("a grid's compression flags");
+    readMetaMap(in, "grid metadata");
+    readTransform(in, h.fileVersion, d);
+}
+
+// File metadata, then each grid's descriptor followed by the grid. Reads the FloatGrid named kGridName, else
+// the first FloatGrid; skips the others (without grid offsets, float grids are read to get past them).
+VdbGrid readChosenGrid(VdbCursor& in, const VdbHeader& h)
+{
+    readMetaMap(in, "file metadata");
+    const auto count = in.get<int32_t>("the grid count");
+    if (count < 0)
+        in.fail("a grid count of " + std::to_string(count));
+    std::optional<VdbGrid> chosen;
+    std::string others; // the first few grids of other types, for the message if there is no float grid
+    int othersListed = 0;
+    for (int32_t i = 0; i < count; ++i) // a descriptor takes 36 bytes or more
+    {
+        const VdbDescriptor d = readDescriptor(in, h);
+        const bool isFloat = d.type == floatGridType();
+        const bool better = isFloat && (!chosen || (chosen->name != kGridName && d.name() == kGridName));
+        if (better && !d.parent.empty())
+            throw InputError(in.path() + ": " + d.what() + " is an instance of grid " + shownName(d.parent) +
+                             " (it shares that grid's tree); instanced grids are not supported");
+        if (!isFloat && othersListed++ < 4)
+            others += (others.empty() ? "; it holds " : ", ") + d.what();
+        if (better || (isFloat && !h.gridOffsets && d.parent.empty()))
+        {
+            VdbGrid grid = readFloatGrid(in, h, d);
+            if (better)
+                chosen = std::move(grid);
+        }
+        else if (h.gridOffsets)
+            in.seek(size_t(d.endPos));
+        else if (!d.parent.empty())
+            skipInstance(in, h, d);
+        else
+            throw InputError(in.path() + ": " + d.what() + " cannot be skipped: the file has no grid offsets " +
+                             "(io::Stream output), and this reader reads only float grids (" + floatGridType() + ")");
+    }
+    if (in.left() != 0)
+        in.fail(std::to_string(in.left()) + " bytes after the last grid");
+    if (!chosen)
+        throw InputError(in.path() + ": no float grid (" + floatGridType() + ") in the file" + others);
+    return std::move(*chosen);
+}
+
+struct ActiveBox // in file index coordinates, inclusive
+{
+    std::array<int64_t, 3> lo{INT64_MAX, INT64_MAX, INT64_MAX}, hi{INT64_MIN, INT64_MIN, INT64_MIN};
+
+    bool empty() const { return lo[0] > hi[0]; }
+    void add(const Coord3& origin, const Vec3i& from, const Vec3i& to)
+    {
+        for (int a = 0; a < 3; ++a)
+        {
+            lo[a] = std::min(lo[a], int64_t(origin[a]) + from[a]);
+            hi[a] = std::max(hi[a], int64_t(origin[a]) + to[a]);
+        }
+    }
+};
+
+// The box of the active voxels, tiles included (what FloatGrid::evalActiveVoxelBoundingBox gives).
+ActiveBox activeBox(const VdbGrid& grid)
+{
+    ActiveBox box;
+    for (const VdbLeaf& leaf : grid.leaves)
+        if (Vec3i lo, hi; brickExtent(leaf.bits, lo, hi))
+            box.add(leaf.origin, lo, hi);
+    for (const VdbTile& tile : grid.tiles)
+        box.add(tile.origin, Vec3i{0, 0, 0}, Vec3i{tile.dim - 1, tile.dim - 1, tile.dim - 1});
+    return box;
+}
+
+// GridSpec and index offset (file index = our index + offset) of a grid written without grid_* metadata (by
+// another tool): the grid is the active bounding box, placed by the transform.
+GridSpec gridFromTransform(const std::string& path, const VdbGrid& grid, const ActiveBox& box,
+                           std::array<int64_t, 3>& offset)
+{
+    const openvdb::math::Transform& xf = *grid.transform;
+    const openvdb::Vec3d base = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
+    const openvdb::Vec3d ex = xf.indexToWorld(openvdb::Vec3d(1, 0, 0)) - base;
+    const openvdb::Vec3d ey = xf.indexToWorld(openvdb::Vec3d(0, 1, 0)) - base;
+    const openvdb::Vec3d ez = xf.indexToWorld(openvdb::Vec3d(0, 0, 1)) - base;
+    const double s = ex[0];
+    const double tol = 1e-9 * std::abs(s);
+    const bool axisAligned = xf.isLinear() && std::abs(ex[1]) <= tol && std::abs(ex[2]) <= tol &&
+                             std::abs(ey[0]) <= tol && std::abs(ey[2]) <= tol && std::abs(ez[0]) <= tol &&
+                             std::abs(ez[1]) <= tol && std::abs(ey[1] - s) <= tol && std::abs(ez[2] - s) <= tol;
+    if (!axisAligned || !(s > 0))
+        throw InputError(path + ": grid " + shownName(grid.name) +
+                         " has a rotated, non-uniform or non-linear transform; only axis-aligned cubic voxels are "
+                         "supported");
+    GridSpec spec;
+    spec.voxelSize = s;
+    offset = box.empty() ? std::array<int64_t, 3>{0, 0, 0} : box.lo;
+    const openvdb::Vec3d corner =
+        xf.indexToWorld(openvdb::Vec3d(double(offset[0]), double(offset[1]), double(offset[2]))) -
+        openvdb::Vec3d(0.5 * s);
+    for (int a = 0; a < 3; ++a)
+    {
+        const int64_t dim = box.empty() ? 0 : box.hi[a] - box.lo[a] + 1;
+        if (dim > kMaxGridDim)
+            throw InputError(path + ": grid " + shownName(grid.name) + ": its active voxels span " +
+                             std::to_string(dim) + " voxels along " + "xyz"[a] + ", more than " +
+                             std::to_string(kMaxGridDim));
+        spec.origin[a] = corner[a];
+        spec.dims[a] = int32_t(dim);
+    }
+    validateGrid(path, spec);
+    return spec;
+}
+
+// ORs a leaf's voxels, its first one placed at `at` (our voxel coordinates, any alignment), into the up to eight
+// bricks it straddles.
+void addShiftedLeaf(std::vector<Brick>& bricks, const uint64_t (&bits)[8], const std::array<int64_t, 3>& at)
+{
+    Brick out[8]; // by (x, y, z) brick step: 4x + 2y + z
+    const Vec3i base{int(at[0] >> kBrickLog2), int(at[1] >> kBrickLog2), int(at[2] >> kBrickLog2)};
+    for (int w = 0; w < 8; ++w)
+        for (uint64_t b = bits[w]; b; b &= b - 1)
+        {
+            const int bit = std::countr_zero(b);
+            const int x = int(at[0]) + w, y = int(at[1]) + (bit >> 3), z = int(at[2]) + (bit & 7);
+            out[((x >> kBrickLog2) - base[0]) * 4 + ((y >> kBrickLog2) - base[1]) * 2 + ((z >> kBrickLog2) - base[2])]
+                .set(x, y, z);
+        }
+    for (int i = 0; i < 8; ++i)
+        if (!out[i].empty())
+        {
+            out[i].coord = {base[0] + (i >> 2), base[1] + ((i >> 1) & 1), base[2] + (i & 1)};
+            bricks.push_back(out[i]);
+        }
+}
+
+// The bricks covering the box [lo, hi] (our voxel coordinates, inclusive), each with the box's part of it set.
+void addBox(std::vector<Brick>& bricks, const std::array<int64_t, 3>& lo, const std::array<int64_t, 3>& hi)
+{
+    std::array<int, 3> b0, b1;
+    for (int a = 0; a < 3; ++a)
+    {
+        b0[a] = int(lo[a] >> kBrickLog2);
+        b1[a] = int(hi[a] >> kBrickLog2);
+    }
+    for (int bx = b0[0]; bx <= b1[0]; ++bx)
+        for (int by = b0[1]; by <= b1[1]; ++by)
+            for (int bz = b0[2]; bz <= b1[2]; ++bz)
+            {
+                const Vec3i c{bx, by, bz};
+                int from[3], to[3]; // the box's part in the brick's own 0..7
+                for (int a = 0; a < 3; ++a)
+                {
+                    from[a] = int(std::max<int64_t>(lo[a] - c[a] * kBrickDim, 0));
+                    to[a] = int(std::min<int64_t>(hi[a] - c[a] * kBrickDim, kBrickDim - 1));
+                }
+                const auto zBits = uint64_t((0xffu >> (7 - to[2])) & (0xffu << from[2]) & 0xffu);
+                uint64_t word = 0;
+                for (int y = from[1]; y <= to[1]; ++y)
+                    word |= zBits << (8 * y);
+                Brick& brick = bricks.emplace_back();
+                brick.coord = c;
+                for (int x = from[0]; x <= to[0]; ++x)
+                    brick.bits[x] = word;
+            }
+}
+
+VoxelSet voxelSetOf(const GridSpec& spec, const VdbGrid& grid, const std::array<int64_t, 3>& offset)
+{
+    VoxelSet set(spec);
+    std::vector<Brick>& bricks = set.mutableBricks();
+    const bool aligned = (offset[0] & 7) == 0 && (offset[1] & 7) == 0 && (offset[2] & 7) == 0;
+    const auto tileBox = [&](const VdbTile& tile, std::array<int64_t, 3>& lo, std::array<int64_t, 3>& hi)
+    {
+        for (int a = 0; a < 3; ++a)
+        {
+            lo[a] = tile.origin[a] - offset[a];
+            hi[a] = lo[a] + tile.dim - 1;
+        }
+    };
+    size_t count = grid.leaves.size() * (aligned ? 1 : 8);
+    for (const VdbTile& tile : grid.tiles)
+    {
+        std::array<int64_t, 3> lo, hi;
+        tileBox(tile, lo, hi);
+        size_t n = 1;
+        for (int a = 0; a < 3; ++a)
+            n *= size_t((hi[a] >> kBrickLog2) - (lo[a] >> kBrickLog2) + 1);
+        count += n;
+    }
+    bricks.reserve(count);
+    for (const VdbLeaf& leaf : grid.leaves)
+    {
+        const std::array<int64_t, 3> at{leaf.origin[0] - offset[0], leaf.origin[1] - offset[1],
+                                        leaf.origin[2] - offset[2]};
+        const bool empty = std::all_of(std::begin(leaf.bits), std::end(leaf.bits), [](uint64_t w) { return w == 0; });
+        if (empty)
+            continue;
+        if (!aligned)
+        {
+            addShiftedLeaf(bricks, leaf.bits, at);
+            continue;
+        }
+        Brick& b = bricks.emplace_back(); // same bit order: the mask words are the brick words
+        b.coord = {int(at[0] >> kBrickLog2), int(at[1] >> kBrickLog2), int(at[2] >> kBrickLog2)};
+        std::copy(std::begin(leaf.bits), std::end(leaf.bits), b.bits);
+    }
+    for (const VdbTile& tile : grid.tiles)
+    {
+        std::array<int64_t, 3> lo, hi;
+        tileBox(tile, lo, hi);
+        addBox(bricks, lo, hi);
+    }
+    set.canonicalize();
+    return set;
+}
+
+std::string_view stringEntry(const StringEntries& entries, std::string_view key)
+{
+    for (const auto& [k, v] : entries)
+        if (k == key)
+            return v;
+    return {};
+}
+
+} // namespace
+
 VoxelFile readVdb(const std::string& path)
 {
-    initOpenVdb();
-    const std::string bytes = readWholeFile(path);
+    return readVdbBytes(path, readWholeFile(path));
+}
 
-    openvdb::GridPtrVecPtr grids;
+VoxelFile readVdbBytes(const std::string& path, std::string_view bytes)
+{
+    initOpenVdb();
+    VdbGrid grid;
     try
     {
-        {
-            MemoryBuffer buffer(bytes.data(), bytes.size());
-            std::istream in(&buffer);
-            in.exceptions(std::ios_base::failbit | std::ios_base::badbit);
-            const int64_t end = DescriptorReader().gridDataEnd(in, int64_t(bytes.size()));
-            if (end > int64_t(bytes.size()))
-                throw InputError(path + ": truncated .vdb file: " + std::to_string(bytes.size()) +
-                                 " bytes, but its grid data ends at byte " + std::to_string(end));
-        }
-        MemoryBuffer buffer(bytes.data(), bytes.size());
-        std::istream in(&buffer);
-        // Throw at the first short read: OpenVDB does not check every read, and a truncated file would otherwise
-        // go on with uninitialized sizes and counts.
-        in.exceptions(std::ios_base::failbit | std::ios_base::badbit);
-        openvdb::io::Stream stream(in, /*delayLoad=*/false);
-        grids = stream.getGrids();
+        VdbCursor in(path, bytes);
+        const VdbHeader header = readVdbHeader(in);
+        grid = readChosenGrid(in, header);
     }
     catch (const Error&)
     {
         throw;
     }
-    catch (const std::ios_base::failure&)
+    catch (const openvdb::Exception& e) // Transform::read: a singular matrix
+    {
+        throw InputError(path + ": malformed .vdb file: " + e.what());
+    }
+    catch (const std::ios_base::failure&) // never expected: every read is bounded before OpenVDB sees the bytes
     {
         throw InputError(path + ": truncated or malformed .vdb file");
     }
-    catch (const openvdb::Exception& e)
-    {
-        throw InputError(path + ": malformed .vdb file: " + e.what());
-    }
-    catch (const std::exception& e)
-    {
-        // Corrupt sizes surface as bad_alloc or length_error from the containers OpenVDB fills.
-        throw InputError(path + ": malformed .vdb file: " + e.what());
-    }
 
-    // Our grid by name; else the first float grid of a file from another tool.
-    openvdb::FloatGrid::Ptr grid;
-    if (grids)
+    // Our files give the grid exactly (grid_* metadata); others get the active voxels' box.
+    const ActiveBox box = activeBox(grid);
+    const std::string_view origin = stringEntry(grid.strings, kGridOriginKey);
+    const std::string_view size = stringEntry(grid.strings, kGridVoxelSizeKey);
+    const std::string_view dims = stringEntry(grid.strings, kGridDimsKey);
+    GridSpec spec;
+    std::array<int64_t, 3> offset{0, 0, 0};
+    if (!origin.empty() || !size.empty() || !dims.empty())
     {
-        for (const auto& g : *grids)
-            if (auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(g); f && f->getName() == kGridName)
-            {
-                grid = f;
-                break;
-            }
-        if (!grid)
-            for (const auto& g : *grids)
-                if ((grid = openvdb::gridPtrCast<openvdb::FloatGrid>(g)))
-                    break;
+        spec = parseGridSpec(path, std::string(origin), std::string(size), std::string(dims));
+        if (!box.empty())
+            for (int a = 0; a < 3; ++a)
+                if (box.lo[a] < 0 || box.hi[a] >= spec.dims[a])
+                    throw InputError(path + ": active voxels lie outside the grid " + gridDimsText(spec));
     }
-    if (!grid)
-        throw InputError(path + ": no float grid in the file");
+    else
+        spec = gridFromTransform(path, grid, box, offset);
 
     VoxelFile file;
     file.format = Format::Vdb;
-    GridSpec spec;
-    openvdb::Coord offset(0, 0, 0);
-    const std::string origin = stringMeta(*grid, kGridOriginKey);
-    const std::string size = stringMeta(*grid, kGridVoxelSizeKey);
-    const std::string dims = stringMeta(*grid, kGridDimsKey);
-    if (!origin.empty() || !size.empty() || !dims.empty())
-        spec = parseGridSpec(path, origin, size, dims);
-    else
-        spec = gridFromTransform(path, *grid, offset);
-    file.set = voxelsOf(path, *grid, spec, offset);
-
-    // MetaMap is a std::map: entries come back sorted by key, not in the order they were written.
-    for (auto it = grid->beginMeta(); it != grid->endMeta(); ++it)
-    {
-        if (isReservedVdbKey(it->first))
-            continue;
-        if (const auto s = openvdb::DynamicPtrCast<openvdb::StringMetadata>(it->second))
-            file.meta.entries.emplace_back(it->first, s->value());
-    }
+    file.set = voxelSetOf(spec, grid, offset);
+    // Sorted by key, as OpenVDB's MetaMap (a std::map) gave them.
+    std::sort(grid.strings.begin(), grid.strings.end());
+    for (const auto& [key, value] : grid.strings)
+        if (!isReservedVdbKey(key))
+            file.meta.entries.emplace_back(std::string(key), std::string(value));
     return file;
 }
 

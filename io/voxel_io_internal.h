@@ -99,6 +99,9 @@ void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metada
 // versions it was verified against).
 bool vdbFastWriterEnabled();
 VoxelFile readVdb(const std::string& path);
+// The same on the file's bytes, already in memory (`path` only names the file in messages): what readVdb does after
+// reading the file, for tests that try every truncation or corruption of a file without writing each to disk.
+VoxelFile readVdbBytes(const std::string& path, std::string_view bytes);
 
 void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta, uint64_t maxRawBytes);
 // `path` may be the .nhdr or the .raw beside it.

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 #include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 
 #include <algorithm>
@@ -703,6 +704,359 @@ TEST(VdbIoTest, ReadsGridWrittenByOtherTools)
     EXPECT_TRUE(file.set.contains(0, 0, 0));
     EXPECT_TRUE(file.set.contains(7, 1, 0));
     EXPECT_TRUE(file.set.contains(3, 4, 2));
+}
+
+// ---- .vdb files from other writers, and malformed ones (issue 13) ----
+
+// Writes `grids` as plain OpenVDB does: io::File (with grid offsets), or io::Stream (without).
+void writeWithOpenVdb(const std::string& path, const openvdb::GridPtrVec& grids, uint32_t compression,
+                      bool stream = false)
+{
+    openvdb::initialize();
+    if (stream)
+    {
+        std::ofstream os(path, std::ios::binary);
+        openvdb::io::Stream out(os);
+        out.setCompression(compression);
+        out.write(grids);
+        return;
+    }
+    openvdb::io::File out(path);
+    out.setCompression(compression);
+    out.write(grids);
+    out.close();
+}
+
+// The active voxels plain OpenVDB reads for grid `name` of `path` (io::File, or io::Stream for a file without
+// grid offsets), active tiles voxelized, in file index coordinates.
+std::vector<Vec3i> openVdbActiveVoxels(const std::string& path, const std::string& name, bool stream = false)
+{
+    openvdb::initialize();
+    openvdb::GridPtrVecPtr grids;
+    if (stream)
+    {
+        std::ifstream is(path, std::ios::binary);
+        openvdb::io::Stream in(is);
+        grids = in.getGrids();
+    }
+    else
+    {
+        openvdb::io::File in(path);
+        in.open(false);
+        grids = in.getGrids();
+        in.close();
+    }
+    std::vector<Vec3i> voxels;
+    for (const auto& g : *grids)
+        if (const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(g); grid && grid->getName() == name)
+        {
+            grid->tree().voxelizeActiveTiles();
+            for (auto leaf = grid->tree().cbeginLeaf(); leaf; ++leaf)
+                for (auto v = leaf->cbeginValueOn(); v; ++v)
+                    voxels.push_back({v.getCoord().x(), v.getCoord().y(), v.getCoord().z()});
+            break;
+        }
+    return voxels;
+}
+
+// readVoxels on a file from another writer gives what plain OpenVDB reads: the same voxels, the grid's corner at
+// the active box's minimum, placed by the transform.
+void expectReadsAsOpenVdb(const std::string& path, const std::string& name, bool stream = false)
+{
+    const std::vector<Vec3i> theirs = openVdbActiveVoxels(path, name, stream);
+    ASSERT_FALSE(theirs.empty());
+    Vec3i lo = theirs[0];
+    for (const Vec3i& v : theirs)
+        for (int a = 0; a < 3; ++a)
+            lo[a] = std::min(lo[a], v[a]);
+    std::vector<Vec3i> shifted;
+    for (const Vec3i& v : theirs)
+        shifted.push_back({v[0] - lo[0], v[1] - lo[1], v[2] - lo[2]});
+    const io::VoxelFile file = io::readVoxels(path);
+    expectSameSet(VoxelSet::fromVoxels(file.set.grid(), shifted), file.set);
+}
+
+// A FloatGrid as other tools write them: values other than 1, voxels at negative and unaligned coordinates in two
+// root children, a fuller leaf, an active leaf-sized tile beside an inactive one, an inactive root tile.
+openvdb::FloatGrid::Ptr foreignGrid(const std::string& name)
+{
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName(name);
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
+    grid->transform().postTranslate(openvdb::Vec3d(-1.0, 2.0, 0.5));
+    auto acc = grid->getAccessor();
+    acc.setValue(openvdb::Coord(-3, 5, 10), 0.7f);
+    acc.setValue(openvdb::Coord(4, 6, 10), 1.0f);
+    acc.setValue(openvdb::Coord(0, 9, 12), -2.0f);
+    acc.setValue(openvdb::Coord(-4000, 100, 37), 3.0f);
+    for (int i = 0; i < 300; ++i)
+        acc.setValue(openvdb::Coord(40 + i % 8, 48 + i / 8 % 8, 56 + i % 5), float(i));
+    grid->tree().addTile(1, openvdb::Coord(512, 8, 16), 2.0f, /*active=*/true);
+    grid->tree().addTile(1, openvdb::Coord(520, 8, 16), 2.0f, /*active=*/false);
+    grid->tree().addTile(3, openvdb::Coord(8192, 0, 0), 9.0f, /*active=*/false);
+    return grid;
+}
+
+TEST(VdbIoTest, ReadsWhatOpenVdbWritesInEveryEncoding)
+{
+    using namespace openvdb::io;
+    const auto dir = test::scratchDir();
+    for (const uint32_t compression : {uint32_t(COMPRESS_NONE), uint32_t(COMPRESS_ACTIVE_MASK), uint32_t(COMPRESS_ZIP),
+                                       uint32_t(COMPRESS_ZIP | COMPRESS_ACTIVE_MASK), uint32_t(COMPRESS_BLOSC),
+                                       uint32_t(COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK)})
+        for (const bool half : {false, true})
+            for (const bool stream : {false, true})
+            {
+                SCOPED_TRACE(compressionToString(compression) + (half ? ", half" : "") + (stream ? ", stream" : ""));
+                const auto grid = foreignGrid("smoke");
+                grid->setSaveFloatAsHalf(half);
+                const std::string path = (dir / "foreign.vdb").string();
+                writeWithOpenVdb(path, {grid}, compression, stream);
+                expectReadsAsOpenVdb(path, "smoke", stream);
+            }
+}
+
+TEST(VdbIoTest, ActiveTilesBecomeVoxels)
+{
+    // A 128^3 tile and a leaf-sized one, on an aligned and an unaligned active box.
+    const auto dir = test::scratchDir();
+    for (const bool aligned : {true, false})
+    {
+        SCOPED_TRACE(aligned ? "aligned" : "unaligned");
+        openvdb::initialize();
+        auto grid = openvdb::FloatGrid::create(0.0f);
+        grid->setName("tiles");
+        grid->tree().addTile(2, openvdb::Coord(128, 0, 256), 1.0f, true);
+        grid->tree().addTile(1, openvdb::Coord(8, 8, 8), 1.0f, true);
+        grid->tree().setValueOn(aligned ? openvdb::Coord(0, 0, 0) : openvdb::Coord(3, 2, 5), 1.0f);
+        const std::string path = (dir / "tiles.vdb").string();
+        writeWithOpenVdb(path, {grid}, openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+        expectReadsAsOpenVdb(path, "tiles");
+        EXPECT_EQ(io::readVoxels(path).set.count(), 128u * 128 * 128 + 512 + 1);
+    }
+}
+
+TEST(VdbIoTest, TilesBeyondTheBudgetAreInputError)
+{
+    // One active root tile is 4096^3 voxels in a file of a few hundred bytes: not expanded.
+    const auto dir = test::scratchDir();
+    auto grid = foreignGrid("big");
+    grid->tree().addTile(3, openvdb::Coord(-8192, 0, 0), 1.0f, true);
+    const std::string path = (dir / "big.vdb").string();
+    writeWithOpenVdb(path, {grid}, openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+    const std::string msg = expectThrows<InputError>([&] { io::readVoxels(path); });
+    EXPECT_EQ(msg.rfind(path, 0), 0u) << msg;
+    EXPECT_NE(msg.find("active tiles"), std::string::npos) << msg;
+}
+
+TEST(VdbIoTest, PicksTheDensityGridElseTheFirstFloatGrid)
+{
+    const auto dir = test::scratchDir();
+    const uint32_t blosc = openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK;
+    openvdb::initialize();
+    auto vel = openvdb::Vec3SGrid::create();
+    vel->setName("vel");
+    vel->tree().setValueOn(openvdb::Coord(1, 2, 3), openvdb::Vec3s(1, 0, 0));
+    auto smoke = foreignGrid("smoke");
+    auto density = openvdb::FloatGrid::create(0.0f);
+    density->setName("density");
+    density->tree().setValueOn(openvdb::Coord(7, 7, 7), 1.0f);
+    density->tree().setValueOn(openvdb::Coord(9, 7, 7), 1.0f);
+    auto doubles = openvdb::DoubleGrid::create(0.0);
+    doubles->setName("density");
+
+    const std::string path = (dir / "grids.vdb").string();
+    writeWithOpenVdb(path, {vel, smoke, density}, blosc);
+    expectReadsAsOpenVdb(path, "density");
+    EXPECT_EQ(io::readVoxels(path).set.count(), 2u);
+    writeWithOpenVdb(path, {vel, smoke, doubles}, blosc);
+    expectReadsAsOpenVdb(path, "smoke");
+    writeWithOpenVdb(path, {smoke, density}, blosc, /*stream=*/true);
+    expectReadsAsOpenVdb(path, "density", /*stream=*/true);
+
+    // Without grid offsets a grid of another type cannot be skipped; with none of float type there is nothing.
+    writeWithOpenVdb(path, {vel, density}, blosc, /*stream=*/true);
+    std::string msg = expectThrows<InputError>([&] { io::readVoxels(path); });
+    EXPECT_NE(msg.find("'vel' ('Tree_vec3s_5_4_3') cannot be skipped"), std::string::npos) << msg;
+    writeWithOpenVdb(path, {vel, doubles}, blosc);
+    msg = expectThrows<InputError>([&] { io::readVoxels(path); });
+    EXPECT_EQ(msg, path + ": no float grid (Tree_float_5_4_3) in the file; it holds grid 'vel' ('Tree_vec3s_5_4_3'), "
+                          "grid 'density' ('Tree_double_5_4_3')");
+}
+
+TEST(VdbIoTest, InstancedGrids)
+{
+    // An instance shares an earlier grid's tree and is written without one: skipped, or refused where it is the
+    // grid to read.
+    const auto dir = test::scratchDir();
+    const uint32_t blosc = openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK;
+    const auto smoke = foreignGrid("smoke");
+    const auto copy = openvdb::gridPtrCast<openvdb::FloatGrid>(smoke->copyGrid()); // shares the tree
+    const std::string path = (dir / "instances.vdb").string();
+    for (const bool stream : {false, true})
+    {
+        SCOPED_TRACE(stream ? "stream" : "file");
+        copy->setName("copy");
+        writeWithOpenVdb(path, {smoke, copy}, blosc, stream);
+        expectReadsAsOpenVdb(path, "smoke", stream);
+        copy->setName("density");
+        writeWithOpenVdb(path, {smoke, copy}, blosc, stream);
+        const std::string msg = expectThrows<InputError>([&] { io::readVoxels(path); });
+        EXPECT_NE(msg.find("is an instance of grid 'smoke'"), std::string::npos) << msg;
+    }
+}
+
+// Where a .vdb's first grid keeps its buffers (the descriptor's second offset), read from the bytes.
+size_t vdbBlockPos(const std::string& bytes)
+{
+    size_t at = 57 + 4 + 4;     // header, an empty file metadata map, the grid count
+    for (int s = 0; s < 3; ++s) // name, type, instance parent
+    {
+        uint32_t n = 0;
+        std::memcpy(&n, bytes.data() + at, 4);
+        at += 4 + n;
+    }
+    int64_t pos = 0;
+    std::memcpy(&pos, bytes.data() + at + 8, 8);
+    return size_t(pos);
+}
+
+template <typename T> void patch(std::string& bytes, size_t at, T value)
+{
+    ASSERT_LE(at + sizeof value, bytes.size());
+    std::memcpy(bytes.data() + at, &value, sizeof value);
+}
+
+// Each is an InputError naming the file, at once: no length or count from the file is allocated before the bytes
+// are there (the fuzz findings of tests/fuzz/regressions/vdb/).
+void expectMalformed(const fs::path& path, const std::string& bytes, const std::string& expected)
+{
+    test::writeFile(path, bytes);
+    const std::string msg = expectThrows<InputError>([&] { io::readVoxels(path.string()); });
+    EXPECT_EQ(msg.rfind(path.string() + ": ", 0), 0u) << msg;
+    EXPECT_NE(msg.find(expected), std::string::npos) << msg;
+}
+
+TEST(VdbIoTest, LengthPastTheEndIsInputError)
+{
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "ours.vdb").string();
+    io::writeVoxels(path, Format::Vdb, testSet(), testMeta());
+    const std::string good = readBytes(path);
+    const auto bad = dir / "bad.vdb";
+    const auto u32 = [](uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+
+    // File metadata: one string entry of 3 GB.
+    expectMalformed(bad, good.substr(0, 57) + u32(1) + u32(4) + "name" + u32(6) + "string" + u32(3u << 30) + "abc",
+                    "a metadata value at byte 83 needs 3221225472 bytes, 3 are left");
+    // The grid's own metadata: grid_dims' value.
+    std::string bytes = good;
+    const size_t key = bytes.find("grid_dims");
+    ASSERT_NE(key, std::string::npos);
+    ASSERT_EQ(bytes.substr(key + 9, 10), u32(6) + "string");
+    patch(bytes, key + 19, uint32_t(0xfffffff0));
+    expectMalformed(bad, bytes, "a metadata value at byte " + std::to_string(key + 23) + " needs 4294967280 bytes");
+    // The grid descriptor's name.
+    bytes = good;
+    patch(bytes, 65, uint32_t(0x7fffffff));
+    expectMalformed(bad, bytes, "a grid name at byte 69 needs 2147483647 bytes");
+
+    // The first leaf's values: its block size (after the leaf's value mask and compression code), for the blosc
+    // block of our writer and a zip block of io::File's.
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->tree().setValueOn(openvdb::Coord(1, 2, 3), 0.5f);
+    const std::string zipPath = (dir / "zip.vdb").string();
+    writeWithOpenVdb(zipPath, {grid}, openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+    for (const std::string& file : {good, readBytes(zipPath)})
+    {
+        const size_t block = vdbBlockPos(file) + 64;
+        ASSERT_EQ(file[block], 0) << "compression code NO_MASK_OR_INACTIVE_VALS: the block size follows";
+        for (const int64_t size : {int64_t(1) << 36, int64_t(5) << 50, int64_t(-1) << 40, INT64_MIN, int64_t(1)})
+        {
+            SCOPED_TRACE(size);
+            bytes = file;
+            patch(bytes, block + 1, size);
+            expectMalformed(bad, bytes, size < 0 ? "an uncompressed block's size is " : "block");
+        }
+    }
+}
+
+TEST(VdbIoTest, TileFlagOtherThanZeroOrOneIsInputError)
+{
+    // A grid of one inactive root tile: its active flag, a bool in OpenVDB's reader, is the file's last byte.
+    const auto dir = test::scratchDir();
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->tree().addTile(3, openvdb::Coord(0, 0, 0), 2.0f, /*active=*/false);
+    const std::string path = (dir / "tile.vdb").string();
+    writeWithOpenVdb(path, {grid}, openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+    std::string bytes = readBytes(path);
+    ASSERT_EQ(bytes.back(), 0);
+    EXPECT_EQ(io::readVoxels(path).set.count(), 0u) << "an inactive tile holds no voxel";
+    for (const char flag : {'\x02', '\x07', '\xff'})
+    {
+        bytes.back() = flag;
+        expectMalformed(dir / "bad.vdb", bytes,
+                        "a root tile's active flag is " + std::to_string(uint8_t(flag)) + ", not 0 or 1");
+    }
+}
+
+// Every prefix of each small file is an InputError naming it; in memory (readVdbBytes), so that each length is
+// tried, not a sample.
+TEST(VdbIoTest, EveryTruncationIsInputError)
+{
+    const auto dir = test::scratchDir();
+    std::vector<std::string> files;
+    const std::string ours = (dir / "ours.vdb").string();
+    io::writeVoxels(ours, Format::Vdb, VoxelSet::fromVoxels(testGrid(), {{0, 0, 0}, {36, 20, 12}}), testMeta());
+    files.push_back(readBytes(ours));
+    const std::string foreign = (dir / "foreign.vdb").string();
+    for (const bool stream : {false, true})
+    {
+        writeWithOpenVdb(foreign, {foreignGrid("smoke")}, openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK,
+                         stream);
+        files.push_back(readBytes(foreign));
+    }
+    const std::string cut = (dir / "cut.vdb").string();
+    for (const std::string& bytes : files)
+    {
+        EXPECT_NO_THROW(io::detail::readVdbBytes(cut, bytes));
+        for (size_t n = 0; n < bytes.size(); ++n)
+        {
+            const std::string msg =
+                expectThrows<InputError>([&] { io::detail::readVdbBytes(cut, std::string_view(bytes).substr(0, n)); });
+            ASSERT_EQ(msg.rfind(cut + ": ", 0), 0u) << "length " << n << " of " << bytes.size() << ": " << msg;
+        }
+        expectThrows<InputError>([&] { io::detail::readVdbBytes(cut, bytes + '\0'); });
+    }
+}
+
+// Any byte of a small file changed: read, or an InputError, never anything else (the fuzz target tries far more).
+TEST(VdbIoTest, EveryChangedByteIsReadOrInputError)
+{
+    const auto dir = test::scratchDir();
+    const std::string path = (dir / "ours.vdb").string();
+    io::writeVoxels(path, Format::Vdb, VoxelSet::fromVoxels(testGrid(), {{0, 0, 0}, {36, 20, 12}}), testMeta());
+    const std::string good = readBytes(path);
+    for (size_t i = 0; i < good.size(); ++i)
+        for (const uint8_t change : {uint8_t(0x01), uint8_t(0x80), uint8_t(0xff)})
+        {
+            std::string bytes = good;
+            bytes[i] = char(uint8_t(bytes[i]) ^ change);
+            try
+            {
+                io::detail::readVdbBytes(path, bytes);
+            }
+            catch (const InputError&)
+            {
+            }
+            catch (const std::exception& e)
+            {
+                ADD_FAILURE() << "byte " << i << " ^ " << int(change) << ": " << e.what();
+            }
+        }
 }
 
 // ---- .raw + .nhdr ----
