@@ -763,15 +763,15 @@ bool vdbFastWriterEnabled()
 // map, and the blosc / zlib decompression of each node's values, into a buffer of the size the node needs, which
 // checks the values as OpenVDB's own reader would although the set needs only the masks.
 //
-// What is read: file format versions 222 (per-grid compression) to 224 (OpenVDB 10's), little-endian as every
-// OpenVDB writes; of the grids, the FloatGrid (type Tree_float_5_4_3, values stored as float or half) named
-// "density", else the first FloatGrid. Other grids are skipped through their descriptor's offsets; a file
-// without offsets (io::Stream's) can only skip instances. Everything else is refused as malformed, with what and
-// where: an unknown grid type, tree configuration, value or map type, compression flag or code, a tile flag other
-// than 0/1, a length past the end, nodes out of order or overlapping, offsets that disagree with the content,
-// trailing bytes. Each read checks the bytes left first, lengths are views into the file, counts only drive
-// loops that consume the file, and active tiles, the one thing in a .vdb that is worth more voxels than bytes,
-// are expanded only up to kTileVoxelsPerByte a byte of the file.
+// What is read: file format versions 222 (per-grid compression) to 224 (OpenVDB 10's), little-endian (OpenVDB
+// writes the host's byte order, little-endian on every platform it builds for now); of the grids, the FloatGrid (type
+// Tree_float_5_4_3, values stored as float or half) named "density", else the first FloatGrid. Other grids are skipped
+// through their descriptor's offsets; a file without offsets (io::Stream's) can only skip instances. Everything else is
+// refused as malformed, with what and where: an unknown grid type, tree configuration, value or map type, compression
+// flag or code, a tile flag other than 0/1, a length past the end, nodes out of order or overlapping, offsets that
+// disagree with the content, trailing bytes. Each read checks the bytes left first, lengths are views into the file,
+// counts only drive loops that consume the file, and active tiles, the one thing in a .vdb that is worth more voxels
+// than bytes, are expanded only up to kTileVoxelsPerByte a byte of the file.
 
 namespace
 {
