@@ -340,31 +340,9 @@ void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta
     commitPair(raw, hdr);
 }
 
-VoxelFile readRaw(const std::string& path)
+// The header fields a one-byte, 3-D, raw-encoded volume needs; returns its sizes. Throws InputError.
+Vec3i checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
 {
-    std::string headerPath = path;
-    if (endsWithNoCase(path, ".raw"))
-    {
-        headerPath = std::filesystem::path(path).replace_extension(".nhdr").string();
-        std::error_code ec;
-        if (!std::filesystem::exists(headerPath, ec))
-        {
-            if (!std::filesystem::exists(path, ec))
-                throw IoError(path + ": cannot open: No such file or directory");
-            throw IoError(path + ": no NRRD header '" + headerPath + "' beside the raw file");
-        }
-    }
-    // Held while the header is read and the raw opened, so no commitPair of this folder is between its renames;
-    // what follows reads through the open files, which later renames do not change.
-    std::optional<FolderLock> lock;
-    {
-        std::error_code ec;
-        const std::filesystem::path real = std::filesystem::canonical(headerPath, ec);
-        if (!ec)
-            lock.emplace(real.parent_path().string(), false);
-    }
-    const NrrdHeader h = parseNrrd(headerPath, readWholeFile(headerPath));
-
     const std::string* type = field(h, "type");
     static const char* kByteTypes[] = {"uint8", "uchar",       "unsigned char", "uint8_t",
                                        "int8",  "signed char", "int8_t",        "char"};
@@ -393,6 +371,12 @@ VoxelFile readRaw(const std::string& path)
             sizes[a] = int32_t(n);
         }
     }
+    return sizes;
+}
+
+// The data file the header names, relative to the header's folder. Throws InputError.
+std::filesystem::path rawDataPath(const std::string& headerPath, const NrrdHeader& h)
+{
     const std::string* dataFile = field(h, "data file");
     if (!dataFile)
         dataFile = field(h, "datafile");
@@ -403,38 +387,14 @@ VoxelFile readRaw(const std::string& path)
     std::filesystem::path rawPath(*dataFile);
     if (rawPath.is_relative())
         rawPath = std::filesystem::path(headerPath).parent_path() / rawPath;
+    return rawPath;
+}
 
-    VoxelFile file;
-    file.format = Format::Raw;
-    const std::string* origin = h.keyValues.find(std::string(kGridOriginKey));
-    const std::string* size = h.keyValues.find(std::string(kGridVoxelSizeKey));
-    const std::string* dims = h.keyValues.find(std::string(kGridDimsKey));
-    GridSpec grid;
-    if (origin || size || dims)
-    {
-        grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
-        if (grid.dims != sizes)
-            throw InputError(headerPath + ": grid_dims '" + printable(*dims, 200) +
-                             "' disagree with 'sizes: " + printable(*sizesText, 200) + "'");
-    }
-    else
-    {
-        grid = gridFromNrrd(headerPath, h, sizes);
-    }
-    for (const auto& [key, value] : h.keyValues.entries)
-        if (!isGridKey(key) && key != kDataHashKey)
-            file.meta.entries.emplace_back(key, value);
-    const std::string* dataHash = h.keyValues.find(std::string(kDataHashKey));
-
-    InFile in(rawPath.string());
-    lock.reset();
+// The occupied voxels of `grid.voxelCount()` bytes from `in`, x fastest, one layer of bricks (8 z-slices) at a time
+// so memory is a row plus one layer of bricks; the bytes go through `hash`.
+VoxelSet scanRawData(InFile& in, const GridSpec& grid, DataHash& hash)
+{
     const uint64_t expected = grid.voxelCount();
-    if (in.size() != expected)
-        throw InputError(printable(rawPath.string()) + ": " + std::to_string(in.size()) + " bytes, but '" + headerPath +
-                         "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) +
-                         " voxels, one byte each)" + (in.size() < expected ? "; truncated?" : ""));
-
-    // One layer of bricks (8 z-slices) at a time, so memory is a row plus one layer of bricks.
     VoxelSet set(grid);
     auto& bricks = set.mutableBricks();
     const int X = grid.dims[0], Y = grid.dims[1], Z = grid.dims[2];
@@ -445,7 +405,6 @@ VoxelFile readRaw(const std::string& path)
     std::vector<int32_t> slot(expected == 0 ? 0 : bx * by, -1);
     std::vector<Brick> layer;
     std::vector<uint8_t> row(size_t(X) + sizeof(uint64_t));
-    DataHash hash;
     for (int z = 0; z < Z; ++z)
     {
         for (int y = 0; y < Y; ++y)
@@ -486,12 +445,76 @@ VoxelFile readRaw(const std::string& path)
             layer.clear();
         }
     }
+    set.canonicalize();
+    return set;
+}
+
+VoxelFile readRaw(const std::string& path)
+{
+    std::string headerPath = path;
+    if (endsWithNoCase(path, ".raw"))
+    {
+        headerPath = std::filesystem::path(path).replace_extension(".nhdr").string();
+        std::error_code ec;
+        if (!std::filesystem::exists(headerPath, ec))
+        {
+            if (!std::filesystem::exists(path, ec))
+                throw IoError(path + ": cannot open: No such file or directory");
+            throw IoError(path + ": no NRRD header '" + headerPath + "' beside the raw file");
+        }
+    }
+    // Held while the header is read and the raw opened, so no commitPair of this folder is between its renames;
+    // what follows reads through the open files, which later renames do not change.
+    std::optional<FolderLock> lock;
+    {
+        std::error_code ec;
+        const std::filesystem::path real = std::filesystem::canonical(headerPath, ec);
+        if (!ec)
+            lock.emplace(real.parent_path().string(), false);
+    }
+    const NrrdHeader h = parseNrrd(headerPath, readWholeFile(headerPath));
+
+    const Vec3i sizes = checkRawHeader(headerPath, h);
+    const std::string* sizesText = field(h, "sizes");
+    const std::filesystem::path rawPath = rawDataPath(headerPath, h);
+
+    VoxelFile file;
+    file.format = Format::Raw;
+    const std::string* origin = h.keyValues.find(std::string(kGridOriginKey));
+    const std::string* size = h.keyValues.find(std::string(kGridVoxelSizeKey));
+    const std::string* dims = h.keyValues.find(std::string(kGridDimsKey));
+    GridSpec grid;
+    if (origin || size || dims)
+    {
+        grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
+        if (grid.dims != sizes)
+            throw InputError(headerPath + ": grid_dims '" + printable(*dims, 200) +
+                             "' disagree with 'sizes: " + printable(*sizesText, 200) + "'");
+    }
+    else
+    {
+        grid = gridFromNrrd(headerPath, h, sizes);
+    }
+    for (const auto& [key, value] : h.keyValues.entries)
+        if (!isGridKey(key) && key != kDataHashKey)
+            file.meta.entries.emplace_back(key, value);
+    const std::string* dataHash = h.keyValues.find(std::string(kDataHashKey));
+
+    InFile in(rawPath.string());
+    lock.reset();
+    const uint64_t expected = grid.voxelCount();
+    if (in.size() != expected)
+        throw InputError(printable(rawPath.string()) + ": " + std::to_string(in.size()) + " bytes, but '" + headerPath +
+                         "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) +
+                         " voxels, one byte each)" + (in.size() < expected ? "; truncated?" : ""));
+
+    DataHash hash;
+    VoxelSet set = scanRawData(in, grid, hash);
     // Checked when the header records a hash (voxelize's own pairs); another tool's header has none.
     if (dataHash && *dataHash != hash.text())
         throw InputError(printable(rawPath.string()) + ": its bytes are not the ones '" + printable(headerPath) +
                          "' was written with (its data_hash differs): the two files come from different writes, "
                          "e.g. a run killed between replacing one and the other; write the pair again");
-    set.canonicalize();
     file.set = std::move(set);
     return file;
 }
