@@ -12,7 +12,6 @@
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
-#include <charconv>
 #include <chrono>
 #include <filesystem>
 #include <future>
@@ -34,14 +33,6 @@ using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0)
 {
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-// Shortest text that reads back as the same double (what the outputs' grid_* metadata and JSON use too).
-std::string num(double v)
-{
-    char buf[64];
-    const auto r = std::to_chars(buf, buf + sizeof buf, v);
-    return std::string(buf, r.ptr);
 }
 
 std::string join(const std::vector<std::string>& parts, const char* sep)
@@ -97,10 +88,9 @@ Mesh loadInputs(const Settings& s, Result& r)
                     std::to_string(r.sanitize.nonFinite) + " with non-finite coordinates");
     if (mesh.triangles.empty())
         throw InputError(join(s.inputs, ", ") + ": no triangles to voxelize" +
-                         (r.sanitize.trianglesRead == 0
-                              ? std::string(" (none found in the file)")
-                              : " (read " + std::to_string(r.sanitize.trianglesRead) +
-                                    ", all degenerate or with non-finite coordinates)"));
+                         (r.sanitize.trianglesRead == 0 ? std::string(" (none found in the file)")
+                                                        : " (read " + std::to_string(r.sanitize.trianglesRead) +
+                                                              ", all degenerate or with non-finite coordinates)"));
     return mesh;
 }
 
@@ -123,12 +113,13 @@ class PendingContext
 public:
     explicit PendingContext(const gpu::ContextOptions& options)
         : mFuture(std::async(availableCores() >= 2 ? std::launch::async : std::launch::deferred,
-                             [this, options] {
-              const auto t = Clock::now();
-              auto ctx = std::make_unique<gpu::Context>(options);
-              mCreateMs = msSince(t);
-              return ctx;
-          }))
+                             [this, options]
+                             {
+                                 const auto t = Clock::now();
+                                 auto ctx = std::make_unique<gpu::Context>(options);
+                                 mCreateMs = msSince(t);
+                                 return ctx;
+                             }))
     {
     }
     // The context, and how long the caller waited for it.
@@ -199,8 +190,9 @@ Metadata outputMetadata(const Settings& s, const Result& r)
     meta.set("voxelize:surface", toString(s.surface));
     meta.set("voxelize:dims",
              std::to_string(g.dims[0]) + " " + std::to_string(g.dims[1]) + " " + std::to_string(g.dims[2]));
-    meta.set("voxelize:voxel_size", num(g.voxelSize));
-    meta.set("voxelize:origin", num(g.origin[0]) + " " + num(g.origin[1]) + " " + num(g.origin[2]));
+    meta.set("voxelize:voxel_size", shortestText(g.voxelSize));
+    meta.set("voxelize:origin",
+             shortestText(g.origin[0]) + " " + shortestText(g.origin[1]) + " " + shortestText(g.origin[2]));
     if (!r.device.empty())
         meta.set("voxelize:device", r.device);
     return meta;
@@ -259,7 +251,8 @@ Result bake(const Settings& s, const Hooks& hooks)
     r.grid = placeGrid(bounds(mesh), s.grid);
     const GridSpec& grid = r.grid;
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
-                 num(grid.voxelSize), num(grid.origin[0]), num(grid.origin[1]), num(grid.origin[2]));
+                 shortestText(grid.voxelSize), shortestText(grid.origin[0]), shortestText(grid.origin[1]),
+                 shortestText(grid.origin[2]));
     io::checkWritable(s.output, r.format, grid, s.maxRawBytes);
     checkOutputBudget(mesh, grid, s.maxVoxels); // before minutes of work on a grid far too fine
 
@@ -329,9 +322,8 @@ std::string statsJson(const Settings& s, const Result& r)
         j["tiles"] = r.tiles;
         j["tiles_drawn"] = r.tilesDrawn;
         // (tile, triangle) pairs run by the compute pass and by the rasterizer; see --small-triangles.
-        j["hybrid"] = {{"small_triangle_area", r.smallTriangleArea},
-                       {"compute", r.computeEntries},
-                       {"raster", r.rasterEntries}};
+        j["hybrid"] = {
+            {"small_triangle_area", r.smallTriangleArea}, {"compute", r.computeEntries}, {"raster", r.rasterEntries}};
     }
     Json ms = Json::object();
     for (const auto& [stage, value] : r.ms)

@@ -16,7 +16,6 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <charconv>
 #include <clocale>
 #include <cstdio>
 #include <iostream>
@@ -30,14 +29,6 @@ namespace vox::cli
 namespace
 {
 using Json = nlohmann::ordered_json;
-
-// Shortest text that reads back as the same double (what the outputs' grid_* metadata and JSON use too).
-std::string num(double v)
-{
-    char buf[64];
-    const auto r = std::to_chars(buf, buf + sizeof buf, v);
-    return std::string(buf, r.ptr);
-}
 
 // Metadata in key order, whatever the format keeps (.vdb reads back sorted, the text formats in write order),
 // so the digests of one run's outputs are identical text.
@@ -55,15 +46,16 @@ std::string hex64(uint64_t v)
     return buf;
 }
 
-const char* kExitCodes = "Exit codes:\n"
-                         "  0  success\n"
-                         "  1  usage error (bad option or option value)\n"
-                         "  2  I/O error (a file could not be read or written)\n"
-                         "  3  invalid input (malformed mesh, no usable triangles)\n"
-                         "  4  GPU or runtime error\n"
-                         "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory, over a --max-* limit)\n"
-                         "  7  compare: the outputs differ\n"
-                         "  128+N  stopped by signal N (SIGINT, SIGTERM, SIGHUP); nothing written\n";
+const char* kExitCodes =
+    "Exit codes:\n"
+    "  0  success\n"
+    "  1  usage error (bad option or option value)\n"
+    "  2  I/O error (a file could not be read or written)\n"
+    "  3  invalid input (malformed mesh, no usable triangles)\n"
+    "  4  GPU or runtime error\n"
+    "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory, over a --max-* limit)\n"
+    "  7  compare: the outputs differ\n"
+    "  128+N  stopped by signal N (SIGINT, SIGTERM, SIGHUP); nothing written\n";
 
 const char* kExamples = "Examples:\n"
                         "  voxelize bunny.obj -r 256 -o bunny.vdb\n"
@@ -80,8 +72,8 @@ void configureLogging(int verbosity)
     logger->set_pattern("voxelize: %^%l%$: %v");
     spdlog::set_default_logger(logger);
     spdlog::set_level(verbosity < 0 ? spdlog::level::err
-                                    : (verbosity == 0 ? spdlog::level::warn : (verbosity == 1 ? spdlog::level::info
-                                                                                              : spdlog::level::debug)));
+                                    : (verbosity == 0 ? spdlog::level::warn
+                                                      : (verbosity == 1 ? spdlog::level::info : spdlog::level::debug)));
 }
 
 Json digestJson(const std::string& path, const io::VoxelFile& f)
@@ -120,8 +112,9 @@ int runInfo(const std::string& path, bool json)
     std::cout << "file: " << path << "\n"
               << "format: " << toString(f.format) << "\n"
               << "dims: " << g.dims[0] << " " << g.dims[1] << " " << g.dims[2] << "\n"
-              << "origin: " << num(g.origin[0]) << " " << num(g.origin[1]) << " " << num(g.origin[2]) << "\n"
-              << "voxel_size: " << num(g.voxelSize) << "\n"
+              << "origin: " << shortestText(g.origin[0]) << " " << shortestText(g.origin[1]) << " "
+              << shortestText(g.origin[2]) << "\n"
+              << "voxel_size: " << shortestText(g.voxelSize) << "\n"
               << "occupied: " << f.set.count() << "\n";
     if (j["bbox"].is_null())
         std::cout << "bbox: empty\n";
@@ -149,8 +142,8 @@ int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, boo
     if (!sameGrid)
     {
         spdlog::error("{} and {} are on different grids (dims {}x{}x{} vs {}x{}x{}, voxel size {} vs {})", a, b,
-                      ga.dims[0], ga.dims[1], ga.dims[2], gb.dims[0], gb.dims[1], gb.dims[2], num(ga.voxelSize),
-                      num(gb.voxelSize));
+                      ga.dims[0], ga.dims[1], ga.dims[2], gb.dims[0], gb.dims[1], gb.dims[2],
+                      shortestText(ga.voxelSize), shortestText(gb.voxelSize));
         code = int(ExitCode::Differ);
     }
     else
@@ -164,7 +157,7 @@ int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, boo
         code = d.onlyA + d.onlyB > maxDiff ? int(ExitCode::Differ) : 0;
         if (!json)
             std::cout << "count_a: " << d.countA << "\ncount_b: " << d.countB << "\nonly_a: " << d.onlyA
-                      << "\nonly_b: " << d.onlyB << "\niou: " << num(d.iou()) << "\n";
+                      << "\nonly_b: " << d.onlyB << "\niou: " << shortestText(d.iou()) << "\n";
     }
     j["identical"] = code == 0 && j.value("only_a", uint64_t(1)) + j.value("only_b", uint64_t(1)) == 0;
     if (json)
@@ -197,7 +190,8 @@ int runBake(const Settings& s, bool statsJson, bool progress)
     bake::Hooks hooks;
     // Long runs show tiles done on a terminal; pipes and logs stay quiet.
     if (progress)
-        hooks.tileProgress = [](uint32_t done, uint32_t total) {
+        hooks.tileProgress = [](uint32_t done, uint32_t total)
+        {
             if (total > 1)
                 std::fprintf(stderr, "\rvoxelize: tile %u/%u%s", done, total, done == total ? "\n" : "");
         };
@@ -250,7 +244,8 @@ void addOptions(CLI::App& app, Options& o)
     app.add_option("--conservative", o.modeName, "Mode: auto (hw where available, else edge), edge, hw, msaa, none")
         ->check(CLI::IsMember({"auto", "edge", "hw", "msaa", "none"}))
         ->capture_default_str();
-    app.add_option("--surface", o.surfaceName, "conservative (26-separating, every touched voxel) or thin (6-separating)")
+    app.add_option("--surface", o.surfaceName,
+                   "conservative (26-separating, every touched voxel) or thin (6-separating)")
         ->check(CLI::IsMember({"conservative", "thin"}))
         ->capture_default_str();
     app.add_flag("--reference", s.reference, "Exact CPU voxelizer (no Vulkan needed)");
@@ -330,9 +325,10 @@ int dispatch(Options& o)
 int run(int argc, char** argv)
 {
     std::setlocale(LC_ALL, "C");
-    CLI::App app{"voxelize: bake triangle meshes (OBJ, glTF 2.0) into voxel grids (.vdb, .raw+.nhdr, .ply) on the "
-                 "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | --list-devices",
-                 "voxelize"};
+    CLI::App app{
+        "voxelize: bake triangle meshes (OBJ, glTF 2.0) into voxel grids (.vdb, .raw+.nhdr, .ply) on the "
+        "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | --list-devices",
+        "voxelize"};
     app.footer(std::string("\n") + kExamples + "\n" + kExitCodes +
                "\nGrid convention: voxel (i,j,k) is the half-open world box [o + i*s, o + (i+1)*s) on each axis; "
                "outputs record o and s.");

@@ -1,7 +1,16 @@
 #include "core/settings.h"
 
+#include <charconv>
+
 namespace vox
 {
+
+std::string shortestText(double v)
+{
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
+}
 
 const char* toString(Mode m)
 {

@@ -32,6 +32,10 @@ enum class Format
     Ply,
 };
 
+// Shortest text that reads back as the same double (std::to_chars: locale-independent, 0.1 not
+// 0.10000000000000001); what every output's grid metadata, --stats and `info` print.
+std::string shortestText(double v);
+
 const char* toString(Mode m);
 const char* toString(Surface s);
 const char* toString(Format f);

@@ -21,9 +21,7 @@ bool isGridKey(std::string_view key)
 
 std::string formatDouble(double v)
 {
-    char buf[64];
-    const auto res = std::to_chars(buf, buf + sizeof(buf), v);
-    return std::string(buf, res.ptr);
+    return shortestText(v);
 }
 
 bool parseDouble(std::string_view text, double& v)
