@@ -14,6 +14,8 @@ packages=(
     libopenvdb-dev libboost-dev libboost-iostreams-dev libtbb-dev libblosc-dev libimath-dev zlib1g-dev
     # command line, logging, tests
     libcli11-dev libspdlog-dev libfmt-dev libgtest-dev
+    # the executable's allocator (huge-page backed arenas, cli/allocator.cpp)
+    libjemalloc-dev
     # real OBJ/glTF models used by tests
     assimp-testmodels
     # fuzzing (scripts/fuzz.sh): clang 14; its libFuzzer and sanitizer runtimes are only a Recommends of clang-14,
