@@ -61,6 +61,12 @@ struct Settings
     uint64_t maxInputBytes = kDefaultMaxInputBytes;
     uint64_t maxTriangles = kDefaultMaxTriangles;
     uint64_t maxVoxels = kDefaultMaxVoxels;
+    // Surface attributes to bake (core/attributes.h AttributeBits, --attributes); 0: occupancy only, the outputs
+    // byte-identical to a build without attributes.
+    uint32_t attributes = 0;
+    // A texture that cannot be decoded (KTX2/Basis, WebP, a corrupt PNG) is ignored with a warning instead of
+    // failing the run with exit 5 (--ignore-bad-textures).
+    bool ignoreBadTextures = false;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

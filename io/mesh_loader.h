@@ -26,6 +26,11 @@ struct LoadOptions
     // be at most 3x this (a mesh without indices needs that many). 2^25 (33.5 million) takes ~16 GiB through the
     // whole run (a triangle's setup record alone is 256 bytes); a scan of tens of millions of triangles fits.
     uint64_t maxTriangles = kDefaultMaxTriangles;
+    // Fill Mesh's surface attributes (materials, textures, corner UVs and colours); off, the loaders skip them.
+    bool attributes = false;
+    // With attributes: a texture that cannot be decoded is dropped with a warning (its material keeps its
+    // factor) instead of an UnsupportedError (exit 5).
+    bool ignoreBadTextures = false;
 };
 
 // Loads one file into world space (glTF node transforms applied). The format comes from the extension

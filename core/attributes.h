@@ -1,0 +1,71 @@
+#pragma once
+// Surface attributes (issue 9): what a mesh carries (materials, textures, per-corner texture coordinates and
+// colours) and what an occupied voxel gets from it (colour, normal, material), with the rule that turns one into
+// the other. README "Attributes" states the rule; the CPU reference here defines it and the GPU follows it.
+//
+// Colour spaces: every colour in memory is linear RGBA in [0, 1] (glTF's convention: baseColorFactor and COLOR_0
+// are linear, baseColorTexture texels are sRGB-encoded and decoded to linear when sampled). Only 8-bit outputs
+// store sRGB (linearToSrgb8).
+#include "core/grid.h"
+#include "core/mesh.h"
+#include "core/voxel_set.h"
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace vox
+{
+
+struct TriSetup;
+
+// Settings::attributes bits (--attributes color,normal,material).
+enum AttributeBits : uint32_t
+{
+    kAttrColor = 1,
+    kAttrNormal = 2,
+    kAttrMaterial = 4,
+};
+
+// Attributes of the occupied voxels of a VoxelSet, one entry per voxel in the set's canonical order
+// (VoxelSet::forEach: bricks in order, then brickBit order inside a brick), so they are as sparse as the bricks.
+// A vector is empty when its bit is not in `mask`.
+struct VoxelAttributes
+{
+    uint32_t mask = 0;                       // AttributeBits present
+    std::vector<std::array<float, 4>> color; // linear RGBA
+    std::vector<std::array<float, 3>> normal; // unit length (or zero where the triangle parts' normals cancel)
+    std::vector<int32_t> material;            // index into Mesh::materials, -1: triangles without a material
+    bool empty() const { return mask == 0; }
+};
+
+// sRGB transfer functions (IEC 61966-2-1). linearToSrgb8 clamps to [0, 1] and rounds to nearest.
+float srgbToLinear(float encoded);
+uint8_t linearToSrgb8(float linear);
+
+// The texture's colour at `uv` (before ref.transform is applied): bilinear between the four nearest texel centres
+// (texel (i, j) has its centre at ((i + 0.5) / width, (j + 0.5) / height)), wrapped per axis, each texel decoded
+// to linear before the blend. Linear RGBA.
+std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv);
+
+// The colour of the surface of mesh triangle `tri` at barycentric coordinates (b0, b1, b2):
+// material baseColor x baseColorTexture(uv) x interpolated corner colour, linear RGBA. White without a material.
+std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary);
+
+// The reference attribute rule. For every voxel of `set` and every triangle whose record overlaps it
+// (overlaps() in triangle_setup.h, so exactly the triangles that made the voxel), the triangle is clipped to the
+// voxel's closed box; the part's area is its weight and the part's centroid its sample point. Then
+//   colour   = sum(weight * surfaceColor(centroid)) / sum(weight),
+//   normal   = normalize(sum(weight * unit geometric normal)),
+//   material = the material with the largest summed weight, ties to the lowest index (-1 lowest).
+// Triangles that only touch the voxel (a part of zero area) count only when no part has area: then each has
+// weight 1 and is sampled at its point nearest the voxel's centre. Sums are in fixed point (integers), so the
+// result does not depend on the order triangles are visited in; the GPU accumulates the same way.
+// `records[i]` is the setup record of mesh triangle `source[i]` (source empty: the identity). Throws
+// CancelledError when a cancellation is requested, polled between tiles.
+VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>& records,
+                                  const std::vector<uint32_t>& source, const GridSpec& grid, const VoxelSet& set,
+                                  uint32_t mask);
+
+} // namespace vox
