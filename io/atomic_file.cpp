@@ -396,20 +396,34 @@ void FolderLock::release()
     }
 }
 
+void commitAll(std::span<AtomicFile* const> files)
+{
+    if (files.empty())
+        return;
+    // The slow part, fsyncing every file, before the lock: the critical section is the renames.
+    for (AtomicFile* f : files)
+        f->finish();
+    {
+        const FolderLock lock(files.back()->folder(), true);
+        const SignalDeferral deferral;
+        for (AtomicFile* f : files)
+            f->renameIntoPlace();
+    }
+    std::vector<std::string> synced;
+    for (AtomicFile* f : files)
+    {
+        std::string folder = f->folder();
+        if (std::find(synced.begin(), synced.end(), folder) != synced.end())
+            continue;
+        syncFolder(folder);
+        synced.push_back(std::move(folder));
+    }
+}
+
 void commitPair(AtomicFile& first, AtomicFile& second)
 {
-    // The slow part, fsyncing both files, before the lock: the critical section is two renames.
-    first.finish();
-    second.finish();
-    {
-        const FolderLock lock(second.folder(), true);
-        const SignalDeferral deferral;
-        first.renameIntoPlace();
-        second.renameIntoPlace();
-    }
-    syncFolder(first.folder());
-    if (second.folder() != first.folder())
-        syncFolder(second.folder());
+    AtomicFile* const files[] = {&first, &second};
+    commitAll(files);
 }
 
 } // namespace vox::io

@@ -2,6 +2,7 @@
 // Writes a file under a temporary name in its destination folder and renames it into place only once it is
 // complete, so a reader never sees a partial file and a failed write leaves an existing file untouched.
 #include <cstddef>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -37,7 +38,10 @@ public:
     const std::string& tempPath() const { return mTempPath; }
 
 private:
-    friend void commitPair(AtomicFile& first, AtomicFile& second);
+    friend void commitAll(std::span<AtomicFile* const> files);
+// The same for any number of files, renamed in the order given, the lock on the folder of the last one: a .raw output
+// with attribute volumes is up to three data files and three headers, the main header last. Throws IoError.
+void commitAll(std::span<AtomicFile* const> files);
     void flushBuffer();
     void closeQuietly();
     // The rename alone: no fsync of the folder.
@@ -80,5 +84,8 @@ private:
 // still leaves `first` new and `second` old: readers must check that the two agree (the .nhdr records the size and a
 // hash of its .raw). Throws IoError.
 void commitPair(AtomicFile& first, AtomicFile& second);
+// The same for any number of files, renamed in the order given, the lock on the folder of the last one: a .raw output
+// with attribute volumes is up to three data files and three headers, the main header last. Throws IoError.
+void commitAll(std::span<AtomicFile* const> files);
 
 } // namespace vox::io

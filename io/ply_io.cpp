@@ -4,9 +4,11 @@
 #include "io/voxel_io_internal.h"
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <optional>
 #include <vector>
 
 namespace vox::io::detail
@@ -47,9 +49,55 @@ struct PlyLayout
 {
     uint64_t vertexCount = 0;
     int scalarBytes = 4; // float or double x, y, z
+    uint32_t attributes = 0; // AttributeBits: the optional properties after x y z, in this order
     size_t headerBytes = 0;
     Metadata comments; // "comment key=value" lines, in file order, unescaped
+
+    // A vertex: x y z, then red green blue (uchar), nx ny nz (float), material (int), those present.
+    uint64_t stride() const
+    {
+        return uint64_t(scalarBytes) * 3 + ((attributes & kAttrColor) ? 3 : 0) +
+               ((attributes & kAttrNormal) ? 12 : 0) + ((attributes & kAttrMaterial) ? 4 : 0);
+    }
 };
+
+// The property groups that may follow x y z, in the order the writer puts them; types by their PLY names and the
+// sized aliases (PLY 1.0 lists both).
+struct PropertyGroup
+{
+    uint32_t bit;
+    std::vector<std::string> names;
+    std::vector<std::string> types;
+};
+const std::vector<PropertyGroup>& propertyGroups()
+{
+    static const std::vector<PropertyGroup> groups = {
+        {kAttrColor, {"red", "green", "blue"}, {"uchar", "uint8"}},
+        {kAttrNormal, {"nx", "ny", "nz"}, {"float", "float32"}},
+        {kAttrMaterial, {"material"}, {"int", "int32"}},
+    };
+    return groups;
+}
+
+// Which attribute groups the properties after x y z are, or nullopt where they are anything else.
+std::optional<uint32_t> attributeProperties(const std::vector<std::pair<std::string, std::string>>& props)
+{
+    uint32_t mask = 0;
+    size_t i = 3;
+    for (const PropertyGroup& g : propertyGroups())
+    {
+        if (i >= props.size() || props[i].second != g.names[0])
+            continue;
+        for (size_t k = 0; k < g.names.size(); ++k, ++i)
+            if (i >= props.size() || props[i].second != g.names[k] ||
+                std::find(g.types.begin(), g.types.end(), props[i].first) == g.types.end())
+                return std::nullopt;
+        mask |= g.bit;
+    }
+    if (i != props.size())
+        return std::nullopt;
+    return mask;
+}
 
 PlyLayout parseHeader(const std::string& path, InFile& in)
 {
@@ -93,8 +141,7 @@ PlyLayout parseHeader(const std::string& path, InFile& in)
         throw fail("unsupported PLY format '" + lines[1] + "'");
 
     bool haveVertex = false;
-    std::vector<std::string> properties;
-    std::string scalarType;
+    std::vector<std::pair<std::string, std::string>> properties; // type, name
     for (size_t i = 2; i + 1 < lines.size(); ++i)
     {
         const std::string& line = lines[i];
@@ -128,31 +175,46 @@ PlyLayout parseHeader(const std::string& path, InFile& in)
             char extra = 0;
             if (!haveVertex || std::sscanf(line.c_str(), "property %15s %15s %c", type, name, &extra) != 2)
                 throw fail("unsupported PLY property '" + line + "'");
-            std::string t = type;
-            if (t == "float32")
-                t = "float";
-            if (t == "float64")
-                t = "double";
-            if ((t != "float" && t != "double") || (!scalarType.empty() && t != scalarType))
-                throw fail("unsupported PLY property type in '" + line + "'");
-            scalarType = t;
-            properties.push_back(name);
+            properties.emplace_back(type, name);
             continue;
         }
         throw fail("unsupported PLY header line '" + line + "'");
     }
-    if (!haveVertex || properties != std::vector<std::string>{"x", "y", "z"})
-        throw fail("expected one 'vertex' element with float properties x, y, z");
+    // x y z, all float or all double, then the attribute groups writePly writes.
+    const auto scalar = [](const std::string& t) { return t == "float32" ? "float" : t == "float64" ? "double" : t; };
+    const std::string scalarType = properties.empty() ? "" : scalar(properties[0].first);
+    bool positions = haveVertex && properties.size() >= 3 && (scalarType == "float" || scalarType == "double");
+    for (size_t i = 0; positions && i < 3; ++i)
+        positions = properties[i].second == std::string(1, char('x' + i)) && scalar(properties[i].first) == scalarType;
+    const std::optional<uint32_t> attributes = positions ? attributeProperties(properties) : std::nullopt;
+    if (!attributes)
+        throw fail("expected one 'vertex' element with float properties x, y, z, then optionally uchar red, green, "
+                   "blue, float nx, ny, nz and int material");
     layout.scalarBytes = scalarType == "double" ? 8 : 4;
+    layout.attributes = *attributes;
     return layout;
+}
+
+// The attribute properties of a vertex, appended after its position.
+void putAttributes(std::vector<char>& chunk, const VoxelAttributes& attrs, uint64_t i)
+{
+    if (attrs.mask & kAttrColor)
+        for (int c = 0; c < 3; ++c)
+            chunk.push_back(char(linearToSrgb8(attrs.color[i][size_t(c)])));
+    if (attrs.mask & kAttrNormal)
+        for (int c = 0; c < 3; ++c)
+            putLittle(chunk, std::bit_cast<uint32_t>(attrs.normal[i][size_t(c)]), 4);
+    if (attrs.mask & kAttrMaterial)
+        putLittle(chunk, uint32_t(attrs.material[i]), 4);
 }
 
 } // namespace
 
-void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta)
+void writePly(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta)
 {
     checkMetadataKeys(path, meta);
     checkInsideGrid(path, set);
+    checkAttributes(path, set, attrs);
     const GridSpec& g = set.grid();
     const bool useDouble = needsDouble(g);
     const char* type = useDouble ? "double" : "float";
@@ -170,6 +232,11 @@ void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta
     h += std::string("property ") + type + " x\n";
     h += std::string("property ") + type + " y\n";
     h += std::string("property ") + type + " z\n";
+    // The names and types MeshLab, CloudCompare, Open3D and Blender read as vertex colour, normal and a scalar.
+    for (const PropertyGroup& group : propertyGroups())
+        if (attrs.mask & group.bit)
+            for (const std::string& name : group.names)
+                h += "property " + group.types[0] + " " + name + "\n";
     h += "end_header\n";
 
     AtomicFile out(path);
@@ -177,6 +244,7 @@ void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta
     // Encoded byte by byte so the file is little-endian on any host.
     std::vector<char> chunk;
     chunk.reserve(size_t(1) << 16);
+    uint64_t index = 0;
     set.forEach(
         [&](int x, int y, int z)
         {
@@ -189,7 +257,9 @@ void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta
                 else
                     putLittle(chunk, std::bit_cast<uint32_t>(float(c)), 4);
             }
-            if (chunk.size() + 24 > chunk.capacity())
+            if (attrs.mask)
+                putAttributes(chunk, attrs, index++);
+            if (chunk.size() + 64 > chunk.capacity())
             {
                 out.write(chunk.data(), chunk.size());
                 chunk.clear();
@@ -199,12 +269,45 @@ void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta
     out.commit();
 }
 
+namespace
+{
+
+// A vertex's attribute properties (layout.attributes), at `p` just after its position.
+struct VertexAttributes
+{
+    std::array<float, 4> color{1, 1, 1, 1};
+    std::array<float, 3> normal{0, 0, 0};
+    int32_t material = -1;
+};
+
+VertexAttributes readAttributes(const PlyLayout& layout, const char* p)
+{
+    VertexAttributes v;
+    if (layout.attributes & kAttrColor)
+    {
+        for (int c = 0; c < 3; ++c)
+            v.color[size_t(c)] = srgbToLinear(float(uint8_t(p[c])) / 255.0f);
+        p += 3;
+    }
+    if (layout.attributes & kAttrNormal)
+    {
+        for (int c = 0; c < 3; ++c)
+            v.normal[size_t(c)] = std::bit_cast<float>(uint32_t(getLittle(p + 4 * c, 4)));
+        p += 12;
+    }
+    if (layout.attributes & kAttrMaterial)
+        v.material = int32_t(uint32_t(getLittle(p, 4)));
+    return v;
+}
+
+} // namespace
+
 VoxelFile readPly(const std::string& path)
 {
     InFile in(path);
     PlyLayout layout = parseHeader(path, in);
 
-    const uint64_t stride = uint64_t(layout.scalarBytes) * 3;
+    const uint64_t stride = layout.stride();
     const uint64_t body = in.size() - layout.headerBytes;
     if (layout.vertexCount > body / stride || body != layout.vertexCount * stride)
         throw InputError(path + ": " + std::to_string(body) + " bytes of vertex data, but the header declares " +
@@ -225,6 +328,10 @@ VoxelFile readPly(const std::string& path)
 
     VoxelSet set(grid);
     auto& bricks = set.mutableBricks();
+    // With attributes, each vertex's voxel and values, to be put in canonical order once the set is known (the
+    // vertices of another tool's file may come in any order; a voxel given twice keeps the last vertex's values).
+    std::vector<Vec3i> voxels;
+    std::vector<VertexAttributes> values;
     std::vector<char> chunk(size_t(stride) * 4096);
     uint64_t left = layout.vertexCount;
     uint64_t index = 0;
@@ -235,9 +342,10 @@ VoxelFile readPly(const std::string& path)
         for (size_t i = 0; i < n; ++i, ++index)
         {
             int v[3];
+            const char* vertex = chunk.data() + i * stride;
             for (int a = 0; a < 3; ++a)
             {
-                const char* p = chunk.data() + i * stride + size_t(a * layout.scalarBytes);
+                const char* p = vertex + size_t(a * layout.scalarBytes);
                 const double c = layout.scalarBytes == 8 ? std::bit_cast<double>(getLittle(p, 8))
                                                          : double(std::bit_cast<float>(uint32_t(getLittle(p, 4))));
                 const double u = (c - grid.origin[a]) / grid.voxelSize - 0.5;
@@ -246,6 +354,11 @@ VoxelFile readPly(const std::string& path)
                     throw InputError(path + ": vertex " + std::to_string(index) +
                                      " is not at the centre of a voxel inside the grid " + gridDimsText(grid));
                 v[a] = int(r);
+            }
+            if (layout.attributes)
+            {
+                voxels.push_back({v[0], v[1], v[2]});
+                values.push_back(readAttributes(layout, vertex + 3 * layout.scalarBytes));
             }
             // Vertices come in canonical order, so consecutive ones mostly share a brick.
             const Vec3i coord{v[0] >> kBrickLog2, v[1] >> kBrickLog2, v[2] >> kBrickLog2};
@@ -260,6 +373,29 @@ VoxelFile readPly(const std::string& path)
         left -= n;
     }
     set.canonicalize();
+    if (layout.attributes)
+    {
+        VoxelAttributes& attrs = file.attrs;
+        attrs.mask = layout.attributes;
+        const uint64_t count = set.count();
+        if (attrs.mask & kAttrColor)
+            attrs.color.resize(size_t(count));
+        if (attrs.mask & kAttrNormal)
+            attrs.normal.resize(size_t(count));
+        if (attrs.mask & kAttrMaterial)
+            attrs.material.resize(size_t(count));
+        const std::vector<uint64_t> starts = brickStarts(set);
+        for (size_t k = 0; k < voxels.size(); ++k)
+        {
+            const auto at = size_t(canonicalIndex(set, starts, voxels[k]));
+            if (attrs.mask & kAttrColor)
+                attrs.color[at] = values[k].color;
+            if (attrs.mask & kAttrNormal)
+                attrs.normal[at] = values[k].normal;
+            if (attrs.mask & kAttrMaterial)
+                attrs.material[at] = values[k].material;
+        }
+    }
     file.set = std::move(set);
     return file;
 }

@@ -9,8 +9,10 @@
 #include <cstring>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <numeric>
 #include <optional>
+#include <span>
 #include <tuple>
 #include <vector>
 
@@ -96,20 +98,66 @@ std::string gibText(uint64_t bytes)
     return std::string(buf, res.ptr);
 }
 
-std::string nrrdHeader(const VoxelSet& set, const Metadata& meta, const std::string& dataFile,
-                       const std::string& dataHash)
+// Keys of the main .nhdr that tie the attribute volumes to it: the companion header's name (relative to the main
+// header's folder) and the hash of its data, so that a companion left by another write is refused like a mismatched
+// .raw. Format-internal, stripped from the metadata readers return.
+constexpr std::string_view kNormalFileKey = "normal_file";
+constexpr std::string_view kNormalHashKey = "normal_data_hash";
+constexpr std::string_view kMaterialFileKey = "material_file";
+constexpr std::string_view kMaterialHashKey = "material_data_hash";
+constexpr std::string_view kReservedRawKeys[] = {kDataHashKey, kNormalFileKey, kNormalHashKey, kMaterialFileKey,
+                                                 kMaterialHashKey};
+
+bool isReservedRawKey(std::string_view key)
 {
-    const GridSpec& g = set.grid();
+    return isGridKey(key) ||
+           std::find(std::begin(kReservedRawKeys), std::end(kReservedRawKeys), key) != std::end(kReservedRawKeys);
+}
+
+// What one volume of an output stores per voxel and how its header describes it.
+struct VolumeLayout
+{
+    const char* type;    // NRRD type
+    int components;      // samples per voxel: 1 gives a 3-D NRRD, more a 4-D one with that fastest axis
+    const char* kind;    // the component axis's NRRD kind (components > 1)
+    int componentBytes;  // bytes a sample
+    const char* comment; // what the values mean
+};
+
+// The occupancy volume, as before issue 9: 255 occupied, 0 empty.
+constexpr VolumeLayout kOccupancyLayout = {"uint8", 1, nullptr, 1,
+                                           "voxelize occupancy volume: 255 = occupied voxel, 0 = empty"};
+// With colour: RGBA8, sRGB-encoded (what a VK_FORMAT_R8G8B8A8_SRGB image holds), alpha 255 occupied, 0 empty.
+// "RGBA-color" is the teem kind for exactly 4 such samples (3D Slicer reads it as a colour volume); VTK and ParaView
+// take a fastest axis of at most 9 samples as the components of one voxel.
+constexpr VolumeLayout kColorLayout = {"uint8", 4, "RGBA-color", 1,
+                                       "voxelize colour volume: sRGB red, green, blue; alpha 255 = occupied, 0 = "
+                                       "empty"};
+// Normals: 3 x int8, value / 127 (VK_FORMAT_R8G8B8_SNORM's reading), 0 0 0 where empty. "3-normal": a 3-component
+// covariant vector, normalized (teem).
+constexpr VolumeLayout kNormalLayout = {"int8", 3, "3-normal", 1,
+                                        "voxelize normal volume: x y z as int8, value / 127; 0 0 0 = empty"};
+// Materials: int32 little-endian, the material index, -1 where empty or without a material.
+constexpr VolumeLayout kMaterialLayout = {"int32", 1, nullptr, 4,
+                                          "voxelize material volume: material index, -1 = empty or none"};
+
+std::string nrrdHeader(const GridSpec& g, const VolumeLayout& layout, const Metadata& meta,
+                       const std::string& dataFile, const std::string& dataHash)
+{
     const std::string s = formatDouble(g.voxelSize);
+    const bool vector = layout.components > 1;
     std::string h;
     h += "NRRD0004\n";
-    h += "# voxelize occupancy volume: 255 = occupied voxel, 0 = empty; x fastest, then y, then z\n";
-    h += "type: uint8\n";
-    h += "dimension: 3\n";
+    h += std::string("# ") + layout.comment + "; x fastest, then y, then z\n";
+    h += std::string("type: ") + layout.type + "\n";
+    h += vector ? "dimension: 4\n" : "dimension: 3\n";
     h += "space dimension: 3\n";
-    h += "sizes: " + gridDimsText(g) + "\n";
-    h += "space directions: (" + s + ",0,0) (0," + s + ",0) (0,0," + s + ")\n";
-    h += "kinds: domain domain domain\n";
+    h += "sizes: " + (vector ? std::to_string(layout.components) + " " : std::string()) + gridDimsText(g) + "\n";
+    h += std::string("space directions: ") + (vector ? "none " : "") + "(" + s + ",0,0) (0," + s + ",0) (0,0," + s +
+         ")\n";
+    h += std::string("kinds: ") + (vector ? std::string(layout.kind) + " " : std::string()) + "domain domain domain\n";
+    if (layout.componentBytes > 1)
+        h += "endian: little\n";
     h += "encoding: raw\n";
     // NRRD samples are cell centres here: the origin is the centre of voxel (0,0,0), not its corner.
     h += "space origin: (" + formatDouble(g.origin[0] + 0.5 * g.voxelSize) + "," +
@@ -125,12 +173,14 @@ std::string nrrdHeader(const VoxelSet& set, const Metadata& meta, const std::str
     return h;
 }
 
-// Streams the volume row by row (x fastest) straight from the bricks, so memory stays at one row plus an index
-// of the bricks, whatever the grid size. Returns the data's hash (DataHash).
-std::string writeRawData(AtomicFile& out, const VoxelSet& set)
+// Visits every row of the grid in the file's order (x fastest, then y, then z), passing the row's occupied voxels
+// as (x, canonical index) in increasing x, straight from the bricks: memory stays at one row's voxels plus an index
+// of the bricks, whatever the grid size.
+template <typename Row> void forEachRow(const VoxelSet& set, Row&& row)
 {
     const Vec3i& dims = set.grid().dims;
     const auto& bricks = set.bricks();
+    const std::vector<uint64_t> starts = brickStarts(set);
     // Canonical order is x-major; the file is z-major, so visit the bricks by (z, y, x).
     std::vector<uint32_t> order(bricks.size());
     std::iota(order.begin(), order.end(), 0u);
@@ -141,9 +191,7 @@ std::string writeRawData(AtomicFile& out, const VoxelSet& set)
                   const Vec3i& cb = bricks[b].coord;
                   return std::tie(ca[2], ca[1], ca[0]) < std::tie(cb[2], cb[1], cb[0]);
               });
-
-    std::vector<uint8_t> row(static_cast<size_t>(dims[0]));
-    DataHash hash;
+    std::vector<std::pair<int, uint64_t>> voxels;
     size_t layerBegin = 0;
     for (int z = 0; z < dims[2]; ++z)
     {
@@ -154,7 +202,7 @@ std::string writeRawData(AtomicFile& out, const VoxelSet& set)
         for (int y = 0; y < dims[1]; ++y)
         {
             const int by = y >> kBrickLog2;
-            std::fill(row.begin(), row.end(), uint8_t(0));
+            voxels.clear();
             while (cursor < order.size() && bricks[order[cursor]].coord[2] == bz && bricks[order[cursor]].coord[1] < by)
                 ++cursor;
             const uint32_t bit = uint32_t((y & 7) << 3 | (z & 7));
@@ -166,12 +214,34 @@ std::string writeRawData(AtomicFile& out, const VoxelSet& set)
                 const int x0 = b.coord[0] * kBrickDim;
                 for (int x = 0; x < kBrickDim; ++x)
                     if ((b.bits[x] >> bit) & 1u)
-                        row[size_t(x0 + x)] = kOccupied;
+                        voxels.emplace_back(x0 + x, starts[order[i]] + rankInBrick(b, uint32_t(x << 6) | bit));
             }
-            out.write(row.data(), row.size());
-            hash.add(row.data(), row.size());
+            row(y, z, std::span<const std::pair<int, uint64_t>>(voxels));
         }
     }
+}
+
+// Streams one volume row by row: `empty` for every voxel, then fill(dst, index) for the occupied ones, index being
+// the voxel's canonical position. Returns the data's hash (DataHash).
+template <typename Fill>
+std::string writeVolume(AtomicFile& out, const VoxelSet& set, std::span<const uint8_t> empty, Fill&& fill)
+{
+    const size_t voxelBytes = empty.size();
+    std::vector<uint8_t> blank(size_t(set.grid().dims[0]) * voxelBytes);
+    for (size_t i = 0; i < blank.size(); ++i)
+        blank[i] = empty[i % voxelBytes];
+    std::vector<uint8_t> row = blank;
+    DataHash hash;
+    forEachRow(set,
+               [&](int, int, std::span<const std::pair<int, uint64_t>> voxels)
+               {
+                   for (const auto& [x, index] : voxels)
+                       fill(row.data() + size_t(x) * voxelBytes, index);
+                   out.write(row.data(), row.size());
+                   hash.add(row.data(), row.size());
+                   if (!voxels.empty())
+                       std::copy(blank.begin(), blank.end(), row.begin());
+               });
     return hash.text();
 }
 
@@ -306,42 +376,138 @@ GridSpec gridFromNrrd(const std::string& path, const NrrdHeader& h, const Vec3i&
     return g;
 }
 
+// NAME.nhdr -> NAME.normal.nhdr + NAME.normal.raw (suffix "normal"), beside the main header.
+RawPaths companionPaths(const RawPaths& main, std::string_view suffix)
+{
+    const std::string base = main.header.substr(0, main.header.size() - std::string_view(".nhdr").size());
+    return {base + "." + std::string(suffix) + ".nhdr", base + "." + std::string(suffix) + ".raw"};
+}
+
+std::string fileName(const std::string& path)
+{
+    return std::filesystem::path(path).filename().string();
+}
+
+// One attribute volume and its header, each complete in its temporary; the main header records the returned keys.
+struct CompanionWrite
+{
+    std::unique_ptr<AtomicFile> data, header;
+};
+
+template <typename Fill>
+CompanionWrite writeCompanion(const RawPaths& paths, const VoxelSet& set, const VolumeLayout& layout,
+                              std::span<const uint8_t> empty, std::string_view fileKey, std::string_view hashKey,
+                              Metadata& mainKeys, Fill&& fill)
+{
+    CompanionWrite w;
+    w.data = std::make_unique<AtomicFile>(paths.raw);
+    w.header = std::make_unique<AtomicFile>(paths.header);
+    const std::string hash = writeVolume(*w.data, set, empty, fill);
+    w.header->write(nrrdHeader(set.grid(), layout, Metadata(), fileName(paths.raw), hash));
+    mainKeys.entries.emplace_back(std::string(fileKey), fileName(paths.header));
+    mainKeys.entries.emplace_back(std::string(hashKey), hash);
+    return w;
+}
+
 } // namespace
 
-void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta, uint64_t maxRawBytes)
+void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta,
+              uint64_t maxRawBytes)
 {
     const GridSpec& g = set.grid();
-    const uint64_t bytes = g.voxelCount();
+    const uint64_t bytes = rawBytes(g, attrs.mask);
     // Before anything touches the disk: a dense volume of a large grid is easily terabytes.
     if (bytes > maxRawBytes)
-        throw UsageError(path + ": a raw volume of " + std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) +
-                         "x" + std::to_string(g.dims[2]) + " voxels is " + std::to_string(bytes) + " bytes (" +
-                         gibText(bytes) + " GiB), over the limit of " + std::to_string(maxRawBytes) + " bytes (" +
-                         gibText(maxRawBytes) + " GiB); raise --max-raw-bytes or write a sparse .vdb");
-    const std::string_view reserved[] = {kDataHashKey};
-    checkMetadataKeys(path, meta, reserved);
+        throw UsageError(path + ": " + (attrs.empty() ? "a raw volume" : "the raw volumes") + " of " +
+                         std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" +
+                         std::to_string(g.dims[2]) + " voxels " + (attrs.empty() ? "is " : "are ") +
+                         std::to_string(bytes) + " bytes (" + gibText(bytes) + " GiB), over the limit of " +
+                         std::to_string(maxRawBytes) + " bytes (" + gibText(maxRawBytes) +
+                         " GiB); raise --max-raw-bytes or write a sparse .vdb");
+    checkMetadataKeys(path, meta, kReservedRawKeys);
     checkInsideGrid(path, set);
+    checkAttributes(path, set, attrs);
 
     const RawPaths paths = outputPaths(path);
-    const std::string dataFile = std::filesystem::path(paths.raw).filename().string();
 
-    // Both temporaries are complete before either is renamed, so a failure leaves neither file replaced.
+    // Every temporary is complete before any is renamed, so a failure leaves no file replaced.
     // The file the caller named is created first, so an unwritable folder is reported under that name.
     const bool headerFirst = paths.header == path;
     std::optional<AtomicFile> first(std::in_place, headerFirst ? paths.header : paths.raw);
     std::optional<AtomicFile> second(std::in_place, headerFirst ? paths.raw : paths.header);
     AtomicFile& raw = headerFirst ? *second : *first;
     AtomicFile& hdr = headerFirst ? *first : *second;
-    const std::string dataHash = writeRawData(raw, set);
-    hdr.write(nrrdHeader(set, meta, dataFile, dataHash));
-    // The data first, the header last, as one step for readRaw (commitPair): concurrent writers to one .nhdr
+
+    Metadata mainMeta = meta; // with the companions' names and hashes after the caller's entries
+    std::vector<CompanionWrite> companions;
+    if (attrs.mask & kAttrNormal)
+    {
+        static constexpr uint8_t kEmpty[3] = {0, 0, 0};
+        companions.push_back(writeCompanion(companionPaths(paths, "normal"), set, kNormalLayout, kEmpty,
+                                            kNormalFileKey, kNormalHashKey, mainMeta,
+                                            [&](uint8_t* dst, uint64_t i)
+                                            {
+                                                for (size_t c = 0; c < 3; ++c)
+                                                    dst[c] = uint8_t(normalToSnorm8(attrs.normal[i][c]));
+                                            }));
+    }
+    if (attrs.mask & kAttrMaterial)
+    {
+        static constexpr uint8_t kNone[4] = {0xff, 0xff, 0xff, 0xff}; // -1
+        companions.push_back(writeCompanion(companionPaths(paths, "material"), set, kMaterialLayout, kNone,
+                                            kMaterialFileKey, kMaterialHashKey, mainMeta,
+                                            [&](uint8_t* dst, uint64_t i)
+                                            {
+                                                const auto m = uint32_t(attrs.material[i]);
+                                                for (int b = 0; b < 4; ++b)
+                                                    dst[b] = uint8_t(m >> (8 * b));
+                                            }));
+    }
+
+    std::string dataHash;
+    const VolumeLayout* layout = &kOccupancyLayout;
+    if (attrs.mask & kAttrColor)
+    {
+        layout = &kColorLayout;
+        static constexpr uint8_t kEmpty[4] = {0, 0, 0, 0};
+        dataHash = writeVolume(raw, set, kEmpty,
+                               [&](uint8_t* dst, uint64_t i)
+                               {
+                                   for (size_t c = 0; c < 3; ++c)
+                                       dst[c] = linearToSrgb8(attrs.color[i][c]);
+                                   dst[3] = kOccupied;
+                               });
+    }
+    else
+    {
+        static constexpr uint8_t kEmpty[1] = {0};
+        dataHash = writeVolume(raw, set, kEmpty, [](uint8_t* dst, uint64_t) { dst[0] = kOccupied; });
+    }
+    hdr.write(nrrdHeader(g, *layout, mainMeta, fileName(paths.raw), dataHash));
+
+    // The data first, the header last, as one step for readRaw (commitAll): concurrent writers to one .nhdr
     // left a mismatched pair in 1 of 200 trials, and a SIGTERM between the renames the new .raw under the old
-    // .nhdr. The names stay out.nhdr and out.raw, which the README promises and users open in other tools.
-    commitPair(raw, hdr);
+    // .nhdr. The companions go before the main pair: the main header, renamed last, names them by hash. The names
+    // stay out.nhdr and out.raw, which the README promises and users open in other tools.
+    std::vector<AtomicFile*> order;
+    for (const CompanionWrite& c : companions)
+    {
+        order.push_back(c.data.get());
+        order.push_back(c.header.get());
+    }
+    order.push_back(&raw);
+    order.push_back(&hdr);
+    commitAll(order);
 }
 
-// The header fields a one-byte, 3-D, raw-encoded volume needs; returns its sizes. Throws InputError.
-Vec3i checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
+// The fields of the main volume's header: a one-byte, raw-encoded volume, 3-D (occupancy) or 4-D with a fastest axis
+// of 4 samples (RGBA, as writeRaw writes colour). Throws InputError.
+struct RawHeaderInfo
+{
+    Vec3i sizes{0, 0, 0};
+    int components = 1;
+};
+RawHeaderInfo checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
 {
     const std::string* type = field(h, "type");
     static const char* kByteTypes[] = {"uint8", "uchar",       "unsigned char", "uint8_t",
@@ -349,8 +515,9 @@ Vec3i checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
     if (!type || std::none_of(std::begin(kByteTypes), std::end(kByteTypes), [&](const char* t) { return *type == t; }))
         throw InputError(headerPath + ": 'type' must be a one-byte type (uint8)");
     const std::string* dimension = field(h, "dimension");
-    if (!dimension || *dimension != "3")
-        throw InputError(headerPath + ": 'dimension' must be 3");
+    if (!dimension || (*dimension != "3" && *dimension != "4"))
+        throw InputError(headerPath + ": 'dimension' must be 3 (occupancy), or 4 with 'sizes: 4 X Y Z' (RGBA)");
+    const int dims = *dimension == "4" ? 4 : 3;
     const std::string* encoding = field(h, "encoding");
     if (!encoding || *encoding != "raw")
         throw InputError(headerPath + ": only 'encoding: raw' is supported");
@@ -358,20 +525,25 @@ Vec3i checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
         if (const std::string* v = field(h, skip); v && *v != "0")
             throw InputError(headerPath + ": '" + skip + "' is not supported");
     const std::string* sizesText = field(h, "sizes");
-    Vec3i sizes{0, 0, 0};
+    RawHeaderInfo info;
+    const auto w = sizesText ? splitWords(*sizesText) : std::vector<std::string_view>();
+    if (w.size() != size_t(dims))
+        throw InputError(headerPath + ": 'sizes' must list " + std::to_string(dims) + " sizes");
+    if (dims == 4)
     {
-        const auto w = sizesText ? splitWords(*sizesText) : std::vector<std::string_view>();
-        if (w.size() != 3)
-            throw InputError(headerPath + ": 'sizes' must list 3 sizes");
-        for (int a = 0; a < 3; ++a)
-        {
-            int64_t n = 0;
-            if (!parseInt64(w[a], n) || n < 0 || n > kMaxGridDim)
-                throw InputError(headerPath + ": malformed 'sizes: " + printable(*sizesText, 200) + "'");
-            sizes[a] = int32_t(n);
-        }
+        if (w[0] != "4")
+            throw InputError(headerPath + ": a 4-D volume must have 4 samples (RGBA) on its first axis, not '" +
+                             printable(w[0], 20) + "'");
+        info.components = 4;
     }
-    return sizes;
+    for (int a = 0; a < 3; ++a)
+    {
+        int64_t n = 0;
+        if (!parseInt64(w[size_t(dims - 3 + a)], n) || n < 0 || n > kMaxGridDim)
+            throw InputError(headerPath + ": malformed 'sizes: " + printable(*sizesText, 200) + "'");
+        info.sizes[a] = int32_t(n);
+    }
+    return info;
 }
 
 // The data file the header names, relative to the header's folder. Throws InputError.
@@ -390,9 +562,11 @@ std::filesystem::path rawDataPath(const std::string& headerPath, const NrrdHeade
     return rawPath;
 }
 
-// The occupied voxels of `grid.voxelCount()` bytes from `in`, x fastest, one layer of bricks (8 z-slices) at a time
-// so memory is a row plus one layer of bricks; the bytes go through `hash`.
-VoxelSet scanRawData(InFile& in, const GridSpec& grid, DataHash& hash)
+// The occupied voxels of `grid.voxelCount()` voxels of `components` bytes from `in` (1: occupied where not 0; 4: RGBA,
+// occupied where alpha is not 0, their RGB appended to `colors` in the file's order), x fastest, one layer of bricks
+// (8 z-slices) at a time so memory is a row plus one layer of bricks; the bytes go through `hash`.
+VoxelSet scanRawData(InFile& in, const GridSpec& grid, int components, DataHash& hash,
+                     std::vector<std::array<uint8_t, 3>>& colors)
 {
     const uint64_t expected = grid.voxelCount();
     VoxelSet set(grid);
@@ -404,28 +578,37 @@ VoxelSet scanRawData(InFile& in, const GridSpec& grid, DataHash& hash)
     // none: "sizes: 1048576 1048576 0" would otherwise ask for 64 GiB (found by fuzz_nhdr).
     std::vector<int32_t> slot(expected == 0 ? 0 : bx * by, -1);
     std::vector<Brick> layer;
-    std::vector<uint8_t> row(size_t(X) + sizeof(uint64_t));
+    const auto voxelBytes = size_t(components);
+    std::vector<uint8_t> row(size_t(X) * voxelBytes + sizeof(uint64_t));
     for (int z = 0; z < Z; ++z)
     {
         for (int y = 0; y < Y; ++y)
         {
-            in.read(row.data(), size_t(X));
-            hash.add(row.data(), size_t(X));
+            in.read(row.data(), size_t(X) * voxelBytes);
+            hash.add(row.data(), size_t(X) * voxelBytes);
             for (int x = 0; x < X; ++x)
             {
-                // Rows are mostly empty: skip eight zero bytes at a time.
+                // Rows are mostly empty: skip eight zero voxels at a time.
                 if ((x & 7) == 0 && x + 8 <= X)
                 {
-                    uint64_t word;
-                    std::memcpy(&word, row.data() + x, sizeof(word));
-                    if (word == 0)
+                    uint64_t any = 0;
+                    for (size_t w = 0; w < voxelBytes; ++w)
+                    {
+                        uint64_t word;
+                        std::memcpy(&word, row.data() + size_t(x) * voxelBytes + w * 8, sizeof(word));
+                        any |= word;
+                    }
+                    if (any == 0)
                     {
                         x += 7;
                         continue;
                     }
                 }
-                if (row[size_t(x)] == 0)
+                const uint8_t* voxel = row.data() + size_t(x) * voxelBytes;
+                if (voxel[voxelBytes - 1] == 0)
                     continue;
+                if (components == 4)
+                    colors.push_back({voxel[0], voxel[1], voxel[2]});
                 const size_t idx = size_t(x >> kBrickLog2) + bx * size_t(y >> kBrickLog2);
                 if (slot[idx] < 0)
                 {
@@ -449,6 +632,156 @@ VoxelSet scanRawData(InFile& in, const GridSpec& grid, DataHash& hash)
     return set;
 }
 
+namespace
+{
+
+// The grid of a header: exactly, from its grid_* keys (voxelize's files), else from its NRRD fields.
+GridSpec headerGrid(const std::string& headerPath, const NrrdHeader& h, const Vec3i& sizes)
+{
+    const std::string* origin = h.keyValues.find(std::string(kGridOriginKey));
+    const std::string* size = h.keyValues.find(std::string(kGridVoxelSizeKey));
+    const std::string* dims = h.keyValues.find(std::string(kGridDimsKey));
+    if (!origin && !size && !dims)
+        return gridFromNrrd(headerPath, h, sizes);
+    const GridSpec grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
+    if (grid.dims != sizes)
+        throw InputError(headerPath + ": grid_dims '" + printable(dims ? *dims : "", 200) + "' disagree with 'sizes: " +
+                         printable(*field(h, "sizes"), 200) + "'");
+    return grid;
+}
+
+// An attribute volume the main header names (kNormalFileKey, kMaterialFileKey), opened while the folder lock is held.
+struct Companion
+{
+    const VolumeLayout* layout = nullptr;
+    uint32_t bit = 0;
+    std::string headerPath;
+    std::string rawPath;
+    std::string expectedHash; // what the main header recorded
+    std::string ownHash;      // what its own header records
+    std::unique_ptr<InFile> in;
+};
+
+// Opens the companion `fileKey` names, if the main header names one: a header beside the main one, written by
+// writeRaw with `layout` on the same grid, and its data. Throws InputError or IoError.
+std::optional<Companion> openCompanion(const std::string& mainHeader, const NrrdHeader& h, const GridSpec& grid,
+                                       std::string_view fileKey, std::string_view hashKey, const VolumeLayout& layout,
+                                       uint32_t bit)
+{
+    const std::string* name = h.keyValues.find(std::string(fileKey));
+    if (!name)
+        return std::nullopt;
+    const std::string* expected = h.keyValues.find(std::string(hashKey));
+    if (name->empty() || name->find('/') != std::string::npos || *name == "." || *name == ".." || !expected)
+        throw InputError(mainHeader + ": malformed " + std::string(fileKey) + " '" + printable(*name, 200) +
+                         "' (a file name beside the header, with its " + std::string(hashKey) + ")");
+    Companion c;
+    c.layout = &layout;
+    c.bit = bit;
+    c.headerPath = (std::filesystem::path(mainHeader).parent_path() / *name).string();
+    c.expectedHash = *expected;
+    const NrrdHeader ch = parseNrrd(c.headerPath, readWholeFile(c.headerPath));
+    const bool vector = layout.components > 1;
+    const std::string sizes = (vector ? std::to_string(layout.components) + " " : std::string()) + gridDimsText(grid);
+    const auto is = [&](const char* f, const std::string& want)
+    {
+        const std::string* v = field(ch, f);
+        return v && (want.empty() || *v == want);
+    };
+    // Only what writeRaw writes: this is voxelize's own companion, not a general NRRD reader.
+    if (!is("type", layout.type) || !is("dimension", vector ? "4" : "3") || !is("encoding", "raw") ||
+        !is("sizes", sizes) || (layout.componentBytes > 1 && !is("endian", "little")))
+        throw InputError(c.headerPath + ": not the " + layout.comment + " header '" + mainHeader +
+                         "' names (expected type " + layout.type + ", sizes " + sizes + ", raw encoding)");
+    if (headerGrid(c.headerPath, ch, grid.dims) != grid)
+        throw InputError(c.headerPath + ": its grid differs from the one of '" + mainHeader + "'");
+    const std::string* own = ch.keyValues.find(std::string(kDataHashKey));
+    c.ownHash = own ? *own : "";
+    c.rawPath = rawDataPath(c.headerPath, ch).string();
+    c.in = std::make_unique<InFile>(c.rawPath);
+    return c;
+}
+
+void checkDataSize(const std::string& rawPath, const std::string& headerPath, uint64_t actual, const GridSpec& grid,
+                   uint64_t voxelBytes)
+{
+    // Compared by division: a grid of up to kMaxGridDim^3 voxels times 4 bytes would overflow.
+    if (actual % voxelBytes == 0 && actual / voxelBytes == grid.voxelCount())
+        return;
+    const uint64_t voxels = grid.voxelCount();
+    const uint64_t expected = voxels > UINT64_MAX / voxelBytes ? UINT64_MAX : voxels * voxelBytes;
+    throw InputError(printable(rawPath) + ": " + std::to_string(actual) + " bytes, but '" + headerPath +
+                         "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) + " voxels, " +
+                         (voxelBytes == 1 ? std::string("one byte") : std::to_string(voxelBytes) + " bytes") +
+                         " each)" + (actual < expected ? "; truncated?" : ""));
+}
+
+void checkDataHash(const std::string& rawPath, const std::string& headerPath, const std::string* recorded,
+                   const DataHash& hash)
+{
+    // Checked when the header records a hash (voxelize's own pairs); another tool's header has none.
+    if (recorded && *recorded != hash.text())
+        throw InputError(printable(rawPath) + ": its bytes are not the ones '" + printable(headerPath) +
+                         "' was written with (its data_hash differs): the two files come from different writes, "
+                         "e.g. a run killed between replacing one and the other; write the output again");
+}
+
+// Reads a companion's values for the voxels of `set` into `attrs`, row by row.
+void readCompanion(Companion& c, const std::string& mainHeader, const VoxelSet& set, VoxelAttributes& attrs)
+{
+    const size_t voxelBytes = size_t(c.layout->components * c.layout->componentBytes);
+    checkDataSize(c.rawPath, c.headerPath, c.in->size(), set.grid(), voxelBytes);
+    attrs.mask |= c.bit;
+    if (c.bit == kAttrNormal)
+        attrs.normal.resize(size_t(set.count()));
+    else
+        attrs.material.resize(size_t(set.count()));
+    std::vector<uint8_t> row(size_t(set.grid().dims[0]) * voxelBytes);
+    DataHash hash;
+    forEachRow(set,
+               [&](int, int, std::span<const std::pair<int, uint64_t>> voxels)
+               {
+                   c.in->read(row.data(), row.size());
+                   hash.add(row.data(), row.size());
+                   for (const auto& [x, index] : voxels)
+                   {
+                       const uint8_t* v = row.data() + size_t(x) * voxelBytes;
+                       if (c.bit == kAttrNormal)
+                       {
+                           const int8_t q[3] = {int8_t(v[0]), int8_t(v[1]), int8_t(v[2])};
+                           attrs.normal[index] = snorm8ToNormal(q);
+                       }
+                       else
+                           attrs.material[index] =
+                               int32_t(uint32_t(v[0]) | uint32_t(v[1]) << 8 | uint32_t(v[2]) << 16 |
+                                       uint32_t(v[3]) << 24);
+                   }
+               });
+    checkDataHash(c.rawPath, c.headerPath, c.ownHash.empty() ? nullptr : &c.ownHash, hash);
+    checkDataHash(c.rawPath, mainHeader, &c.expectedHash, hash);
+}
+
+// The RGB of the occupied voxels, in the file's order, into attrs.color in canonical order (alpha 1).
+void placeColors(const VoxelSet& set, const std::vector<std::array<uint8_t, 3>>& colors, VoxelAttributes& attrs)
+{
+    attrs.mask |= kAttrColor;
+    attrs.color.resize(size_t(set.count()));
+    size_t k = 0;
+    forEachRow(set,
+               [&](int, int, std::span<const std::pair<int, uint64_t>> voxels)
+               {
+                   for (const auto& voxel : voxels)
+                   {
+                       const auto& c = colors[k++];
+                       attrs.color[voxel.second] = {srgbToLinear(float(c[0]) / 255.0f),
+                                                    srgbToLinear(float(c[1]) / 255.0f),
+                                                    srgbToLinear(float(c[2]) / 255.0f), 1.0f};
+                   }
+               });
+}
+
+} // namespace
+
 VoxelFile readRaw(const std::string& path)
 {
     std::string headerPath = path;
@@ -463,8 +796,8 @@ VoxelFile readRaw(const std::string& path)
             throw IoError(path + ": no NRRD header '" + headerPath + "' beside the raw file");
         }
     }
-    // Held while the header is read and the raw opened, so no commitPair of this folder is between its renames;
-    // what follows reads through the open files, which later renames do not change.
+    // Held while the headers are read and the data files opened, so no commitAll of this folder is between its
+    // renames; what follows reads through the open files, which later renames do not change.
     std::optional<FolderLock> lock;
     {
         std::error_code ec;
@@ -473,48 +806,34 @@ VoxelFile readRaw(const std::string& path)
             lock.emplace(real.parent_path().string(), false);
     }
     const NrrdHeader h = parseNrrd(headerPath, readWholeFile(headerPath));
-
-    const Vec3i sizes = checkRawHeader(headerPath, h);
-    const std::string* sizesText = field(h, "sizes");
+    const RawHeaderInfo info = checkRawHeader(headerPath, h);
     const std::filesystem::path rawPath = rawDataPath(headerPath, h);
 
     VoxelFile file;
     file.format = Format::Raw;
-    const std::string* origin = h.keyValues.find(std::string(kGridOriginKey));
-    const std::string* size = h.keyValues.find(std::string(kGridVoxelSizeKey));
-    const std::string* dims = h.keyValues.find(std::string(kGridDimsKey));
-    GridSpec grid;
-    if (origin || size || dims)
-    {
-        grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
-        if (grid.dims != sizes)
-            throw InputError(headerPath + ": grid_dims '" + printable(*dims, 200) +
-                             "' disagree with 'sizes: " + printable(*sizesText, 200) + "'");
-    }
-    else
-    {
-        grid = gridFromNrrd(headerPath, h, sizes);
-    }
+    const GridSpec grid = headerGrid(headerPath, h, info.sizes);
     for (const auto& [key, value] : h.keyValues.entries)
-        if (!isGridKey(key) && key != kDataHashKey)
+        if (!isReservedRawKey(key))
             file.meta.entries.emplace_back(key, value);
     const std::string* dataHash = h.keyValues.find(std::string(kDataHashKey));
 
     InFile in(rawPath.string());
+    std::optional<Companion> companions[] = {
+        openCompanion(headerPath, h, grid, kNormalFileKey, kNormalHashKey, kNormalLayout, kAttrNormal),
+        openCompanion(headerPath, h, grid, kMaterialFileKey, kMaterialHashKey, kMaterialLayout, kAttrMaterial),
+    };
     lock.reset();
-    const uint64_t expected = grid.voxelCount();
-    if (in.size() != expected)
-        throw InputError(printable(rawPath.string()) + ": " + std::to_string(in.size()) + " bytes, but '" + headerPath +
-                         "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) +
-                         " voxels, one byte each)" + (in.size() < expected ? "; truncated?" : ""));
+    checkDataSize(rawPath.string(), headerPath, in.size(), grid, uint64_t(info.components));
 
     DataHash hash;
-    VoxelSet set = scanRawData(in, grid, hash);
-    // Checked when the header records a hash (voxelize's own pairs); another tool's header has none.
-    if (dataHash && *dataHash != hash.text())
-        throw InputError(printable(rawPath.string()) + ": its bytes are not the ones '" + printable(headerPath) +
-                         "' was written with (its data_hash differs): the two files come from different writes, "
-                         "e.g. a run killed between replacing one and the other; write the pair again");
+    std::vector<std::array<uint8_t, 3>> colors;
+    VoxelSet set = scanRawData(in, grid, info.components, hash, colors);
+    checkDataHash(rawPath.string(), headerPath, dataHash, hash);
+    if (info.components == 4)
+        placeColors(set, colors, file.attrs);
+    for (std::optional<Companion>& c : companions)
+        if (c)
+            readCompanion(*c, headerPath, set, file.attrs);
     file.set = std::move(set);
     return file;
 }

@@ -39,6 +39,7 @@
 #include <span>
 #include <sstream>
 #include <streambuf>
+#include <tuple>
 #include <string_view>
 #include <type_traits>
 
@@ -53,6 +54,11 @@ static_assert(FloatLeaf::LOG2DIM == kBrickLog2, "a brick must be exactly one Ope
 static_assert(FloatLeaf::NodeMaskType::WORD_COUNT == 8, "leaf value mask must be 8 words, like Brick::bits");
 
 constexpr const char* kGridName = "density";
+// The attribute grids' names: what Blender's Principled Volume takes as its Color Attribute ("color", the name
+// its own smoke simulations give that grid) and Houdini shows as the primitives' names.
+constexpr const char* kColorGridName = "color";
+constexpr const char* kNormalGridName = "normal";
+constexpr const char* kMaterialGridName = "material";
 
 // Archive::writeHeader (OpenVDB 10, io/Archive.cc) writes: int64 magic, uint32 file format version, uint32 library
 // major, uint32 library minor, char hasGridOffsets, then the UUID as 36 ASCII characters from a random generator
@@ -77,9 +83,19 @@ public:
     void writeHeaderTo(std::ostream& os) const { writeHeader(os, /*seekable=*/true); }
     // The whole file for one grid: the call io::File::write makes, but on our stream, whose errors we check
     // (io::File closes its own without looking, so a full disk would go unnoticed).
-    void writeGridTo(std::ostream& os, const openvdb::GridBase::ConstPtr& grid) const
+    void writeGridsTo(std::ostream& os, const openvdb::GridCPtrVec& grids) const
     {
-        write(os, openvdb::GridCPtrVec{grid}, /*seekable=*/true, openvdb::MetaMap());
+        write(os, grids, /*seekable=*/true, openvdb::MetaMap());
+    }
+    // One more grid after those already on `os`, as write() writes each of its grids: the stream's flags reset to the
+    // archive's (write() does so before the first grid and after each), then Archive::writeGrid.
+    void appendGridTo(std::ostream& os, const openvdb::GridBase::ConstPtr& grid) const
+    {
+        openvdb::io::setDataCompression(os, compression());
+        openvdb::io::setWriteGridStatsMetadata(os, isGridStatsMetadataEnabled());
+        openvdb::io::GridDescriptor gd(grid->getName(), grid->type(), grid->saveFloatAsHalf());
+        writeGrid(gd, grid, os, /*seekable=*/true);
+        openvdb::io::setDataCompression(os, compression());
     }
 };
 
@@ -244,15 +260,20 @@ bool isReservedVdbKey(std::string_view key)
 
 // The FloatGrid our files hold, without its tree: name, class, transform and metadata. OpenVDB puts voxel
 // centres on integer index coordinates; ours are at o + (i + 0.5) s, so index = our voxel index.
+openvdb::math::Transform::Ptr transformOf(const GridSpec& g)
+{
+    auto xform = openvdb::math::Transform::createLinearTransform(g.voxelSize);
+    xform->postTranslate(openvdb::Vec3d(g.origin[0] + 0.5 * g.voxelSize, g.origin[1] + 0.5 * g.voxelSize,
+                                        g.origin[2] + 0.5 * g.voxelSize));
+    return xform;
+}
+
 openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
 {
     auto grid = openvdb::FloatGrid::create(0.0f);
     grid->setName(kGridName);
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-    auto xform = openvdb::math::Transform::createLinearTransform(g.voxelSize);
-    xform->postTranslate(openvdb::Vec3d(g.origin[0] + 0.5 * g.voxelSize, g.origin[1] + 0.5 * g.voxelSize,
-                                        g.origin[2] + 0.5 * g.voxelSize));
-    grid->setTransform(xform);
+    grid->setTransform(transformOf(g));
     for (const auto& [key, value] : meta.entries)
         grid->insertMeta(key, openvdb::StringMetadata(value));
     grid->insertMeta(std::string(kGridOriginKey), openvdb::StringMetadata(gridOriginText(g)));
@@ -264,7 +285,8 @@ openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
 
 // The fingerprint behind the UUID, the same for both writers: the order-independent brick sums, the leaf count,
 // the library version, the grid and the metadata.
-ContentHash contentHash(const BrickSum& sum, size_t leafCount, const GridSpec& spec, const Metadata& meta)
+ContentHash contentHash(const BrickSum& sum, size_t leafCount, const GridSpec& spec, const Metadata& meta,
+                        const VoxelAttributes& attrs)
 {
     ContentHash hash;
     hash.add(sum.a);
@@ -277,7 +299,99 @@ ContentHash contentHash(const BrickSum& sum, size_t leafCount, const GridSpec& s
         hash.add(key);
         hash.add(value);
     }
+    // Only with attributes, so that a file without them keeps the UUID it had before they existed. The values
+    // stored (RGB, not alpha), a multiply a 32-bit word: this runs over every voxel.
+    if (!attrs.empty())
+    {
+        uint64_t h = 0x84222325cbf29ce4ull ^ attrs.mask;
+        const auto add = [&](uint32_t word) { h = (h ^ word) * 0x100000001b3ull; };
+        for (const auto& c : attrs.color)
+            for (int i = 0; i < 3; ++i)
+                add(std::bit_cast<uint32_t>(c[size_t(i)]));
+        for (const auto& n : attrs.normal)
+            for (const float v : n)
+                add(std::bit_cast<uint32_t>(v));
+        for (const int32_t m : attrs.material)
+            add(uint32_t(m));
+        hash.add(h);
+    }
     return hash;
+}
+
+// The attribute grids (README "Attributes in the outputs"): leaves on exactly the bricks' voxels, each voxel the
+// value(k) of its canonical position k, inactive voxels the background. Leaves filled in parallel, inserted serially,
+// as gridOf does for the density.
+template <typename GridT, typename Value>
+typename GridT::Ptr attributeGrid(const GridSpec& spec, std::span<const Brick> bricks,
+                                  const typename GridT::ValueType& background, const char* name, Value&& value)
+{
+    using Leaf = typename GridT::TreeType::LeafNodeType;
+    static_assert(Leaf::LOG2DIM == kBrickLog2, "a brick must be exactly one OpenVDB leaf");
+    const typename GridT::Ptr grid = GridT::create(background);
+    grid->setName(name);
+    grid->setTransform(transformOf(spec));
+    std::vector<uint64_t> starts(bricks.size());
+    uint64_t n = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        starts[i] = n;
+        n += bricks[i].count();
+    }
+    std::vector<std::unique_ptr<Leaf>> leaves(bricks.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i)
+        {
+            const Brick& b = bricks[i];
+            auto leaf = std::make_unique<Leaf>(
+                openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), background,
+                false);
+            uint64_t k = starts[i];
+            for (int w = 0; w < 8; ++w)
+                for (uint64_t bits = b.bits[w]; bits; bits &= bits - 1)
+                    leaf->setValueOn(openvdb::Index(w * 64 + std::countr_zero(bits)), value(k++));
+            leaves[i] = std::move(leaf);
+        }
+    });
+    auto& tree = grid->tree();
+    for (auto& leaf : leaves)
+    {
+        tree.addLeaf(leaf.get());
+        leaf.release();
+    }
+    return grid;
+}
+
+// Colour (linear RGB; a colour is no vector to transform), unit normals (covariant, renormalized by a transform),
+// material indices with the background -1 (none). Built from the canonical bricks, before a writer reorders them.
+openvdb::GridCPtrVec attributeGrids(const GridSpec& spec, std::span<const Brick> bricks, const VoxelAttributes& attrs)
+{
+    openvdb::GridCPtrVec grids;
+    if (attrs.mask & kAttrColor)
+    {
+        auto grid = attributeGrid<openvdb::Vec3SGrid>(spec, bricks, openvdb::Vec3s(0.0f), kColorGridName,
+                                                      [&](uint64_t k)
+                                                      {
+                                                          const auto& c = attrs.color[k];
+                                                          return openvdb::Vec3s(c[0], c[1], c[2]);
+                                                      });
+        grid->setVectorType(openvdb::VEC_INVARIANT);
+        grids.push_back(grid);
+    }
+    if (attrs.mask & kAttrNormal)
+    {
+        auto grid = attributeGrid<openvdb::Vec3SGrid>(spec, bricks, openvdb::Vec3s(0.0f), kNormalGridName,
+                                                      [&](uint64_t k)
+                                                      {
+                                                          const auto& n = attrs.normal[k];
+                                                          return openvdb::Vec3s(n[0], n[1], n[2]);
+                                                      });
+        grid->setVectorType(openvdb::VEC_COVARIANT_NORMALIZE);
+        grids.push_back(grid);
+    }
+    if (attrs.mask & kAttrMaterial)
+        grids.push_back(attributeGrid<openvdb::Int32Grid>(spec, bricks, int32_t(-1), kMaterialGridName,
+                                                          [&](uint64_t k) { return attrs.material[k]; }));
+    return grids;
 }
 
 // The temporary, through a 1 MiB buffer: OpenVDB writes a file in many small pieces (masks, counts, leaf values).
@@ -558,7 +672,8 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std
 // 264 KiB a 4096^3 node. That is ~1.9 GiB for the Stanford bunny at 4096^3 (0.9 M leaves), where writeVdbBricks
 // needs nothing beyond the bricks. Time: io::Archive compresses and writes the leaves one after another, and the
 // tree is inserted serially; ~10x the fast writer's time (torus knot at 1024^3, 2 cores: ~1.2 s against ~0.12 s).
-void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const Brick> bricks, const Metadata& meta)
+void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const Brick> bricks, const Metadata& meta,
+                  const VoxelAttributes& attrs)
 {
     initOpenVdb();
     const BrickSum sum = tbb::parallel_reduce(
@@ -572,17 +687,18 @@ void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const
             x.merge(y);
             return x;
         });
-    const ContentHash hash = contentHash(sum, bricks.size(), spec, meta);
+    const ContentHash hash = contentHash(sum, bricks.size(), spec, meta, attrs);
 
     AtomicFile out(path);
     std::string tag;
     translateOpenVdbErrors(path, out, [&] {
-        const openvdb::FloatGrid::Ptr grid = gridOf(spec, bricks, meta);
+        openvdb::GridCPtrVec grids = attributeGrids(spec, bricks, attrs);
+        grids.insert(grids.begin(), gridOf(spec, bricks, meta));
         std::vector<char> buffer;
         std::ofstream os;
         openOutput(os, buffer, path, out);
         StreamArchive archive;
-        archive.writeGridTo(os, grid);
+        archive.writeGridsTo(os, grids);
         closeOutput(os, path, out);
         tag = archive.getUniqueTag();
     });
@@ -603,9 +719,23 @@ void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const
 // bypasses that check.
 static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10,
               "writeVdbBricks mirrors OpenVDB 10's io::Archive: configure with -DVOXELIZE_VDB_FAST_WRITER=OFF");
-void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta)
+//
+// Attribute grids, where there are any, follow the density grid through Archive::writeGrid, as io::Archive::write
+// would write them: their trees are built (from the bricks in canonical order, before they are sorted here), as
+// the values of a Vec3s or Int32 leaf differ from leaf to leaf and cannot be shared like the density's 1.0s.
+void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta,
+                    const VoxelAttributes& attrs)
 {
     initOpenVdb();
+    openvdb::GridCPtrVec extra;
+    try
+    {
+        extra = attributeGrids(spec, bricks, attrs);
+    }
+    catch (const openvdb::Exception& e)
+    {
+        throw RuntimeError(path + ": OpenVDB: " + e.what());
+    }
 
     std::vector<uint64_t> keys; // tree-order key of each brick, after sorting
     tbb::parallel_sort(bricks.begin(), bricks.end(),
@@ -637,7 +767,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     const std::vector<LeafCode> codes = leafCodes(bricks, compression, sizes, background);
     const LeafStats stats = leafStats(bricks, codes, sizes, *delayed);
     const uint64_t memBytes = treeMemBytes(rootChildren, midNodes, leafCount);
-    const ContentHash hash = contentHash(stats.sum, leafCount, spec, meta);
+    const ContentHash hash = contentHash(stats.sum, leafCount, spec, meta, attrs);
 
     AtomicFile out(path);
     std::string tag;
@@ -664,7 +794,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
 
         archive.writeHeaderTo(os);
         openvdb::MetaMap().writeMeta(os); // file-level metadata: none
-        const int32_t gridCount = 1;
+        const auto gridCount = int32_t(1 + extra.size());
         os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
         openvdb::io::GridDescriptor gd(kGridName, grid->type(), /*saveFloatAsHalf=*/false);
         gd.writeHeader(os);
@@ -688,6 +818,8 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         os.seekp(offsetPos);
         gd.writeStreamPos(os);
         os.seekp(0, std::ios::end);
+        for (const openvdb::GridBase::ConstPtr& grid : extra)
+            archive.appendGridTo(os, grid);
         closeOutput(os, path, out);
         tag = archive.getUniqueTag();
     });
@@ -696,27 +828,28 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
 }
 #endif // VOXELIZE_VDB_FAST_WRITER
 
-void checkVdbInput(const std::string& path, const VoxelSet& set, const Metadata& meta)
+void checkVdbInput(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta)
 {
     checkMetadataKeys(path, meta, reservedVdbKeys());
     // OpenVDB could store it, but the file would not read back as the same set (the reader checks grid_dims).
     checkInsideGrid(path, set);
+    checkAttributes(path, set, attrs);
 }
 
-void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta)
+void writeVdb(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta)
 {
-    checkVdbInput(path, set, meta);
+    checkVdbInput(path, set, attrs, meta);
 #if VOXELIZE_VDB_FAST_WRITER
     std::vector<Brick> bricks = set.bricks();
-    writeVdbBricks(path, set.grid(), bricks, meta);
+    writeVdbBricks(path, set.grid(), bricks, meta, attrs);
 #else
-    writeVdbTree(path, set.grid(), set.bricks(), meta);
+    writeVdbTree(path, set.grid(), set.bricks(), meta, attrs);
 #endif
 }
 
-void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
+void writeVdb(const std::string& path, VoxelSet&& set, const VoxelAttributes& attrs, const Metadata& meta)
 {
-    checkVdbInput(path, set, meta);
+    checkVdbInput(path, set, attrs, meta);
     // The fast writer reorders the bricks in place; success or not, the set is left empty, never half sorted.
     struct Empty
     {
@@ -728,16 +861,22 @@ void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta)
         }
     } empty{set};
 #if VOXELIZE_VDB_FAST_WRITER
-    writeVdbBricks(path, set.grid(), set.mutableBricks(), meta);
+    writeVdbBricks(path, set.grid(), set.mutableBricks(), meta, attrs);
 #else
-    writeVdbTree(path, set.grid(), set.bricks(), meta);
+    writeVdbTree(path, set.grid(), set.bricks(), meta, attrs);
 #endif
+}
+
+void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs,
+                      const Metadata& meta)
+{
+    checkVdbInput(path, set, attrs, meta);
+    writeVdbTree(path, set.grid(), set.bricks(), meta, attrs);
 }
 
 void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metadata& meta)
 {
-    checkVdbInput(path, set, meta);
-    writeVdbTree(path, set.grid(), set.bricks(), meta);
+    writeVdbPortable(path, set, VoxelAttributes(), meta);
 }
 
 bool vdbFastWriterEnabled()
@@ -790,6 +929,12 @@ constexpr size_t kBloscHeaderBytes = 16;                    // c-blosc 1.x BLOSC
 // (its interior as tiles) holds a few tens a byte; the digest and the set then stay proportionate to the file.
 constexpr uint64_t kTileVoxelsPerByte = 256;
 constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
+// An attribute grid's values kept (32-bit words), and the attribute values given to the set's voxels, at most this
+// many a byte of the file and 2^24 in any file. voxelize's own files store well under one voxel's attributes a byte
+// (every grid has a leaf per brick), so this leaves them room while a file of tiles cannot make a colour for each of
+// the 256 voxels a byte its density may expand to.
+constexpr uint64_t kAttributeWordsPerByte = 16;
+constexpr uint64_t kAttributeWordsFloor = uint64_t(1) << 24;
 
 using Coord3 = std::array<int32_t, 3>;
 
@@ -979,6 +1124,24 @@ openvdb::math::Transform::Ptr readTransform(VdbCursor& in, uint32_t fileVersion,
     return transform;
 }
 
+// The value types of the grids read: the density's float, the colour's and normal's Vec3s, the material's int32.
+struct ValueType
+{
+    uint32_t components; // 32-bit words a value
+    bool real;           // stored as halves in a grid of halves (io::RealToHalf), else as they are
+};
+constexpr ValueType kFloatValue{1, true};
+constexpr ValueType kVec3sValue{3, true};
+constexpr ValueType kInt32Value{1, false};
+
+// A node's values as NodeValues::read found them: all of the node's slots, or only its active ones in slot order;
+// each value `components` words, halves widened to floats.
+struct NodeData
+{
+    const uint32_t* words = nullptr;
+    bool activeOnly = false;
+};
+
 // A node's values, as io::writeCompressedValues writes them (io/Compression.h): a code byte saying what follows,
 // up to two inactive values (full floats, also in a grid of halves) and a selection mask, then the values: all
 // of them, or with COMPRESS_ACTIVE_MASK and any code but NO_MASK_AND_ALL_VALS only the active ones; as floats or
@@ -986,41 +1149,51 @@ openvdb::math::Transform::Ptr readTransform(VdbCursor& in, uint32_t fileVersion,
 class NodeValues
 {
 public:
-    NodeValues(VdbCursor& in, uint32_t compression, bool half)
+    // `keep`: the values are decoded and returned (attribute grids), else only checked (the density: the set needs
+    // only the masks).
+    NodeValues(VdbCursor& in, uint32_t compression, bool half, ValueType type, bool keep)
         : mIn(in), mBuffer(in.bytes().data(), in.bytes().size()), mStream(&mBuffer), mCompression(compression),
-          mHalf(half)
+          mHalf(half && type.real), mType(type), mKeep(keep)
     {
         mStream.exceptions(std::ios_base::failbit | std::ios_base::badbit);
     }
 
-    // `slots`: the node's value count (512 for a leaf); `valueMask`: its slots / 64 value mask words.
-    void read(const uint64_t* valueMask, uint32_t slots)
+    // `slots`: the node's value count (512 for a leaf); `valueMask`: its slots / 64 value mask words. With `keep`,
+    // returns the values, valid until the next read.
+    NodeData read(const uint64_t* valueMask, uint32_t slots)
     {
         using namespace openvdb::io;
+        const size_t valueBytes = 4 * mType.components; // sizeof(ValueT): inactive values are never halves
         const auto code = mIn.get<int8_t>("a node's value compression code");
         if (code < NO_MASK_OR_INACTIVE_VALS || code > NO_MASK_AND_ALL_VALS)
             mIn.fail("value compression code " + std::to_string(code) + ", not 0 to 6");
         if (code == NO_MASK_AND_ONE_INACTIVE_VAL || code == MASK_AND_ONE_INACTIVE_VAL)
-            mIn.take(sizeof(float), "an inactive value");
+            mIn.take(valueBytes, "an inactive value");
         else if (code == MASK_AND_TWO_INACTIVE_VALS)
-            mIn.take(2 * sizeof(float), "two inactive values");
+            mIn.take(2 * valueBytes, "two inactive values");
         if (code == MASK_AND_NO_INACTIVE_VALS || code == MASK_AND_ONE_INACTIVE_VAL ||
             code == MASK_AND_TWO_INACTIVE_VALS)
             mIn.take(slots / 8, "a selection mask");
         uint64_t count = slots;
+        NodeData data;
         if ((mCompression & COMPRESS_ACTIVE_MASK) && code != NO_MASK_AND_ALL_VALS)
         {
+            data.activeOnly = true;
             count = 0;
             for (uint32_t w = 0; w < slots / 64; ++w)
                 count += uint64_t(std::popcount(valueMask[w]));
         }
         if (mHalf && count == 0)
-            return; // HalfReader::read returns before reading anything
-        const size_t bytes = size_t(count) * (mHalf ? 2 : 4);
+            return data; // HalfReader::read returns before reading anything
+        const size_t bytes = size_t(count) * mType.components * (mHalf ? 2 : 4);
+        std::string_view stored;
         if (mCompression & (COMPRESS_BLOSC | COMPRESS_ZIP))
-            block(bytes);
+            stored = block(bytes);
         else
-            mIn.take(bytes, "a node's values");
+            stored = mIn.take(bytes, "a node's values");
+        if (mKeep)
+            data.words = widen(stored, size_t(count) * mType.components);
+        return data;
     }
 
 private:
@@ -1028,7 +1201,8 @@ private:
     // or for a size <= 0 its magnitude of bytes as they are. OpenVDB allocates the size before reading; here it is
     // bounded first, by what `valueBytes` can compress to and by the bytes left. blosc_decompress trusts the sizes
     // in the block's own header over the buffer it is given, so the header must agree with both.
-    void block(size_t valueBytes)
+    // Returns the values' bytes (in the file or in mScratch).
+    std::string_view block(size_t valueBytes)
     {
         const size_t start = mIn.pos();
         const auto stored = mIn.get<int64_t>("a compressed block's size");
@@ -1037,8 +1211,7 @@ private:
             if (stored != -int64_t(valueBytes))
                 mIn.fail("an uncompressed block's size is " + std::to_string(stored) + ", not -" +
                          std::to_string(valueBytes));
-            mIn.take(valueBytes, "a node's values");
-            return;
+            return mIn.take(valueBytes, "a node's values");
         }
         const bool blosc = mCompression & openvdb::io::COMPRESS_BLOSC;
         // blosc adds at most its header; zlib's compressBound a thousandth and a few bytes (io::zipToStream keeps
@@ -1064,6 +1237,27 @@ private:
         {
             mIn.fail(std::string("a block that does not decompress: ") + e.what());
         }
+        return std::string_view(mScratch.data(), mScratch.size());
+    }
+
+    // The stored values as 32-bit words: copied, or halves widened to floats.
+    const uint32_t* widen(std::string_view stored, size_t words)
+    {
+        mWords.resize(words);
+        if (!mHalf)
+        {
+            std::memcpy(mWords.data(), stored.data(), words * 4);
+            return mWords.data();
+        }
+        for (size_t i = 0; i < words; ++i)
+        {
+            uint16_t bits;
+            std::memcpy(&bits, stored.data() + 2 * i, 2);
+            openvdb::math::half h;
+            h.setBits(bits);
+            mWords[i] = std::bit_cast<uint32_t>(float(h));
+        }
+        return mWords.data();
     }
 
     // c-blosc 1.x header: version, compressor version, flags, type size, then uint32 uncompressed size, block
@@ -1086,26 +1280,35 @@ private:
     VdbCursor& mIn;
     MemoryBuffer mBuffer; // the whole file, for OpenVDB's decompression, positioned at each block in turn
     std::istream mStream;
-    std::vector<char> mScratch; // one node's values, decompressed and dropped: the set needs only the masks
+    std::vector<char> mScratch; // one node's values, decompressed
+    std::vector<uint32_t> mWords; // the same as words, where they are kept
     uint32_t mCompression;
     bool mHalf;
+    ValueType mType;
+    bool mKeep;
 };
 
 struct VdbLeaf
 {
     Coord3 origin;
-    uint64_t bits[8]; // value mask: the same bit order as Brick::bits
+    uint64_t bits[8];      // value mask: the same bit order as Brick::bits
+    uint64_t values = 0;   // attribute grids: where its active values start in VdbGrid::values, in bit order
 };
 
 struct VdbTile // an active tile: a cube of `dim` voxels a side, all active
 {
     Coord3 origin;
     int32_t dim;
+    uint64_t value = 0; // attribute grids: where its value is in VdbGrid::values
 };
 
 struct VdbGrid
 {
     std::string name;
+    ValueType type = kFloatValue;
+    bool keep = false;             // the values are kept (attribute grids)
+    std::vector<uint32_t> values;  // type.components words a value: leaves' active values, tile values
+    std::vector<uint32_t> background;
     StringEntries strings; // its string metadata, views into the file
     openvdb::math::Transform::Ptr transform;
     std::vector<VdbLeaf> leaves; // in topology order, which is also the buffers' order
@@ -1121,7 +1324,8 @@ class TreeReader
 public:
     TreeReader(VdbCursor& in, NodeValues& values, VdbGrid& grid)
         : mIn(in), mValues(values), mGrid(grid),
-          mTileBudget(std::max(kTileVoxelsFloor, kTileVoxelsPerByte * uint64_t(in.bytes().size())))
+          mTileBudget(std::max(kTileVoxelsFloor, kTileVoxelsPerByte * uint64_t(in.bytes().size()))),
+          mValueBudget(std::max(kAttributeWordsFloor, kAttributeWordsPerByte * uint64_t(in.bytes().size())))
     {
     }
 
@@ -1130,7 +1334,13 @@ public:
         const auto buffers = mIn.get<int32_t>("the tree's buffer count");
         if (buffers != 1)
             mIn.fail("a tree of " + std::to_string(buffers) + " buffers (OpenVDB writes 1)");
-        mIn.get<float>("the background value");
+        const size_t valueBytes = 4 * mGrid.type.components;
+        const std::string_view background = mIn.take(valueBytes, "the background value");
+        if (mGrid.keep)
+        {
+            mGrid.background.resize(mGrid.type.components);
+            std::memcpy(mGrid.background.data(), background.data(), valueBytes);
+        }
         const auto tileCount = mIn.get<uint32_t>("the root's tile count");
         const auto childCount = mIn.get<uint32_t>("the root's child count");
         // A tile takes 17 bytes, a child far more: false counts run out of file, not of memory.
@@ -1138,13 +1348,21 @@ public:
         for (uint32_t i = 0; i < tileCount; ++i)
         {
             const Coord3 origin = rootOrigin(tiles.empty() ? nullptr : &tiles.back(), "a root tile");
-            mIn.get<float>("a root tile's value");
+            const std::string_view value = mIn.take(valueBytes, "a root tile's value");
             const auto active = mIn.get<uint8_t>("a root tile's active flag");
             if (active > 1)
                 mIn.fail("a root tile's active flag is " + std::to_string(active) + ", not 0 or 1");
             tiles.push_back(origin);
             if (active)
+            {
                 addTile(origin, kRootChildLog2);
+                if (mGrid.keep)
+                {
+                    std::array<uint32_t, 3> words{};
+                    std::memcpy(words.data(), value.data(), valueBytes);
+                    keepValue(mGrid.tiles.back().value, words.data());
+                }
+            }
         }
         Coord3 previous{};
         for (uint32_t i = 0; i < childCount; ++i)
@@ -1159,15 +1377,42 @@ public:
 
     void buffers()
     {
-        for (const VdbLeaf& leaf : mGrid.leaves)
+        for (VdbLeaf& leaf : mGrid.leaves)
         {
             if (std::memcmp(mIn.take(sizeof leaf.bits, "a leaf's value mask").data(), leaf.bits, sizeof leaf.bits))
                 mIn.fail("a leaf's value mask differs from the one in the topology");
-            mValues.read(leaf.bits, FloatLeaf::SIZE);
+            const NodeData data = mValues.read(leaf.bits, FloatLeaf::SIZE);
+            if (!mGrid.keep)
+                continue;
+            leaf.values = mGrid.values.size() / mGrid.type.components;
+            uint32_t k = 0;
+            for (int w = 0; w < 8; ++w)
+                for (uint64_t bits = leaf.bits[w]; bits; bits &= bits - 1, ++k)
+                {
+                    uint64_t ignored;
+                    keepValue(ignored, valueOf(data, k, uint32_t(w * 64 + std::countr_zero(bits))));
+                }
         }
     }
 
 private:
+    // The value of the k-th active slot, slot `slot`, of a node's values.
+    const uint32_t* valueOf(const NodeData& data, uint32_t k, uint32_t slot) const
+    {
+        return data.words + size_t(data.activeOnly ? k : slot) * mGrid.type.components;
+    }
+
+    // Appends a value to VdbGrid::values, its index to `at`; bounded by the attribute budget.
+    void keepValue(uint64_t& at, const uint32_t* words)
+    {
+        at = mGrid.values.size() / mGrid.type.components;
+        if (mGrid.values.size() >= mValueBudget)
+            throw InputError(mIn.path() + ": grid " + shownName(mGrid.name) + " holds more than " +
+                             std::to_string(mValueBudget) + " values, the most this reader keeps for a file of " +
+                             std::to_string(mIn.bytes().size()) + " bytes");
+        mGrid.values.insert(mGrid.values.end(), words, words + mGrid.type.components);
+    }
+
     // A root tile's or child's origin: a multiple of 4096, after the previous one in the order RootNode writes
     // its table (a std::map by Coord: x, then y, then z).
     Coord3 rootOrigin(const Coord3* previous, const std::string& what)
@@ -1196,7 +1441,7 @@ private:
         for (size_t w = 0; w < words; ++w)
             if (childMask[w] & valueMask[w])
                 mIn.fail("an internal node slot that is both a child and an active tile");
-        mValues.read(valueMask.data(), slots);
+        const NodeData data = mValues.read(valueMask.data(), slots);
         const auto slotOrigin = [&](size_t w, uint64_t bits)
         {
             const auto i = uint32_t(w * 64 + size_t(std::countr_zero(bits)));
@@ -1205,9 +1450,15 @@ private:
                           origin[1] + int32_t(((i >> log2Dim) & m) << childLog2),
                           origin[2] + int32_t((i & m) << childLog2)};
         };
+        uint32_t k = 0;
         for (size_t w = 0; w < words; ++w)
-            for (uint64_t bits = valueMask[w]; bits; bits &= bits - 1)
+            for (uint64_t bits = valueMask[w]; bits; bits &= bits - 1, ++k)
+            {
                 addTile(slotOrigin(w, bits), childLog2);
+                if (mGrid.keep)
+                    keepValue(mGrid.tiles.back().value,
+                              valueOf(data, k, uint32_t(w * 64 + size_t(std::countr_zero(bits)))));
+            }
         for (size_t w = 0; w < words; ++w)
             for (uint64_t bits = childMask[w]; bits; bits &= bits - 1)
             {
@@ -1239,21 +1490,25 @@ private:
     NodeValues& mValues;
     VdbGrid& mGrid;
     uint64_t mTileBudget;
+    uint64_t mValueBudget; // words of VdbGrid::values
 };
 
 // Archive::writeGrid after the descriptor: uint32 compression flags, the grid's metadata, its transform, the
 // topology, then the buffers; with grid offsets, these end where the descriptor says.
-VdbGrid readFloatGrid(VdbCursor& in, const VdbHeader& h, const VdbDescriptor& d)
+VdbGrid readGrid(VdbCursor& in, const VdbHeader& h, const VdbDescriptor& d, ValueType type = kFloatValue,
+                 bool keep = false)
 {
     using namespace openvdb::io;
     VdbGrid grid;
     grid.name = std::string(d.name());
+    grid.type = type;
+    grid.keep = keep;
     const auto compression = in.get<uint32_t>("a grid's compression flags");
     if (compression & ~uint32_t(COMPRESS_ZIP | COMPRESS_ACTIVE_MASK | COMPRESS_BLOSC))
         in.fail(d.what() + ": unknown compression flags " + std::to_string(compression));
     grid.strings = readMetaMap(in, "grid metadata");
     grid.transform = readTransform(in, h.fileVersion, d);
-    NodeValues values(in, compression, d.half);
+    NodeValues values(in, compression, d.half, type, keep);
     TreeReader tree(in, values, grid);
     tree.topology();
     if (h.gridOffsets && int64_t(in.pos()) != d.blockPos)
@@ -1273,10 +1528,37 @@ void skipInstance(VdbCursor& in, const VdbHeader& h, const VdbDescriptor& d)
     readTransform(in, h.fileVersion, d);
 }
 
-// File metadata, then each grid's descriptor followed by the grid. Reads the FloatGrid named kGridName, else
-// the first FloatGrid; skips the others (without grid offsets, float grids are read to get past them).
-VdbGrid readChosenGrid(VdbCursor& in, const VdbHeader& h)
+// The attribute grids writeVdb writes, by name and type (AttributeBits order: colour, normal, material).
+struct AttributeGridKind
 {
+    const char* name;
+    uint32_t bit;
+    ValueType type;
+    const std::string& gridType() const
+    {
+        static const std::string vec3s = openvdb::Vec3SGrid::gridType(); // "Tree_vec3s_5_4_3"
+        static const std::string int32 = openvdb::Int32Grid::gridType(); // "Tree_int32_5_4_3"
+        return type.components == 3 ? vec3s : int32;
+    }
+};
+const AttributeGridKind kAttributeGrids[3] = {
+    {kColorGridName, kAttrColor, kVec3sValue},
+    {kNormalGridName, kAttrNormal, kVec3sValue},
+    {kMaterialGridName, kAttrMaterial, kInt32Value},
+};
+
+struct VdbGrids
+{
+    VdbGrid density;
+    std::optional<VdbGrid> attributes[3]; // by kAttributeGrids
+};
+
+// File metadata, then each grid's descriptor followed by the grid. Reads the FloatGrid named kGridName, else
+// the first FloatGrid, and the first grid of each kAttributeGrids name and type; skips the others (without grid
+// offsets, float grids are read to get past them).
+VdbGrids readGrids(VdbCursor& in, const VdbHeader& h)
+{
+    VdbGrids grids;
     readMetaMap(in, "file metadata");
     const auto count = in.get<int32_t>("the grid count");
     if (count < 0)
@@ -1287,6 +1569,17 @@ VdbGrid readChosenGrid(VdbCursor& in, const VdbHeader& h)
     for (int32_t i = 0; i < count; ++i) // a descriptor takes 36 bytes or more
     {
         const VdbDescriptor d = readDescriptor(in, h);
+        const auto attribute = std::find_if(std::begin(kAttributeGrids), std::end(kAttributeGrids),
+                                            [&](const AttributeGridKind& k)
+                                            { return d.name() == k.name && d.type == k.gridType(); });
+        if (attribute != std::end(kAttributeGrids) && d.parent.empty())
+        {
+            std::optional<VdbGrid>& slot = grids.attributes[attribute - std::begin(kAttributeGrids)];
+            VdbGrid grid = readGrid(in, h, d, attribute->type, /*keep=*/true);
+            if (!slot)
+                slot = std::move(grid);
+            continue;
+        }
         const bool isFloat = d.type == floatGridType();
         const bool better = isFloat && (!chosen || (chosen->name != kGridName && d.name() == kGridName));
         if (better && !d.parent.empty())
@@ -1296,7 +1589,7 @@ VdbGrid readChosenGrid(VdbCursor& in, const VdbHeader& h)
             others += (others.empty() ? "; it holds " : ", ") + d.what();
         if (better || (isFloat && !h.gridOffsets && d.parent.empty()))
         {
-            VdbGrid grid = readFloatGrid(in, h, d);
+            VdbGrid grid = readGrid(in, h, d);
             if (better)
                 chosen = std::move(grid);
         }
@@ -1312,7 +1605,8 @@ VdbGrid readChosenGrid(VdbCursor& in, const VdbHeader& h)
         in.fail(std::to_string(in.left()) + " bytes after the last grid");
     if (!chosen)
         throw InputError(in.path() + ": no float grid (" + floatGridType() + ") in the file" + others);
-    return std::move(*chosen);
+    grids.density = std::move(*chosen);
+    return grids;
 }
 
 struct ActiveBox // in file index coordinates, inclusive
@@ -1484,6 +1778,117 @@ VoxelSet voxelSetOf(const GridSpec& spec, const VdbGrid& grid, const std::array<
     return set;
 }
 
+// An attribute grid's value at a file index coordinate: from the leaf holding it where it is active there, else
+// from the active tile covering it, else the grid's background.
+class ValueLookup
+{
+public:
+    explicit ValueLookup(const VdbGrid& grid) : mGrid(grid)
+    {
+        for (size_t i = 0; i < grid.leaves.size(); ++i)
+            mLeaves.emplace_back(grid.leaves[i].origin, uint32_t(i));
+        std::sort(mLeaves.begin(), mLeaves.end());
+        for (size_t i = 0; i < grid.tiles.size(); ++i)
+            mTiles.push_back({grid.tiles[i].dim, grid.tiles[i].origin, uint32_t(i)});
+        std::sort(mTiles.begin(), mTiles.end());
+    }
+
+    const uint32_t* at(const Coord3& c) const
+    {
+        const auto floorTo = [&](int32_t dim)
+        { return Coord3{c[0] & ~(dim - 1), c[1] & ~(dim - 1), c[2] & ~(dim - 1)}; };
+        const Coord3 origin = floorTo(kBrickDim);
+        const auto leaf = std::lower_bound(mLeaves.begin(), mLeaves.end(), std::make_pair(origin, uint32_t(0)));
+        if (leaf != mLeaves.end() && leaf->first == origin)
+        {
+            const VdbLeaf& l = mGrid.leaves[leaf->second];
+            const uint32_t bit = brickBit(c[0], c[1], c[2]);
+            if ((l.bits[bit >> 6] >> (bit & 63)) & 1)
+            {
+                uint32_t rank = uint32_t(std::popcount(l.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
+                for (uint32_t w = 0; w < (bit >> 6); ++w)
+                    rank += uint32_t(std::popcount(l.bits[w]));
+                return word(l.values + rank);
+            }
+        }
+        for (const int32_t dim : {kBrickDim, 1 << 7, 1 << kRootChildLog2})
+        {
+            const Tile key{dim, floorTo(dim), 0};
+            const auto tile = std::lower_bound(mTiles.begin(), mTiles.end(), key);
+            if (tile != mTiles.end() && tile->dim == dim && tile->origin == key.origin)
+                return word(mGrid.tiles[tile->index].value);
+        }
+        return mGrid.background.data();
+    }
+
+private:
+    struct Tile
+    {
+        int32_t dim;
+        Coord3 origin;
+        uint32_t index;
+        bool operator<(const Tile& o) const { return std::tie(dim, origin) < std::tie(o.dim, o.origin); }
+    };
+    const uint32_t* word(uint64_t value) const { return mGrid.values.data() + value * mGrid.type.components; }
+
+    const VdbGrid& mGrid;
+    std::vector<std::pair<Coord3, uint32_t>> mLeaves;
+    std::vector<Tile> mTiles;
+};
+
+// The attribute grids' values at the set's voxels (file index = our index + offset), in canonical order. An attribute
+// grid must share the density's transform; the values given are bounded like the values kept.
+VoxelAttributes attributesOf(const std::string& path, const VdbGrids& grids, const VoxelSet& set,
+                             const std::array<int64_t, 3>& offset, size_t fileBytes)
+{
+    VoxelAttributes attrs;
+    const uint64_t budget = std::max(kAttributeWordsFloor, kAttributeWordsPerByte * uint64_t(fileBytes));
+    uint64_t given = 0;
+    for (size_t k = 0; k < 3; ++k)
+    {
+        if (!grids.attributes[k])
+            continue;
+        const VdbGrid& grid = *grids.attributes[k];
+        const AttributeGridKind& kind = kAttributeGrids[k];
+        if (!(*grid.transform == *grids.density.transform))
+            throw InputError(path + ": grid " + shownName(grid.name) + " is not on the transform of grid " +
+                             shownName(grids.density.name) + "; its values cannot be given to that grid's voxels");
+        given += set.count() * kind.type.components;
+        if (given > budget)
+            throw InputError(path + ": the attribute grids would give " + std::to_string(given) +
+                             " values to the voxels of grid " + shownName(grids.density.name) + ", more than the " +
+                             std::to_string(budget) + " this reader gives for a file of " + std::to_string(fileBytes) +
+                             " bytes (" + std::to_string(kAttributeWordsPerByte) + " a byte, at least " +
+                             std::to_string(kAttributeWordsFloor) + ")");
+        attrs.mask |= kind.bit;
+        const ValueLookup lookup(grid);
+        const auto n = size_t(set.count());
+        if (kind.bit == kAttrColor)
+            attrs.color.resize(n);
+        else if (kind.bit == kAttrNormal)
+            attrs.normal.resize(n);
+        else
+            attrs.material.resize(n);
+        size_t i = 0;
+        set.forEach(
+            [&](int x, int y, int z)
+            {
+                const uint32_t* w = lookup.at(
+                    Coord3{int32_t(x + offset[0]), int32_t(y + offset[1]), int32_t(z + offset[2])});
+                if (kind.bit == kAttrColor)
+                    attrs.color[i] = {std::bit_cast<float>(w[0]), std::bit_cast<float>(w[1]),
+                                      std::bit_cast<float>(w[2]), 1.0f};
+                else if (kind.bit == kAttrNormal)
+                    attrs.normal[i] = {std::bit_cast<float>(w[0]), std::bit_cast<float>(w[1]),
+                                       std::bit_cast<float>(w[2])};
+                else
+                    attrs.material[i] = int32_t(w[0]);
+                ++i;
+            });
+    }
+    return attrs;
+}
+
 std::string_view stringEntry(const StringEntries& entries, std::string_view key)
 {
     for (const auto& [k, v] : entries)
@@ -1502,12 +1907,12 @@ VoxelFile readVdb(const std::string& path)
 VoxelFile readVdbBytes(const std::string& path, std::string_view bytes)
 {
     initOpenVdb();
-    VdbGrid grid;
+    VdbGrids grids;
     try
     {
         VdbCursor in(path, bytes);
         const VdbHeader header = readVdbHeader(in);
-        grid = readChosenGrid(in, header);
+        grids = readGrids(in, header);
     }
     catch (const Error&)
     {
@@ -1523,6 +1928,7 @@ VoxelFile readVdbBytes(const std::string& path, std::string_view bytes)
     }
 
     // Our files give the grid exactly (grid_* metadata); others get the active voxels' box.
+    VdbGrid& grid = grids.density;
     const ActiveBox box = activeBox(grid);
     const std::string_view origin = stringEntry(grid.strings, kGridOriginKey);
     const std::string_view size = stringEntry(grid.strings, kGridVoxelSizeKey);
@@ -1543,6 +1949,7 @@ VoxelFile readVdbBytes(const std::string& path, std::string_view bytes)
     VoxelFile file;
     file.format = Format::Vdb;
     file.set = voxelSetOf(spec, grid, offset);
+    file.attrs = attributesOf(path, grids, file.set, offset, bytes.size());
     // Sorted by key, as OpenVDB's MetaMap (a std::map) gave them.
     std::sort(grid.strings.begin(), grid.strings.end());
     for (const auto& [key, value] : grid.strings)

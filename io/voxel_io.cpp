@@ -2,7 +2,9 @@
 
 #include "io/voxel_io_internal.h"
 
+#include <algorithm>
 #include <charconv>
+#include <climits>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -196,6 +198,73 @@ void checkInsideGrid(const std::string& path, const VoxelSet& set)
     }
 }
 
+void checkAttributes(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs)
+{
+    const uint64_t n = set.count();
+    const auto check = [&](uint32_t bit, size_t size, const char* name)
+    {
+        const uint64_t want = (attrs.mask & bit) ? n : 0;
+        if (size != want)
+            throw RuntimeError(path + ": " + name + " attribute has " + std::to_string(size) + " entries for " +
+                               std::to_string(n) + " voxels" + ((attrs.mask & bit) ? "" : " (not in its mask)"));
+    };
+    check(kAttrColor, attrs.color.size(), "the color");
+    check(kAttrNormal, attrs.normal.size(), "the normal");
+    check(kAttrMaterial, attrs.material.size(), "the material");
+    if (attrs.mask & ~uint32_t(kAttrColor | kAttrNormal | kAttrMaterial))
+        throw RuntimeError(path + ": unknown attribute bits " + std::to_string(attrs.mask));
+}
+
+std::vector<uint64_t> brickStarts(const VoxelSet& set)
+{
+    const auto& bricks = set.bricks();
+    std::vector<uint64_t> starts(bricks.size());
+    uint64_t n = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        starts[i] = n;
+        n += bricks[i].count();
+    }
+    return starts;
+}
+
+uint64_t canonicalIndex(const VoxelSet& set, const std::vector<uint64_t>& starts, const Vec3i& v)
+{
+    const auto& bricks = set.bricks();
+    const Vec3i c{v[0] >> kBrickLog2, v[1] >> kBrickLog2, v[2] >> kBrickLog2};
+    const auto it = std::lower_bound(bricks.begin(), bricks.end(), c,
+                                     [](const Brick& b, const Vec3i& key) { return b.coord < key; });
+    if (it == bricks.end() || it->coord != c || !it->test(v[0], v[1], v[2]))
+        return UINT64_MAX;
+    return starts[size_t(it - bricks.begin())] + rankInBrick(*it, brickBit(v[0], v[1], v[2]));
+}
+
+int8_t normalToSnorm8(float v)
+{
+    if (!(v == v)) // NaN
+        return 0;
+    return int8_t(std::lround(std::clamp(v, -1.0f, 1.0f) * 127.0f));
+}
+
+std::array<float, 3> snorm8ToNormal(const int8_t (&q)[3])
+{
+    // -128 reads as -1, as Vulkan's SNORM conversion clamps it.
+    std::array<float, 3> n{};
+    double len2 = 0;
+    for (int a = 0; a < 3; ++a)
+    {
+        n[size_t(a)] = std::max(float(q[a]) / 127.0f, -1.0f);
+        len2 += double(n[size_t(a)]) * n[size_t(a)];
+    }
+    if (len2 > 0)
+    {
+        const double inv = 1.0 / std::sqrt(len2);
+        for (float& c : n)
+            c = float(c * inv);
+    }
+    return n;
+}
+
 std::string_view trim(std::string_view s)
 {
     while (!s.empty() && (s.front() == ' ' || s.front() == '\t'))
@@ -234,40 +303,82 @@ std::optional<Format> formatFromPath(const std::string& path)
     return std::nullopt;
 }
 
-void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
-                 uint64_t maxRawBytes)
+void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const VoxelAttributes& attrs,
+                 const Metadata& meta, uint64_t maxRawBytes)
 {
+    detail::checkAttributes(path, set, attrs);
     switch (format)
     {
     case Format::Vdb:
-        detail::writeVdb(path, set, meta);
+        detail::writeVdb(path, set, attrs, meta);
         return;
     case Format::Raw:
-        detail::writeRaw(path, set, meta, maxRawBytes);
+        detail::writeRaw(path, set, attrs, meta, maxRawBytes);
         return;
     case Format::Ply:
-        detail::writePly(path, set, meta);
+        detail::writePly(path, set, attrs, meta);
         return;
     }
     throw UsageError(path + ": unknown output format");
 }
 
+void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs,
+                 const Metadata& meta, uint64_t maxRawBytes)
+{
+    // Both are left empty, success or not, as the set-consuming overload promises.
+    struct Release
+    {
+        VoxelSet& set;
+        VoxelAttributes& attrs;
+        ~Release()
+        {
+            set.mutableBricks().clear();
+            set.mutableBricks().shrink_to_fit();
+            attrs = VoxelAttributes();
+        }
+    } release{set, attrs};
+    if (format == Format::Vdb)
+    {
+        detail::checkAttributes(path, set, attrs);
+        detail::writeVdb(path, std::move(set), attrs, meta);
+        return;
+    }
+    writeVoxels(path, format, static_cast<const VoxelSet&>(set), attrs, meta, maxRawBytes);
+}
+
+void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const Metadata& meta,
+                 uint64_t maxRawBytes)
+{
+    writeVoxels(path, format, set, VoxelAttributes(), meta, maxRawBytes);
+}
+
 void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const Metadata& meta, uint64_t maxRawBytes)
 {
     if (format == Format::Vdb)
-        detail::writeVdb(path, std::move(set), meta);
+        detail::writeVdb(path, std::move(set), VoxelAttributes(), meta);
     else
-        writeVoxels(path, format, static_cast<const VoxelSet&>(set), meta, maxRawBytes);
+        writeVoxels(path, format, static_cast<const VoxelSet&>(set), VoxelAttributes(), meta, maxRawBytes);
 }
 
-void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes)
+uint64_t rawBytes(const GridSpec& grid, uint32_t attributeMask)
 {
-    if (format == Format::Raw && grid.voxelCount() > maxRawBytes)
+    const uint64_t perVoxel = ((attributeMask & kAttrColor) ? 4 : 1) + ((attributeMask & kAttrNormal) ? 3 : 0) +
+                              ((attributeMask & kAttrMaterial) ? 4 : 0);
+    const uint64_t voxels = grid.voxelCount();
+    return voxels > UINT64_MAX / perVoxel ? UINT64_MAX : voxels * perVoxel;
+}
+
+void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes,
+                   uint32_t attributeMask)
+{
+    const uint64_t bytes = rawBytes(grid, attributeMask);
+    if (format == Format::Raw && bytes > maxRawBytes)
     {
         char gib[32];
-        std::snprintf(gib, sizeof gib, "%.2f", double(grid.voxelCount()) / double(uint64_t(1) << 30));
-        throw UsageError(path + ": the raw volume would be " + std::to_string(grid.voxelCount()) + " bytes (" + gib +
-                         " GiB), over --max-raw-bytes " + std::to_string(maxRawBytes));
+        std::snprintf(gib, sizeof gib, "%.2f", double(bytes) / double(uint64_t(1) << 30));
+        throw UsageError(path + ": the raw volume" + std::string(attributeMask ? "s" : "") + " would be " +
+                         std::to_string(bytes) + " bytes (" + gib + " GiB), over --max-raw-bytes " +
+                         std::to_string(maxRawBytes));
     }
     // openvdb::math::ScaleMap throws "Non-zero scale values required" when isApproxEqual(s^3, 0) (1e-15).
     if (format == Format::Vdb && grid.voxelSize * grid.voxelSize * grid.voxelSize < 2e-15)

@@ -1,6 +1,7 @@
 #pragma once
 // Voxel outputs: OpenVDB .vdb, raw 3D texture .raw + NRRD .nhdr, binary PLY point cloud; and readers for
 // all three (voxelize info / compare).
+#include "core/attributes.h"
 #include "core/settings.h"
 #include "core/voxel_set.h"
 
@@ -17,10 +18,16 @@ void removeTemporariesOnSignal();
 // .vdb, .raw, .nhdr, .ply (case-insensitive); nullopt for anything else.
 std::optional<Format> formatFromPath(const std::string& path);
 
-// Checks, before any voxelization, that a grid can be written in `format`: a .raw within maxRawBytes, a .vdb
-// voxel size that OpenVDB's transform accepts (it rejects scales whose cube is under 1e-15, about 1e-5).
+// Checks, before any voxelization, that a grid can be written in `format`: a .raw within maxRawBytes (all the data
+// files of the output together, with the attributes of `attributeMask` (AttributeBits): rawBytes), a .vdb voxel
+// size that OpenVDB's transform accepts (it rejects scales whose cube is under 1e-15, about 1e-5).
 // Throws UsageError with the way out.
-void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes);
+void checkWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes,
+                   uint32_t attributeMask = 0);
+
+// The bytes of the data files a .raw output of `grid` with the attributes of `attributeMask` has: 1 a voxel
+// (occupancy) or 4 (RGBA8 with colour), plus 3 with normals, 4 with materials. Saturates instead of overflowing.
+uint64_t rawBytes(const GridSpec& grid, uint32_t attributeMask);
 
 // Writes `set` with its grid and metadata. Files are written under a temporary name in the same folder and
 // renamed into place only when complete, so a failure never leaves a partial file or clobbers an existing
@@ -35,16 +42,35 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
 void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const Metadata& meta,
                  uint64_t maxRawBytes = uint64_t(4) << 30);
 
+// The same with per-voxel attributes (README "Attributes in the outputs"): each vector whose bit is in attrs.mask
+// holds set.count() entries in the set's canonical order, the others are empty (RuntimeError otherwise, before any
+// file is touched). Empty attributes write exactly the bytes of the overloads above. Per format:
+//   .vdb  beside "density", a Vec3s grid "color" (linear RGB), a Vec3s grid "normal" and an Int32 grid "material"
+//         (background -1), on the same transform and active voxels;
+//   .raw  with colour the volume is RGBA8 (sRGB, alpha 255 on occupied voxels, 0 elsewhere; NRRD sizes 4 X Y Z);
+//         normals go to NAME.normal.raw/.nhdr (3 x int8, value / 127), materials to NAME.material.raw/.nhdr
+//         (int32 little-endian, -1 where empty or without a material); all files are replaced together;
+//   .ply  vertex properties red green blue (uchar, sRGB), nx ny nz (float), material (int) after x y z.
+// Colour alpha is stored by no format (the occupancy is the opacity) and reads back as 1.
+void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const VoxelAttributes& attrs,
+                 const Metadata& meta, uint64_t maxRawBytes = uint64_t(4) << 30);
+// Consuming the set and the attributes, as the .vdb writer reorders bricks in place; both are left empty.
+void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs,
+                 const Metadata& meta, uint64_t maxRawBytes = uint64_t(4) << 30);
+
 struct VoxelFile
 {
     Format format = Format::Vdb;
     VoxelSet set;
+    VoxelAttributes attrs; // what the file stores of them, in set's canonical order (empty if none)
     Metadata meta;
 };
 
 // Reads any file writeVoxels produces, detecting the format from the content (a .raw is read through its
 // .nhdr beside it). .vdb metadata comes back sorted by key (OpenVDB keeps a sorted map). Only regular files are
-// read (a FIFO or device is an IoError, never waited on). Throws IoError or InputError naming the file.
+// read (a FIFO or device is an IoError, never waited on). Attributes come back as writeVoxels describes: .vdb colours
+// and normals exactly, .raw and .ply colours through 8-bit sRGB, .raw normals through int8 (renormalized).
+// Throws IoError or InputError naming the file.
 VoxelFile readVoxels(const std::string& path);
 
 } // namespace vox::io

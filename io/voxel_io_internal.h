@@ -5,12 +5,15 @@
 #include "io/input_file.h"
 #include "io/voxel_io.h"
 
+#include <array>
+#include <bit>
 #include <cstdint>
 #include <cstdio>
 #include <optional>
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace vox::io::detail
 {
@@ -62,16 +65,42 @@ bool endsWithNoCase(std::string_view s, std::string_view suffix);
 // Splits on runs of spaces and tabs.
 std::vector<std::string_view> splitWords(std::string_view s);
 
-// Through the writer the build picked (vdbFastWriterEnabled()).
-void writeVdb(const std::string& path, const VoxelSet& set, const Metadata& meta);
+// Throws RuntimeError naming `path` unless every attribute vector whose bit is in attrs.mask has set.count() entries
+// and the others are empty.
+void checkAttributes(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs);
+
+// Where each brick's voxels start in canonical order (VoxelSet::forEach): starts[i] = voxels of bricks 0..i-1.
+std::vector<uint64_t> brickStarts(const VoxelSet& set);
+// The position of brick bit `bit` among the brick's occupied voxels (the bits below it that are set).
+inline uint32_t rankInBrick(const Brick& b, uint32_t bit)
+{
+    uint32_t n = 0;
+    for (uint32_t w = 0; w < (bit >> 6); ++w)
+        n += uint32_t(std::popcount(b.bits[w]));
+    return n + uint32_t(std::popcount(b.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
+}
+
+// The canonical position of voxel `v` in `set` (starts = brickStarts(set)); UINT64_MAX where it is not in the set.
+uint64_t canonicalIndex(const VoxelSet& set, const std::vector<uint64_t>& starts, const Vec3i& v);
+
+// Attribute encodings shared by the 8-bit formats: int8 snorm normals (value / 127, as Vulkan's SNORM formats read
+// them), and their decoding, renormalized to unit length (zero stays zero).
+int8_t normalToSnorm8(float v);
+std::array<float, 3> snorm8ToNormal(const int8_t (&q)[3]);
+
+// Through the writer the build picked (vdbFastWriterEnabled()). Attribute grids, where attrs has any, are written
+// by io::Archive in both builds, after the density grid.
+void writeVdb(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
 // The same, consuming the set (the fast writer sorts the set's own bricks into OpenVDB's node order instead of a
 // copy); the set is left empty, also when the write fails.
-void writeVdb(const std::string& path, VoxelSet&& set, const Metadata& meta);
+void writeVdb(const std::string& path, VoxelSet&& set, const VoxelAttributes& attrs, const Metadata& meta);
 // The portable writer, compiled in every build: builds the OpenVDB FloatGrid and writes it through io::Archive as
 // io::File does, on any OpenVDB version; the same grid as the fast writer (and on a verified OpenVDB the same
 // bytes), at a FloatGrid's memory (~2.1 KiB a leaf). writeVdb uses it where the build has VOXELIZE_VDB_FAST_WRITER
 // off; tests call it to compare the two. Same checks and errors as writeVdb.
 void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metadata& meta);
+void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs,
+                      const Metadata& meta);
 // Whether writeVdb uses the tree-less writer (CMake option VOXELIZE_VDB_FAST_WRITER, on by default for the OpenVDB
 // versions it was verified against).
 bool vdbFastWriterEnabled();
@@ -80,11 +109,12 @@ VoxelFile readVdb(const std::string& path);
 // reading the file, for tests that try every truncation or corruption of a file without writing each to disk.
 VoxelFile readVdbBytes(const std::string& path, std::string_view bytes);
 
-void writeRaw(const std::string& path, const VoxelSet& set, const Metadata& meta, uint64_t maxRawBytes);
+void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta,
+              uint64_t maxRawBytes);
 // `path` may be the .nhdr or the .raw beside it.
 VoxelFile readRaw(const std::string& path);
 
-void writePly(const std::string& path, const VoxelSet& set, const Metadata& meta);
+void writePly(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
 VoxelFile readPly(const std::string& path);
 
 } // namespace vox::io::detail
