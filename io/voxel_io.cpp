@@ -248,21 +248,10 @@ int8_t normalToSnorm8(float v)
 
 std::array<float, 3> snorm8ToNormal(const int8_t (&q)[3])
 {
-    // -128 reads as -1, as Vulkan's SNORM conversion clamps it.
-    std::array<float, 3> n{};
-    double len2 = 0;
-    for (int a = 0; a < 3; ++a)
-    {
-        n[size_t(a)] = std::max(float(q[a]) / 127.0f, -1.0f);
-        len2 += double(n[size_t(a)]) * n[size_t(a)];
-    }
-    if (len2 > 0)
-    {
-        const double inv = 1.0 / std::sqrt(len2);
-        for (float& c : n)
-            c = float(c * inv);
-    }
-    return n;
+    // -128 reads as -1, as Vulkan's SNORM conversion clamps it. Not renormalized: value / 127 encodes back to the
+    // same bytes, so a file read and written again is unchanged.
+    return {std::max(float(q[0]) / 127.0f, -1.0f), std::max(float(q[1]) / 127.0f, -1.0f),
+            std::max(float(q[2]) / 127.0f, -1.0f)};
 }
 
 std::string_view trim(std::string_view s)

@@ -69,7 +69,8 @@ struct VoxelFile
 // Reads any file writeVoxels produces, detecting the format from the content (a .raw is read through its
 // .nhdr beside it). .vdb metadata comes back sorted by key (OpenVDB keeps a sorted map). Only regular files are
 // read (a FIFO or device is an IoError, never waited on). Attributes come back as writeVoxels describes: .vdb colours
-// and normals exactly, .raw and .ply colours through 8-bit sRGB, .raw normals through int8 (renormalized).
+// and normals exactly, .raw and .ply colours through 8-bit sRGB, .raw normals through int8 (as value / 127: unit
+// length within 1%; read and written again, a file keeps its bytes).
 // Throws IoError or InputError naming the file.
 VoxelFile readVoxels(const std::string& path);
 

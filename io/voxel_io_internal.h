@@ -83,8 +83,8 @@ inline uint32_t rankInBrick(const Brick& b, uint32_t bit)
 // The canonical position of voxel `v` in `set` (starts = brickStarts(set)); UINT64_MAX where it is not in the set.
 uint64_t canonicalIndex(const VoxelSet& set, const std::vector<uint64_t>& starts, const Vec3i& v);
 
-// Attribute encodings shared by the 8-bit formats: int8 snorm normals (value / 127, as Vulkan's SNORM formats read
-// them), and their decoding, renormalized to unit length (zero stays zero).
+// The .raw normal encoding: int8 snorm (value / 127, as Vulkan's SNORM formats read them), and its decoding, which
+// is not renormalized (unit length within 1%), so that decoding and encoding again gives the same bytes.
 int8_t normalToSnorm8(float v);
 std::array<float, 3> snorm8ToNormal(const int8_t (&q)[3]);
 
