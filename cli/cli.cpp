@@ -1,6 +1,7 @@
 #include "cli/cli.h"
 
 #include "bake/bake.h"
+#include "core/attribute_diff.h"
 #include "core/cancel.h"
 #include "core/draw_plan.h"
 #include "core/error.h"
@@ -76,6 +77,9 @@ void configureLogging(int verbosity)
                                                       : (verbosity == 1 ? spdlog::level::info : spdlog::level::debug)));
 }
 
+// 'info' lists the materials with the most voxels, this many.
+constexpr size_t kMaterialsShown = 8;
+
 Json digestJson(const std::string& path, const io::VoxelFile& f)
 {
     const GridSpec& g = f.set.grid();
@@ -92,6 +96,26 @@ Json digestJson(const std::string& path, const io::VoxelFile& f)
     else
         j["bbox"] = nullptr;
     j["hash"] = hex64(voxelHash(f.set));
+    Json names = Json::array();
+    for (const auto& [bit, name] : {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
+        if (f.attrs.mask & bit)
+            names.push_back(name);
+    j["attributes"] = names;
+    if (!f.attrs.empty())
+    {
+        const AttributeSummary s = summarize(f.attrs);
+        if (f.attrs.mask & kAttrColor)
+            j["color"] = {{"mean", {s.colorMean[0], s.colorMean[1], s.colorMean[2]}}, {"hash", hex64(s.colorHash)}};
+        if (f.attrs.mask & kAttrNormal)
+            j["normal"] = {{"zero", s.zeroNormals}};
+        if (f.attrs.mask & kAttrMaterial)
+        {
+            Json counts = Json::array();
+            for (size_t i = 0; i < s.materials.size() && i < kMaterialsShown; ++i)
+                counts.push_back({s.materials[i].first, s.materials[i].second});
+            j["material"] = {{"distinct", s.materials.size()}, {"counts", counts}};
+        }
+    }
     Json meta = Json::object();
     for (const auto& [k, v] : sortedMeta(f.meta))
         meta[k] = v;
@@ -121,13 +145,61 @@ int runInfo(const std::string& path, bool json)
     else
         std::cout << "bbox: " << j["bbox"][0][0] << " " << j["bbox"][0][1] << " " << j["bbox"][0][2] << " .. "
                   << j["bbox"][1][0] << " " << j["bbox"][1][1] << " " << j["bbox"][1][2] << "\n";
-    std::cout << "hash: " << j["hash"].get<std::string>() << "\n";
+    std::cout << "hash: " << j["hash"].get<std::string>() << "\n"
+              << "attributes: " << attributeNames(f.attrs.mask) << "\n";
+    if (j.contains("color"))
+        std::cout << "color_mean: " << shortestText(j["color"]["mean"][0]) << " " << shortestText(j["color"]["mean"][1])
+                  << " " << shortestText(j["color"]["mean"][2]) << "\n"
+                  << "color_hash: " << j["color"]["hash"].get<std::string>() << "\n";
+    if (j.contains("normal"))
+        std::cout << "normal_zero: " << j["normal"]["zero"] << "\n";
+    if (j.contains("material"))
+    {
+        std::cout << "material_distinct: " << j["material"]["distinct"] << "\nmaterial_counts:";
+        for (const Json& c : j["material"]["counts"])
+            std::cout << " " << c[0] << ":" << c[1];
+        std::cout << "\n";
+    }
     for (const auto& [k, v] : sortedMeta(f.meta))
         std::cout << "meta " << k << ": " << v << "\n";
     return 0;
 }
 
-int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, bool json)
+// The attribute part of 'compare', on two files of one grid: the attributes each has, and for those both have the
+// voxels beyond the tolerance. Returns the differing voxels of the worst attribute.
+uint64_t compareAttributes(const io::VoxelFile& fa, const io::VoxelFile& fb, const AttributeTolerance& tolerance,
+                           bool json, Json& j)
+{
+    const AttributeDiff d = diffAttributes(fa.set, fa.attrs, fb.set, fb.attrs, tolerance);
+    Json a;
+    a["a"] = attributeNames(fa.attrs.mask);
+    a["b"] = attributeNames(fb.attrs.mask);
+    a["compared"] = attributeNames(d.compared);
+    if (d.compared & kAttrColor)
+    {
+        a["color_differ"] = d.colorDiffer;
+        a["color_max_steps"] = d.colorMaxSteps;
+    }
+    if (d.compared & kAttrNormal)
+    {
+        a["normal_differ"] = d.normalDiffer;
+        a["normal_max_degrees"] = d.normalMaxDegrees;
+    }
+    if (d.compared & kAttrMaterial)
+        a["material_differ"] = d.materialDiffer;
+    j["attributes"] = a;
+    if (!json)
+        for (const auto& [key, value] : a.items())
+            std::cout << "attributes_" << key << ": "
+                      << (value.is_string()            ? value.get<std::string>()
+                          : value.is_number_float()    ? shortestText(value.get<double>())
+                                                       : value.dump())
+                      << "\n";
+    return std::max({d.colorDiffer, d.normalDiffer, d.materialDiffer});
+}
+
+int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, const AttributeTolerance& tolerance,
+               bool json)
 {
     const io::VoxelFile fa = io::readVoxels(a);
     const io::VoxelFile fb = io::readVoxels(b);
@@ -139,6 +211,7 @@ int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, boo
     j["b"] = b;
     j["same_grid"] = sameGrid;
     int code = 0;
+    uint64_t attributesDiffer = 0;
     if (!sameGrid)
     {
         spdlog::error("{} and {} are on different grids (dims {}x{}x{} vs {}x{}x{}, voxel size {} vs {})", a, b,
@@ -158,8 +231,16 @@ int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, boo
         if (!json)
             std::cout << "count_a: " << d.countA << "\ncount_b: " << d.countB << "\nonly_a: " << d.onlyA
                       << "\nonly_b: " << d.onlyB << "\niou: " << shortestText(d.iou()) << "\n";
+        // Only where a file has attributes, so occupancy-only comparisons print what they always did.
+        if (!fa.attrs.empty() || !fb.attrs.empty())
+        {
+            attributesDiffer = compareAttributes(fa, fb, tolerance, json, j);
+            if (attributesDiffer > maxDiff)
+                code = int(ExitCode::Differ);
+        }
     }
-    j["identical"] = code == 0 && j.value("only_a", uint64_t(1)) + j.value("only_b", uint64_t(1)) == 0;
+    j["identical"] = code == 0 && attributesDiffer == 0 &&
+                     j.value("only_a", uint64_t(1)) + j.value("only_b", uint64_t(1)) == 0;
     if (json)
         std::cout << j.dump(2) << "\n";
     return code;
@@ -224,6 +305,7 @@ struct Options
     CLI::App* compare = nullptr;
     std::string cmpA, cmpB;
     uint64_t maxDiff = 0;
+    AttributeTolerance tolerance;
     bool cmpJson = false;
 };
 
@@ -285,10 +367,25 @@ void addOptions(CLI::App& app, Options& o)
     o.info->add_option("file", o.infoPath, "Output file to describe")->required();
     o.info->add_flag("--json", o.infoJson, "JSON on stdout");
 
-    o.compare = app.add_subcommand("compare", "Compare two outputs on the same grid (exit 0 identical, 7 differ)");
+    o.compare = app.add_subcommand("compare",
+                                   "Compare two outputs on the same grid: occupancy, and the colour, normal and "
+                                   "material both files have (exit 0 identical, 7 differ)");
     o.compare->add_option("a", o.cmpA, "First file")->required();
     o.compare->add_option("b", o.cmpB, "Second file")->required();
-    o.compare->add_option("--max-diff", o.maxDiff, "Tolerate up to K differing voxels")->check(CLI::NonNegativeNumber);
+    o.compare->add_option("--max-diff", o.maxDiff, "Tolerate up to K differing voxels (also per attribute)")
+        ->check(CLI::NonNegativeNumber);
+    o.compare
+        ->add_option("--color-tolerance", o.tolerance.colorSteps,
+                     "Colours equal within N steps of 8-bit sRGB per channel (where both files have colour)")
+        ->check(CLI::Range(0, 255))
+        ->type_name("N")
+        ->capture_default_str();
+    o.compare
+        ->add_option("--normal-tolerance", o.tolerance.normalDegrees,
+                     "Normals equal within DEG degrees (where both files have normals)")
+        ->check(CLI::Range(0.0, 180.0))
+        ->type_name("DEG")
+        ->capture_default_str();
     o.compare->add_flag("--json", o.cmpJson, "JSON on stdout");
     app.require_subcommand(0, 1);
 }
@@ -313,7 +410,7 @@ int dispatch(Options& o)
     if (*o.info)
         return runInfo(o.infoPath, o.infoJson);
     if (*o.compare)
-        return runCompare(o.cmpA, o.cmpB, o.maxDiff, o.cmpJson);
+        return runCompare(o.cmpA, o.cmpB, o.maxDiff, o.tolerance, o.cmpJson);
     if (o.listDevices)
         return runListDevices();
     const bool progress = !o.quiet && isatty(STDERR_FILENO);
