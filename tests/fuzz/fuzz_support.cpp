@@ -99,6 +99,23 @@ std::string digest(const io::VoxelFile& file)
     std::sort(meta.begin(), meta.end());
     for (const auto& [k, v] : meta)
         d += "; meta '" + k + "'='" + v + "'";
+    // The attributes bit for bit: a format's reader gives back exactly what its writer stored.
+    const VoxelAttributes& a = file.attrs;
+    if (!a.empty())
+    {
+        uint64_t h = 14695981039346656037ull;
+        const auto add = [&](uint32_t word) { h = (h ^ word) * 1099511628211ull; };
+        for (const auto& c : a.color)
+            for (const float v : c)
+                add(std::bit_cast<uint32_t>(v));
+        for (const auto& n : a.normal)
+            for (const float v : n)
+                add(std::bit_cast<uint32_t>(v));
+        for (const int32_t m : a.material)
+            add(uint32_t(m));
+        d += "; attributes " + std::to_string(a.mask) + " " + std::to_string(a.color.size()) + " " +
+             std::to_string(a.normal.size()) + " " + std::to_string(a.material.size()) + " " + hex64(h);
+    }
     return d;
 }
 
@@ -243,8 +260,8 @@ void checkVoxelFile(const io::VoxelFile& file)
     const std::string out = privateDir() + "/roundtrip" + extensionOf(file.format);
     try
     {
-        io::checkWritable(out, file.format, g, uint64_t(1) << 18);
-        io::writeVoxels(out, file.format, set, file.meta);
+        io::checkWritable(out, file.format, g, uint64_t(1) << 18, file.attrs.mask);
+        io::writeVoxels(out, file.format, set, file.attrs, file.meta, uint64_t(1) << 18);
     }
     catch (const Error&)
     {

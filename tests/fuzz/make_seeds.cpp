@@ -295,6 +295,30 @@ void voxelSeeds(const fs::path& scratch)
         vox::io::writeVoxels((scratch / "in.nhdr").string(), vox::Format::Raw, set, c.meta);
         seed("nhdr", c.name + ".nhdr",
              vox::fuzz::joinParts(readFile(scratch / "in.nhdr"), {{"in.raw", readFile(scratch / "in.raw")}}));
+
+        // The same with every attribute (issue 9): the .vdb's colour, normal and material grids, the .ply's extra
+        // properties, the RGBA .raw with its normal and material volumes.
+        vox::VoxelAttributes attrs;
+        attrs.mask = vox::kAttrColor | vox::kAttrNormal | vox::kAttrMaterial;
+        for (uint64_t i = 0; i < set.count(); ++i)
+        {
+            const float t = float(i % 17) / 16.0f;
+            attrs.color.push_back({t, 1.0f - t, 0.5f, 1.0f});
+            attrs.normal.push_back({i % 3 == 0 ? 1.0f : 0.0f, i % 3 == 1 ? -1.0f : 0.0f, i % 3 == 2 ? 1.0f : 0.0f});
+            attrs.material.push_back(int32_t(i % 4) - 1);
+        }
+        vox::io::writeVoxels((scratch / "in.vdb").string(), vox::Format::Vdb, set, attrs, c.meta);
+        seed("vdb", c.name + "-attributes.vdb", readFile(scratch / "in.vdb"));
+        vox::io::writeVoxels((scratch / "in.ply").string(), vox::Format::Ply, set, attrs, c.meta);
+        seed("ply", c.name + "-attributes.ply", readFile(scratch / "in.ply"));
+        vox::io::writeVoxels((scratch / "in.nhdr").string(), vox::Format::Raw, set, attrs, c.meta);
+        seed("nhdr", c.name + "-attributes.nhdr",
+             vox::fuzz::joinParts(readFile(scratch / "in.nhdr"),
+                                  {{"in.raw", readFile(scratch / "in.raw")},
+                                   {"in.normal.nhdr", readFile(scratch / "in.normal.nhdr")},
+                                   {"in.normal.raw", readFile(scratch / "in.normal.raw")},
+                                   {"in.material.nhdr", readFile(scratch / "in.material.nhdr")},
+                                   {"in.material.raw", readFile(scratch / "in.material.raw")}}));
     }
     // Headers from other tools: no grid_* keys, spacings instead of space directions, a second data file name.
     std::string raw(2 * 3 * 4, '\0');
