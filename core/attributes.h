@@ -8,6 +8,7 @@
 // store sRGB (linearToSrgb8).
 #include "core/grid.h"
 #include "core/mesh.h"
+#include "core/triangle_setup.h"
 #include "core/voxel_set.h"
 
 #include <array>
@@ -17,8 +18,6 @@
 
 namespace vox
 {
-
-struct TriSetup;
 
 // Settings::attributes bits (--attributes color,normal,material).
 enum AttributeBits : uint32_t

@@ -2,8 +2,6 @@
 
 #include "core/cancel.h"
 
-#include "core/tiling.h"
-
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -14,46 +12,15 @@ namespace vox
 
 namespace
 {
-// Small tiles keep the per-thread dense buffer in cache and give TBB enough independent work.
-constexpr int kReferenceTile = 128;
-
-// Wider than any float error of depthRange: the enumeration must be a superset of the exact set.
-constexpr float kReferenceSlack = 1.0f;
-
 void voxelizeTileTriangle(const TriSetup& t, const Tile& tile, const GridSpec& grid, uint64_t* words)
 {
-    const int w = t.lo[3];
-    int au, av;
-    projectionAxes(w, au, av);
     const Vec3i bd = tile.brickDims();
-    const int u0 = std::max(t.lo[au], tile.origin[au]);
-    const int u1 = std::min({t.hi[au], tile.origin[au] + tile.dims[au] - 1, grid.dims[au] - 1});
-    const int v0 = std::max(t.lo[av], tile.origin[av]);
-    const int v1 = std::min({t.hi[av], tile.origin[av] + tile.dims[av] - 1, grid.dims[av] - 1});
-    const int wLo = tile.origin[w];
-    const int wHi = std::min(tile.origin[w] + tile.dims[w] - 1, grid.dims[w] - 1);
-    int p[3];
-    for (int u = u0; u <= u1; ++u)
-        for (int v = v0; v <= v1; ++v)
-        {
-            int k0, k1;
-            if (!depthRange(t, u, v, kReferenceSlack, k0, k1))
-                continue;
-            k0 = std::max(k0, wLo);
-            k1 = std::min(k1, wHi);
-            p[au] = u;
-            p[av] = v;
-            for (int k = k0; k <= k1; ++k)
-            {
-                p[w] = k;
-                if (!overlaps(t, p[0], p[1], p[2]))
-                    continue;
-                const int lx = p[0] - tile.origin[0], ly = p[1] - tile.origin[1], lz = p[2] - tile.origin[2];
-                const size_t brick = (size_t(lx >> 3) * bd[1] + (ly >> 3)) * bd[2] + (lz >> 3);
-                const uint32_t bit = brickBit(lx, ly, lz);
-                words[brick * 8 + (bit >> 6)] |= uint64_t(1) << (bit & 63);
-            }
-        }
+    forEachOverlap(t, tile, grid, [&](int x, int y, int z) {
+        const int lx = x - tile.origin[0], ly = y - tile.origin[1], lz = z - tile.origin[2];
+        const size_t brick = (size_t(lx >> 3) * bd[1] + (ly >> 3)) * bd[2] + (lz >> 3);
+        const uint32_t bit = brickBit(lx, ly, lz);
+        words[brick * 8 + (bit >> 6)] |= uint64_t(1) << (bit & 63);
+    });
 }
 } // namespace
 

@@ -135,7 +135,17 @@ SetupResult setupTriangles(const Mesh& mesh, const GridSpec& grid, Surface surfa
         if (kept[i])
         {
             if (out != i)
+            {
+                if (result.source.empty()) // the first gap: records so far were their own triangles
+                {
+                    result.source.resize(out);
+                    for (size_t j = 0; j < out; ++j)
+                        result.source[j] = uint32_t(j);
+                }
                 result.tris[out] = result.tris[i];
+            }
+            if (out != i || !result.source.empty())
+                result.source.push_back(uint32_t(i));
             ++out;
         }
     result.outside = n - out;

@@ -32,6 +32,8 @@ struct SetupResult
 {
     std::vector<TriSetup> tris;
     uint64_t outside = 0; // triangles entirely outside the grid (possible with --bounds)
+    // Mesh triangle of each record, filled only when some triangle was outside (else record i is triangle i).
+    std::vector<uint32_t> source;
 };
 
 // Builds the records for every triangle of a sanitized mesh.

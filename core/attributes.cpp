@@ -1,0 +1,494 @@
+#include "core/attributes.h"
+
+#include "core/cancel.h"
+#include "core/reference.h"
+#include "core/tiling.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+
+namespace vox
+{
+
+namespace
+{
+// Fixed-point quanta of the sums: a part's area in units of 2^-24 voxel^2 (a part is at most sqrt(2) voxel^2
+// inside a unit cube), colour channels in 1/65535, normal components in 1/32767. int64 sums of products stay
+// exact for millions of parts per voxel, so a sum does not depend on the order parts arrive in.
+constexpr double kAreaQuantum = 16777216.0;
+constexpr double kColorQuantum = 65535.0;
+constexpr double kNormalQuantum = 32767.0;
+
+const std::array<float, 256>& srgbTable()
+{
+    static const std::array<float, 256> table = [] {
+        std::array<float, 256> t{};
+        for (int i = 0; i < 256; ++i)
+            t[i] = srgbToLinear(float(i) / 255.0f);
+        return t;
+    }();
+    return table;
+}
+
+int64_t wrapIndex(int64_t i, int64_t n, Wrap wrap)
+{
+    switch (wrap)
+    {
+    case Wrap::ClampToEdge:
+        return std::clamp<int64_t>(i, 0, n - 1);
+    case Wrap::MirroredRepeat:
+    {
+        int64_t m = i % (2 * n);
+        if (m < 0)
+            m += 2 * n;
+        return m < n ? m : 2 * n - 1 - m;
+    }
+    case Wrap::Repeat:
+        break;
+    }
+    int64_t m = i % n;
+    return m < 0 ? m + n : m;
+}
+
+// Texture coordinate -> texel space, kept within a range where int64 index math cannot overflow (wrapping makes
+// any coordinate beyond it equivalent to one inside, up to float resolution, which is long gone there).
+double texelCoordinate(double t, uint32_t size)
+{
+    if (!std::isfinite(t))
+        t = 0;
+    return std::clamp(t, -1e9, 1e9) * size - 0.5;
+}
+
+struct P3
+{
+    double v[3];
+};
+P3 sub(const P3& a, const P3& b) { return {{a.v[0] - b.v[0], a.v[1] - b.v[1], a.v[2] - b.v[2]}}; }
+P3 cross(const P3& a, const P3& b)
+{
+    return {{a.v[1] * b.v[2] - a.v[2] * b.v[1], a.v[2] * b.v[0] - a.v[0] * b.v[2], a.v[0] * b.v[1] - a.v[1] * b.v[0]}};
+}
+double dot(const P3& a, const P3& b) { return a.v[0] * b.v[0] + a.v[1] * b.v[1] + a.v[2] * b.v[2]; }
+
+// Clips a convex polygon to one side of the plane x[axis] = bound (keepAbove: keep x >= bound).
+int clipPolygon(const P3* in, int n, P3* out, int axis, double bound, bool keepAbove)
+{
+    int m = 0;
+    for (int i = 0; i < n; ++i)
+    {
+        const P3& a = in[i];
+        const P3& b = in[(i + 1) % n];
+        const double da = keepAbove ? a.v[axis] - bound : bound - a.v[axis];
+        const double db = keepAbove ? b.v[axis] - bound : bound - b.v[axis];
+        if (da >= 0)
+            out[m++] = a;
+        if ((da >= 0) != (db >= 0))
+        {
+            const double t = da / (da - db);
+            P3 p;
+            for (int k = 0; k < 3; ++k)
+                p.v[k] = a.v[k] + t * (b.v[k] - a.v[k]);
+            p.v[axis] = bound;
+            out[m++] = p;
+        }
+    }
+    return m;
+}
+
+// Closest point of triangle r to point p (Ericson, "Real-Time Collision Detection", 5.1.5).
+P3 closestPoint(const P3 r[3], const P3& p)
+{
+    const P3 ab = sub(r[1], r[0]), ac = sub(r[2], r[0]), ap = sub(p, r[0]);
+    const auto along = [](const P3& o, const P3& d, double t) {
+        return P3{{o.v[0] + t * d.v[0], o.v[1] + t * d.v[1], o.v[2] + t * d.v[2]}};
+    };
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0)
+        return r[0];
+    const P3 bp = sub(p, r[1]);
+    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3)
+        return r[1];
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0)
+        return along(r[0], ab, d1 / (d1 - d3));
+    const P3 cp = sub(p, r[2]);
+    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6)
+        return r[2];
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0)
+        return along(r[0], ac, d2 / (d2 - d6));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+        return along(r[1], sub(r[2], r[1]), (d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    const double denom = 1.0 / (va + vb + vc);
+    const double v = vb * denom, w = vc * denom;
+    return {{r[0].v[0] + ab.v[0] * v + ac.v[0] * w, r[0].v[1] + ab.v[1] * v + ac.v[1] * w,
+             r[0].v[2] + ab.v[2] * v + ac.v[2] * w}};
+}
+
+// One triangle's part in one voxel: its area (fixed point; 0 when it only touches the voxel) and sample point.
+struct Part
+{
+    int64_t weight = 0;
+    P3 sample{};
+};
+
+// Clips triangle r (voxel units relative to the record's lo) to the closed box [b, b + 1]^3.
+Part clipToVoxel(const P3 r[3], const P3& unitNormal, const int b[3])
+{
+    P3 bufA[12], bufB[12];
+    int n = 3;
+    std::copy(r, r + 3, bufA);
+    P3* in = bufA;
+    P3* out = bufB;
+    for (int axis = 0; axis < 3 && n > 0; ++axis)
+    {
+        n = clipPolygon(in, n, out, axis, double(b[axis]), true);
+        std::swap(in, out);
+        n = n > 0 ? clipPolygon(in, n, out, axis, double(b[axis] + 1), false) : 0;
+        std::swap(in, out);
+    }
+    Part part;
+    const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
+    if (n == 0)
+    {
+        // overlaps() counts touching within float error; clipping in double may lose such a contact.
+        part.sample = closestPoint(r, centre);
+        return part;
+    }
+    double area2 = 0; // twice the area, projected on the plane's normal
+    P3 weighted{{0, 0, 0}};
+    for (int i = 1; i + 1 < n; ++i)
+    {
+        const double a = dot(cross(sub(in[i], in[0]), sub(in[i + 1], in[0])), unitNormal);
+        area2 += a;
+        for (int k = 0; k < 3; ++k)
+            weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]) / 3.0;
+    }
+    part.weight = std::llround(std::fabs(area2) * 0.5 * kAreaQuantum);
+    if (part.weight > 0 && area2 != 0)
+    {
+        for (int k = 0; k < 3; ++k)
+            part.sample.v[k] = weighted.v[k] / area2;
+        return part;
+    }
+    part.weight = 0;
+    P3 mean{{0, 0, 0}};
+    for (int i = 0; i < n; ++i)
+        for (int k = 0; k < 3; ++k)
+            mean.v[k] += in[i].v[k] / n;
+    part.sample = mean;
+    return part;
+}
+
+// Barycentric coordinates of p (on the triangle's plane) in the projection that drops `dominant`.
+std::array<double, 3> barycentric(const P3 r[3], const P3& p, int dominant)
+{
+    const int a = (dominant + 1) % 3, b = (dominant + 2) % 3;
+    const auto area = [&](const P3& p0, const P3& p1, const P3& p2) {
+        return (p1.v[a] - p0.v[a]) * (p2.v[b] - p0.v[b]) - (p2.v[a] - p0.v[a]) * (p1.v[b] - p0.v[b]);
+    };
+    const double total = area(r[0], r[1], r[2]);
+    if (!(std::fabs(total) > 0)) // collapsed in float voxel units: no preferred corner
+        return {1.0 / 3, 1.0 / 3, 1.0 / 3};
+    std::array<double, 3> w{area(p, r[1], r[2]) / total, area(r[0], p, r[2]) / total, 0};
+    w[2] = 1.0 - w[0] - w[1];
+    return w;
+}
+
+// The running sums of one voxel: area-weighted, and (used only when no part has area) touch-weighted.
+struct Sums
+{
+    int64_t weight = 0, touches = 0;
+    int64_t color[4]{}, touchColor[4]{};
+    int64_t normal[3]{}, touchNormal[3]{};
+};
+
+struct MaterialEntry
+{
+    uint32_t slot;
+    int32_t material;
+    int64_t weight; // fixed-point area; 0 for a touch
+    bool operator<(const MaterialEntry& o) const
+    {
+        return slot != o.slot ? slot < o.slot : material < o.material;
+    }
+};
+
+// Where a tile's voxels are: the set's bricks inside the tile (local slot numbering) and their global offsets.
+class TileIndex
+{
+public:
+    TileIndex(const VoxelSet& set, const Tile& tile)
+        : mDims(tile.brickDims()), mLocal(size_t(tile.brickCount()), -1)
+    {
+        const auto& bricks = set.bricks();
+        const Vec3i b0{tile.origin[0] >> 3, tile.origin[1] >> 3, tile.origin[2] >> 3};
+        mOrigin = b0;
+        uint32_t slots = 0;
+        for (int i = 0; i < mDims[0]; ++i)
+            for (int j = 0; j < mDims[1]; ++j)
+            {
+                const Vec3i first{b0[0] + i, b0[1] + j, b0[2]};
+                auto it = std::lower_bound(bricks.begin(), bricks.end(), first,
+                                           [](const Brick& br, const Vec3i& c) { return br.coord < c; });
+                for (; it != bricks.end() && it->coord[0] == first[0] && it->coord[1] == first[1] &&
+                       it->coord[2] < b0[2] + mDims[2];
+                     ++it)
+                {
+                    const size_t local = (size_t(i) * mDims[1] + j) * mDims[2] + (it->coord[2] - b0[2]);
+                    mLocal[local] = int32_t(mBricks.size());
+                    mBricks.push_back({size_t(it - bricks.begin()), slots});
+                    slots += it->count();
+                }
+            }
+        mSlots = slots;
+    }
+    uint32_t slots() const { return mSlots; }
+    // Local slot of voxel (x, y, z) of the set, or -1 when the set does not hold it.
+    int64_t slot(const VoxelSet& set, int x, int y, int z) const
+    {
+        const int i = (x >> 3) - mOrigin[0], j = (y >> 3) - mOrigin[1], k = (z >> 3) - mOrigin[2];
+        const int32_t local = mLocal[(size_t(i) * mDims[1] + j) * mDims[2] + k];
+        if (local < 0)
+            return -1;
+        const Brick& brick = set.bricks()[mBricks[local].global];
+        const uint32_t bit = brickBit(x, y, z);
+        if (!((brick.bits[bit >> 6] >> (bit & 63)) & 1u))
+            return -1;
+        uint32_t rank = 0;
+        for (uint32_t w = 0; w < (bit >> 6); ++w)
+            rank += uint32_t(std::popcount(brick.bits[w]));
+        rank += uint32_t(std::popcount(brick.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
+        return int64_t(mBricks[local].firstSlot) + rank;
+    }
+    struct Entry
+    {
+        size_t global;      // index into set.bricks()
+        uint32_t firstSlot; // local slot of its first voxel
+    };
+    const std::vector<Entry>& bricks() const { return mBricks; }
+
+private:
+    Vec3i mDims, mOrigin{};
+    std::vector<int32_t> mLocal;
+    std::vector<Entry> mBricks;
+    uint32_t mSlots = 0;
+};
+
+struct TileWork
+{
+    std::vector<Sums> sums;
+    std::vector<MaterialEntry> materials;
+};
+
+void accumulate(Sums& s, const Part& part, const std::array<float, 4>& color, const P3& normal, uint32_t mask)
+{
+    const bool touch = part.weight == 0;
+    const int64_t w = touch ? 1 : part.weight;
+    (touch ? s.touches : s.weight) += w;
+    if (mask & kAttrColor)
+        for (int c = 0; c < 4; ++c)
+            (touch ? s.touchColor : s.color)[c] +=
+                w * std::llround(std::clamp(double(color[c]), 0.0, 1.0) * kColorQuantum);
+    if (mask & kAttrNormal)
+        for (int c = 0; c < 3; ++c)
+            (touch ? s.touchNormal : s.normal)[c] += w * std::llround(normal.v[c] * kNormalQuantum);
+}
+
+int32_t pickMaterial(const MaterialEntry* begin, const MaterialEntry* end)
+{
+    bool anyArea = false;
+    for (auto* e = begin; e != end; ++e)
+        anyArea = anyArea || e->weight > 0;
+    int32_t best = -1;
+    int64_t bestSum = -1;
+    for (auto* e = begin; e != end;)
+    {
+        int64_t sum = 0;
+        const int32_t m = e->material;
+        for (; e != end && e->material == m; ++e)
+            sum += anyArea ? e->weight : 1;
+        if (sum > bestSum) // entries ascend by material: ties keep the lower index
+        {
+            best = m;
+            bestSum = sum;
+        }
+    }
+    return best;
+}
+
+void finishVoxel(const Sums& s, uint32_t mask, VoxelAttributes& out, uint64_t index)
+{
+    const bool area = s.weight > 0;
+    const int64_t w = area ? s.weight : s.touches;
+    if (mask & kAttrColor)
+    {
+        const int64_t* c = area ? s.color : s.touchColor;
+        for (int k = 0; k < 4; ++k)
+            out.color[index][k] = w > 0 ? float(double(c[k]) / double(w) / kColorQuantum) : 1.0f;
+    }
+    if (mask & kAttrNormal)
+    {
+        const int64_t* n = area ? s.normal : s.touchNormal;
+        const double len = std::sqrt(double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2]);
+        for (int k = 0; k < 3; ++k)
+            out.normal[index][k] = len > 0 ? float(double(n[k]) / len) : 0.0f;
+    }
+}
+
+} // namespace
+
+std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv)
+{
+    if (texture.width == 0 || texture.height == 0 || texture.rgba.size() < size_t(texture.width) * texture.height * 4)
+        return {1, 1, 1, 1};
+    const auto& m = ref.transform;
+    const double u = double(m[0]) * uv[0] + double(m[1]) * uv[1] + m[2];
+    const double v = double(m[3]) * uv[0] + double(m[4]) * uv[1] + m[5];
+    const double x = texelCoordinate(u, texture.width), y = texelCoordinate(v, texture.height);
+    const double fx = std::floor(x), fy = std::floor(y);
+    const double ax = x - fx, ay = y - fy;
+    const int64_t x0 = wrapIndex(int64_t(fx), texture.width, ref.wrapS);
+    const int64_t x1 = wrapIndex(int64_t(fx) + 1, texture.width, ref.wrapS);
+    const int64_t y0 = wrapIndex(int64_t(fy), texture.height, ref.wrapT);
+    const int64_t y1 = wrapIndex(int64_t(fy) + 1, texture.height, ref.wrapT);
+    const auto& lut = srgbTable();
+    std::array<float, 4> result{};
+    const auto texel = [&](int64_t tx, int64_t ty, double weight) {
+        const uint8_t* p = &texture.rgba[(size_t(ty) * texture.width + size_t(tx)) * 4];
+        for (int c = 0; c < 3; ++c)
+            result[c] += float(weight * lut[p[c]]);
+        result[3] += float(weight * p[3] / 255.0);
+    };
+    texel(x0, y0, (1 - ax) * (1 - ay));
+    texel(x1, y0, ax * (1 - ay));
+    texel(x0, y1, (1 - ax) * ay);
+    texel(x1, y1, ax * ay);
+    return result;
+}
+
+std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary)
+{
+    std::array<float, 4> color{1, 1, 1, 1};
+    const int32_t mi = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
+    if (mi >= 0 && size_t(mi) < mesh.materials.size())
+    {
+        const Material& material = mesh.materials[size_t(mi)];
+        color = material.baseColor;
+        const TextureRef& ref = material.baseColorTexture;
+        if (ref.texture >= 0 && size_t(ref.texture) < mesh.textures.size())
+        {
+            // A textured material without texture coordinates reads the texture at (0, 0).
+            std::array<float, 2> uv{0, 0};
+            if (!mesh.cornerUv.empty())
+                for (int i = 0; i < 3; ++i)
+                    for (int k = 0; k < 2; ++k)
+                        uv[k] += float(bary[i] * mesh.cornerUv[tri * 3 + i][k]);
+            const auto texel = sampleTexture(mesh.textures[size_t(ref.texture)], ref, uv);
+            for (int c = 0; c < 4; ++c)
+                color[c] *= texel[c];
+        }
+    }
+    if (!mesh.cornerColor.empty())
+        for (int c = 0; c < 4; ++c)
+        {
+            double v = 0;
+            for (int i = 0; i < 3; ++i)
+                v += bary[i] * mesh.cornerColor[tri * 3 + i][c];
+            color[c] *= float(v);
+        }
+    return color;
+}
+
+VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>& records,
+                                  const std::vector<uint32_t>& source, const GridSpec& grid, const VoxelSet& set,
+                                  uint32_t mask)
+{
+    VoxelAttributes out;
+    out.mask = mask & (kAttrColor | kAttrNormal | kAttrMaterial);
+    const uint64_t count = set.count();
+    if (out.mask & kAttrColor)
+        out.color.assign(count, {1, 1, 1, 1});
+    if (out.mask & kAttrNormal)
+        out.normal.assign(count, {0, 0, 0});
+    if (out.mask & kAttrMaterial)
+        out.material.assign(count, -1);
+    if (out.mask == 0 || count == 0)
+        return out;
+
+    std::vector<uint64_t> brickStart(set.bricks().size());
+    uint64_t running = 0;
+    for (size_t b = 0; b < set.bricks().size(); ++b)
+    {
+        brickStart[b] = running;
+        running += set.bricks()[b].count();
+    }
+    const auto bins = binTriangles(records, planTiles(grid, {kReferenceTile, kReferenceTile, kReferenceTile}));
+    tbb::enumerable_thread_specific<TileWork> scratch;
+    tbb::parallel_for(size_t(0), bins.size(), [&](size_t i) {
+        throwIfCancelled();
+        const Tile& tile = bins[i].tile;
+        const TileIndex index(set, tile);
+        TileWork& work = scratch.local();
+        work.sums.assign(index.slots(), Sums{});
+        work.materials.clear();
+        for (uint32_t r : bins[i].tris)
+        {
+            const TriSetup& t = records[r];
+            const size_t tri = source.empty() ? r : source[r];
+            const P3 verts[3] = {{{t.vert[0][0], t.vert[0][1], t.vert[0][2]}},
+                                 {{t.vert[1][0], t.vert[1][1], t.vert[1][2]}},
+                                 {{t.vert[2][0], t.vert[2][1], t.vert[2][2]}}};
+            P3 normal = cross(sub(verts[1], verts[0]), sub(verts[2], verts[0]));
+            const double len = std::sqrt(dot(normal, normal));
+            for (double& c : normal.v)
+                c = len > 0 ? c / len : 0.0;
+            const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
+            forEachOverlap(t, tile, grid, [&](int x, int y, int z) {
+                const int64_t slot = index.slot(set, x, y, z);
+                if (slot < 0)
+                    return; // not in the set: the caller gave another triangle set
+                const int box[3] = {x - t.lo[0], y - t.lo[1], z - t.lo[2]};
+                const Part part = clipToVoxel(verts, normal, box);
+                std::array<float, 4> color{1, 1, 1, 1};
+                if (mask & kAttrColor)
+                    color = surfaceColor(mesh, tri, barycentric(verts, part.sample, t.lo[3]));
+                accumulate(work.sums[size_t(slot)], part, color, normal, mask);
+                if (mask & kAttrMaterial)
+                    work.materials.push_back({uint32_t(slot), material, part.weight});
+            });
+        }
+        std::sort(work.materials.begin(), work.materials.end());
+        const MaterialEntry* m = work.materials.data();
+        const MaterialEntry* mEnd = m + work.materials.size();
+        for (const auto& entry : index.bricks())
+        {
+            const uint32_t n = set.bricks()[entry.global].count();
+            for (uint32_t k = 0; k < n; ++k)
+            {
+                const uint32_t slot = entry.firstSlot + k;
+                const uint64_t global = brickStart[entry.global] + k;
+                finishVoxel(work.sums[slot], mask, out, global);
+                if (mask & kAttrMaterial)
+                {
+                    const MaterialEntry* e = m;
+                    while (e != mEnd && e->slot == slot)
+                        ++e;
+                    if (e != m)
+                        out.material[global] = pickMaterial(m, e);
+                    m = e;
+                }
+            }
+        }
+    });
+    return out;
+}
+
+} // namespace vox
