@@ -1,5 +1,6 @@
 #include "bake/bake.h"
 
+#include "core/attributes.h"
 #include "core/budget.h"
 #include "core/cancel.h"
 #include "core/error.h"
@@ -77,6 +78,8 @@ Mesh loadInputs(const Settings& s, Result& r)
     options.allowedDirs = s.allowedDirs;
     options.maxInputBytes = s.maxInputBytes;
     options.maxTriangles = s.maxTriangles;
+    options.attributes = s.attributes != 0;
+    options.ignoreBadTextures = s.ignoreBadTextures;
     Mesh mesh;
     for (const auto& in : s.inputs)
         mesh.append(io::loadMesh(in, options));
@@ -195,6 +198,8 @@ Metadata outputMetadata(const Settings& s, const Result& r)
              shortestText(g.origin[0]) + " " + shortestText(g.origin[1]) + " " + shortestText(g.origin[2]));
     if (!r.device.empty())
         meta.set("voxelize:device", r.device);
+    if (s.attributes)
+        meta.set("voxelize:attributes", attributeList(s.attributes));
     return meta;
 }
 } // namespace
@@ -220,6 +225,14 @@ void validate(const Settings& s)
         throw UsageError(std::string("--surface thin needs an exact mode (auto, edge, hw or --reference); "
                                      "--conservative ") +
                          toString(s.mode) + " only samples the triangles");
+    // The attribute rule weighs each triangle by its area inside each voxel of the exact set; a sampled mode's voxels
+    // are not that set, so it has no defined attributes.
+    if (s.attributes && sampled)
+        throw UsageError(std::string("--attributes needs an exact mode (auto, edge, hw or --reference); "
+                                     "--conservative ") +
+                         toString(s.mode) + " only samples the triangles");
+    if (s.ignoreBadTextures && !(s.attributes & kAttrColor))
+        throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
 }
 
 Format outputFormat(const Settings& s)
@@ -253,7 +266,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
                  shortestText(grid.voxelSize), shortestText(grid.origin[0]), shortestText(grid.origin[1]),
                  shortestText(grid.origin[2]));
-    io::checkWritable(s.output, r.format, grid, s.maxRawBytes);
+    io::checkWritable(s.output, r.format, grid, s.maxRawBytes, s.attributes);
     checkOutputBudget(mesh, grid, s.maxVoxels); // before minutes of work on a grid far too fine
 
     auto t0 = Clock::now();
@@ -263,7 +276,8 @@ Result bake(const Settings& s, const Hooks& hooks)
         warn(r, std::to_string(setup.outside) + " triangle(s) lie outside " +
                     (s.grid.bounds ? "--bounds" : "the grid") + " and were skipped");
     r.ms.emplace_back("setup", msSince(t0));
-    mesh = Mesh(); // only the records are needed from here on
+    if (!s.attributes)
+        mesh = Mesh(); // only the records are needed from here on
     throwIfCancelled();
 
     VoxelSet set;
@@ -276,6 +290,20 @@ Result bake(const Settings& s, const Hooks& hooks)
     }
     else
         set = voxelizeOnGpu(*pending, setup.tris, grid, go, r);
+    throwIfCancelled();
+    VoxelAttributes attrs;
+    if (s.attributes)
+    {
+        // The attribute rule runs on the CPU after the voxels, from any mode: the GPU attribute pass (issue 9) is
+        // not built yet, and this is said in the log and in --stats json ("attributes_on").
+        if (!s.reference)
+            spdlog::info("attributes computed on the CPU (the GPU attribute pass is not implemented yet)");
+        t0 = Clock::now();
+        attrs = computeAttributes(mesh, setup.tris, setup.source, grid, set, s.attributes);
+        r.ms.emplace_back("attributes", msSince(t0));
+        r.attributesOn = "cpu";
+        mesh = Mesh();
+    }
     setup = SetupResult();
     throwIfCancelled();
     cancellable.reset(); // the write is short; a signal now removes the temporaries and ends the process
@@ -289,7 +317,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     malloc_trim(0);
 #endif
     t0 = Clock::now();
-    io::writeVoxels(s.output, r.format, std::move(set), outputMetadata(s, r), s.maxRawBytes);
+    io::writeVoxels(s.output, r.format, std::move(set), std::move(attrs), outputMetadata(s, r), s.maxRawBytes);
     r.ms.emplace_back("write", msSince(t0));
     r.ms.emplace_back("total", msSince(tTotal));
     return r;
@@ -316,6 +344,11 @@ std::string statsJson(const Settings& s, const Result& r)
     j["mode"] = r.mode;
     j["surface"] = toString(s.surface);
     j["samples"] = r.samples;
+    if (s.attributes)
+    {
+        j["attributes"] = attributeList(s.attributes);
+        j["attributes_on"] = r.attributesOn;
+    }
     if (!r.device.empty())
     {
         j["device"] = r.device;

@@ -46,6 +46,7 @@ struct Result
     int smallTriangleArea = 0;   // hybrid threshold used
     uint64_t computeEntries = 0; // (tile, triangle) pairs of the compute pass
     uint64_t rasterEntries = 0;  // (tile, triangle) pairs of the rasterizer
+    std::string attributesOn;    // where the attributes were computed ("cpu"); empty without --attributes
     // Milliseconds per stage, in pipeline order: load, setup, startup (startup_context, startup_pipelines), bin,
     // upload, voxelize, gpu, readback, write, total. GPU stages are absent for the reference.
     std::vector<std::pair<std::string, double>> ms;

@@ -1,5 +1,7 @@
 #include "cli/cli.h"
 
+#include "core/attributes.h"
+
 #include "bake/bake.h"
 #include "core/cancel.h"
 #include "core/draw_plan.h"
@@ -214,6 +216,7 @@ struct Options
     Settings settings;
     std::string formatName, modeName = "auto", surfaceName = "conservative", statsName;
     std::vector<double> bounds;
+    std::vector<std::string> attributeNames;
     std::optional<int> resolution;
     std::optional<double> voxelSize;
     int quiet = 0, verbose = 0;
@@ -249,6 +252,15 @@ void addOptions(CLI::App& app, Options& o)
         ->check(CLI::IsMember({"conservative", "thin"}))
         ->capture_default_str();
     app.add_flag("--reference", s.reference, "Exact CPU voxelizer (no Vulkan needed)");
+    app.add_option("--attributes", o.attributeNames,
+                   "Bake what the surface carries, comma-separated: color (material x texture x vertex colour), "
+                   "normal, material (index); exact modes only (README, Attributes)")
+        ->delimiter(',')
+        ->check(CLI::IsMember({"color", "normal", "material"}))
+        ->type_name("LIST");
+    app.add_flag("--ignore-bad-textures", s.ignoreBadTextures,
+                 "With --attributes: a texture that cannot be decoded (KTX2, WebP, corrupt) is ignored with a warning "
+                 "instead of failing with exit 5");
     app.add_option("--small-triangles", s.smallTriangleArea,
                    "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "
                    "tile run in a compute pass instead of the rasterizer, with the same voxels; 0 rasterizes all "
@@ -301,6 +313,8 @@ Settings toSettings(Options& o)
         s.format = enumMap({Format::Vdb, Format::Raw, Format::Ply}).at(o.formatName);
     s.mode = enumMap({Mode::None, Mode::Msaa, Mode::Edge, Mode::Hw, Mode::Auto}).at(o.modeName);
     s.surface = o.surfaceName == "thin" ? Surface::Thin : Surface::Conservative;
+    for (const std::string& name : o.attributeNames)
+        s.attributes |= name == "color" ? kAttrColor : name == "normal" ? kAttrNormal : kAttrMaterial;
     s.grid.resolution = o.resolution;
     s.grid.voxelSize = o.voxelSize;
     if (!o.bounds.empty())

@@ -23,6 +23,12 @@ constexpr double kAreaQuantum = 16777216.0;
 constexpr double kColorQuantum = 65535.0;
 constexpr double kNormalQuantum = 32767.0;
 
+// Round half away from zero (std::llround's rule) without its library call; |x| stays far below 2^52 here.
+int64_t roundToInt(double x)
+{
+    return x >= 0 ? int64_t(x + 0.5) : -int64_t(-x + 0.5);
+}
+
 const std::array<float, 256>& srgbTable()
 {
     static const std::array<float, 256> table = [] {
@@ -149,10 +155,19 @@ Part clipToVoxel(const P3 r[3], const P3& unitNormal, const int b[3])
     P3* out = bufB;
     for (int axis = 0; axis < 3 && n > 0; ++axis)
     {
-        n = clipPolygon(in, n, out, axis, double(b[axis]), true);
-        std::swap(in, out);
-        n = n > 0 ? clipPolygon(in, n, out, axis, double(b[axis] + 1), false) : 0;
-        std::swap(in, out);
+        // Only the planes the triangle crosses: most parts of small triangles need no clipping on some axis.
+        const double lo = std::min({r[0].v[axis], r[1].v[axis], r[2].v[axis]});
+        const double hi = std::max({r[0].v[axis], r[1].v[axis], r[2].v[axis]});
+        if (lo < b[axis])
+        {
+            n = clipPolygon(in, n, out, axis, double(b[axis]), true);
+            std::swap(in, out);
+        }
+        if (n > 0 && hi > b[axis] + 1)
+        {
+            n = clipPolygon(in, n, out, axis, double(b[axis] + 1), false);
+            std::swap(in, out);
+        }
     }
     Part part;
     const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
@@ -171,7 +186,7 @@ Part clipToVoxel(const P3 r[3], const P3& unitNormal, const int b[3])
         for (int k = 0; k < 3; ++k)
             weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]) / 3.0;
     }
-    part.weight = std::llround(std::fabs(area2) * 0.5 * kAreaQuantum);
+    part.weight = roundToInt(std::fabs(area2) * 0.5 * kAreaQuantum);
     if (part.weight > 0 && area2 != 0)
     {
         for (int k = 0; k < 3; ++k)
@@ -288,7 +303,8 @@ struct TileWork
     std::vector<MaterialEntry> materials;
 };
 
-void accumulate(Sums& s, const Part& part, const std::array<float, 4>& color, const P3& normal, uint32_t mask)
+// normal: the triangle's unit normal in fixed point (kNormalQuantum).
+void accumulate(Sums& s, const Part& part, const std::array<float, 4>& color, const int64_t normal[3], uint32_t mask)
 {
     const bool touch = part.weight == 0;
     const int64_t w = touch ? 1 : part.weight;
@@ -296,10 +312,10 @@ void accumulate(Sums& s, const Part& part, const std::array<float, 4>& color, co
     if (mask & kAttrColor)
         for (int c = 0; c < 4; ++c)
             (touch ? s.touchColor : s.color)[c] +=
-                w * std::llround(std::clamp(double(color[c]), 0.0, 1.0) * kColorQuantum);
+                w * roundToInt(std::clamp(double(color[c]), 0.0, 1.0) * kColorQuantum);
     if (mask & kAttrNormal)
         for (int c = 0; c < 3; ++c)
-            (touch ? s.touchNormal : s.normal)[c] += w * std::llround(normal.v[c] * kNormalQuantum);
+            (touch ? s.touchNormal : s.normal)[c] += w * normal[c];
 }
 
 int32_t pickMaterial(const MaterialEntry* begin, const MaterialEntry* end)
@@ -450,6 +466,8 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const double len = std::sqrt(dot(normal, normal));
             for (double& c : normal.v)
                 c = len > 0 ? c / len : 0.0;
+            const int64_t normalQ[3] = {roundToInt(normal.v[0] * kNormalQuantum), roundToInt(normal.v[1] * kNormalQuantum),
+                                        roundToInt(normal.v[2] * kNormalQuantum)};
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
             forEachOverlap(t, tile, grid, [&](int x, int y, int z) {
                 const int64_t slot = index.slot(set, x, y, z);
@@ -460,7 +478,7 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
                 std::array<float, 4> color{1, 1, 1, 1};
                 if (mask & kAttrColor)
                     color = surfaceColor(mesh, tri, barycentric(verts, part.sample, t.lo[3]));
-                accumulate(work.sums[size_t(slot)], part, color, normal, mask);
+                accumulate(work.sums[size_t(slot)], part, color, normalQ, mask);
                 if (mask & kAttrMaterial)
                     work.materials.push_back({uint32_t(slot), material, part.weight});
             });

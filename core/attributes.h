@@ -39,6 +39,9 @@ struct VoxelAttributes
     bool empty() const { return mask == 0; }
 };
 
+// "color,normal,material" for the bits of `mask` (the --attributes spelling, in that order).
+std::string attributeList(uint32_t mask);
+
 // sRGB transfer functions (IEC 61966-2-1). linearToSrgb8 clamps to [0, 1] and rounds to nearest.
 float srgbToLinear(float encoded);
 uint8_t linearToSrgb8(float linear);

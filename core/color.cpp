@@ -6,6 +6,15 @@
 namespace vox
 {
 
+std::string attributeList(uint32_t mask)
+{
+    std::string list;
+    for (const auto& [bit, name] : {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
+        if (mask & bit)
+            list += (list.empty() ? "" : ",") + std::string(name);
+    return list;
+}
+
 float srgbToLinear(float encoded)
 {
     const float c = std::clamp(encoded, 0.0f, 1.0f);

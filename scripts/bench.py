@@ -66,6 +66,92 @@ def gen_huge(path):
     return len(tris)
 
 
+def write_png(path, width, height, row):
+    """An 8-bit RGBA PNG; row(y) gives the bytes of row y (width * 4)."""
+    import struct
+    import zlib
+
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
+
+    raw = b"".join(b"\0" + row(y) for y in range(height))
+    with open(path, "wb") as f:
+        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 6, 0, 0, 0)) +
+                chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
+
+
+def gen_textured(path, target_tris, tex):
+    """A UV sphere as .gltf + .bin + a tex x tex PNG (a coloured checker, 64 cells a side): the textured mesh of
+    the attribute benchmark (issue 9: >= 100k triangles, a >= 2048^2 texture)."""
+    import array
+    import struct
+    rings = max(2, int(math.sqrt(target_tris / 4)))
+    seg = 2 * rings
+    pos, uv, idx = array.array("f"), array.array("f"), array.array("I")
+    for i in range(rings + 1):
+        th = math.pi * i / rings
+        for j in range(seg + 1):  # a seam column of its own, so u runs 0..1
+            ph = 2 * math.pi * j / seg
+            pos.extend((math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)))
+            uv.extend((j / seg, i / rings))
+    for i in range(rings):
+        for j in range(seg):
+            a, b = i * (seg + 1) + j, i * (seg + 1) + j + 1
+            idx.extend((a, a + seg + 1, b, b, a + seg + 1, b + seg + 1))
+    base = os.path.splitext(path)[0]
+    cell = tex // 64
+    palette = [bytes((40 + (c * 53) % 200, 40 + (c * 97) % 200, 40 + (c * 31) % 200, 255)) for c in range(4096)]
+    write_png(base + ".png", tex, tex, lambda y: b"".join(palette[(y // cell) * 64 + x] * cell for x in range(64)))
+    blob = pos.tobytes() + uv.tobytes() + idx.tobytes()
+    with open(base + ".bin", "wb") as f:
+        f.write(blob)
+    n = len(pos) // 3
+    views = [(0, len(pos) * 4), (len(pos) * 4, len(uv) * 4), ((len(pos) + len(uv)) * 4, len(idx) * 4)]
+    doc = {
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "indices": 2, "material": 0}]}],
+        "materials": [{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+        "textures": [{"source": 0, "sampler": 0}], "samplers": [{}],
+        "images": [{"uri": os.path.basename(base) + ".png"}],
+        "buffers": [{"uri": os.path.basename(base) + ".bin", "byteLength": len(blob)}],
+        "bufferViews": [{"buffer": 0, "byteOffset": o, "byteLength": l} for o, l in views],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": n, "type": "VEC3", "min": [-1, -1, -1], "max": [1, 1, 1]},
+            {"bufferView": 1, "componentType": 5126, "count": n, "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5125, "count": len(idx), "type": "SCALAR"}],
+    }
+    with open(path, "w") as f:
+        json.dump(doc, f)
+    return len(idx) // 3
+
+
+def attribute_section(a, tmp):
+    """Cost of --attributes color over the occupancy-only bake of the same mesh, both as whole processes
+    (alternated, medians), on a generated textured glTF; the bound of issue 9 is 2x."""
+    mesh = os.path.join(tmp, "textured-sphere.gltf")
+    tris = gen_textured(mesh, a.attr_tris, a.attr_texture)
+    print(f"\nAttributes (textured sphere: {tris} triangles, {a.attr_texture}^2 texture; medians of --reps):\n")
+    cols = ["N", "mode", "occupancy ms", "--attributes color ms", "ratio", "attributes stage ms", "on"]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    out = os.path.join(tmp, "attr.vdb")
+    for n in a.attr_res.split():
+        for mode in (["--reference"], []):
+            plain, colour, stage, where = [], [], [], ""
+            for _ in range(a.reps):
+                plain.append(wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out] + mode)[0])
+                ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--attributes", "color", "--stats",
+                                    "json"] + mode)
+                colour.append(ms)
+                j = json.loads(text[text.index("{"):])
+                stage.append(j["ms"].get("attributes", float("nan")))
+                where = j.get("attributes_on", "")
+            med = statistics.median
+            cells = [n, "reference" if mode else "auto", f"{med(plain):.0f}", f"{med(colour):.0f}",
+                     f"{med(colour) / med(plain):.2f}", f"{med(stage):.0f}", where]
+            print("| " + " | ".join(cells) + " |", flush=True)
+
+
 def wall_ms(cmd, cwd=None):
     t0 = time.perf_counter()
     p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd)
@@ -147,6 +233,10 @@ def main():
     ap.add_argument("--cuda-gpu", action="store_true", help="cuda_voxelizer's CUDA path instead of -cpu")
     ap.add_argument("--cuda-voxelizer", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
                                                               "shared", "peers", "cuda_voxelizer", "cuda_voxelizer"))
+    ap.add_argument("--attributes", action="store_true", help="only the attribute section (issue 9)")
+    ap.add_argument("--attr-res", default="512 1024", help="resolutions of the attribute section")
+    ap.add_argument("--attr-tris", type=int, default=102400, help="triangles of the textured sphere")
+    ap.add_argument("--attr-texture", type=int, default=2048, help="its texture's side in texels")
     ap.add_argument("meshes", nargs="*")
     a = ap.parse_args()
 
@@ -176,6 +266,9 @@ def main():
 
     dev = subprocess.run([a.bin, "--list-devices"], stdout=subprocess.PIPE, text=True).stdout.splitlines()
     print(f"device: {dev[0] if dev else 'none'}; cores: {os.cpu_count()}; reps: {a.reps} (median)\n")
+    if a.attributes:
+        attribute_section(a, tmp)
+        return
     if not a.no_process:
         process_section(a, meshes, tmp)
     if a.process:

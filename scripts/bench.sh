@@ -4,6 +4,7 @@
 # meshToUnsignedDistanceField with a 1-voxel band on the same grid). Prints a Markdown table.
 #   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers]
 #                    [--process | --no-process] [--baseline OTHER_VOXELIZE] [--cuda-voxelizer PATH] [MESH...]
+#   scripts/bench.sh --attributes [--attr-res "512 1024"] [--reps 3]   (the cost of --attributes color, issue 9)
 # First a whole-process table: voxelize, the --baseline build and cuda_voxelizer's CPU path (from
 # ../shared/peers, when present) run alternately as processes, medians and ratios, with our
 # "triangles to voxels" stages beside the peer's voxelization loop. Then the stage table.

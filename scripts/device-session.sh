@@ -3,7 +3,7 @@
 # with .gl/ (the loader's .deb files, README "Running on an NVIDIA GPU") and .bundle/ (scripts/bundle-device.sh,
 # plus copies of the bench meshes under .bundle/models/) carried along:
 #   bash scripts/device-session.sh
-# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup.
+# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes.
 # Prints Markdown; the tables also land in $OUT when set.
 set -u
 if ! ldconfig -p | grep -q libvulkan.so.1; then
@@ -19,7 +19,7 @@ fi
 out=${OUT:-/tmp/out}
 mkdir -p "$out"
 V=/tmp/vox/voxelize
-sections=${SECTIONS:-tests fidelity bench hybrid large startup}
+sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes}
 has() { [[ " $sections " == *" $1 "* ]]; }
 models=.bundle/models
 bunny=$models/stanford-bunny.obj
@@ -99,4 +99,10 @@ if has startup; then
         $V "$bunny" -r 1024 -q -o /tmp/s.vdb --stats json | python3 -c "import json,sys; j=json.load(sys.stdin); print(' '.join('%s %.1f' % kv for kv in j['ms'].items()))"
     done | tee "$out/startup.txt"
     python3 -c "import time,subprocess; t=time.time(); subprocess.run(['$V','--list-devices'],capture_output=True); print('list-devices process: %.0f ms' % (1e3*(time.time()-t)))"
+fi
+
+if has attributes; then
+    echo "== attributes: --attributes color against the occupancy-only bake (textured sphere, 2048^2 texture)"
+    timeout 240 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --attributes --attr-res "${ATTR_RES:-512 1024}" \
+        --reps 3 2>&1 | tee "$out/attributes.md"
 fi

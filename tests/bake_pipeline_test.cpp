@@ -1,6 +1,7 @@
 // The pipeline as a library call (bake/bake.h): the option rules every front end gets, the result's figures,
 // cancellation between tiles (through the real signal handler), and no output left by a failed bake.
 #include "bake/bake.h"
+#include "core/attributes.h"
 #include "core/cancel.h"
 #include "core/draw_plan.h"
 #include "core/error.h"
@@ -69,6 +70,14 @@ TEST(BakeRules, OptionsThatDoNotCombineAreUsageErrors)
     s.mode = Mode::None;
     s.surface = Surface::Thin;
     expectThrows<UsageError>(s, "--surface thin needs an exact mode");
+    s = base;
+    s.mode = Mode::Msaa;
+    s.attributes = kAttrColor;
+    expectThrows<UsageError>(s, "--attributes needs an exact mode");
+    s = base;
+    s.attributes = kAttrNormal;
+    s.ignoreBadTextures = true;
+    expectThrows<UsageError>(s, "--ignore-bad-textures applies to --attributes color");
 }
 
 TEST(BakeRules, OutputFormatFromTheExtensionOrTheSetting)
