@@ -1,7 +1,20 @@
 # The only place that includes tinygltf, tinyobjloader and OpenVDB headers.
 file(GLOB IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(voxio STATIC ${IO_SOURCES})
-target_link_libraries(voxio PUBLIC voxcore PRIVATE tinyobjloader::tinyobjloader OpenVDB::openvdb spdlog::spdlog fmt::fmt)
+# stb_image decodes textures (io/texture_decode.cpp): Debian's libstb-dev compiles the implementations into libstb.
+# GLOBAL, so that the tests (stb_image_write for their PNGs) and the fuzz targets link it too.
+find_path(STB_INCLUDE_DIR stb_image.h PATH_SUFFIXES stb)
+find_library(STB_LIBRARY stb)
+if(NOT STB_INCLUDE_DIR OR NOT STB_LIBRARY)
+    message(FATAL_ERROR "stb (stb_image.h and libstb) not found: install libstb-dev (scripts/install-deps.sh), or pass "
+                        "-DSTB_INCLUDE_DIR=<folder of stb_image.h> -DSTB_LIBRARY=<libstb>")
+endif()
+add_library(vox_stb INTERFACE IMPORTED GLOBAL)
+target_include_directories(vox_stb INTERFACE ${STB_INCLUDE_DIR})
+target_link_libraries(vox_stb INTERFACE ${STB_LIBRARY})
+
+target_link_libraries(voxio PUBLIC voxcore PRIVATE tinyobjloader::tinyobjloader OpenVDB::openvdb spdlog::spdlog fmt::fmt
+                      vox_stb)
 
 # The tree-less .vdb writer (io/vdb_io.cpp) reproduces io::Archive's output byte for byte, which io_tests checks
 # against the OpenVDB it is built with: it is on by default only for the major versions listed here, where that

@@ -121,6 +121,24 @@ constexpr uint64_t kTriangulationWorkBase = uint64_t(1) << 24;
 Triangulation triangulatePolygon(const Vec3f* points, uint32_t count, std::vector<std::array<uint32_t, 3>>& out,
                                  uint64_t* workLeft = nullptr);
 
+// The most texels a texture may have along a side: 16384 x 16384 RGBA is 1 GiB decoded, and more than GPUs sample.
+constexpr uint32_t kMaxTextureSide = 16384;
+
+// Decodes a PNG or JPEG image (told by its signature, whatever its name or mime type says) into 8-bit RGBA texels,
+// sRGB-encoded as stored, rows top to bottom: `out` gets `source` (its name for messages), the size and the texels.
+// False, with `problem` set to a phrase for a message, when the bytes are not PNG or JPEG (WebP, KTX2 and other
+// formats are named), are corrupt, or the image is over kMaxTextureSide on a side. The decoded texels count against
+// the input's byte budget (context.bytesRead): an image whose texels would take it over options.maxInputBytes throws
+// UnsupportedError naming `path`, `source` and --max-input-bytes, before anything is decoded.
+bool decodeTexture(const std::string& path, const std::string& source, const unsigned char* bytes, size_t size,
+                   LoadContext& context, Texture& out, std::string& problem);
+
+// A texture decodeTexture refused (or one only an extension's image format holds): throws UnsupportedError
+// ("<path>: texture '<source>' cannot be used: <problem>. ... --ignore-bad-textures ..."), or, with
+// options.ignoreBadTextures, adds a warning and returns; the caller then leaves the material without a texture.
+void badTexture(const std::string& path, const std::string& source, const std::string& problem,
+                const LoadOptions& options, Warnings& warnings);
+
 // `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Material libraries are read through
 // `context`; one that is missing or refused is ignored with a warning.
 Mesh loadObj(const std::string& path, std::string text, LoadContext& context);

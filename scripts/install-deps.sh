@@ -10,6 +10,8 @@ packages=(
     libvulkan-dev mesa-vulkan-drivers glslang-tools vulkan-validationlayers vulkan-tools
     # mesh loaders
     libtinygltf-dev nlohmann-json3-dev libtinyobjloader-dev
+    # texture decoding for --attributes (stb_image; libstb holds the compiled implementation)
+    libstb-dev
     # OpenVDB and what its headers need
     libopenvdb-dev libboost-dev libboost-iostreams-dev libtbb-dev libblosc-dev libimath-dev zlib1g-dev
     # command line, logging, tests
