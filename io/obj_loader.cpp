@@ -4,13 +4,34 @@
 // passes bad triangle indices through unchecked, and its ear clipping for 5+ corners tests convexity against the
 // origin rather than the polygon, so concave faces can come out wrong. With triangulate=false every face arrives
 // with its raw indices, which are checked here, and polygons are ear-clipped below.
+//
+// Surface attributes (LoadOptions::attributes, issue 9; core/attributes.h has the colour rules):
+// - Materials are those of the "mtllib" libraries, numbered in the order tinyobjloader reads them: the order of their
+//   "newmtl" lines, library after library. That is what "material index" means for OBJ (the issue's "usemtl order"):
+//   a face's material is the index of the material its "usemtl" names; faces before any "usemtl", or naming a
+//   material no library defines, get -1.
+// - baseColor: Kd (linear, as Blender's and three.js's importers read it) and d as alpha (or 1 - Tr; d wins). A
+//   material without a Kd line is white, not tinyobjloader's black (or 0.6 grey with a map_Kd): the MTL format has no
+//   default, and white keeps a map_Kd texture as it is.
+// - map_Kd: the texture, relative to the folder of the library that names it ('\' read as '/'), read through the same
+//   confinement and byte budget as the library; wrap Repeat, or ClampToEdge with "-clamp on"; its "-o" and "-s" (u, v)
+//   become TextureRef::transform. A texture that is missing or refused is an InputError; one that cannot be decoded
+//   an UnsupportedError, or a warning with LoadOptions::ignoreBadTextures.
+// - "vt" becomes cornerUv with v flipped to glTF's convention (v' = 1 - v); a corner without one, or with an invalid
+//   reference, gets (0, 0) (one warning counts them). No "vt" in the file: cornerUv stays empty.
+// - The "v x y z r g b" extension becomes cornerColor when every vertex has a colour (tinyobjloader keeps them only
+//   then). MeshLab, Blender and CloudCompare write these as display colours in [0, 1], that is sRGB-encoded, so they
+//   are decoded with the sRGB transfer function (IEC 61966-2-1) to the linear values the averaging needs; alpha 1.
+//   Files whose colours go past 1 (some tools write 0..255) are read as 0..255, with a warning.
 #include "core/error.h"
+#include "core/printable.h"
 #include "io/loaders_internal.h"
 
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <istream>
 #include <limits>
 #include <map>
@@ -29,12 +50,55 @@ public:
     MemoryStreamBuf(char* begin, size_t size) { setg(begin, begin, begin + size); }
 };
 
+// Whether each material of an MTL text has its own Kd line, in the order tinyobjloader's LoadMtl adds them (a
+// material when a "newmtl" follows a named one, and the last one at the end). tinyobjloader 2.0rc10 cannot tell:
+// its "has_kd" flag is never reset between materials, so a map_Kd material after one with a Kd line keeps its Kd of
+// 0 (black), and one before gets 0.6 grey.
+std::vector<bool> materialsWithKd(std::string_view text)
+{
+    std::vector<bool> out;
+    bool named = false;
+    bool hasKd = false;
+    size_t pos = 0;
+    while (pos < text.size())
+    {
+        size_t end = text.find_first_of("\r\n", pos);
+        if (end == std::string_view::npos)
+            end = text.size();
+        std::string_view line = text.substr(pos, end - pos);
+        pos = end + (text.compare(end, 2, "\r\n") == 0 ? 2 : 1);
+        line = line.substr(0, line.find('\0'));
+        while (!line.empty() && (line.back() == ' ' || line.back() == '\t'))
+            line.remove_suffix(1);
+        const size_t first = line.find_first_not_of(" \t");
+        if (first == std::string_view::npos)
+            continue;
+        line.remove_prefix(first);
+        const auto keyword = [&](std::string_view word)
+        {
+            return line.size() > word.size() && line.substr(0, word.size()) == word &&
+                   (line[word.size()] == ' ' || line[word.size()] == '\t');
+        };
+        if (keyword("newmtl"))
+        {
+            if (named)
+                out.push_back(hasKd);
+            named = true; // the name is the rest of the line, never empty after the trim above
+            hasKd = false;
+        }
+        else if (keyword("Kd"))
+            hasKd = true;
+    }
+    out.push_back(hasKd);
+    return out;
+}
+
 // Reads "mtllib" files through LoadContext::readReference: only inside the OBJ's folder (or an allowed one), only
 // regular files, within the input's byte budget. tinyobjloader's MaterialFileReader would open any path the file
 // names ("/etc/hostname", "../secret.mtl", "/dev/zero" until 2 GB, a FIFO forever), splits its search path at ':'
-// and falls back to the working directory. Materials do not matter for voxelization; they are read only so that
-// "usemtl" lines do not each warn about an unknown material, so a library that may not be read is ignored with a
-// warning rather than failing the load.
+// and falls back to the working directory. Materials do not matter for voxelization; without attributes they are
+// read only so that "usemtl" lines do not each warn about an unknown material. Either way a library that may not be
+// read is ignored with a warning rather than failing the load (its faces get no material).
 class FolderMaterialReader : public tinyobj::MaterialReader
 {
 public:
@@ -58,18 +122,37 @@ public:
         {
             if (warn)
                 *warn += "material library '" + name + "' ignored: " + problem +
-                         " (materials are not needed for voxelization)\n";
+                         (mContext.options.attributes ? " (its materials are missing: their faces get none)\n"
+                                                      : " (materials are not needed for voxelization)\n");
             return false;
         }
         MemoryStreamBuf buffer(reinterpret_cast<char*>(bytes.data()), bytes.size());
         std::istream in(&buffer);
+        const size_t before = materials->size();
         tinyobj::LoadMtl(materialMap, materials, &in, warn, err);
+        if (mContext.options.attributes)
+        {
+            std::vector<bool> kd =
+                materialsWithKd(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+            // Should the scan ever disagree with tinyobjloader, its Kd values are kept as they are.
+            if (kd.size() != materials->size() - before)
+                kd.assign(materials->size() - before, true);
+            mHasKd.insert(mHasKd.end(), kd.begin(), kd.end());
+            mLibrary.resize(materials->size(), name);
+        }
         return true;
     }
+
+    // With attributes, for each material tinyobjloader read: the library that defines it, as the OBJ names it.
+    const std::vector<std::string>& libraries() const { return mLibrary; }
+    // With attributes, for each material: whether it has a Kd line of its own.
+    const std::vector<bool>& hasKd() const { return mHasKd; }
 
 private:
     const std::string& mPath;
     LoadContext& mContext;
+    std::vector<std::string> mLibrary;
+    std::vector<bool> mHasKd;
 };
 
 void appendUtf8(std::string& out, uint32_t c)
@@ -131,10 +214,23 @@ void normalizeEncoding(std::string& text)
     text.swap(out);
 }
 
-// In an f, l or p line (the element text from `begin` to `end`), keeps only the vertex index of each reference and
-// makes a face of two corners a line and one of one corner a point; a vw line becomes a comment. Returns the new
-// end; the text only shrinks.
-size_t normalizeElement(std::string& text, size_t begin, size_t end)
+// A texture-coordinate reference tinyobjloader reads as an index: an optional sign and at most 9 digits (so that its
+// atoi stays inside int), not zero (which it rejects, failing the whole file).
+bool usableIndex(std::string_view token)
+{
+    if (!token.empty() && (token[0] == '-' || token[0] == '+'))
+        token.remove_prefix(1);
+    while (!token.empty() && token[0] == '0')
+        token.remove_prefix(1);
+    return !token.empty() && token.size() <= 9 &&
+           std::all_of(token.begin(), token.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// In an f, l or p line (the element text from `begin` to `end`), keeps only the vertex index of each reference (with
+// `keepTexcoords`, in f lines, also a usable texture-coordinate index: "3/4/5" becomes "3/4"; an unusable one, such
+// as "3/0/5" or "3/x", is dropped) and makes a face of two corners a line and one
+// of one corner a point; a vw line becomes a comment. Returns the new end; the text only shrinks.
+size_t normalizeElement(std::string& text, size_t begin, size_t end, bool keepTexcoords)
 {
     size_t i = begin;
     while (i < end && (text[i] == ' ' || text[i] == '\t'))
@@ -167,6 +263,16 @@ size_t normalizeElement(std::string& text, size_t begin, size_t end)
             text[out++] = text[pos++];
         if (out == first)
             text[out++] = '0'; // "/2": no vertex index, which tinyobjloader rightly calls a zero index
+        else if (keepTexcoords && text[keyword] == 'f' && pos < end && text[pos] == '/')
+        {
+            size_t last = pos + 1;
+            while (last < end && !separator(last) && text[last] != '/')
+                ++last;
+            const std::string_view token(text.data() + pos + 1, last - pos - 1);
+            if (usableIndex(token))
+                for (size_t k = pos; k < last; ++k) // '/' and the index; out <= pos, so nothing unread is overwritten
+                    text[out++] = text[k];
+        }
         while (pos < end && !separator(pos))
             ++pos; // the texture and normal indices, possibly empty ("1//", "2/2/")
         ++references;
@@ -187,8 +293,9 @@ size_t normalizeElement(std::string& text, size_t begin, size_t end)
 // - in f, l and p lines only the vertex index of each reference is kept ("3/4/5" becomes "3");
 // - a face of two corners becomes a line and one of one corner a point, skipped and counted like other lines and
 //   points (tinyobjloader dropped them with a warning).
+// With `keepTexcoords` (attributes), f lines keep their usable texture-coordinate indices.
 // Lines end as tinyobjloader ends them: "\n", "\r\n" or a lone "\r".
-void normalizeObjText(std::string& text)
+void normalizeObjText(std::string& text, bool keepTexcoords)
 {
     const size_t n = text.size();
     size_t r = 0; // read cursor
@@ -230,7 +337,7 @@ void normalizeObjText(std::string& text)
             r = end + breakBytes;
             if (continues && r < n)
                 continue;
-            w = normalizeElement(text, lineStart, w);
+            w = normalizeElement(text, lineStart, w, keepTexcoords);
             if (breaks == 1 && !continues)
                 copy(end, end + breakBytes); // a plain line keeps its own line ending (still unread at `end`)
             else
@@ -351,13 +458,265 @@ ObjScan scanElements(const std::string& text)
     throwInput(path, "tinyobjloader's faces do not match the file's 'f' lines (a loader bug; please report it)");
 }
 
+// The sRGB transfer function (IEC 61966-2-1), encoded [0, 1] to linear. core/attributes.h declares the same
+// function; io keeps its own copy so that the loaders do not depend on the attribute pass.
+double srgbDecode(double encoded)
+{
+    return encoded <= 0.04045 ? encoded / 12.92 : std::pow((encoded + 0.055) / 1.055, 2.4);
+}
+
+// The linear RGBA colour of every vertex, from the "v x y z r g b" extension (see the file comment); empty when not
+// every vertex has one.
+std::vector<std::array<float, 4>> vertexColors(const tinyobj::attrib_t& attrib, Warnings& warnings)
+{
+    std::vector<std::array<float, 4>> out;
+    if (attrib.colors.empty() || attrib.colors.size() != attrib.vertices.size())
+        return out;
+    double largest = 0;
+    for (const tinyobj::real_t c : attrib.colors)
+        largest = std::max(largest, double(c));
+    const double scale = largest > 1.0 ? 1.0 / 255.0 : 1.0;
+    if (largest > 1.0)
+        warnings.add("vertex colours go up to " + std::to_string(largest) +
+                     ", past 1: read as 0..255 values rather than 0..1");
+    out.resize(attrib.colors.size() / 3);
+    for (size_t i = 0; i < out.size(); ++i)
+        for (size_t c = 0; c < 3; ++c)
+            out[i][c] = float(srgbDecode(std::clamp(double(attrib.colors[3 * i + c]) * scale, 0.0, 1.0)));
+    for (auto& color : out)
+        color[3] = 1;
+    return out;
+}
+
+// tinyobjloader's faces into the mesh: every index checked against the file, polygons triangulated, and with
+// attributes each triangle's material and its corners' UVs and colours.
+class ObjFaces
+{
+public:
+    ObjFaces(const std::string& path, const ObjScan& scan, const tinyobj::attrib_t& attrib,
+             const std::vector<tinyobj::material_t>& materials, bool attributes, Warnings& warnings, Mesh& mesh)
+        : mPath(path), mScan(scan), mAttrib(attrib), mMaterials(materials), mMesh(mesh)
+    {
+        mMesh.triangles.reserve(size_t(mScan.triangles));
+        // One triangulation allowance for the whole file, proportional to its polygons' corners.
+        for (const uint32_t size : mScan.faceSizes)
+            mWork += size > 3 ? kTriangulationWorkPerCorner * size : 0;
+        if (!attributes)
+            return;
+        mColors = vertexColors(attrib, warnings);
+        mUvs = !attrib.texcoords.empty();
+        mTriangleMaterials = !materials.empty();
+        if (mUvs)
+            mMesh.cornerUv.reserve(3 * size_t(mScan.triangles));
+        if (!mColors.empty())
+            mMesh.cornerColor.reserve(3 * size_t(mScan.triangles));
+        if (mTriangleMaterials)
+            mMesh.triangleMaterial.reserve(size_t(mScan.triangles));
+    }
+
+    void addShape(const tinyobj::shape_t& shape);
+    // Checks that every face of the file was seen, and warns about polygons that were fanned and textured corners
+    // without a usable texture coordinate.
+    void finish(Warnings& warnings) const;
+
+private:
+    void checkCorners(const tinyobj::index_t* corner, uint32_t size) const;
+    // Local corner numbers `k` of the face whose corners start at `corner`.
+    void addTriangle(const tinyobj::index_t* corner, const std::array<uint32_t, 3>& k, int material);
+
+    const std::string& mPath;
+    const ObjScan& mScan;
+    const tinyobj::attrib_t& mAttrib;
+    const std::vector<tinyobj::material_t>& mMaterials;
+    Mesh& mMesh;
+    std::vector<std::array<float, 4>> mColors; // per vertex, linear; empty: no cornerColor
+    bool mUvs = false;                         // fill cornerUv
+    bool mTriangleMaterials = false;           // fill triangleMaterial
+    size_t mFace = 0;                          // faces seen, in file order
+    uint64_t mTangled = 0;
+    uint64_t mCornersWithoutUv = 0; // of faces whose material has a map_Kd
+    uint64_t mWork = kTriangulationWorkBase;
+    std::vector<Vec3f> mCorners;
+    std::vector<std::array<uint32_t, 3>> mLocal;
+};
+
+void ObjFaces::checkCorners(const tinyobj::index_t* corner, uint32_t size) const
+{
+    const size_t vertexCount = mMesh.positions.size();
+    for (uint32_t k = 0; k < size; ++k)
+    {
+        // tinyobjloader has already resolved relative (negative) references against the vertices above the face,
+        // so a negative result points before the first vertex and one past the end can only come from a positive
+        // reference.
+        const int index = corner[k].vertex_index;
+        if (index < 0)
+            throwInput(mPath, "line " + std::to_string(mScan.faceLines[mFace]) +
+                                  ": a relative vertex reference points before the first vertex");
+        if (size_t(index) >= vertexCount)
+            throwInput(mPath, "line " + std::to_string(mScan.faceLines[mFace]) + ": face refers to vertex " +
+                                  std::to_string(int64_t(index) + 1) + ", but the file defines only " +
+                                  std::to_string(vertexCount) + " vertices");
+    }
+}
+
+void ObjFaces::addTriangle(const tinyobj::index_t* corner, const std::array<uint32_t, 3>& k, int material)
+{
+    mMesh.triangles.push_back({uint32_t(corner[k[0]].vertex_index), uint32_t(corner[k[1]].vertex_index),
+                               uint32_t(corner[k[2]].vertex_index)});
+    const bool known = material >= 0 && size_t(material) < mMaterials.size();
+    if (mTriangleMaterials)
+        mMesh.triangleMaterial.push_back(known ? int32_t(material) : -1);
+    const bool textured = known && !mMaterials[size_t(material)].diffuse_texname.empty();
+    for (const uint32_t j : k)
+    {
+        if (mUvs)
+        {
+            const int t = corner[j].texcoord_index;
+            if (t >= 0 && size_t(t) < mAttrib.texcoords.size() / 2)
+                mMesh.cornerUv.push_back({float(mAttrib.texcoords[2 * size_t(t)]),
+                                          float(1.0 - double(mAttrib.texcoords[2 * size_t(t) + 1]))});
+            else
+            {
+                mMesh.cornerUv.push_back({0, 0});
+                mCornersWithoutUv += textured;
+            }
+        }
+        if (!mColors.empty())
+            mMesh.cornerColor.push_back(mColors[size_t(corner[j].vertex_index)]);
+    }
+}
+
+void ObjFaces::addShape(const tinyobj::shape_t& shape)
+{
+    const std::vector<tinyobj::index_t>& indices = shape.mesh.indices;
+    const std::vector<int>& materialIds = shape.mesh.material_ids;
+    size_t offset = 0;
+    for (size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f)
+    {
+        const unsigned char storedSize = shape.mesh.num_face_vertices[f];
+        if (mFace >= mScan.faceSizes.size() || uint8_t(mScan.faceSizes[mFace]) != storedSize)
+            throwMismatch(mPath);
+        const uint32_t size = mScan.faceSizes[mFace];
+        if (size > indices.size() - offset)
+            throwMismatch(mPath);
+        const tinyobj::index_t* corner = indices.data() + offset;
+        checkCorners(corner, size);
+        const int material = f < materialIds.size() ? materialIds[f] : -1;
+        if (size == 3)
+            addTriangle(corner, {0, 1, 2}, material);
+        else
+        {
+            mCorners.resize(size);
+            for (uint32_t k = 0; k < size; ++k)
+                mCorners[k] = mMesh.positions[size_t(corner[k].vertex_index)];
+            mLocal.clear();
+            const Triangulation result = triangulatePolygon(mCorners.data(), size, mLocal, &mWork);
+            if (result == Triangulation::TooComplex)
+                throwInput(mPath, "line " + std::to_string(mScan.faceLines[mFace]) + ": a face of " +
+                                      std::to_string(size) + " corners is too convoluted to triangulate within " +
+                                      "the work limit (" + std::to_string(kTriangulationWorkPerCorner) +
+                                      " steps a corner of the file's polygons); split it into simpler faces");
+            mTangled += result == Triangulation::Tangled;
+            for (const auto& t : mLocal)
+                addTriangle(corner, t, material);
+        }
+        offset += size;
+        ++mFace;
+    }
+    if (offset != indices.size())
+        throwMismatch(mPath);
+}
+
+void ObjFaces::finish(Warnings& warnings) const
+{
+    if (mFace != mScan.faceSizes.size())
+        throwMismatch(mPath);
+    if (mTangled != 0)
+        warnings.add(std::to_string(mTangled) + (mTangled == 1 ? " polygon is" : " polygons are") +
+                     " self-intersecting or folded; fanned, so the triangles may overlap");
+    if (mCornersWithoutUv != 0)
+        warnings.add(std::to_string(mCornersWithoutUv) +
+                     " corners of textured faces have no usable texture coordinate (none given, zero, not a number "
+                     "or out of range); they get (0, 0)");
+}
+
+// The TextureRef of a map_Kd line: "-clamp on" clamps, and "-o" and "-s" (u, v), which offset and scale OBJ's texture
+// coordinates (u' = s u + o, as Blender's importer applies them) in a space whose v goes up, become an affine map in
+// glTF's (v' = 1 - v): v -> s v + (1 - s - o).
+TextureRef mapKdReference(const tinyobj::texture_option_t& option)
+{
+    TextureRef ref;
+    ref.wrapS = ref.wrapT = option.clamp ? Wrap::ClampToEdge : Wrap::Repeat;
+    const auto su = float(option.scale[0]);
+    const auto sv = float(option.scale[1]);
+    ref.transform = {su, 0, float(option.origin_offset[0]), 0, sv, 1 - sv - float(option.origin_offset[1])};
+    return ref;
+}
+
+// The texture a map_Kd line names, read and decoded once however many materials name it: its index in
+// mesh.textures, or -1 when it cannot be decoded and LoadOptions::ignoreBadTextures lets it go.
+int32_t mapKdTexture(const std::string& path, const std::string& library, const tinyobj::material_t& material,
+                     LoadContext& context, Warnings& warnings, std::map<std::string, int32_t>& loaded, Mesh& mesh)
+{
+    std::string name = material.diffuse_texname;
+    std::replace(name.begin(), name.end(), '\\', '/'); // Windows exporters' paths
+    // Relative to the library's folder, which is given relative to the OBJ's: the name readReference resolves.
+    name = (std::filesystem::path(library).parent_path() / name).string();
+    if (const auto it = loaded.find(name); it != loaded.end())
+        return it->second;
+    std::vector<unsigned char> bytes;
+    std::string problem;
+    const LoadContext::Read read = context.readReference(path, name, bytes, problem);
+    const std::string what = "texture '" + name + "' (map_Kd of material '" + material.name + "')";
+    if (read == LoadContext::Read::OverBudget)
+        throw UnsupportedError(printable(path) + ": " + printable(what + " is refused: " + problem));
+    if (read != LoadContext::Read::Ok)
+        throwInput(path, what + " cannot be read: " + problem);
+    Texture texture;
+    int32_t index = -1;
+    if (decodeTexture(path, name, bytes.data(), bytes.size(), context, texture, problem))
+    {
+        index = int32_t(mesh.textures.size());
+        mesh.textures.push_back(std::move(texture));
+    }
+    else
+        badTexture(path, name, problem, context.options, warnings);
+    loaded.emplace(name, index);
+    return index;
+}
+
+// Mesh::materials and Mesh::textures from tinyobjloader's materials (see the file comment).
+void readObjMaterials(const std::string& path, const std::vector<tinyobj::material_t>& materials,
+                      const FolderMaterialReader& reader, LoadContext& context, Warnings& warnings, Mesh& mesh)
+{
+    std::map<std::string, int32_t> loaded;
+    mesh.materials.reserve(materials.size());
+    for (size_t i = 0; i < materials.size(); ++i)
+    {
+        const tinyobj::material_t& m = materials[i];
+        Material out;
+        out.name = m.name;
+        if (i >= reader.hasKd().size() || reader.hasKd()[i])
+            out.baseColor = {float(m.diffuse[0]), float(m.diffuse[1]), float(m.diffuse[2]), 1};
+        out.baseColor[3] = float(m.dissolve);
+        if (!m.diffuse_texname.empty())
+        {
+            out.baseColorTexture = mapKdReference(m.diffuse_texopt);
+            const std::string library = i < reader.libraries().size() ? reader.libraries()[i] : std::string();
+            out.baseColorTexture.texture = mapKdTexture(path, library, m, context, warnings, loaded, mesh);
+        }
+        mesh.materials.push_back(std::move(out));
+    }
+}
+
 } // namespace
 
 Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
 {
     Warnings warnings(path);
+    const bool attributes = context.options.attributes;
     normalizeEncoding(text);
-    normalizeObjText(text);
+    normalizeObjText(text, attributes);
     const ObjScan scan = scanElements(text);
     // Before tinyobjloader allocates ~100 bytes per face: text of ~8 bytes a triangle could otherwise ask for
     // gigabytes.
@@ -385,7 +744,6 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
         throwInput(path, "more than 4294967295 vertices");
     Mesh mesh;
     mesh.positions.resize(vertexCount);
-    mesh.triangles.reserve(size_t(scan.triangles));
     for (size_t i = 0; i < vertexCount; ++i)
         mesh.positions[i] = {float(attrib.vertices[3 * i]), float(attrib.vertices[3 * i + 1]),
                              float(attrib.vertices[3 * i + 2])};
@@ -395,72 +753,13 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
                 if (mask & (1u << c))
                     mesh.positions[index][c] = std::numeric_limits<float>::quiet_NaN();
 
-    size_t face = 0;
-    uint64_t tangled = 0;
-    // One triangulation allowance for the whole file, proportional to its polygons' corners.
-    uint64_t work = kTriangulationWorkBase;
-    for (const uint32_t size : scan.faceSizes)
-        work += size > 3 ? kTriangulationWorkPerCorner * size : 0;
-    std::vector<Vec3f> corners;
-    std::vector<std::array<uint32_t, 3>> local;
+    ObjFaces faces(path, scan, attrib, materials, attributes, warnings, mesh);
     for (const tinyobj::shape_t& shape : shapes)
-    {
-        const std::vector<tinyobj::index_t>& indices = shape.mesh.indices;
-        size_t offset = 0;
-        for (const unsigned char storedSize : shape.mesh.num_face_vertices)
-        {
-            if (face >= scan.faceSizes.size() || uint8_t(scan.faceSizes[face]) != storedSize)
-                throwMismatch(path);
-            const uint32_t size = scan.faceSizes[face];
-            if (size > indices.size() - offset)
-                throwMismatch(path);
-            const tinyobj::index_t* corner = indices.data() + offset;
-            for (uint32_t k = 0; k < size; ++k)
-            {
-                // tinyobjloader has already resolved relative (negative) references against the vertices above the
-                // face, so a negative result points before the first vertex and one past the end can only come
-                // from a positive reference.
-                const int index = corner[k].vertex_index;
-                if (index < 0)
-                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) +
-                                         ": a relative vertex reference points before the first vertex");
-                if (size_t(index) >= vertexCount)
-                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) + ": face refers to vertex " +
-                                         std::to_string(int64_t(index) + 1) + ", but the file defines only " +
-                                         std::to_string(vertexCount) + " vertices");
-            }
-            if (size == 3)
-                mesh.triangles.push_back({uint32_t(corner[0].vertex_index), uint32_t(corner[1].vertex_index),
-                                          uint32_t(corner[2].vertex_index)});
-            else
-            {
-                corners.resize(size);
-                for (uint32_t k = 0; k < size; ++k)
-                    corners[k] = mesh.positions[size_t(corner[k].vertex_index)];
-                local.clear();
-                const Triangulation result = triangulatePolygon(corners.data(), size, local, &work);
-                if (result == Triangulation::TooComplex)
-                    throwInput(path, "line " + std::to_string(scan.faceLines[face]) + ": a face of " +
-                                         std::to_string(size) + " corners is too convoluted to triangulate within " +
-                                         "the work limit (" + std::to_string(kTriangulationWorkPerCorner) +
-                                         " steps a corner of the file's polygons); split it into simpler faces");
-                tangled += result == Triangulation::Tangled;
-                for (const auto& t : local)
-                    mesh.triangles.push_back({uint32_t(corner[t[0]].vertex_index), uint32_t(corner[t[1]].vertex_index),
-                                              uint32_t(corner[t[2]].vertex_index)});
-            }
-            offset += size;
-            ++face;
-        }
-        if (offset != indices.size())
-            throwMismatch(path);
-    }
-    if (face != scan.faceSizes.size())
-        throwMismatch(path);
-
-    if (tangled != 0)
-        warnings.add(std::to_string(tangled) + (tangled == 1 ? " polygon is" : " polygons are") +
-                     " self-intersecting or folded; fanned, so the triangles may overlap");
+        faces.addShape(shape);
+    faces.finish(warnings);
+    // Textures last: every geometry error is found before any image is read.
+    if (attributes)
+        readObjMaterials(path, materials, materialReader, context, warnings, mesh);
     noteSkipped(mesh, warnings, scan.points, scan.segments);
     return mesh;
 }
