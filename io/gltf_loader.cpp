@@ -3,6 +3,25 @@
 // tinygltf parses the JSON and loads the buffers, but checks almost nothing it does not need itself: no accessor or
 // bufferView range, no index range, no node graph, and it neither applies sparse accessors nor refuses required
 // extensions. Everything read here is validated first, so bad input is an InputError and never an out-of-bounds read.
+//
+// Surface attributes (LoadOptions::attributes, issue 9; core/attributes.h has the colour rules):
+// - Mesh::materials are the file's materials, index for index (a primitive without one: -1). baseColor is
+//   pbrMetallicRoughness.baseColorFactor (linear); baseColorTexture keeps its sampler's wrapS/wrapT (the filters are
+//   not read: sampling is always bilinear, core/attributes.h) and KHR_texture_transform folded into
+//   TextureRef::transform, whose texCoord, when given, overrides the textureInfo's.
+// - cornerUv is the TEXCOORD_n set the primitive's material reads (FLOAT, or normalized UNSIGNED_BYTE/UNSIGNED_SHORT,
+//   and with KHR_mesh_quantization the other 8- and 16-bit types); cornerColor is COLOR_0 (VEC3 or VEC4 of FLOAT or
+//   normalized UNSIGNED_BYTE/UNSIGNED_SHORT, linear as glTF defines it; VEC3 gets alpha 1). Morph targets do not
+//   change them. A mesh where no primitive has them leaves the vector empty; otherwise corners without get (0, 0) or
+//   white.
+// - Images are decoded here (io/texture_decode.cpp), never by tinygltf, and only those that the baseColorTexture of a
+//   material some placed triangle uses samples; other materials keep texture -1. An image comes from a bufferView
+//   (.glb), a data URI (tinygltf decodes the base64; the bytes are kept only with attributes) or an external file
+//   (read like a buffer: confined, budgeted; missing or refused is an InputError). A texture whose image is only in
+//   a format voxelize does not decode (KHR_texture_basisu, EXT_texture_webp, ... without a PNG/JPEG fallback
+//   `source`), or whose bytes are not a decodable PNG or JPEG, is an UnsupportedError, or with
+//   LoadOptions::ignoreBadTextures a warning (its material keeps its factor). The bytes decide the format, not the
+//   mimeType. A WebP data URI fails earlier, in tinygltf, which decodes only JPEG, PNG, BMP and GIF data URIs.
 #include "core/error.h"
 #include "core/printable.h"
 #include "io/input_file.h"
@@ -96,9 +115,46 @@ double determinant3(const Mat4& m)
            m[8] * (m[1] * m[6] - m[5] * m[2]);
 }
 
-bool skipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*)
+// tinygltf's image callback: images are never decoded by tinygltf. It is called with the bytes of a data URI (which
+// tinygltf decodes from base64 before the call; `keep`, with attributes, keeps them as Image::image, as_is), and for a
+// bufferView image with a pointer into its buffer that tinygltf never bounds-checks (never read here: the reader
+// takes the bufferView itself, checked). External files are not read by tinygltf at all (TINYGLTF_NO_EXTERNAL_IMAGE).
+bool keepImageBytes(tinygltf::Image* image, const int, std::string*, std::string*, int, int, const unsigned char* bytes,
+                    int size, void* keep)
 {
-    return true; // geometry only: images are never decoded
+    if (keep != nullptr && *static_cast<const bool*>(keep) && image->bufferView < 0 && image->uri.empty() && size > 0)
+    {
+        image->image.assign(bytes, bytes + size);
+        image->as_is = true;
+    }
+    return true;
+}
+
+// A URI reference's path with its %XX escapes decoded, as tinygltf decodes buffer URIs before it looks for them.
+std::string percentDecoded(const std::string& uri)
+{
+    auto hex = [](char c) -> int
+    {
+        if (c >= '0' && c <= '9')
+            return c - '0';
+        if (c >= 'a' && c <= 'f')
+            return c - 'a' + 10;
+        if (c >= 'A' && c <= 'F')
+            return c - 'A' + 10;
+        return -1;
+    };
+    std::string out;
+    for (size_t i = 0; i < uri.size(); ++i)
+    {
+        if (uri[i] == '%' && i + 2 < uri.size() && hex(uri[i + 1]) >= 0 && hex(uri[i + 2]) >= 0)
+        {
+            out += char(hex(uri[i + 1]) * 16 + hex(uri[i + 2]));
+            i += 2;
+        }
+        else
+            out += uri[i];
+    }
+    return out;
 }
 
 // tinygltf's file callbacks, bound to one load. tinygltf looks for an external buffer as JoinPath(base_dir, uri)
@@ -360,8 +416,8 @@ struct ElementView
 class GltfReader
 {
 public:
-    GltfReader(const std::string& path, const tinygltf::Model& model, const LoadOptions& options, Warnings& warnings)
-        : mPath(path), mModel(model), mOptions(options), mWarnings(warnings)
+    GltfReader(const std::string& path, const tinygltf::Model& model, LoadContext& context, Warnings& warnings)
+        : mPath(path), mModel(model), mContext(context), mOptions(context.options), mWarnings(warnings)
     {
     }
 
@@ -406,12 +462,45 @@ private:
                         const std::vector<double>& weights, const Mat4& world, Mesh& out);
     std::vector<int> rootNodes() const;
 
+    // Surface attributes (LoadOptions::attributes).
+    // What placing a primitive needs of its material before any image is decoded.
+    struct MaterialSource
+    {
+        int texCoord = 0;     // the TEXCOORD_n set its baseColorTexture reads
+        int image = -1;       // the glTF image it samples; -1: none, or none voxelize can decode (`unusable`)
+        std::string unusable; // why its texture cannot be used, when no image of it can be decoded
+        bool used = false;    // some placed triangle has this material
+    };
+    // Mesh::materials, and mSources for them.
+    void readMaterials(Mesh& out);
+    TextureRef textureReference(const tinygltf::TextureInfo& info, const std::string& user,
+                                MaterialSource& source) const;
+    std::array<float, 6> textureTransform(const tinygltf::Value& extension, const std::string& user,
+                                          int& texCoord) const;
+    // An accessor of vertex attributes (TEXCOORD_n: VEC2; COLOR_n: VEC3 or VEC4), checked to have one element per
+    // vertex, as up to four floats each (unused ones 0, alpha 1), dequantized.
+    std::vector<std::array<float, 4>> readVertexAttribute(int index, const std::string& user, size_t vertexCount,
+                                                          bool color) const;
+    // triangleMaterial, cornerUv and cornerColor of the triangles [first, end) that placePrimitive just added,
+    // whose corners are the primitive's vertices from `base` on.
+    void addCornerAttributes(const tinygltf::Primitive& primitive, const std::string& name, uint32_t base, size_t first,
+                             size_t vertexCount, Mesh& out);
+    // Decodes the images of the materials placed triangles use, and sets their TextureRef::texture.
+    void resolveTextures(Mesh& out);
+    // The Mesh::textures index of glTF image `index`, decoded once; -1 when it cannot be and ignoreBadTextures lets
+    // it go.
+    int32_t decodeImage(int index, Mesh& out);
+
     const std::string& mPath;
     const tinygltf::Model& mModel;
+    LoadContext& mContext;
     const LoadOptions& mOptions;
     Warnings& mWarnings;
     uint64_t mSkippedPoints = 0;
     uint64_t mSkippedSegments = 0;
+    std::vector<MaterialSource> mSources; // per glTF material, with attributes
+    std::vector<int32_t> mImageTextures;  // per glTF image: its Mesh::textures index, -1 unusable, kNotDecoded
+    static constexpr int32_t kNotDecoded = -2;
 };
 
 const tinygltf::Accessor& GltfReader::accessor(int index, const std::string& user) const
@@ -699,6 +788,7 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
     if (local.size() > kMaxVertices - out.positions.size())
         fail("more than 4294967295 vertices in all");
     const auto base = uint32_t(out.positions.size());
+    const size_t firstTriangle = out.triangles.size();
     // A mirroring transform turns counter-clockwise faces clockwise; the glTF spec ("Meshes") keeps their front side by
     // flipping the winding rule, so flip the triangles to keep world-space winding counter-clockwise.
     const bool mirrored = determinant3(world) < 0;
@@ -737,6 +827,8 @@ void GltfReader::placePrimitive(const tinygltf::Primitive& primitive, const std:
                                  float(m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13]),
                                  float(m[2] * p[0] + m[6] * p[1] + m[10] * p[2] + m[14])});
     }
+    if (mOptions.attributes)
+        addCornerAttributes(primitive, name, base, firstTriangle, local.size(), out);
 }
 
 const tinygltf::Mesh& GltfReader::meshOf(int nodeIndex) const
@@ -864,6 +956,319 @@ void GltfReader::countDeclared(const tinygltf::Primitive& primitive, const std::
     triangles = mode == TINYGLTF_MODE_TRIANGLES ? n / 3 : (n >= 3 ? n - 2 : 0);
 }
 
+// ---- surface attributes (LoadOptions::attributes) ----
+
+Wrap wrapMode(int mode, bool& known)
+{
+    known = true;
+    switch (mode)
+    {
+    case TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE:
+        return Wrap::ClampToEdge;
+    case TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT:
+        return Wrap::MirroredRepeat;
+    case TINYGLTF_TEXTURE_WRAP_REPEAT:
+        return Wrap::Repeat;
+    default:
+        known = false;
+        return Wrap::Repeat;
+    }
+}
+
+// Image formats that only an extension allows, named by the texture extension that points at them.
+constexpr std::pair<std::string_view, std::string_view> kImageExtensions[] = {
+    {"KHR_texture_basisu", "KTX2 (Basis Universal)"},
+    {"EXT_texture_webp", "WebP"},
+    {"EXT_texture_avif", "AVIF"},
+    {"MSFT_texture_dds", "DDS"},
+};
+
+// KHR_texture_transform as one affine map. The extension's GLSL is matrix = T * R * S applied to (u, v, 1), so scale
+// first, then rotate, then offset. Its rotation matrix is written row by row, u' = cos(r) u + sin(r) v,
+// v' = -sin(r) u + cos(r) v: with v pointing down the image, that turns the UVs counter-clockwise on screen (the image
+// clockwise). The spec's own example agrees (offset (0, 1), rotation pi/2, scale 0.5 samples the lower-left quadrant),
+// as do the glTF Sample Viewer and CesiumGltf. So u' = sx cos u + sy sin v + ox, v' = -sx sin u + sy cos v + oy.
+std::array<float, 6> GltfReader::textureTransform(const tinygltf::Value& extension, const std::string& user,
+                                                  int& texCoord) const
+{
+    const std::string what = user + "'s KHR_texture_transform";
+    if (!extension.IsObject())
+        fail(what + " is not a JSON object");
+    double offset[2] = {0, 0};
+    double scale[2] = {1, 1};
+    double rotation = 0;
+    auto number = [&](const tinygltf::Value& v, const std::string& key)
+    {
+        if (!v.IsNumber() || !std::isfinite(v.GetNumberAsDouble()))
+            fail(what + " " + key + " is not a finite number");
+        return v.GetNumberAsDouble();
+    };
+    auto pair = [&](const char* key, double(&out)[2])
+    {
+        if (!extension.Has(key))
+            return;
+        const tinygltf::Value& v = extension.Get(key);
+        if (!v.IsArray() || v.ArrayLen() != 2)
+            fail(what + " " + key + " is not an array of 2 numbers");
+        out[0] = number(v.Get(0), key);
+        out[1] = number(v.Get(1), key);
+    };
+    pair("offset", offset);
+    pair("scale", scale);
+    if (extension.Has("rotation"))
+        rotation = number(extension.Get("rotation"), "rotation");
+    if (extension.Has("texCoord"))
+    {
+        const double set = number(extension.Get("texCoord"), "texCoord");
+        if (set < 0 || set > 1e6 || set != std::floor(set))
+            fail(what + " texCoord is not a set number (a non-negative integer)");
+        texCoord = int(set);
+    }
+    const double c = std::cos(rotation);
+    const double s = std::sin(rotation);
+    return {float(c * scale[0]),  float(s * scale[1]), float(offset[0]),
+            float(-s * scale[0]), float(c * scale[1]), float(offset[1])};
+}
+
+TextureRef GltfReader::textureReference(const tinygltf::TextureInfo& info, const std::string& user,
+                                        MaterialSource& source) const
+{
+    TextureRef ref;
+    if (info.index < 0)
+        return ref;
+    if (size_t(info.index) >= mModel.textures.size())
+        fail(user + " uses texture " + std::to_string(info.index) + ", which does not exist (the file has " +
+             std::to_string(mModel.textures.size()) + ")");
+    if (info.texCoord < 0)
+        fail(user + " has texCoord " + std::to_string(info.texCoord));
+    source.texCoord = info.texCoord;
+    const tinygltf::Texture& texture = mModel.textures[size_t(info.index)];
+    const std::string textureName = "texture " + std::to_string(info.index);
+    if (texture.sampler >= 0)
+    {
+        if (size_t(texture.sampler) >= mModel.samplers.size())
+            fail(textureName + " uses sampler " + std::to_string(texture.sampler) +
+                 ", which does not exist (the file has " + std::to_string(mModel.samplers.size()) + ")");
+        const tinygltf::Sampler& sampler = mModel.samplers[size_t(texture.sampler)];
+        bool knownS = true, knownT = true;
+        ref.wrapS = wrapMode(sampler.wrapS, knownS);
+        ref.wrapT = wrapMode(sampler.wrapT, knownT);
+        if (!knownS || !knownT)
+            fail("sampler " + std::to_string(texture.sampler) + " has wrap mode " +
+                 std::to_string(knownS ? sampler.wrapT : sampler.wrapS) +
+                 "; glTF defines 33071 (CLAMP_TO_EDGE), 33648 (MIRRORED_REPEAT) and 10497 (REPEAT)");
+    }
+    if (const auto it = info.extensions.find("KHR_texture_transform"); it != info.extensions.end())
+        ref.transform = textureTransform(it->second, user, source.texCoord);
+    if (texture.source >= 0)
+    {
+        if (size_t(texture.source) >= mModel.images.size())
+            fail(textureName + " uses image " + std::to_string(texture.source) +
+                 ", which does not exist (the file has " + std::to_string(mModel.images.size()) + ")");
+        source.image = texture.source; // the PNG/JPEG fallback, when an extension also names another format
+        return ref;
+    }
+    source.unusable = textureName + " has no image source";
+    for (const auto& [extension, format] : kImageExtensions)
+        if (texture.extensions.count(std::string(extension)))
+        {
+            source.unusable = textureName + " has only a " + std::string(format) + " image (" + std::string(extension) +
+                              ") and no PNG or JPEG fallback";
+            break;
+        }
+    return ref;
+}
+
+void GltfReader::readMaterials(Mesh& out)
+{
+    mSources.assign(mModel.materials.size(), MaterialSource{});
+    mImageTextures.assign(mModel.images.size(), kNotDecoded);
+    out.materials.reserve(mModel.materials.size());
+    for (size_t i = 0; i < mModel.materials.size(); ++i)
+    {
+        const tinygltf::Material& m = mModel.materials[i];
+        const std::string name = "material " + std::to_string(i);
+        Material material;
+        material.name = m.name;
+        const std::vector<double>& factor = m.pbrMetallicRoughness.baseColorFactor;
+        if (factor.size() != 4)
+            fail(name + ": baseColorFactor has " + std::to_string(factor.size()) + " numbers, not 4");
+        for (size_t c = 0; c < 4; ++c)
+        {
+            if (!std::isfinite(factor[c]))
+                fail(name + ": baseColorFactor is not finite");
+            material.baseColor[c] = float(factor[c]);
+        }
+        material.baseColorTexture =
+            textureReference(m.pbrMetallicRoughness.baseColorTexture, name + "'s baseColorTexture", mSources[i]);
+        out.materials.push_back(std::move(material));
+    }
+}
+
+std::vector<std::array<float, 4>> GltfReader::readVertexAttribute(int index, const std::string& user,
+                                                                  size_t vertexCount, bool color) const
+{
+    const tinygltf::Accessor& a = accessor(index, user);
+    const int type = a.componentType;
+    const bool normalizedUnsigned = a.normalized && (type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE ||
+                                                     type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT);
+    // glTF 2.0 "Meshes": FLOAT or normalized unsigned; KHR_mesh_quantization adds the other 8- and 16-bit types for
+    // texture coordinates (isPositionComponent: the same list).
+    const bool typeOk =
+        color ? (a.type == TINYGLTF_TYPE_VEC3 || a.type == TINYGLTF_TYPE_VEC4) : a.type == TINYGLTF_TYPE_VEC2;
+    const bool componentOk =
+        type == TINYGLTF_COMPONENT_TYPE_FLOAT || normalizedUnsigned || (!color && isPositionComponent(type));
+    if (!typeOk || !componentOk)
+        fail(user + " uses accessor " + std::to_string(index) + " of " + typeName(a.type) + " " +
+             (a.normalized ? "normalized " : "") + componentName(type) +
+             (color ? "; it must be VEC3 or VEC4 of FLOAT, or of normalized UNSIGNED_BYTE or UNSIGNED_SHORT"
+                    : "; it must be VEC2 of FLOAT, or of normalized UNSIGNED_BYTE or UNSIGNED_SHORT (or, with "
+                      "KHR_mesh_quantization, of BYTE, UNSIGNED_BYTE, SHORT or UNSIGNED_SHORT)"));
+    if (a.count != vertexCount)
+        fail(user + " (accessor " + std::to_string(index) + ") has " + std::to_string(a.count) + " elements for " +
+             std::to_string(vertexCount) + " vertices");
+    const ElementView view = elements(index, a);
+    const int components = componentCount(a.type);
+    const size_t size = size_t(componentSize(type));
+    auto read = [&](const uint8_t* p)
+    {
+        std::array<float, 4> v{0, 0, 0, 1};
+        for (int c = 0; c < components; ++c)
+            v[size_t(c)] = float(readComponent(p + size_t(c) * size, type, a.normalized));
+        return v;
+    };
+    // Without a bufferView the values start as zeros, alpha included when there is one.
+    std::vector<std::array<float, 4>> out(view.count, std::array<float, 4>{0, 0, 0, components == 4 ? 0.0f : 1.0f});
+    if (view.data)
+        for (size_t i = 0; i < view.count; ++i)
+            out[i] = read(view.data + i * view.stride);
+    forEachSparse(index, a, [&](uint32_t element, const uint8_t* value) { out[element] = read(value); });
+    return out;
+}
+
+// Appends the corners of out.triangles [first, end) to `corners`, from per-vertex `values` (vertex v of the
+// primitive at values[v - base]), or `fill` where the primitive has none. Earlier triangles, placed while no
+// primitive had these values, get `fill` first: the vector is empty or has three entries per triangle.
+template <size_t N>
+void appendCorners(std::vector<std::array<float, N>>& corners, const std::vector<std::array<float, 4>>& values,
+                   const Mesh& out, size_t first, uint32_t base, const std::array<float, N>& fill)
+{
+    if (values.empty() && corners.empty())
+        return;
+    corners.resize(3 * first, fill);
+    corners.reserve(3 * out.triangles.size());
+    for (size_t t = first; t < out.triangles.size(); ++t)
+        for (const uint32_t v : out.triangles[t])
+        {
+            if (values.empty())
+            {
+                corners.push_back(fill);
+                continue;
+            }
+            std::array<float, N> corner;
+            std::copy_n(values[v - base].begin(), N, corner.begin());
+            corners.push_back(corner);
+        }
+}
+
+void GltfReader::addCornerAttributes(const tinygltf::Primitive& primitive, const std::string& name, uint32_t base,
+                                     size_t first, size_t vertexCount, Mesh& out)
+{
+    if (out.triangles.size() == first)
+        return;
+    const int material = primitive.material;
+    if (material < -1 || material >= int(mModel.materials.size()))
+        fail(name + " uses material " + std::to_string(material) + ", which does not exist (the file has " +
+             std::to_string(mModel.materials.size()) + ")");
+    if (!out.materials.empty())
+        out.triangleMaterial.insert(out.triangleMaterial.end(), out.triangles.size() - first, int32_t(material));
+
+    std::vector<std::array<float, 4>> uvs;
+    if (material >= 0 && mSources[size_t(material)].image >= 0)
+    {
+        const std::string set = "TEXCOORD_" + std::to_string(mSources[size_t(material)].texCoord);
+        const auto it = primitive.attributes.find(set);
+        if (it == primitive.attributes.end())
+            mWarnings.add(name + " has no " + set + ", which the baseColorTexture of its material " +
+                          std::to_string(material) + " reads; its corners get (0, 0)");
+        else
+            uvs = readVertexAttribute(it->second, name + "'s " + set, vertexCount, false);
+    }
+    if (material >= 0)
+        mSources[size_t(material)].used = true;
+    appendCorners<2>(out.cornerUv, uvs, out, first, base, {0, 0});
+
+    std::vector<std::array<float, 4>> colors;
+    if (const auto it = primitive.attributes.find("COLOR_0"); it != primitive.attributes.end())
+        colors = readVertexAttribute(it->second, name + "'s COLOR_0", vertexCount, true);
+    appendCorners<4>(out.cornerColor, colors, out, first, base, {1, 1, 1, 1});
+}
+
+int32_t GltfReader::decodeImage(int index, Mesh& out)
+{
+    int32_t& cached = mImageTextures[size_t(index)];
+    if (cached != kNotDecoded)
+        return cached;
+    const tinygltf::Image& image = mModel.images[size_t(index)];
+    const std::string imageName = "image " + std::to_string(index);
+    std::string source = std::filesystem::path(mPath).filename().string() + " " + imageName;
+    const unsigned char* bytes = nullptr;
+    size_t size = 0;
+    std::vector<unsigned char> file;
+    std::string problem;
+    if (image.bufferView >= 0)
+    {
+        if (size_t(image.bufferView) >= mModel.bufferViews.size())
+            fail(imageName + " uses bufferView " + std::to_string(image.bufferView) +
+                 ", which does not exist (the file has " + std::to_string(mModel.bufferViews.size()) + ")");
+        size = mModel.bufferViews[size_t(image.bufferView)].byteLength;
+        bytes = viewBytes(image.bufferView, 0, size, imageName);
+    }
+    else if (image.as_is)
+    {
+        bytes = image.image.data();
+        size = image.image.size();
+        source += " (data URI)";
+    }
+    else if (!image.uri.empty())
+    {
+        source = percentDecoded(image.uri);
+        const LoadContext::Read read = mContext.readReference(mPath, source, file, problem);
+        const std::string what = imageName + " file '" + source + "'";
+        if (read == LoadContext::Read::OverBudget)
+            throw UnsupportedError(printable(mPath) + ": " + printable(what + " is refused: " + problem));
+        if (read != LoadContext::Read::Ok)
+            fail(what + " cannot be read: " + problem);
+        bytes = file.data();
+        size = file.size();
+    }
+    Texture texture;
+    if (bytes && decodeTexture(mPath, source, bytes, size, mContext, texture, problem))
+    {
+        cached = int32_t(out.textures.size());
+        out.textures.push_back(std::move(texture));
+        return cached;
+    }
+    badTexture(mPath, source, bytes ? problem : std::string("it has no data"), mOptions, mWarnings);
+    cached = -1;
+    return cached;
+}
+
+void GltfReader::resolveTextures(Mesh& out)
+{
+    for (size_t i = 0; i < mSources.size(); ++i)
+    {
+        const MaterialSource& source = mSources[i];
+        if (!source.used)
+            continue;
+        if (source.image >= 0)
+            out.materials[i].baseColorTexture.texture = decodeImage(source.image, out);
+        else if (!source.unusable.empty())
+            badTexture(mPath, "material " + std::to_string(i) + "'s baseColorTexture", source.unusable, mOptions,
+                       mWarnings);
+    }
+}
+
 Mesh GltfReader::run()
 {
     const std::vector<Placement> placed = placements();
@@ -888,8 +1293,13 @@ Mesh GltfReader::run()
     Mesh out;
     out.triangles.reserve(size_t(triangles));
     out.positions.reserve(size_t(vertices));
+    if (mOptions.attributes)
+        readMaterials(out);
     for (const Placement& p : placed)
         placeMesh(p.node, p.world, out);
+    // Images last: every geometry error is found before any image is read or decoded.
+    if (mOptions.attributes)
+        resolveTextures(out);
     noteSkipped(out, mWarnings, mSkippedPoints, mSkippedSegments);
     return out;
 }
@@ -1000,7 +1410,8 @@ Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& con
     BufferFiles files{path, folder.back() == '/' ? folder : folder + "/", context, nullptr};
 
     tinygltf::TinyGLTF loader;
-    loader.SetImageLoader(&skipImage, nullptr);
+    bool keepEmbeddedImages = context.options.attributes;
+    loader.SetImageLoader(&keepImageBytes, &keepEmbeddedImages);
     loader.SetFsCallbacks({&bufferFileExists, &tinygltf::ExpandFilePath, &readBufferFile, &noWrite, &files});
     tinygltf::Model model;
     std::string err;
@@ -1038,7 +1449,7 @@ Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& con
         (model.asset.version.size() > 1 && model.asset.version[1] != '.'))
         throwInput(path, "glTF version " + printable(model.asset.version, 100) + " is not supported (only 2.x)");
 
-    return GltfReader(path, model, context.options, warnings).run();
+    return GltfReader(path, model, context, warnings).run();
 }
 
 } // namespace vox::io::detail
