@@ -14,8 +14,9 @@ function(voxelize_test_suite name libs)
 endfunction()
 
 voxelize_test_suite(core "voxcore")
-# io_voxel_io_test.cpp opens outputs with plain OpenVDB to check them independently of our reader.
-voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb")
+# io_voxel_io_test.cpp opens outputs with plain OpenVDB to check them independently of our reader;
+# io_attribute_test.cpp writes its PNG textures with stb_image_write and reads the loaders' warnings from spdlog.
+voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb;vox_stb;spdlog::spdlog")
 voxelize_test_suite(gpu "voxgpu;voxcore;spdlog::spdlog")
 voxelize_test_suite(bake "voxbake;voxio;voxgpu;voxcore")
 voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore")

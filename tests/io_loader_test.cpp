@@ -33,6 +33,9 @@ using vox::io::loadMesh;
 using Tri = std::array<uint32_t, 3>;
 using vox::io::detail::Triangulation;
 
+using vox::test::base64;
+using vox::test::glbContainer;
+
 namespace
 {
 
@@ -76,25 +79,6 @@ void expectInputError(const std::string& path, const std::string& fragment)
 
 // ---- glTF documents built in the tests ----
 
-std::string base64(const std::string& in)
-{
-    static const char* kDigits = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string out;
-    for (size_t i = 0; i < in.size(); i += 3)
-    {
-        uint32_t n = uint32_t(uint8_t(in[i])) << 16;
-        if (i + 1 < in.size())
-            n |= uint32_t(uint8_t(in[i + 1])) << 8;
-        if (i + 2 < in.size())
-            n |= uint8_t(in[i + 2]);
-        out += kDigits[(n >> 18) & 63];
-        out += kDigits[(n >> 12) & 63];
-        out += i + 1 < in.size() ? kDigits[(n >> 6) & 63] : '=';
-        out += i + 2 < in.size() ? kDigits[n & 63] : '=';
-    }
-    return out;
-}
-
 // A test buffer; every piece starts 4-byte aligned, as glTF requires of accessors.
 class Bin
 {
@@ -121,32 +105,6 @@ enum class Store
     External, // the buffer's uri is given; the test writes the file
     Glb,
 };
-
-void appendU32(std::string& out, uint32_t v)
-{
-    out.append(reinterpret_cast<const char*>(&v), 4);
-}
-
-std::string glbContainer(std::string json, std::string bin, uint32_t version = 2)
-{
-    while (json.size() % 4 != 0)
-        json += ' ';
-    while (bin.size() % 4 != 0)
-        bin += '\0';
-    std::string out = "glTF";
-    appendU32(out, version);
-    appendU32(out, uint32_t(12 + 8 + json.size() + (bin.empty() ? 0 : 8 + bin.size())));
-    appendU32(out, uint32_t(json.size()));
-    out += "JSON";
-    out += json;
-    if (!bin.empty())
-    {
-        appendU32(out, uint32_t(bin.size()));
-        out += std::string("BIN\0", 4);
-        out += bin;
-    }
-    return out;
-}
 
 // A glTF 2.0 document whose one buffer is `bin`; `body` holds the other top-level members.
 std::string document(const std::string& body, const Bin& bin, Store store = Store::DataUri, const std::string& uri = "")
@@ -1762,7 +1720,8 @@ TEST(ObjLoader, NanAndInfCoordinatesStayNonFinite)
 {
     // tinyobjloader reads "nan" as 0; the loader keeps it non-finite so sanitize() can skip the triangle.
     const auto dir = vox::test::scratchDir();
-    const auto path = vox::test::writeFile(dir / "nan.obj", "v 0 0 0\nv 1 0 0\nv NaN 0 -inf\nv 0 1 3.5\nf 1 2 3\nf 1 2 4\n");
+    const auto path =
+        vox::test::writeFile(dir / "nan.obj", "v 0 0 0\nv 1 0 0\nv NaN 0 -inf\nv 0 1 3.5\nf 1 2 3\nf 1 2 4\n");
     const vox::Mesh m = loadMesh(path.string());
     ASSERT_EQ(m.positions.size(), 4u);
     EXPECT_TRUE(std::isnan(m.positions[2][0]));
