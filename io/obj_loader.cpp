@@ -18,7 +18,8 @@
 //   become TextureRef::transform. A texture that is missing or refused is an InputError; one that cannot be decoded
 //   an UnsupportedError, or a warning with LoadOptions::ignoreBadTextures.
 // - "vt" becomes cornerUv with v flipped to glTF's convention (v' = 1 - v); a corner without one, or with an invalid
-//   reference, gets (0, 0) (one warning counts them). No "vt" in the file: cornerUv stays empty.
+//   reference, gets (0, 0) (one warning counts them). No "vt" in the file, or no material with a map_Kd: cornerUv
+//   stays empty.
 // - The "v x y z r g b" extension becomes cornerColor when every vertex has a colour (tinyobjloader keeps them only
 //   then). MeshLab, Blender and CloudCompare write these as display colours in [0, 1], that is sRGB-encoded, so they
 //   are decoded with the sRGB transfer function (IEC 61966-2-1) to the linear values the averaging needs; alpha 1.
@@ -504,7 +505,10 @@ public:
         if (!attributes)
             return;
         mColors = vertexColors(attrib, warnings);
-        mUvs = !attrib.texcoords.empty();
+        // UVs only matter to a material with a texture (glTF reads them only for one, too).
+        mUvs = !attrib.texcoords.empty() &&
+               std::any_of(materials.begin(), materials.end(),
+                           [](const tinyobj::material_t& m) { return !m.diffuse_texname.empty(); });
         mTriangleMaterials = !materials.empty();
         if (mUvs)
             mMesh.cornerUv.reserve(3 * size_t(mScan.triangles));

@@ -460,6 +460,10 @@ TEST(ObjAttributes, VertexColoursAreDecodedFromSrgb)
     EXPECT_TRUE(mesh.materials.empty());
     EXPECT_TRUE(mesh.triangleMaterial.empty());
 
+    // Texture coordinates without a textured material are not kept.
+    const fs::path uvs = vox::test::writeFile(dir / "uv.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/1 2/1 3/1\n");
+    EXPECT_TRUE(load(uvs).cornerUv.empty());
+
     // Off: nothing; with a vertex without colour: none at all (tinyobjloader keeps them only when all have one).
     EXPECT_TRUE(load(path, LoadOptions{}).cornerColor.empty());
     const fs::path partial = vox::test::writeFile(dir / "p.obj", "v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0 0 0 1\nf 1 2 3\n");
@@ -631,6 +635,22 @@ TEST(GltfAttributes, ExternalPngTexture)
     expectQuadTexture(mesh, "my tex.png");
     EXPECT_EQ(mesh.materials[0].baseColorTexture.transform, (std::array<float, 6>{1, 0, 0, 0, 1, 0}));
     EXPECT_TRUE(mesh.cornerColor.empty());
+}
+
+TEST(GltfAttributes, GreyAndRgbImagesBecomeRgba)
+{
+    const fs::path dir = vox::test::scratchDir();
+    vox::test::writeFile(dir / "grey.png", png(2, 1, {10, 200}, 1));
+    vox::test::writeFile(dir / "rgb.png", png(1, 2, {1, 2, 3, 4, 5, 6}, 3));
+    const QuadDoc doc;
+    Mesh mesh = load(
+        vox::test::writeFile(dir / "a.gltf", doc.json(R"("material":0)", texturedMaterial(R"({"uri":"grey.png"})"))));
+    EXPECT_EQ(mesh.textures.at(0).rgba, (std::vector<uint8_t>{10, 10, 10, 255, 200, 200, 200, 255}));
+    mesh = load(
+        vox::test::writeFile(dir / "b.gltf", doc.json(R"("material":0)", texturedMaterial(R"({"uri":"rgb.png"})"))));
+    EXPECT_EQ(mesh.textures.at(0).width, 1u);
+    EXPECT_EQ(mesh.textures.at(0).height, 2u);
+    EXPECT_EQ(mesh.textures.at(0).rgba, (std::vector<uint8_t>{1, 2, 3, 255, 4, 5, 6, 255}));
 }
 
 TEST(GltfAttributes, DataUriAndGlbBufferViewImages)
@@ -907,7 +927,9 @@ TEST(GltfAttributes, TextureLimits)
     const fs::path widePath =
         vox::test::writeFile(dir / "wide.gltf", doc.json(R"("material":0)", texturedMaterial(R"({"uri":"wide.png"})")));
     // stb_image checks the chunk CRC only when asked to; either way the image is refused before any decoding.
-    expectError<vox::UnsupportedError>(widePath, withAttributes(), "texture 'wide.png' cannot be used");
+    expectError<vox::UnsupportedError>(widePath, withAttributes(),
+                                       "texture 'wide.png' cannot be used: it is 20000 x 1 texels, over the limit of "
+                                       "16384 a side");
 
     // The budget: the texels of a 256 x 256 image (256 KiB) do not fit in 100 kB.
     vox::test::writeFile(dir / "big.png", png(256, 256, std::vector<uint8_t>(256 * 256 * 4, 7)));
