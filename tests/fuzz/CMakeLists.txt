@@ -12,7 +12,8 @@ endfunction()
 
 # Writes the seed corpora (make_seeds.cpp); a plain program, same sanitizers.
 add_executable(fuzz_seeds make_seeds.cpp)
-target_link_libraries(fuzz_seeds PRIVATE voxfuzz_support)
+# stb_image_write for the PNGs of the attribute seeds.
+target_link_libraries(fuzz_seeds PRIVATE voxfuzz_support vox_stb)
 
 voxelize_fuzz_target(obj)
 voxelize_fuzz_target(gltf)

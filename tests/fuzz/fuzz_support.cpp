@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "core/voxel_set.h"
+#include "io/mesh_loader.h"
 
 #include <spdlog/spdlog.h>
 
@@ -12,6 +13,7 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <optional>
 #include <typeinfo>
 
 #include <unistd.h>
@@ -215,6 +217,71 @@ void checkMesh(Mesh mesh)
                         std::to_string(n));
     sanitize(mesh);
     (void)bounds(mesh);
+}
+
+namespace
+{
+
+void checkAttributes(const Mesh& mesh, const char* when)
+{
+    const size_t n = mesh.triangles.size();
+    auto inStep = [&](size_t size, size_t per, const char* what)
+    {
+        if (size != 0 && size != per * n)
+            finding(std::string(when) + ": " + what + " has " + std::to_string(size) + " entries for " +
+                    std::to_string(n) + " triangles");
+    };
+    inStep(mesh.triangleMaterial.size(), 1, "triangleMaterial");
+    inStep(mesh.cornerUv.size(), 3, "cornerUv");
+    inStep(mesh.cornerColor.size(), 3, "cornerColor");
+    for (const int32_t m : mesh.triangleMaterial)
+        if (m < -1 || m >= int64_t(mesh.materials.size()))
+            finding(std::string(when) + ": triangle material " + std::to_string(m) + " of " +
+                    std::to_string(mesh.materials.size()));
+    for (const Material& m : mesh.materials)
+        if (m.baseColorTexture.texture < -1 || m.baseColorTexture.texture >= int64_t(mesh.textures.size()))
+            finding(std::string(when) + ": material texture " + std::to_string(m.baseColorTexture.texture) + " of " +
+                    std::to_string(mesh.textures.size()));
+    for (const Texture& t : mesh.textures)
+        if (t.width == 0 || t.height == 0 || t.rgba.size() != size_t(t.width) * t.height * 4)
+            finding(std::string(when) + ": texture " + t.source + " of " + std::to_string(t.width) + " x " +
+                    std::to_string(t.height) + " has " + std::to_string(t.rgba.size()) + " bytes");
+}
+
+bool sameBytes(const auto& a, const auto& b)
+{
+    // memcmp of an empty vector's null data is undefined, even for 0 bytes.
+    return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0);
+}
+
+} // namespace
+
+void checkMeshLoads(const std::string& path)
+{
+    std::optional<Mesh> plain;
+    expectVoxError([&] { plain = io::loadMesh(path); });
+    io::LoadOptions options;
+    options.attributes = true;
+    options.maxInputBytes = kAttributeInputBytes;
+    std::optional<Mesh> full;
+    expectVoxError([&] { full = io::loadMesh(path, options); });
+    if (plain)
+    {
+        if (!plain->materials.empty() || !plain->textures.empty() || !plain->triangleMaterial.empty() ||
+            !plain->cornerUv.empty() || !plain->cornerColor.empty())
+            finding("a load without attributes filled an attribute");
+        checkMesh(*plain);
+    }
+    if (!full)
+        return;
+    // Bytes, not values: NaN coordinates are kept (sanitize counts them).
+    if (plain && (!sameBytes(plain->positions, full->positions) || !sameBytes(plain->triangles, full->triangles)))
+        finding("loading with attributes changed the geometry");
+    checkAttributes(*full, "loaded");
+    Mesh sanitized = *full;
+    sanitize(sanitized);
+    checkAttributes(sanitized, "sanitized");
+    checkMesh(std::move(*full));
 }
 
 void checkVoxelFile(const io::VoxelFile& file)

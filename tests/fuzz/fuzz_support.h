@@ -65,6 +65,15 @@ void expectVoxError(const std::function<void()>& body);
 // with the triangles that have no device in it (sanitize, bounds).
 void checkMesh(Mesh mesh);
 
+// Loads the mesh at `path` twice, as a voxelize run without and with --attributes would (the second with a smaller
+// byte budget, LoadOptions::maxInputBytes = kAttributeInputBytes, so that a 64 KiB input cannot ask stb_image for
+// more than the fuzzer's malloc limit). A vox::Error from either is expected. Beyond checkMesh, a finding is: a load
+// without attributes that fills an attribute; attributes that change the geometry; an attribute vector out of step
+// with the triangles (before and after sanitize), or an index into materials or textures out of range, or a texture
+// whose texels are not width x height x 4 bytes.
+void checkMeshLoads(const std::string& path);
+inline constexpr uint64_t kAttributeInputBytes = uint64_t(64) << 20;
+
 // `voxelize info` on a file readVoxels returned: the set is canonical and inside its grid, then the digest
 // (count, bounding box, hash, sorted metadata). When the set is small, it is also written back in its own format
 // into the private folder and read again, which must give the same digest.

@@ -8,6 +8,8 @@
 #include "core/error.h"
 #include "core/voxel_set.h"
 
+#include <stb_image_write.h>
+
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -252,6 +254,83 @@ void gltfSeeds()
          vox::fuzz::joinParts(gltfJson(quantBody, "b.bin", quant.size()), {{"b.bin", quant}}));
 }
 
+// ---- surface attributes (checkMeshLoads loads every mesh seed with attributes too)
+
+// A 2 x 2 RGBA PNG, written by stb_image_write.
+std::string tinyPng()
+{
+    const uint8_t texels[16] = {255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 128, 128, 128, 64};
+    std::string out;
+    stbi_write_png_to_func(
+        [](void* context, void* data, int size)
+        { static_cast<std::string*>(context)->append(static_cast<const char*>(data), size_t(size)); },
+        &out, 2, 2, 4, texels, 8);
+    return out;
+}
+
+void attributeSeeds()
+{
+    const std::string png = tinyPng();
+    seed(
+        "obj", "textured.obj",
+        vox::fuzz::joinParts("mtllib m.mtl\nv 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 1 1 0 0 0 1\nv 0 1 0 0.5 0.5 0.5\n"
+                             "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl t\nf 1/1/1 2/2/1 3/3/1 4/4/1\nusemtl c\nf 1/1 3/3 "
+                             "4/-1\n",
+                             {{"m.mtl", "newmtl c\nKd 0.5 0.25 1\nTr 0.5\nmap_Kd t.png\nnewmtl t\nmap_Kd -clamp on "
+                                        "-s 2 2 1 -o 0.5 0 0 t.png\n"},
+                              {"t.png", png}}));
+
+    // A quad with TEXCOORD_0 (float), TEXCOORD_1 (normalized u8) and COLOR_0 (normalized u16); its image external, a
+    // data URI or (.glb) in a bufferView.
+    std::string bin;
+    for (float f : {0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 1.f, 1.f, 0.f, 0.f, 1.f, 0.f})
+        put(bin, f);
+    for (uint16_t i : {0, 1, 2, 0, 2, 3})
+        put(bin, i);
+    for (float f : {0.f, 0.f, 1.f, 0.f, 1.f, 1.f, 0.f, 1.f})
+        put(bin, f);
+    for (uint8_t b : {0, 0, 255, 0, 255, 255, 0, 255})
+        put(bin, b);
+    for (uint16_t c : {65535, 0, 0, 65535, 0, 65535, 0, 65535, 0, 0, 65535, 0, 0, 0, 0, 65535})
+        put(bin, c);
+    const std::string views =
+        R"({"buffer":0,"byteLength":48},{"buffer":0,"byteOffset":48,"byteLength":12},)"
+        R"({"buffer":0,"byteOffset":60,"byteLength":32},{"buffer":0,"byteOffset":92,"byteLength":8},)"
+        R"({"buffer":0,"byteOffset":100,"byteLength":32})";
+    const auto body = [&](const std::string& image, const std::string& extraViews)
+    {
+        return R"("bufferViews":[)" + views + extraViews +
+               R"(],"accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3"},)"
+               R"({"bufferView":1,"componentType":5123,"count":6,"type":"SCALAR"},)"
+               R"({"bufferView":2,"componentType":5126,"count":4,"type":"VEC2"},)"
+               R"({"bufferView":3,"componentType":5121,"normalized":true,"count":4,"type":"VEC2"},)"
+               R"({"bufferView":4,"componentType":5123,"normalized":true,"count":4,"type":"VEC4"}],)"
+               R"("meshes":[{"primitives":[{"attributes":{"POSITION":0,"TEXCOORD_0":2,"TEXCOORD_1":3,"COLOR_0":4},)"
+               R"("indices":1,"material":0},{"attributes":{"POSITION":0},"indices":1}]}],)"
+               R"("materials":[{"pbrMetallicRoughness":{"baseColorFactor":[1,0.5,0.5,1],"baseColorTexture":{"index":0,)"
+               R"("texCoord":1,"extensions":{"KHR_texture_transform":{"offset":[0,1],"rotation":1.5708,)"
+               R"("scale":[0.5,0.5],"texCoord":0}}}}}],)"
+               R"("textures":[{"source":0,"sampler":0}],"samplers":[{"wrapS":33071,"wrapT":33648}],"images":[)" +
+               image + R"(],"nodes":[{"mesh":0}],"scene":0,"scenes":[{"nodes":[0]}])";
+    };
+    seed("gltf", "textured-external.gltf",
+         vox::fuzz::joinParts(gltfJson(body(R"({"uri":"t.png"})", ""), "b.bin", bin.size()),
+                              {{"b.bin", bin}, {"t.png", png}}));
+    seed("gltf", "textured-data-uri.gltf",
+         vox::fuzz::joinParts(
+             gltfJson(body(R"({"uri":"data:image/png;base64,)" + base64(png) + "\"}", ""), "b.bin", bin.size()),
+             {{"b.bin", bin}}));
+    std::string glbBin = bin;
+    while (glbBin.size() % 4)
+        glbBin += '\0';
+    const size_t imageAt = glbBin.size();
+    glbBin += png;
+    const std::string imageView = R"(,{"buffer":0,"byteOffset":)" + std::to_string(imageAt) + R"(,"byteLength":)" +
+                                  std::to_string(png.size()) + "}";
+    seed("glb", "textured.glb",
+         glb(gltfJson(body(R"({"bufferView":5,"mimeType":"image/png"})", imageView), "", glbBin.size()), glbBin));
+}
+
 // ---- voxel files, through the project's writers
 
 void voxelSeeds(const fs::path& scratch)
@@ -394,6 +473,7 @@ int main(int argc, char** argv)
         gOut = argv[1];
         objSeeds();
         gltfSeeds();
+        attributeSeeds();
         voxelSeeds(gOut / ".scratch");
         fs::remove_all(gOut / ".scratch");
         for (int i = 2; i < argc; ++i)
