@@ -24,6 +24,7 @@
 //   then). MeshLab, Blender and CloudCompare write these as display colours in [0, 1], that is sRGB-encoded, so they
 //   are decoded with the sRGB transfer function (IEC 61966-2-1) to the linear values the averaging needs; alpha 1.
 //   Files whose colours go past 1 (some tools write 0..255) are read as 0..255, with a warning.
+#include "core/attributes.h"
 #include "core/error.h"
 #include "core/printable.h"
 #include "io/loaders_internal.h"
@@ -459,13 +460,6 @@ ObjScan scanElements(const std::string& text)
     throwInput(path, "tinyobjloader's faces do not match the file's 'f' lines (a loader bug; please report it)");
 }
 
-// The sRGB transfer function (IEC 61966-2-1), encoded [0, 1] to linear. core/attributes.h declares the same
-// function; io keeps its own copy so that the loaders do not depend on the attribute pass.
-double srgbDecode(double encoded)
-{
-    return encoded <= 0.04045 ? encoded / 12.92 : std::pow((encoded + 0.055) / 1.055, 2.4);
-}
-
 // The linear RGBA colour of every vertex, from the "v x y z r g b" extension (see the file comment); empty when not
 // every vertex has one.
 std::vector<std::array<float, 4>> vertexColors(const tinyobj::attrib_t& attrib, Warnings& warnings)
@@ -483,7 +477,7 @@ std::vector<std::array<float, 4>> vertexColors(const tinyobj::attrib_t& attrib, 
     out.resize(attrib.colors.size() / 3);
     for (size_t i = 0; i < out.size(); ++i)
         for (size_t c = 0; c < 3; ++c)
-            out[i][c] = float(srgbDecode(std::clamp(double(attrib.colors[3 * i + c]) * scale, 0.0, 1.0)));
+            out[i][c] = srgbToLinear(float(std::clamp(double(attrib.colors[3 * i + c]) * scale, 0.0, 1.0)));
     for (auto& color : out)
         color[3] = 1;
     return out;
