@@ -8,6 +8,7 @@
 // store sRGB (linearToSrgb8).
 #include "core/grid.h"
 #include "core/mesh.h"
+#include "core/triangle_setup.h"
 #include "core/voxel_set.h"
 
 #include <array>
@@ -17,8 +18,6 @@
 
 namespace vox
 {
-
-struct TriSetup;
 
 // Settings::attributes bits (--attributes color,normal,material).
 enum AttributeBits : uint32_t
@@ -39,6 +38,9 @@ struct VoxelAttributes
     std::vector<int32_t> material;            // index into Mesh::materials, -1: triangles without a material
     bool empty() const { return mask == 0; }
 };
+
+// "color,normal,material" for the bits of `mask` (the --attributes spelling, in that order).
+std::string attributeList(uint32_t mask);
 
 // sRGB transfer functions (IEC 61966-2-1). linearToSrgb8 clamps to [0, 1] and rounds to nearest.
 float srgbToLinear(float encoded);
