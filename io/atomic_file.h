@@ -31,7 +31,7 @@ public:
     // Renames the finished temporary onto the destination (finishing it first if needed). Throws IoError.
     void commit();
 
-    // The folder of the destination (symbolic links followed), which commit() and commitPair() change.
+    // The folder of the destination (symbolic links followed), which commit(), commitPair() and commitAll() change.
     std::string folder() const;
 
     const std::string& path() const { return mPath; }
@@ -39,9 +39,6 @@ public:
 
 private:
     friend void commitAll(std::span<AtomicFile* const> files);
-// The same for any number of files, renamed in the order given, the lock on the folder of the last one: a .raw output
-// with attribute volumes is up to three data files and three headers, the main header last. Throws IoError.
-void commitAll(std::span<AtomicFile* const> files);
     void flushBuffer();
     void closeQuietly();
     // The rename alone: no fsync of the folder.
