@@ -99,7 +99,8 @@ Json digestJson(const std::string& path, const io::VoxelFile& f)
         j["bbox"] = nullptr;
     j["hash"] = hex64(voxelHash(f.set));
     Json names = Json::array();
-    for (const auto& [bit, name] : {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
+    for (const auto& [bit, name] :
+         {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
         if (f.attrs.mask & bit)
             names.push_back(name);
     j["attributes"] = names;
@@ -193,9 +194,9 @@ uint64_t compareAttributes(const io::VoxelFile& fa, const io::VoxelFile& fb, con
     if (!json)
         for (const auto& [key, value] : a.items())
             std::cout << "attributes_" << key << ": "
-                      << (value.is_string()            ? value.get<std::string>()
-                          : value.is_number_float()    ? shortestText(value.get<double>())
-                                                       : value.dump())
+                      << (value.is_string()         ? value.get<std::string>()
+                          : value.is_number_float() ? shortestText(value.get<double>())
+                                                    : value.dump())
                       << "\n";
     return std::max({d.colorDiffer, d.normalDiffer, d.materialDiffer});
 }
@@ -241,8 +242,8 @@ int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, con
                 code = int(ExitCode::Differ);
         }
     }
-    j["identical"] = code == 0 && attributesDiffer == 0 &&
-                     j.value("only_a", uint64_t(1)) + j.value("only_b", uint64_t(1)) == 0;
+    j["identical"] =
+        code == 0 && attributesDiffer == 0 && j.value("only_a", uint64_t(1)) + j.value("only_b", uint64_t(1)) == 0;
     if (json)
         std::cout << j.dump(2) << "\n";
     return code;
@@ -379,9 +380,9 @@ void addOptions(CLI::App& app, Options& o)
     o.info->add_option("file", o.infoPath, "Output file to describe")->required();
     o.info->add_flag("--json", o.infoJson, "JSON on stdout");
 
-    o.compare = app.add_subcommand("compare",
-                                   "Compare two outputs on the same grid: occupancy, and the colour, normal and "
-                                   "material both files have (exit 0 identical, 7 differ)");
+    o.compare =
+        app.add_subcommand("compare", "Compare two outputs on the same grid: occupancy, and the colour, normal and "
+                                      "material both files have (exit 0 identical, 7 differ)");
     o.compare->add_option("a", o.cmpA, "First file")->required();
     o.compare->add_option("b", o.cmpB, "Second file")->required();
     o.compare->add_option("--max-diff", o.maxDiff, "Tolerate up to K differing voxels (also per attribute)")

@@ -62,8 +62,8 @@ double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b
 
 } // namespace
 
-AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const VoxelSet& b,
-                             const VoxelAttributes& ab, const AttributeTolerance& tolerance)
+AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const VoxelSet& b, const VoxelAttributes& ab,
+                             const AttributeTolerance& tolerance)
 {
     checkSizes(a, aa, "the first file");
     checkSizes(b, ab, "the second file");
@@ -79,7 +79,8 @@ AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const
         {
             int steps = 0;
             for (size_t c = 0; c < 3; ++c)
-                steps = std::max(steps, std::abs(int(linearToSrgb8(aa.color[i][c])) - int(linearToSrgb8(ab.color[j][c]))));
+                steps =
+                    std::max(steps, std::abs(int(linearToSrgb8(aa.color[i][c])) - int(linearToSrgb8(ab.color[j][c]))));
             d.colorMaxSteps = std::max(d.colorMaxSteps, steps);
             d.colorDiffer += steps > tolerance.colorSteps;
         }
@@ -145,9 +146,14 @@ AttributeSummary summarize(const VoxelAttributes& attrs)
 std::string attributeNames(uint32_t mask)
 {
     std::string s;
-    for (const auto& [bit, name] : {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
+    for (const auto& [bit, name] :
+         {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
         if (mask & bit)
-            s += (s.empty() ? "" : " ") + std::string(name);
+        {
+            if (!s.empty())
+                s += ' ';
+            s += name;
+        }
     return s.empty() ? "none" : s;
 }
 

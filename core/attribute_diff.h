@@ -26,8 +26,8 @@ struct AttributeTolerance
 // Attribute differences over the voxels both sets hold (on the same grid), for each attribute both have.
 struct AttributeDiff
 {
-    uint32_t compared = 0; // AttributeBits present in both
-    uint64_t voxels = 0;   // voxels in both sets
+    uint32_t compared = 0;                                          // AttributeBits present in both
+    uint64_t voxels = 0;                                            // voxels in both sets
     uint64_t colorDiffer = 0, normalDiffer = 0, materialDiffer = 0; // voxels beyond the tolerance
     int colorMaxSteps = 0;                                          // largest channel difference, 8-bit sRGB steps
     double normalMaxDegrees = 0;                                    // largest angle; 180 where one normal is zero
@@ -35,8 +35,8 @@ struct AttributeDiff
 };
 // `aa` holds the attributes of `a` (in its canonical order), `ab` those of `b`. Throws RuntimeError when an
 // attribute vector's size is not its set's count.
-AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const VoxelSet& b,
-                             const VoxelAttributes& ab, const AttributeTolerance& tolerance);
+AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const VoxelSet& b, const VoxelAttributes& ab,
+                             const AttributeTolerance& tolerance);
 
 // A digest of one file's attributes, independent of the format it came from where the format keeps 8-bit sRGB.
 struct AttributeSummary

@@ -56,8 +56,8 @@ struct PlyLayout
     // A vertex: x y z, then red green blue (uchar), nx ny nz (float), material (int), those present.
     uint64_t stride() const
     {
-        return uint64_t(scalarBytes) * 3 + ((attributes & kAttrColor) ? 3 : 0) +
-               ((attributes & kAttrNormal) ? 12 : 0) + ((attributes & kAttrMaterial) ? 4 : 0);
+        return uint64_t(scalarBytes) * 3 + ((attributes & kAttrColor) ? 3 : 0) + ((attributes & kAttrNormal) ? 12 : 0) +
+               ((attributes & kAttrMaterial) ? 4 : 0);
     }
 };
 

@@ -141,8 +141,8 @@ constexpr VolumeLayout kNormalLayout = {"int8", 3, "3-normal", 1,
 constexpr VolumeLayout kMaterialLayout = {"int32", 1, nullptr, 4,
                                           "voxelize material volume: material index, -1 = empty or none"};
 
-std::string nrrdHeader(const GridSpec& g, const VolumeLayout& layout, const Metadata& meta,
-                       const std::string& dataFile, const std::string& dataHash)
+std::string nrrdHeader(const GridSpec& g, const VolumeLayout& layout, const Metadata& meta, const std::string& dataFile,
+                       const std::string& dataHash)
 {
     const std::string s = formatDouble(g.voxelSize);
     const bool vector = layout.components > 1;
@@ -419,11 +419,10 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
     // Before anything touches the disk: a dense volume of a large grid is easily terabytes.
     if (bytes > maxRawBytes)
         throw UsageError(path + ": " + (attrs.empty() ? "a raw volume" : "the raw volumes") + " of " +
-                         std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" +
-                         std::to_string(g.dims[2]) + " voxels " + (attrs.empty() ? "is " : "are ") +
-                         std::to_string(bytes) + " bytes (" + gibText(bytes) + " GiB), over the limit of " +
-                         std::to_string(maxRawBytes) + " bytes (" + gibText(maxRawBytes) +
-                         " GiB); raise --max-raw-bytes or write a sparse .vdb");
+                         std::to_string(g.dims[0]) + "x" + std::to_string(g.dims[1]) + "x" + std::to_string(g.dims[2]) +
+                         " voxels " + (attrs.empty() ? "is " : "are ") + std::to_string(bytes) + " bytes (" +
+                         gibText(bytes) + " GiB), over the limit of " + std::to_string(maxRawBytes) + " bytes (" +
+                         gibText(maxRawBytes) + " GiB); raise --max-raw-bytes or write a sparse .vdb");
     checkMetadataKeys(path, meta, kReservedRawKeys);
     checkInsideGrid(path, set);
     checkAttributes(path, set, attrs);
@@ -443,8 +442,8 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
     if (attrs.mask & kAttrNormal)
     {
         static constexpr uint8_t kEmpty[3] = {0, 0, 0};
-        companions.push_back(writeCompanion(companionPaths(paths, "normal"), set, kNormalLayout, kEmpty,
-                                            kNormalFileKey, kNormalHashKey, mainMeta,
+        companions.push_back(writeCompanion(companionPaths(paths, "normal"), set, kNormalLayout, kEmpty, kNormalFileKey,
+                                            kNormalHashKey, mainMeta,
                                             [&](uint8_t* dst, uint64_t i)
                                             {
                                                 for (size_t c = 0; c < 3; ++c)
@@ -645,8 +644,8 @@ GridSpec headerGrid(const std::string& headerPath, const NrrdHeader& h, const Ve
         return gridFromNrrd(headerPath, h, sizes);
     const GridSpec grid = parseGridSpec(headerPath, origin ? *origin : "", size ? *size : "", dims ? *dims : "");
     if (grid.dims != sizes)
-        throw InputError(headerPath + ": grid_dims '" + printable(dims ? *dims : "", 200) + "' disagree with 'sizes: " +
-                         printable(*field(h, "sizes"), 200) + "'");
+        throw InputError(headerPath + ": grid_dims '" + printable(dims ? *dims : "", 200) +
+                         "' disagree with 'sizes: " + printable(*field(h, "sizes"), 200) + "'");
     return grid;
 }
 
@@ -711,9 +710,9 @@ void checkDataSize(const std::string& rawPath, const std::string& headerPath, ui
     const uint64_t voxels = grid.voxelCount();
     const uint64_t expected = voxels > UINT64_MAX / voxelBytes ? UINT64_MAX : voxels * voxelBytes;
     throw InputError(printable(rawPath) + ": " + std::to_string(actual) + " bytes, but '" + headerPath +
-                         "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) + " voxels, " +
-                         (voxelBytes == 1 ? std::string("one byte") : std::to_string(voxelBytes) + " bytes") +
-                         " each)" + (actual < expected ? "; truncated?" : ""));
+                     "' describes " + std::to_string(expected) + " (" + gridDimsText(grid) + " voxels, " +
+                     (voxelBytes == 1 ? std::string("one byte") : std::to_string(voxelBytes) + " bytes") + " each)" +
+                     (actual < expected ? "; truncated?" : ""));
 }
 
 void checkDataHash(const std::string& rawPath, const std::string& headerPath, const std::string* recorded,
@@ -752,9 +751,8 @@ void readCompanion(Companion& c, const std::string& mainHeader, const VoxelSet& 
                            attrs.normal[index] = snorm8ToNormal(q);
                        }
                        else
-                           attrs.material[index] =
-                               int32_t(uint32_t(v[0]) | uint32_t(v[1]) << 8 | uint32_t(v[2]) << 16 |
-                                       uint32_t(v[3]) << 24);
+                           attrs.material[index] = int32_t(uint32_t(v[0]) | uint32_t(v[1]) << 8 | uint32_t(v[2]) << 16 |
+                                                           uint32_t(v[3]) << 24);
                    }
                });
     checkDataHash(c.rawPath, c.headerPath, c.ownHash.empty() ? nullptr : &c.ownHash, hash);

@@ -27,8 +27,8 @@
 #include <algorithm>
 #include <array>
 #include <bit>
-#include <climits>
 #include <cerrno>
+#include <climits>
 #include <cmath>
 #include <cstring>
 #include <fstream>
@@ -39,8 +39,8 @@
 #include <span>
 #include <sstream>
 #include <streambuf>
-#include <tuple>
 #include <string_view>
+#include <tuple>
 #include <type_traits>
 
 namespace vox::io::detail
@@ -338,20 +338,21 @@ typename GridT::Ptr attributeGrid(const GridSpec& spec, std::span<const Brick> b
         n += bricks[i].count();
     }
     std::vector<std::unique_ptr<Leaf>> leaves(bricks.size());
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+    const auto fill = [&](const tbb::blocked_range<size_t>& r)
+    {
         for (size_t i = r.begin(); i < r.end(); ++i)
         {
             const Brick& b = bricks[i];
-            auto leaf = std::make_unique<Leaf>(
-                openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), background,
-                false);
+            const openvdb::Coord origin(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim);
+            auto leaf = std::make_unique<Leaf>(origin, background, false);
             uint64_t k = starts[i];
             for (int w = 0; w < 8; ++w)
                 for (uint64_t bits = b.bits[w]; bits; bits &= bits - 1)
                     leaf->setValueOn(openvdb::Index(w * 64 + std::countr_zero(bits)), value(k++));
             leaves[i] = std::move(leaf);
         }
-    });
+    };
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 256), fill);
     auto& tree = grid->tree();
     for (auto& leaf : leaves)
     {
@@ -867,8 +868,7 @@ void writeVdb(const std::string& path, VoxelSet&& set, const VoxelAttributes& at
 #endif
 }
 
-void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs,
-                      const Metadata& meta)
+void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta)
 {
     checkVdbInput(path, set, attrs, meta);
     writeVdbTree(path, set.grid(), set.bricks(), meta, attrs);
@@ -1280,7 +1280,7 @@ private:
     VdbCursor& mIn;
     MemoryBuffer mBuffer; // the whole file, for OpenVDB's decompression, positioned at each block in turn
     std::istream mStream;
-    std::vector<char> mScratch; // one node's values, decompressed
+    std::vector<char> mScratch;   // one node's values, decompressed
     std::vector<uint32_t> mWords; // the same as words, where they are kept
     uint32_t mCompression;
     bool mHalf;
@@ -1291,8 +1291,8 @@ private:
 struct VdbLeaf
 {
     Coord3 origin;
-    uint64_t bits[8];      // value mask: the same bit order as Brick::bits
-    uint64_t values = 0;   // attribute grids: where its active values start in VdbGrid::values, in bit order
+    uint64_t bits[8];    // value mask: the same bit order as Brick::bits
+    uint64_t values = 0; // attribute grids: where its active values start in VdbGrid::values, in bit order
 };
 
 struct VdbTile // an active tile: a cube of `dim` voxels a side, all active
@@ -1306,8 +1306,8 @@ struct VdbGrid
 {
     std::string name;
     ValueType type = kFloatValue;
-    bool keep = false;             // the values are kept (attribute grids)
-    std::vector<uint32_t> values;  // type.components words a value: leaves' active values, tile values
+    bool keep = false;            // the values are kept (attribute grids)
+    std::vector<uint32_t> values; // type.components words a value: leaves' active values, tile values
     std::vector<uint32_t> background;
     StringEntries strings; // its string metadata, views into the file
     openvdb::math::Transform::Ptr transform;
@@ -1569,9 +1569,9 @@ VdbGrids readGrids(VdbCursor& in, const VdbHeader& h)
     for (int32_t i = 0; i < count; ++i) // a descriptor takes 36 bytes or more
     {
         const VdbDescriptor d = readDescriptor(in, h);
-        const auto attribute = std::find_if(std::begin(kAttributeGrids), std::end(kAttributeGrids),
-                                            [&](const AttributeGridKind& k)
-                                            { return d.name() == k.name && d.type == k.gridType(); });
+        const auto attribute =
+            std::find_if(std::begin(kAttributeGrids), std::end(kAttributeGrids),
+                         [&](const AttributeGridKind& k) { return d.name() == k.name && d.type == k.gridType(); });
         if (attribute != std::end(kAttributeGrids) && d.parent.empty())
         {
             std::optional<VdbGrid>& slot = grids.attributes[attribute - std::begin(kAttributeGrids)];
@@ -1795,8 +1795,12 @@ public:
 
     const uint32_t* at(const Coord3& c) const
     {
+        // The origin of the node of `dim` voxels a side holding c (two's complement: also for negative c).
         const auto floorTo = [&](int32_t dim)
-        { return Coord3{c[0] & ~(dim - 1), c[1] & ~(dim - 1), c[2] & ~(dim - 1)}; };
+        {
+            const int32_t mask = ~(dim - 1);
+            return Coord3{c[0] & mask, c[1] & mask, c[2] & mask};
+        };
         const Coord3 origin = floorTo(kBrickDim);
         const auto leaf = std::lower_bound(mLeaves.begin(), mLeaves.end(), std::make_pair(origin, uint32_t(0)));
         if (leaf != mLeaves.end() && leaf->first == origin)
@@ -1873,8 +1877,8 @@ VoxelAttributes attributesOf(const std::string& path, const VdbGrids& grids, con
         set.forEach(
             [&](int x, int y, int z)
             {
-                const uint32_t* w = lookup.at(
-                    Coord3{int32_t(x + offset[0]), int32_t(y + offset[1]), int32_t(z + offset[2])});
+                const uint32_t* w =
+                    lookup.at(Coord3{int32_t(x + offset[0]), int32_t(y + offset[1]), int32_t(z + offset[2])});
                 if (kind.bit == kAttrColor)
                     attrs.color[i] = {std::bit_cast<float>(w[0]), std::bit_cast<float>(w[1]),
                                       std::bit_cast<float>(w[2]), 1.0f};

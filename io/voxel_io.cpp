@@ -311,8 +311,8 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
     throw UsageError(path + ": unknown output format");
 }
 
-void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs,
-                 const Metadata& meta, uint64_t maxRawBytes)
+void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs, const Metadata& meta,
+                 uint64_t maxRawBytes)
 {
     // Both are left empty, success or not, as the set-consuming overload promises.
     struct Release

@@ -55,8 +55,8 @@ void writeVoxels(const std::string& path, Format format, VoxelSet&& set, const M
 void writeVoxels(const std::string& path, Format format, const VoxelSet& set, const VoxelAttributes& attrs,
                  const Metadata& meta, uint64_t maxRawBytes = uint64_t(4) << 30);
 // Consuming the set and the attributes, as the .vdb writer reorders bricks in place; both are left empty.
-void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs,
-                 const Metadata& meta, uint64_t maxRawBytes = uint64_t(4) << 30);
+void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs, const Metadata& meta,
+                 uint64_t maxRawBytes = uint64_t(4) << 30);
 
 struct VoxelFile
 {

@@ -99,8 +99,7 @@ void writeVdb(const std::string& path, VoxelSet&& set, const VoxelAttributes& at
 // bytes), at a FloatGrid's memory (~2.1 KiB a leaf). writeVdb uses it where the build has VOXELIZE_VDB_FAST_WRITER
 // off; tests call it to compare the two. Same checks and errors as writeVdb.
 void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metadata& meta);
-void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs,
-                      const Metadata& meta);
+void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
 // Whether writeVdb uses the tree-less writer (CMake option VOXELIZE_VDB_FAST_WRITER, on by default for the OpenVDB
 // versions it was verified against).
 bool vdbFastWriterEnabled();

@@ -141,14 +141,18 @@ const FormatCase kFormats[] = {{Format::Vdb, "out.vdb"}, {Format::Raw, "out.nhdr
 
 double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b)
 {
-    double dot = 0;
+    double dot = 0, la = 0, lb = 0;
     for (size_t i = 0; i < 3; ++i)
+    {
         dot += double(a[i]) * b[i];
-    return std::acos(std::clamp(dot, -1.0, 1.0)) * 180.0 / M_PI;
+        la += double(a[i]) * a[i];
+        lb += double(b[i]) * b[i];
+    }
+    return std::acos(std::clamp(dot / std::sqrt(la * lb), -1.0, 1.0)) * 180.0 / M_PI;
 }
 
 // What each format promises: .vdb colours and normals exact, .raw and .ply colours through 8-bit sRGB, .raw normals
-// through int8 (within half a degree), .ply normals exact; materials exact everywhere.
+// through int8 (within half a degree, unit length within 1%), .ply normals exact; materials exact everywhere.
 void expectSameAttributes(Format format, const VoxelAttributes& written, const VoxelAttributes& read)
 {
     ASSERT_EQ(read.mask, written.mask);
@@ -170,7 +174,11 @@ void expectSameAttributes(Format format, const VoxelAttributes& written, const V
         if (format != Format::Raw || (w[0] == 0 && w[1] == 0 && w[2] == 0))
             ASSERT_EQ(read.normal[i], w) << "voxel " << i;
         else
+        {
             ASSERT_LT(angleDegrees(read.normal[i], w), 0.5) << "voxel " << i;
+            const auto& r = read.normal[i];
+            ASSERT_NEAR(std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]), 1.0, 0.01) << "voxel " << i;
+        }
     }
     EXPECT_EQ(read.material, written.material);
 }
@@ -221,6 +229,33 @@ TEST(AttributeIoTest, EveryFormatAndCombinationRoundTrips)
             else
                 EXPECT_EQ(listDir(sub), std::vector<std::string>{fc.name});
         }
+}
+
+TEST(AttributeIoTest, ReadAndWrittenAgainAFileKeepsItsBytes)
+{
+    // What a format's reader gives back, its writer stores unchanged (the fuzz targets check the same on any input).
+    const auto dir = test::scratchDir();
+    const VoxelSet set = testSet();
+    const VoxelAttributes attrs = testAttributes(set, 7);
+    for (const auto& fc : kFormats)
+    {
+        SCOPED_TRACE(fc.name);
+        fs::create_directories(dir / "a");
+        fs::create_directories(dir / "b");
+        io::writeVoxels((dir / "a" / fc.name).string(), fc.format, set, attrs, testMeta());
+        const io::VoxelFile file = io::readVoxels((dir / "a" / fc.name).string());
+        io::writeVoxels((dir / "b" / fc.name).string(), fc.format, file.set, file.attrs, file.meta);
+        const io::VoxelFile again = io::readVoxels((dir / "b" / fc.name).string());
+        for (size_t i = 0; i < file.attrs.color.size(); ++i)
+            ASSERT_EQ(again.attrs.color[i], file.attrs.color[i]) << i;
+        for (size_t i = 0; i < file.attrs.normal.size(); ++i)
+            ASSERT_EQ(again.attrs.normal[i], file.attrs.normal[i]) << i;
+        EXPECT_EQ(again.attrs.material, file.attrs.material);
+        if (fc.format != Format::Vdb) // the .vdb's alpha was 1 already; its metadata comes back sorted
+            EXPECT_EQ(folderBytes(dir / "a"), folderBytes(dir / "b"));
+        fs::remove_all(dir / "a");
+        fs::remove_all(dir / "b");
+    }
 }
 
 TEST(AttributeIoTest, EmptySetWithAttributesRoundTrips)
@@ -365,18 +400,18 @@ TEST(AttributeIoTest, RawHeadersDescribeColourNormalAndMaterialVolumes)
     attrs.material = {3};
     io::writeVoxels((dir / "v.nhdr").string(), Format::Raw, set, attrs, Metadata());
     const std::string main = readBytes(dir / "v.nhdr");
-    for (const char* line : {"type: uint8\n", "dimension: 4\n", "sizes: 4 37 21 13\n",
-                             "space directions: none (0.1,0,0) (0,0.1,0) (0,0,0.1)\n",
-                             "kinds: RGBA-color domain domain domain\n", "normal_file:=v.normal.nhdr\n",
-                             "material_file:=v.material.nhdr\n", "data file: v.raw\n"})
+    for (const char* line :
+         {"type: uint8\n", "dimension: 4\n", "sizes: 4 37 21 13\n",
+          "space directions: none (0.1,0,0) (0,0.1,0) (0,0,0.1)\n", "kinds: RGBA-color domain domain domain\n",
+          "normal_file:=v.normal.nhdr\n", "material_file:=v.material.nhdr\n", "data file: v.raw\n"})
         EXPECT_NE(main.find(line), std::string::npos) << line << " in\n" << main;
     const std::string normal = readBytes(dir / "v.normal.nhdr");
     for (const char* line : {"type: int8\n", "dimension: 4\n", "sizes: 3 37 21 13\n",
                              "kinds: 3-normal domain domain domain\n", "data file: v.normal.raw\n"})
         EXPECT_NE(normal.find(line), std::string::npos) << line << " in\n" << normal;
     const std::string material = readBytes(dir / "v.material.nhdr");
-    for (const char* line : {"type: int32\n", "dimension: 3\n", "sizes: 37 21 13\n", "endian: little\n",
-                             "kinds: domain domain domain\n"})
+    for (const char* line :
+         {"type: int32\n", "dimension: 3\n", "sizes: 37 21 13\n", "endian: little\n", "kinds: domain domain domain\n"})
         EXPECT_NE(material.find(line), std::string::npos) << line << " in\n" << material;
 
     // Voxel (1,0,0): RGBA 255 188 0 255 (alpha 255 whatever the colour's alpha), empty voxels 0 0 0 0.
@@ -590,8 +625,8 @@ TEST(AttributeIoTest, CompareCountsDifferencesBeyondTheTolerance)
     ab.color[2][0] = aa.color[2][0] > 0.9f ? aa.color[2][0] : ab.color[2][0];
     ab.color[3][1] = aa.color[3][1] > 0.5f ? 0.0f : 1.0f;
     const auto& n = aa.normal[4];
-    const std::array<double, 3> p = std::abs(n[0]) < 0.9f ? std::array<double, 3>{0, -n[2], n[1]}
-                                                          : std::array<double, 3>{-n[1], n[0], 0};
+    const std::array<double, 3> p =
+        std::abs(n[0]) < 0.9f ? std::array<double, 3>{0, -n[2], n[1]} : std::array<double, 3>{-n[1], n[0], 0};
     const double pl = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
     const double t = 2.0 * M_PI / 180.0;
     for (size_t c = 0; c < 3; ++c)
