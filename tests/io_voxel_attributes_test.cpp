@@ -251,8 +251,7 @@ TEST(AttributeIoTest, ReadAndWrittenAgainAFileKeepsItsBytes)
         for (size_t i = 0; i < file.attrs.normal.size(); ++i)
             ASSERT_EQ(again.attrs.normal[i], file.attrs.normal[i]) << i;
         EXPECT_EQ(again.attrs.material, file.attrs.material);
-        if (fc.format != Format::Vdb) // the .vdb's alpha was 1 already; its metadata comes back sorted
-            EXPECT_EQ(folderBytes(dir / "a"), folderBytes(dir / "b"));
+        EXPECT_EQ(folderBytes(dir / "a"), folderBytes(dir / "b"));
         fs::remove_all(dir / "a");
         fs::remove_all(dir / "b");
     }
@@ -313,7 +312,9 @@ TEST(AttributeIoTest, SameInputGivesSameBytes)
         io::writeVoxels((b / fc.name).string(), fc.format, set, other, testMeta());
         EXPECT_NE(folderBytes(a), folderBytes(b));
         if (fc.format == Format::Vdb)
+        {
             EXPECT_NE(readBytes(a / fc.name).substr(21, 36), readBytes(b / fc.name).substr(21, 36));
+        }
     }
 }
 
