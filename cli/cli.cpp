@@ -99,8 +99,7 @@ Json digestJson(const std::string& path, const io::VoxelFile& f)
         j["bbox"] = nullptr;
     j["hash"] = hex64(voxelHash(f.set));
     Json names = Json::array();
-    for (const auto& [bit, name] :
-         {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
+    for (const auto& [bit, name] : kAttributeNames)
         if (f.attrs.mask & bit)
             names.push_back(name);
     j["attributes"] = names;
@@ -110,13 +109,13 @@ Json digestJson(const std::string& path, const io::VoxelFile& f)
         if (f.attrs.mask & kAttrColor)
             j["color"] = {{"mean", {s.colorMean[0], s.colorMean[1], s.colorMean[2]}}, {"hash", hex64(s.colorHash)}};
         if (f.attrs.mask & kAttrNormal)
-            j["normal"] = {{"zero", s.zeroNormals}};
+            j["normal"] = {{"zero", s.zeroNormals}, {"hash", hex64(s.normalHash)}};
         if (f.attrs.mask & kAttrMaterial)
         {
             Json counts = Json::array();
             for (size_t i = 0; i < s.materials.size() && i < kMaterialsShown; ++i)
                 counts.push_back({s.materials[i].first, s.materials[i].second});
-            j["material"] = {{"distinct", s.materials.size()}, {"counts", counts}};
+            j["material"] = {{"distinct", s.materials.size()}, {"counts", counts}, {"hash", hex64(s.materialHash)}};
         }
     }
     Json meta = Json::object();
@@ -149,19 +148,20 @@ int runInfo(const std::string& path, bool json)
         std::cout << "bbox: " << j["bbox"][0][0] << " " << j["bbox"][0][1] << " " << j["bbox"][0][2] << " .. "
                   << j["bbox"][1][0] << " " << j["bbox"][1][1] << " " << j["bbox"][1][2] << "\n";
     std::cout << "hash: " << j["hash"].get<std::string>() << "\n"
-              << "attributes: " << attributeNames(f.attrs.mask) << "\n";
+              << "attributes: " << attributeList(f.attrs.mask, ' ') << "\n";
     if (j.contains("color"))
         std::cout << "color_mean: " << shortestText(j["color"]["mean"][0]) << " " << shortestText(j["color"]["mean"][1])
                   << " " << shortestText(j["color"]["mean"][2]) << "\n"
                   << "color_hash: " << j["color"]["hash"].get<std::string>() << "\n";
     if (j.contains("normal"))
-        std::cout << "normal_zero: " << j["normal"]["zero"] << "\n";
+        std::cout << "normal_zero: " << j["normal"]["zero"] << "\n"
+                  << "normal_hash: " << j["normal"]["hash"].get<std::string>() << "\n";
     if (j.contains("material"))
     {
         std::cout << "material_distinct: " << j["material"]["distinct"] << "\nmaterial_counts:";
         for (const Json& c : j["material"]["counts"])
             std::cout << " " << c[0] << ":" << c[1];
-        std::cout << "\n";
+        std::cout << "\nmaterial_hash: " << j["material"]["hash"].get<std::string>() << "\n";
     }
     for (const auto& [k, v] : sortedMeta(f.meta))
         std::cout << "meta " << k << ": " << v << "\n";
@@ -175,9 +175,9 @@ uint64_t compareAttributes(const io::VoxelFile& fa, const io::VoxelFile& fb, con
 {
     const AttributeDiff d = diffAttributes(fa.set, fa.attrs, fb.set, fb.attrs, tolerance);
     Json a;
-    a["a"] = attributeNames(fa.attrs.mask);
-    a["b"] = attributeNames(fb.attrs.mask);
-    a["compared"] = attributeNames(d.compared);
+    a["a"] = attributeList(fa.attrs.mask, ' ');
+    a["b"] = attributeList(fb.attrs.mask, ' ');
+    a["compared"] = attributeList(d.compared, ' ');
     if (d.compared & kAttrColor)
     {
         a["color_differ"] = d.colorDiffer;
@@ -412,7 +412,9 @@ Settings toSettings(Options& o)
     s.mode = enumMap({Mode::None, Mode::Msaa, Mode::Edge, Mode::Hw, Mode::Auto}).at(o.modeName);
     s.surface = o.surfaceName == "thin" ? Surface::Thin : Surface::Conservative;
     for (const std::string& name : o.attributeNames)
-        s.attributes |= name == "color" ? kAttrColor : name == "normal" ? kAttrNormal : kAttrMaterial;
+        for (const auto& [bit, known] : kAttributeNames)
+            if (name == known)
+                s.attributes |= bit;
     s.grid.resolution = o.resolution;
     s.grid.voxelSize = o.voxelSize;
     if (!o.bounds.empty())

@@ -132,8 +132,19 @@ AttributeSummary summarize(const VoxelAttributes& attrs)
         for (double& m : s.colorMean)
             m /= double(attrs.color.size());
     s.colorHash = attrs.color.empty() ? 0 : h;
+    uint64_t hn = 14695981039346656037ull;
     for (const auto& n : attrs.normal)
+    {
         s.zeroNormals += n[0] == 0 && n[1] == 0 && n[2] == 0;
+        for (const float c : n)
+            hn = (hn ^ uint8_t(int8_t(std::lround(std::clamp(c, -1.0f, 1.0f) * 127.0f)))) * 1099511628211ull;
+    }
+    s.normalHash = attrs.normal.empty() ? 0 : hn;
+    uint64_t hm = 14695981039346656037ull;
+    for (const int32_t m : attrs.material)
+        for (int b = 0; b < 4; ++b)
+            hm = (hm ^ ((uint32_t(m) >> (8 * b)) & 0xFF)) * 1099511628211ull;
+    s.materialHash = attrs.material.empty() ? 0 : hm;
     std::map<int32_t, uint64_t> counts;
     for (const int32_t m : attrs.material)
         ++counts[m];
@@ -141,20 +152,6 @@ AttributeSummary summarize(const VoxelAttributes& attrs)
     std::stable_sort(s.materials.begin(), s.materials.end(),
                      [](const auto& x, const auto& y) { return x.second > y.second; });
     return s;
-}
-
-std::string attributeNames(uint32_t mask)
-{
-    std::string s;
-    for (const auto& [bit, name] :
-         {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
-        if (mask & bit)
-        {
-            if (!s.empty())
-                s += ' ';
-            s += name;
-        }
-    return s.empty() ? "none" : s;
 }
 
 } // namespace vox

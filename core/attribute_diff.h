@@ -44,11 +44,10 @@ struct AttributeSummary
     std::array<double, 3> colorMean{}; // linear RGB, summed in canonical order
     uint64_t colorHash = 0;            // FNV-1a 64 over each voxel's 8-bit sRGB R, G, B in canonical order
     uint64_t zeroNormals = 0;          // voxels whose normal is zero (their triangle parts' normals cancel)
+    uint64_t normalHash = 0;           // FNV-1a 64 over each voxel's normal as 3 x int8 (round(127 n)), as .raw stores it
+    uint64_t materialHash = 0;         // FNV-1a 64 over each voxel's material, 4 bytes little-endian
     std::vector<std::pair<int32_t, uint64_t>> materials; // (material, voxels), most voxels first, ties by index
 };
 AttributeSummary summarize(const VoxelAttributes& attrs);
-
-// "color normal material" for the bits of `mask` present, "none" for none.
-std::string attributeNames(uint32_t mask);
 
 } // namespace vox

@@ -14,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vox
@@ -39,8 +40,12 @@ struct VoxelAttributes
     bool empty() const { return mask == 0; }
 };
 
-// "color,normal,material" for the bits of `mask` (the --attributes spelling, in that order).
-std::string attributeList(uint32_t mask);
+// The attributes' names (the --attributes spelling), in output order.
+inline constexpr std::pair<uint32_t, const char*> kAttributeNames[3] = {
+    {kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}};
+
+// The names of the bits of `mask`, in kAttributeNames order, joined by `separator` ("color,normal"); "none" for 0.
+std::string attributeList(uint32_t mask, char separator = ',');
 
 // sRGB transfer functions (IEC 61966-2-1). linearToSrgb8 clamps to [0, 1] and rounds to nearest.
 float srgbToLinear(float encoded);

@@ -6,13 +6,17 @@
 namespace vox
 {
 
-std::string attributeList(uint32_t mask)
+std::string attributeList(uint32_t mask, char separator)
 {
     std::string list;
-    for (const auto& [bit, name] : {std::pair{kAttrColor, "color"}, {kAttrNormal, "normal"}, {kAttrMaterial, "material"}})
+    for (const auto& [bit, name] : kAttributeNames)
         if (mask & bit)
-            list += (list.empty() ? "" : ",") + std::string(name);
-    return list;
+        {
+            if (!list.empty())
+                list += separator;
+            list += name;
+        }
+    return list.empty() ? "none" : list;
 }
 
 float srgbToLinear(float encoded)

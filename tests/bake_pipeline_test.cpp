@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 
@@ -127,6 +128,48 @@ TEST(Bake, ReferenceAndGpuGiveTheSameVoxels)
     EXPECT_TRUE(b.device.empty());
     EXPECT_EQ(voxelHash(io::readVoxels(gpu.output).set), voxelHash(io::readVoxels(ref.output).set));
     EXPECT_EQ(a.occupied, b.occupied);
+}
+
+TEST(Bake, AttributesFromEveryExactPathAgreeAndAreReported)
+{
+    // A torus whose vertex colours run around it: the GPU mode and the reference give the same voxels, the same
+    // attributes (the rule runs once on the CPU for both today), and say where they were computed.
+    const auto dir = test::scratchDir();
+    Mesh torus = test::torusMesh({0.5f, -1.0f, 2.0f}, 2.0f, 0.7f, 36);
+    std::string obj;
+    for (const auto& p : torus.positions)
+    {
+        const float hue = 0.5f + 0.5f * std::atan2(p[1] + 1.0f, p[0] - 0.5f) / 3.14159265f;
+        obj += "v " + std::to_string(p[0]) + " " + std::to_string(p[1]) + " " + std::to_string(p[2]) + " " +
+               std::to_string(hue) + " " + std::to_string(1.0f - hue) + " 0.5\n";
+    }
+    for (const auto& t : torus.triangles)
+        obj += "f " + std::to_string(t[0] + 1) + " " + std::to_string(t[1] + 1) + " " + std::to_string(t[2] + 1) + "\n";
+    Settings gpu = torusSettings(dir, "gpu.vdb");
+    gpu.inputs = {test::writeFile(dir / "coloured.obj", obj).string()};
+    gpu.attributes = kAttrColor | kAttrNormal | kAttrMaterial;
+    Settings ref = gpu;
+    ref.output = (dir / "ref.vdb").string();
+    ref.reference = true;
+    const bake::Result a = bake::bake(gpu), b = bake::bake(ref);
+    EXPECT_EQ(a.attributesOn, "cpu");
+    EXPECT_NE(bake::statsJson(gpu, a).find("\"attributes\": \"color,normal,material\""), std::string::npos);
+    const io::VoxelFile fa = io::readVoxels(gpu.output), fb = io::readVoxels(ref.output);
+    ASSERT_EQ(voxelHash(fa.set), voxelHash(fb.set));
+    EXPECT_EQ(fa.attrs.mask, gpu.attributes);
+    EXPECT_EQ(fa.attrs.color, fb.attrs.color);
+    EXPECT_EQ(fa.attrs.normal, fb.attrs.normal);
+    EXPECT_EQ(fa.attrs.material, fb.attrs.material);
+    EXPECT_EQ(*fa.meta.find("voxelize:attributes"), "color,normal,material");
+    // Colours lie within the range the vertices span; no material: -1 everywhere.
+    for (const auto& c : fa.attrs.color)
+    {
+        EXPECT_GE(c[0], 0.0f);
+        EXPECT_LE(c[0], 1.0f);
+        EXPECT_NEAR(c[2], 0.2140f, 1e-3); // sRGB 0.5 in linear
+    }
+    for (const int32_t m : fa.attrs.material)
+        EXPECT_EQ(m, -1);
 }
 
 TEST(Bake, OutputThatIsAnInputIsRefusedBeforeAnyWork)

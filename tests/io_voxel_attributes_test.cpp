@@ -686,8 +686,8 @@ TEST(AttributeIoTest, SummaryAndNames)
     EXPECT_EQ(s.colorMean, (std::array<double, 3>{0.5, 0, 0.5}));
     EXPECT_NE(s.colorHash, 0u);
     EXPECT_EQ(s.materials, (std::vector<std::pair<int32_t, uint64_t>>{{2, 2}, {-1, 1}, {0, 1}}));
-    EXPECT_EQ(attributeNames(a.mask), "color material");
-    EXPECT_EQ(attributeNames(0), "none");
+    EXPECT_EQ(attributeList(a.mask, ' '), "color material");
+    EXPECT_EQ(attributeList(0, ' '), "none");
 }
 
 } // namespace

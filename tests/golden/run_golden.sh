@@ -114,7 +114,10 @@ while IFS= read -r line || [ -n "$line" ]; do
             "$bin" "$@" >/dev/null 2>&1
             cmp -s "$out" "$work/first" || problem="second run wrote different bytes"
         fi
-        digest=$("$bin" info "$out" 2>&1 | grep -E '^(format|dims|origin|voxel_size|occupied|bbox|hash):')
+        # Attribute lines only where there are attributes, so occupancy-only digests stay as they were.
+        digest=$("$bin" info "$out" 2>&1 |
+            grep -E '^(format|dims|origin|voxel_size|occupied|bbox|hash|attributes|color_hash|normal_zero|normal_hash|material_counts|material_hash):' |
+            grep -vx 'attributes: none')
         if [ "$update" = "--update" ]; then
             printf '%s\n' "$digest" >"$dir/expected/$name.txt"
         elif [ ! -f "$dir/expected/$name.txt" ]; then
