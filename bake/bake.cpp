@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <tbb/parallel_for.h>
 
 #include <chrono>
 #include <filesystem>
@@ -115,14 +116,14 @@ class PendingContext
 {
 public:
     explicit PendingContext(const gpu::ContextOptions& options)
-        : mFuture(std::async(availableCores() >= 2 ? std::launch::async : std::launch::deferred,
+        : mFuture((startTbb(), std::async(availableCores() >= 2 ? std::launch::async : std::launch::deferred,
                              [this, options]
                              {
                                  const auto t = Clock::now();
                                  auto ctx = std::make_unique<gpu::Context>(options);
                                  mCreateMs = msSince(t);
                                  return ctx;
-                             }))
+                             })))
     {
     }
     // The context, and how long the caller waited for it.
@@ -136,6 +137,16 @@ public:
     double createMs() const { return mCreateMs; }
 
 private:
+    // TBB loads its allocator and its thread pool's back end with dlopen on first use. The Vulkan loader's dlopen of
+    // the drivers (lavapipe pulls in LLVM: ~75 ms on the 2-core machine) holds the dynamic linker's lock, so a first
+    // TBB call during it (the triangle setup, right after a short load) waits for all of it (strace shows the gap).
+    // Starting TBB here, before the context's thread, takes ~1 ms.
+    static int startTbb()
+    {
+        tbb::parallel_for(0, 1, [](int) {});
+        return 0;
+    }
+
     double mCreateMs = 0; // written by the worker before the future is ready
     std::future<std::unique_ptr<gpu::Context>> mFuture;
 };
