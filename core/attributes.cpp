@@ -80,27 +80,33 @@ P3 cross(const P3& a, const P3& b)
 }
 double dot(const P3& a, const P3& b) { return a.v[0] * b.v[0] + a.v[1] * b.v[1] + a.v[2] * b.v[2]; }
 
-// Clips a convex polygon to one side of the plane x[axis] = bound (keepAbove: keep x >= bound).
+// Clips a convex polygon to one side of the plane x[axis] = bound (keepAbove: keep x >= bound) into `out`. Returns
+// the vertices written, or -1 when every vertex is already on the kept side (nothing written: `in` stands).
 int clipPolygon(const P3* in, int n, P3* out, int axis, double bound, bool keepAbove)
 {
-    int m = 0;
+    double d[12];
+    bool allIn = true;
     for (int i = 0; i < n; ++i)
     {
-        const P3& a = in[i];
-        const P3& b = in[(i + 1) % n];
-        const double da = keepAbove ? a.v[axis] - bound : bound - a.v[axis];
-        const double db = keepAbove ? b.v[axis] - bound : bound - b.v[axis];
-        if (da >= 0)
-            out[m++] = a;
-        if ((da >= 0) != (db >= 0))
+        d[i] = keepAbove ? in[i].v[axis] - bound : bound - in[i].v[axis];
+        allIn = allIn && d[i] >= 0;
+    }
+    if (allIn)
+        return -1;
+    int m = 0;
+    for (int i = 0, j = n - 1; i < n; j = i++) // edge from vertex j to vertex i
+    {
+        if ((d[j] >= 0) != (d[i] >= 0))
         {
-            const double t = da / (da - db);
+            const double t = d[j] / (d[j] - d[i]);
             P3 p;
             for (int k = 0; k < 3; ++k)
-                p.v[k] = a.v[k] + t * (b.v[k] - a.v[k]);
+                p.v[k] = in[j].v[k] + t * (in[i].v[k] - in[j].v[k]);
             p.v[axis] = bound;
             out[m++] = p;
         }
+        if (d[i] >= 0)
+            out[m++] = in[i];
     }
     return m;
 }
@@ -158,16 +164,18 @@ Part clipToVoxel(const P3 r[3], const P3& unitNormal, const int b[3])
         // Only the planes the triangle crosses: most parts of small triangles need no clipping on some axis.
         const double lo = std::min({r[0].v[axis], r[1].v[axis], r[2].v[axis]});
         const double hi = std::max({r[0].v[axis], r[1].v[axis], r[2].v[axis]});
+        const auto clip = [&](double bound, bool keepAbove) {
+            const int m = clipPolygon(in, n, out, axis, bound, keepAbove);
+            if (m >= 0)
+            {
+                n = m;
+                std::swap(in, out);
+            }
+        };
         if (lo < b[axis])
-        {
-            n = clipPolygon(in, n, out, axis, double(b[axis]), true);
-            std::swap(in, out);
-        }
+            clip(double(b[axis]), true);
         if (n > 0 && hi > b[axis] + 1)
-        {
-            n = clipPolygon(in, n, out, axis, double(b[axis] + 1), false);
-            std::swap(in, out);
-        }
+            clip(double(b[axis] + 1), false);
     }
     Part part;
     const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
