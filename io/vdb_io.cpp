@@ -364,10 +364,11 @@ typename GridT::Ptr attributeGrid(const GridSpec& spec, std::span<const Brick> b
 
 // Colour (linear RGB; a colour is no vector to transform), unit normals (covariant, renormalized by a transform),
 // material indices with the background -1 (none). Built from the canonical bricks, before a writer reorders them.
-openvdb::GridCPtrVec attributeGrids(const GridSpec& spec, std::span<const Brick> bricks, const VoxelAttributes& attrs)
+// `bit` is one of kAttrColor, kAttrNormal, kAttrMaterial present in attrs.mask.
+openvdb::GridBase::Ptr attributeGrid(const GridSpec& spec, std::span<const Brick> bricks, const VoxelAttributes& attrs,
+                                     uint32_t bit)
 {
-    openvdb::GridCPtrVec grids;
-    if (attrs.mask & kAttrColor)
+    if (bit == kAttrColor)
     {
         auto grid = attributeGrid<openvdb::Vec3SGrid>(spec, bricks, openvdb::Vec3s(0.0f), kColorGridName,
                                                       [&](uint64_t k)
@@ -376,9 +377,9 @@ openvdb::GridCPtrVec attributeGrids(const GridSpec& spec, std::span<const Brick>
                                                           return openvdb::Vec3s(c[0], c[1], c[2]);
                                                       });
         grid->setVectorType(openvdb::VEC_INVARIANT);
-        grids.push_back(grid);
+        return grid;
     }
-    if (attrs.mask & kAttrNormal)
+    if (bit == kAttrNormal)
     {
         auto grid = attributeGrid<openvdb::Vec3SGrid>(spec, bricks, openvdb::Vec3s(0.0f), kNormalGridName,
                                                       [&](uint64_t k)
@@ -387,11 +388,19 @@ openvdb::GridCPtrVec attributeGrids(const GridSpec& spec, std::span<const Brick>
                                                           return openvdb::Vec3s(n[0], n[1], n[2]);
                                                       });
         grid->setVectorType(openvdb::VEC_COVARIANT_NORMALIZE);
-        grids.push_back(grid);
+        return grid;
     }
-    if (attrs.mask & kAttrMaterial)
-        grids.push_back(attributeGrid<openvdb::Int32Grid>(spec, bricks, int32_t(-1), kMaterialGridName,
-                                                          [&](uint64_t k) { return attrs.material[k]; }));
+    return attributeGrid<openvdb::Int32Grid>(spec, bricks, int32_t(-1), kMaterialGridName,
+                                             [&](uint64_t k) { return attrs.material[k]; });
+}
+
+// Every attribute grid of `attrs`, in file order.
+openvdb::GridCPtrVec attributeGrids(const GridSpec& spec, std::span<const Brick> bricks, const VoxelAttributes& attrs)
+{
+    openvdb::GridCPtrVec grids;
+    for (const auto& [bit, name] : kAttributeNames)
+        if (attrs.mask & bit)
+            grids.push_back(attributeGrid(spec, bricks, attrs, bit));
     return grids;
 }
 
@@ -728,15 +737,10 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
                     const VoxelAttributes& attrs)
 {
     initOpenVdb();
-    openvdb::GridCPtrVec extra;
-    try
-    {
-        extra = attributeGrids(spec, bricks, attrs);
-    }
-    catch (const openvdb::Exception& e)
-    {
-        throw RuntimeError(path + ": OpenVDB: " + e.what());
-    }
+    // The attribute grids' values follow the canonical order, which the sort below gives up: they are built from a copy
+    // (72 bytes a brick), one tree at a time after the density, so at most one attribute tree (~6 KiB a leaf for a
+    // Vec3s grid) is in memory.
+    const std::vector<Brick> canonical = attrs.empty() ? std::vector<Brick>() : bricks;
 
     std::vector<uint64_t> keys; // tree-order key of each brick, after sorting
     tbb::parallel_sort(bricks.begin(), bricks.end(),
@@ -795,7 +799,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
 
         archive.writeHeaderTo(os);
         openvdb::MetaMap().writeMeta(os); // file-level metadata: none
-        const auto gridCount = int32_t(1 + extra.size());
+        const auto gridCount = int32_t(1 + std::popcount(attrs.mask));
         os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
         openvdb::io::GridDescriptor gd(kGridName, grid->type(), /*saveFloatAsHalf=*/false);
         gd.writeHeader(os);
@@ -819,8 +823,9 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         os.seekp(offsetPos);
         gd.writeStreamPos(os);
         os.seekp(0, std::ios::end);
-        for (const openvdb::GridBase::ConstPtr& grid : extra)
-            archive.appendGridTo(os, grid);
+        for (const auto& [bit, name] : kAttributeNames)
+            if (attrs.mask & bit)
+                archive.appendGridTo(os, attributeGrid(spec, canonical, attrs, bit));
         closeOutput(os, path, out);
         tag = archive.getUniqueTag();
     });
