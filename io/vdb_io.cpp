@@ -1251,7 +1251,8 @@ private:
         mWords.resize(words);
         if (!mHalf)
         {
-            std::memcpy(mWords.data(), stored.data(), words * 4);
+            if (words != 0) // an internal node with no tile values: both pointers may be null
+                std::memcpy(mWords.data(), stored.data(), words * 4);
             return mWords.data();
         }
         for (size_t i = 0; i < words; ++i)
