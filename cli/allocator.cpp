@@ -7,4 +7,7 @@
 // that cost all but goes. glibc's malloc only does this with GLIBC_TUNABLES=glibc.malloc.hugetlb=1 in the
 // environment, which a program cannot set for itself. The kernel decides in the end: with THP "never" this is a
 // no-op. scripts/bench.sh measures the effect (whole-process table); the README has the figures.
-extern "C" const char* malloc_conf = "thp:always,metadata_thp:auto";
+extern "C"
+{
+const char* malloc_conf = "thp:always,metadata_thp:auto";
+}
