@@ -44,7 +44,8 @@ std::vector<uint64_t> starts(const VoxelSet& set)
     return s;
 }
 
-// The angle between two normals in degrees: 0 for two zero normals, 180 for one.
+} // namespace
+
 double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b)
 {
     double dot = 0, la = 0, lb = 0;
@@ -59,8 +60,6 @@ double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b
     const double c = std::clamp(dot / std::sqrt(la * lb), -1.0, 1.0);
     return std::acos(c) * (180.0 / 3.14159265358979323846);
 }
-
-} // namespace
 
 AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const VoxelSet& b, const VoxelAttributes& ab,
                              const AttributeTolerance& tolerance)

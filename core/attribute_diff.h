@@ -50,4 +50,7 @@ struct AttributeSummary
 };
 AttributeSummary summarize(const VoxelAttributes& attrs);
 
+// The angle between two normals in degrees: 0 for two zero normals, 180 for a zero and a non-zero one.
+double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b);
+
 } // namespace vox

@@ -3,9 +3,9 @@
 #include "core/error.h"
 #include "gpu/context.h"
 
+#include "log_capture.h"
+
 #include <gtest/gtest.h>
-#include <spdlog/sinks/ringbuffer_sink.h>
-#include <spdlog/spdlog.h>
 
 #include <memory>
 
@@ -13,35 +13,11 @@ using namespace vox;
 
 namespace
 {
-// Collects what the validation layer reports (it logs through spdlog) while in scope.
-class LogCapture
-{
-public:
-    LogCapture() : mSink(std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(256))
-    {
-        spdlog::default_logger()->sinks().push_back(mSink);
-    }
-    ~LogCapture()
-    {
-        auto& sinks = spdlog::default_logger()->sinks();
-        sinks.erase(std::remove(sinks.begin(), sinks.end(), mSink), sinks.end());
-    }
-    std::string joined() const
-    {
-        std::string all;
-        for (const auto& line : mSink->last_formatted())
-            all += line;
-        return all;
-    }
-
-private:
-    std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> mSink;
-};
 } // namespace
 
 TEST(GpuContext, BufferThatFailsHalfWayLeavesNothingBehind)
 {
-    LogCapture log;
+    test::LogCapture log;
     {
         gpu::ContextOptions co;
         co.validation = true;
@@ -62,7 +38,7 @@ TEST(GpuContext, BufferThatFailsHalfWayLeavesNothingBehind)
         EXPECT_NE(a.mapped(), nullptr);
     }
     // The device is gone: anything leaked would have been reported when it was destroyed.
-    const std::string messages = log.joined();
+    const std::string messages = log.text();
     EXPECT_EQ(messages.find("has not been destroyed"), std::string::npos) << messages;
     EXPECT_EQ(messages.find("vkDestroyDevice"), std::string::npos) << messages;
 }

@@ -3,11 +3,10 @@
 // assimp-testmodels (/usr/share/assimp/models).
 #include "core/error.h"
 #include "io/mesh_loader.h"
+#include "log_capture.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
-#include <spdlog/sinks/ringbuffer_sink.h>
-#include <spdlog/spdlog.h>
 #include <stb_image_write.h>
 
 #include <algorithm>
@@ -16,6 +15,9 @@
 #include <initializer_list>
 #include <string>
 #include <vector>
+
+using vox::test::Bin;
+using vox::test::LogCapture;
 
 namespace fs = std::filesystem;
 using vox::Mesh;
@@ -61,31 +63,6 @@ template <typename E> void expectError(const fs::path& path, const LoadOptions& 
         EXPECT_EQ(message.find('\n'), std::string::npos) << message;
     }
 }
-
-// Collects what the loaders log while it lives.
-class LogCapture
-{
-public:
-    LogCapture() : mSink(std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(256))
-    {
-        spdlog::default_logger()->sinks().push_back(mSink);
-    }
-    ~LogCapture()
-    {
-        auto& sinks = spdlog::default_logger()->sinks();
-        sinks.erase(std::remove(sinks.begin(), sinks.end(), mSink), sinks.end());
-    }
-    std::string text() const
-    {
-        std::string out;
-        for (const std::string& line : mSink->last_formatted())
-            out += line;
-        return out;
-    }
-
-private:
-    std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> mSink;
-};
 
 // A PNG of `width` x `height` texels, `channels` bytes each, rows top to bottom.
 std::string png(int width, int height, const std::vector<uint8_t>& texels, int channels = 4)
@@ -159,34 +136,6 @@ Kd 1 1 1
 )";
 
 // ---- glTF ----
-
-// A test buffer; every piece starts 4-byte aligned, as glTF requires of accessors.
-class Bin
-{
-public:
-    template <typename T> size_t add(std::initializer_list<T> values)
-    {
-        while (mBytes.size() % 4 != 0)
-            mBytes += '\0';
-        const size_t offset = mBytes.size();
-        for (T v : values)
-            mBytes.append(reinterpret_cast<const char*>(&v), sizeof(T));
-        return offset;
-    }
-    size_t addBytes(const std::string& bytes)
-    {
-        while (mBytes.size() % 4 != 0)
-            mBytes += '\0';
-        const size_t offset = mBytes.size();
-        mBytes += bytes;
-        return offset;
-    }
-    size_t size() const { return mBytes.size(); }
-    const std::string& bytes() const { return mBytes; }
-
-private:
-    std::string mBytes;
-};
 
 std::string view(size_t offset, size_t length)
 {

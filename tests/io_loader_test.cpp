@@ -26,6 +26,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+using vox::test::Bin;
+using vox::test::readBytes;
+
 namespace fs = std::filesystem;
 using vox::Mesh;
 using vox::Vec3f;
@@ -44,14 +47,6 @@ const fs::path kModels = "/usr/share/assimp/models";
 std::string model(const std::string& relative)
 {
     return (kModels / relative).string();
-}
-
-std::string readBytes(const fs::path& path)
-{
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream out;
-    out << in.rdbuf();
-    return out.str();
 }
 
 // Expects loadMesh(path) to throw an E whose message is one line, starts with "<path>: " and contains `fragment`.
@@ -78,26 +73,6 @@ void expectInputError(const std::string& path, const std::string& fragment)
 }
 
 // ---- glTF documents built in the tests ----
-
-// A test buffer; every piece starts 4-byte aligned, as glTF requires of accessors.
-class Bin
-{
-public:
-    template <typename T> size_t add(std::initializer_list<T> values)
-    {
-        while (mBytes.size() % 4 != 0)
-            mBytes += '\0';
-        const size_t offset = mBytes.size();
-        for (T v : values)
-            mBytes.append(reinterpret_cast<const char*>(&v), sizeof(T));
-        return offset;
-    }
-    size_t size() const { return mBytes.size(); }
-    const std::string& bytes() const { return mBytes; }
-
-private:
-    std::string mBytes;
-};
 
 enum class Store
 {

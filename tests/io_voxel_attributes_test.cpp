@@ -22,6 +22,9 @@ namespace
 {
 
 using namespace vox;
+using vox::test::expectThrows;
+using vox::test::listDir;
+using vox::test::readBytes;
 namespace fs = std::filesystem;
 
 GridSpec testGrid()
@@ -87,23 +90,6 @@ Metadata testMeta()
     return m;
 }
 
-std::string readBytes(const fs::path& path)
-{
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-std::vector<std::string> listDir(const fs::path& dir)
-{
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(dir))
-        names.push_back(e.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
-}
-
 // Every file of a folder, by name, with its bytes.
 std::vector<std::pair<std::string, std::string>> folderBytes(const fs::path& dir)
 {
@@ -113,43 +99,12 @@ std::vector<std::pair<std::string, std::string>> folderBytes(const fs::path& dir
     return files;
 }
 
-template <typename E, typename F> std::string expectThrows(F&& f)
-{
-    try
-    {
-        f();
-    }
-    catch (const E& e)
-    {
-        return e.what();
-    }
-    catch (const std::exception& e)
-    {
-        ADD_FAILURE() << "wrong exception type: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "no exception";
-    return {};
-}
-
 struct FormatCase
 {
     Format format;
     const char* name;
 };
 const FormatCase kFormats[] = {{Format::Vdb, "out.vdb"}, {Format::Raw, "out.nhdr"}, {Format::Ply, "out.ply"}};
-
-double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b)
-{
-    double dot = 0, la = 0, lb = 0;
-    for (size_t i = 0; i < 3; ++i)
-    {
-        dot += double(a[i]) * b[i];
-        la += double(a[i]) * a[i];
-        lb += double(b[i]) * b[i];
-    }
-    return std::acos(std::clamp(dot / std::sqrt(la * lb), -1.0, 1.0)) * 180.0 / M_PI;
-}
 
 // What each format promises: .vdb colours and normals exact, .raw and .ply colours through 8-bit sRGB, .raw normals
 // through int8 (within half a degree, unit length within 1%), .ply normals exact; materials exact everywhere.

@@ -36,6 +36,9 @@ namespace
 {
 
 using namespace vox;
+using vox::test::expectThrows;
+using vox::test::listDir;
+using vox::test::readBytes;
 namespace fs = std::filesystem;
 
 GridSpec testGrid()
@@ -78,23 +81,6 @@ Metadata testMeta()
     return m;
 }
 
-std::string readBytes(const fs::path& path)
-{
-    std::ifstream in(path, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-std::vector<std::string> listDir(const fs::path& dir)
-{
-    std::vector<std::string> names;
-    for (const auto& e : fs::directory_iterator(dir))
-        names.push_back(e.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
-}
-
 bool hasTemporaries(const fs::path& dir)
 {
     for (const auto& name : listDir(dir))
@@ -118,25 +104,6 @@ std::vector<std::pair<std::string, std::string>> sorted(std::vector<std::pair<st
 {
     std::sort(v.begin(), v.end());
     return v;
-}
-
-template <typename E, typename F> std::string expectThrows(F&& f)
-{
-    try
-    {
-        f();
-    }
-    catch (const E& e)
-    {
-        return e.what();
-    }
-    catch (const std::exception& e)
-    {
-        ADD_FAILURE() << "wrong exception type: " << e.what();
-        return {};
-    }
-    ADD_FAILURE() << "no exception";
-    return {};
 }
 
 struct FormatCase

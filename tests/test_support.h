@@ -2,8 +2,13 @@
 // Helpers shared by the test suites: scratch folders and small generated meshes.
 #include "core/mesh.h"
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
+#include <initializer_list>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace vox::test
 {
@@ -13,6 +18,12 @@ std::filesystem::path scratchDir();
 
 // Writes `text` to `path` (binary, exact bytes) and returns the path.
 std::filesystem::path writeFile(const std::filesystem::path& path, const std::string& text);
+
+// The bytes of a file (empty if it cannot be read).
+std::string readBytes(const std::filesystem::path& path);
+
+// The names of the entries of a folder, sorted.
+std::vector<std::string> listDir(const std::filesystem::path& dir);
 
 // Writes `mesh` as an OBJ file (1-based "v"/"f" lines) and returns the path.
 std::filesystem::path writeObj(const std::filesystem::path& path, const Mesh& mesh);
@@ -32,5 +43,56 @@ std::string base64(const std::string& in);
 // A binary glTF: the 12-byte header, the JSON chunk (padded with spaces) and, unless `bin` is empty, the BIN chunk
 // (padded with zeros).
 std::string glbContainer(std::string json, std::string bin, uint32_t version = 2);
+
+// Runs f and returns the message of the E it throws; a test failure if it throws nothing or something else.
+template <typename E, typename F> std::string expectThrows(F&& f)
+{
+    try
+    {
+        f();
+    }
+    catch (const E& e)
+    {
+        return e.what();
+    }
+    catch (const std::exception& e)
+    {
+        ADD_FAILURE() << "wrong exception type: " << e.what();
+        return {};
+    }
+    ADD_FAILURE() << "no exception";
+    return {};
+}
+
+// A glTF test buffer; every piece starts 4-byte aligned, as glTF requires of accessors.
+class Bin
+{
+public:
+    template <typename T> size_t add(std::initializer_list<T> values)
+    {
+        pad();
+        const size_t offset = mBytes.size();
+        for (T v : values)
+            mBytes.append(reinterpret_cast<const char*>(&v), sizeof(T));
+        return offset;
+    }
+    size_t addBytes(const std::string& bytes)
+    {
+        pad();
+        const size_t offset = mBytes.size();
+        mBytes += bytes;
+        return offset;
+    }
+    size_t size() const { return mBytes.size(); }
+    const std::string& bytes() const { return mBytes; }
+
+private:
+    void pad()
+    {
+        while (mBytes.size() % 4 != 0)
+            mBytes += '\0';
+    }
+    std::string mBytes;
+};
 
 } // namespace vox::test
