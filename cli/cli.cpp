@@ -1,9 +1,8 @@
 #include "cli/cli.h"
 
-#include "core/attributes.h"
-
 #include "bake/bake.h"
 #include "core/attribute_diff.h"
+#include "core/attributes.h"
 #include "core/cancel.h"
 #include "core/draw_plan.h"
 #include "core/error.h"
@@ -313,6 +312,15 @@ struct Options
     bool cmpJson = false;
 };
 
+// The names --attributes takes (kAttributeNames).
+std::vector<std::string> attributeNameList()
+{
+    std::vector<std::string> names;
+    for (const auto& [bit, name] : kAttributeNames)
+        names.push_back(name);
+    return names;
+}
+
 void addOptions(CLI::App& app, Options& o)
 {
     Settings& s = o.settings;
@@ -339,7 +347,7 @@ void addOptions(CLI::App& app, Options& o)
                    "Bake what the surface carries, comma-separated: color (material x texture x vertex colour), "
                    "normal, material (index); exact modes only (README, Attributes)")
         ->delimiter(',')
-        ->check(CLI::IsMember({"color", "normal", "material"}))
+        ->check(CLI::IsMember(attributeNameList()))
         ->type_name("LIST");
     app.add_flag("--ignore-bad-textures", s.ignoreBadTextures,
                  "With --attributes: a texture that cannot be decoded (KTX2, WebP, corrupt) is ignored with a warning "

@@ -24,26 +24,6 @@ void checkSizes(const VoxelSet& set, const VoxelAttributes& attrs, const char* w
                            " voxels");
 }
 
-uint32_t rank(const Brick& b, uint32_t bit)
-{
-    uint32_t n = 0;
-    for (uint32_t w = 0; w < (bit >> 6); ++w)
-        n += uint32_t(std::popcount(b.bits[w]));
-    return n + uint32_t(std::popcount(b.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
-}
-
-std::vector<uint64_t> starts(const VoxelSet& set)
-{
-    std::vector<uint64_t> s;
-    uint64_t n = 0;
-    for (const Brick& b : set.bricks())
-    {
-        s.push_back(n);
-        n += b.count();
-    }
-    return s;
-}
-
 } // namespace
 
 double angleDegrees(const std::array<float, 3>& a, const std::array<float, 3>& b)
@@ -68,7 +48,7 @@ AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const
     checkSizes(b, ab, "the second file");
     AttributeDiff d;
     d.compared = aa.mask & ab.mask;
-    const std::vector<uint64_t> sa = starts(a), sb = starts(b);
+    const std::vector<uint64_t> sa = brickStarts(a.bricks()), sb = brickStarts(b.bricks());
     const auto& ba = a.bricks();
     const auto& bb = b.bricks();
     const auto compare = [&](uint64_t i, uint64_t j)
@@ -109,7 +89,7 @@ AttributeDiff diffAttributes(const VoxelSet& a, const VoxelAttributes& aa, const
             for (uint64_t bits = ba[i].bits[w] & bb[j].bits[w]; bits; bits &= bits - 1)
             {
                 const uint32_t bit = w * 64 + uint32_t(std::countr_zero(bits));
-                compare(sa[i] + rank(ba[i], bit), sb[j] + rank(bb[j], bit));
+                compare(sa[i] + rankInBrick(ba[i].bits, bit), sb[j] + rankInBrick(bb[j].bits, bit));
             }
         ++i;
         ++j;

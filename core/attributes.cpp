@@ -8,7 +8,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 
 namespace vox
@@ -285,11 +284,7 @@ public:
         const uint32_t bit = brickBit(x, y, z);
         if (!((brick.bits[bit >> 6] >> (bit & 63)) & 1u))
             return -1;
-        uint32_t rank = 0;
-        for (uint32_t w = 0; w < (bit >> 6); ++w)
-            rank += uint32_t(std::popcount(brick.bits[w]));
-        rank += uint32_t(std::popcount(brick.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
-        return int64_t(mBricks[local].firstSlot) + rank;
+        return int64_t(mBricks[local].firstSlot) + rankInBrick(brick.bits, bit);
     }
     struct Entry
     {
@@ -447,13 +442,7 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
     if (out.mask == 0 || count == 0)
         return out;
 
-    std::vector<uint64_t> brickStart(set.bricks().size());
-    uint64_t running = 0;
-    for (size_t b = 0; b < set.bricks().size(); ++b)
-    {
-        brickStart[b] = running;
-        running += set.bricks()[b].count();
-    }
+    const std::vector<uint64_t> brickStart = brickStarts(set.bricks());
     const auto bins = binTriangles(records, planTiles(grid, {kReferenceTile, kReferenceTile, kReferenceTile}));
     tbb::enumerable_thread_specific<TileWork> scratch;
     tbb::parallel_for(size_t(0), bins.size(), [&](size_t i) {

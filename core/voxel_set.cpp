@@ -148,4 +148,16 @@ SetDiff diff(const VoxelSet& a, const VoxelSet& b)
     return d;
 }
 
+std::vector<uint64_t> brickStarts(std::span<const Brick> bricks)
+{
+    std::vector<uint64_t> starts(bricks.size());
+    uint64_t n = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        starts[i] = n;
+        n += bricks[i].count();
+    }
+    return starts;
+}
+
 } // namespace vox

@@ -7,6 +7,7 @@
 #include <bit>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <vector>
 
 namespace vox
@@ -21,6 +22,16 @@ constexpr int kBrickDim = 1 << kBrickLog2;
 inline uint32_t brickBit(int x, int y, int z)
 {
     return uint32_t((x & 7) << 6 | (y & 7) << 3 | (z & 7));
+}
+
+// The position of bit `bit` among the set bits of an 8-word brick mask (Brick::bits, an OpenVDB leaf's value mask):
+// how many set bits lie below it, i.e. its rank in canonical order inside the brick.
+inline uint32_t rankInBrick(const uint64_t* bits, uint32_t bit)
+{
+    uint32_t n = 0;
+    for (uint32_t w = 0; w < (bit >> 6); ++w)
+        n += uint32_t(std::popcount(bits[w]));
+    return n + uint32_t(std::popcount(bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
 }
 
 struct Brick
@@ -74,6 +85,10 @@ private:
     GridSpec mGrid;
     std::vector<Brick> mBricks;
 };
+
+// Where each brick's voxels start in canonical order (VoxelSet::forEach) when `bricks` are a set's canonical bricks:
+// starts[i] = the voxels of bricks 0..i-1. A voxel's canonical index is starts[brick] + rankInBrick(bits, bit).
+std::vector<uint64_t> brickStarts(std::span<const Brick> bricks);
 
 // Canonical digest of a voxel set: FNV-1a 64 over the occupied coordinates (three little-endian int32 each)
 // in canonical order. Independent of file format.

@@ -384,7 +384,7 @@ VoxelFile readPly(const std::string& path)
             attrs.normal.resize(size_t(count));
         if (attrs.mask & kAttrMaterial)
             attrs.material.resize(size_t(count));
-        const std::vector<uint64_t> starts = brickStarts(set);
+        const std::vector<uint64_t> starts = brickStarts(set.bricks());
         for (size_t k = 0; k < voxels.size(); ++k)
         {
             const auto at = size_t(canonicalIndex(set, starts, voxels[k]));

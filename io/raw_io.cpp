@@ -180,7 +180,7 @@ template <typename Row> void forEachRow(const VoxelSet& set, Row&& row)
 {
     const Vec3i& dims = set.grid().dims;
     const auto& bricks = set.bricks();
-    const std::vector<uint64_t> starts = brickStarts(set);
+    const std::vector<uint64_t> starts = brickStarts(set.bricks());
     // Canonical order is x-major; the file is z-major, so visit the bricks by (z, y, x).
     std::vector<uint32_t> order(bricks.size());
     std::iota(order.begin(), order.end(), 0u);
@@ -214,7 +214,7 @@ template <typename Row> void forEachRow(const VoxelSet& set, Row&& row)
                 const int x0 = b.coord[0] * kBrickDim;
                 for (int x = 0; x < kBrickDim; ++x)
                     if ((b.bits[x] >> bit) & 1u)
-                        voxels.emplace_back(x0 + x, starts[order[i]] + rankInBrick(b, uint32_t(x << 6) | bit));
+                        voxels.emplace_back(x0 + x, starts[order[i]] + rankInBrick(b.bits, uint32_t(x << 6) | bit));
             }
             row(y, z, std::span<const std::pair<int, uint64_t>>(voxels));
         }

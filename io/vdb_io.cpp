@@ -330,13 +330,7 @@ typename GridT::Ptr attributeGrid(const GridSpec& spec, std::span<const Brick> b
     const typename GridT::Ptr grid = GridT::create(background);
     grid->setName(name);
     grid->setTransform(transformOf(spec));
-    std::vector<uint64_t> starts(bricks.size());
-    uint64_t n = 0;
-    for (size_t i = 0; i < bricks.size(); ++i)
-    {
-        starts[i] = n;
-        n += bricks[i].count();
-    }
+    const std::vector<uint64_t> starts = brickStarts(bricks);
     std::vector<std::unique_ptr<Leaf>> leaves(bricks.size());
     const auto fill = [&](const tbb::blocked_range<size_t>& r)
     {
@@ -1815,10 +1809,7 @@ public:
             const uint32_t bit = brickBit(c[0], c[1], c[2]);
             if ((l.bits[bit >> 6] >> (bit & 63)) & 1)
             {
-                uint32_t rank = uint32_t(std::popcount(l.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
-                for (uint32_t w = 0; w < (bit >> 6); ++w)
-                    rank += uint32_t(std::popcount(l.bits[w]));
-                return word(l.values + rank);
+                return word(l.values + rankInBrick(l.bits, bit));
             }
         }
         for (const int32_t dim : {kBrickDim, 1 << 7, 1 << kRootChildLog2})

@@ -215,19 +215,6 @@ void checkAttributes(const std::string& path, const VoxelSet& set, const VoxelAt
         throw RuntimeError(path + ": unknown attribute bits " + std::to_string(attrs.mask));
 }
 
-std::vector<uint64_t> brickStarts(const VoxelSet& set)
-{
-    const auto& bricks = set.bricks();
-    std::vector<uint64_t> starts(bricks.size());
-    uint64_t n = 0;
-    for (size_t i = 0; i < bricks.size(); ++i)
-    {
-        starts[i] = n;
-        n += bricks[i].count();
-    }
-    return starts;
-}
-
 uint64_t canonicalIndex(const VoxelSet& set, const std::vector<uint64_t>& starts, const Vec3i& v)
 {
     const auto& bricks = set.bricks();
@@ -236,7 +223,7 @@ uint64_t canonicalIndex(const VoxelSet& set, const std::vector<uint64_t>& starts
                                      [](const Brick& b, const Vec3i& key) { return b.coord < key; });
     if (it == bricks.end() || it->coord != c || !it->test(v[0], v[1], v[2]))
         return UINT64_MAX;
-    return starts[size_t(it - bricks.begin())] + rankInBrick(*it, brickBit(v[0], v[1], v[2]));
+    return starts[size_t(it - bricks.begin())] + rankInBrick(it->bits, brickBit(v[0], v[1], v[2]));
 }
 
 int8_t normalToSnorm8(float v)

@@ -69,18 +69,8 @@ std::vector<std::string_view> splitWords(std::string_view s);
 // and the others are empty.
 void checkAttributes(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs);
 
-// Where each brick's voxels start in canonical order (VoxelSet::forEach): starts[i] = voxels of bricks 0..i-1.
-std::vector<uint64_t> brickStarts(const VoxelSet& set);
-// The position of brick bit `bit` among the brick's occupied voxels (the bits below it that are set).
-inline uint32_t rankInBrick(const Brick& b, uint32_t bit)
-{
-    uint32_t n = 0;
-    for (uint32_t w = 0; w < (bit >> 6); ++w)
-        n += uint32_t(std::popcount(b.bits[w]));
-    return n + uint32_t(std::popcount(b.bits[bit >> 6] & ((uint64_t(1) << (bit & 63)) - 1)));
-}
-
-// The canonical position of voxel `v` in `set` (starts = brickStarts(set)); UINT64_MAX where it is not in the set.
+// The canonical position of voxel `v` in `set` (starts = brickStarts(set.bricks()), core/voxel_set.h); UINT64_MAX where
+// it is not in the set.
 uint64_t canonicalIndex(const VoxelSet& set, const std::vector<uint64_t>& starts, const Vec3i& v);
 
 // The .raw normal encoding: int8 snorm (value / 127, as Vulkan's SNORM formats read them), and its decoding, which
