@@ -1,5 +1,6 @@
 #pragma once
 // Helpers shared by the test suites: scratch folders and small generated meshes.
+#include "base64.h"
 #include "core/mesh.h"
 
 #include <gtest/gtest.h>
@@ -36,9 +37,6 @@ Mesh sphereMesh(const Vec3f& centre, float radius, int rings);
 
 // A torus around the z axis.
 Mesh torusMesh(const Vec3f& centre, float major, float minor, int segments);
-
-// Standard base64 (RFC 4648, with padding), for data: URIs.
-std::string base64(const std::string& in);
 
 // A binary glTF: the 12-byte header, the JSON chunk (padded with spaces) and, unless `bin` is empty, the BIN chunk
 // (padded with zeros).

@@ -5,6 +5,8 @@
 // left out: scripts/fuzz.sh runs with -max_len at that size.
 #include "fuzz_support.h"
 
+#include "../base64.h"
+
 #include "core/error.h"
 #include "core/voxel_set.h"
 
@@ -51,24 +53,7 @@ template <typename T> void put(std::string& out, T v)
     out.append(reinterpret_cast<const char*>(&v), sizeof v);
 }
 
-std::string base64(const std::string& bytes)
-{
-    static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string out;
-    for (size_t i = 0; i < bytes.size(); i += 3)
-    {
-        uint32_t v = uint32_t(uint8_t(bytes[i])) << 16;
-        if (i + 1 < bytes.size())
-            v |= uint32_t(uint8_t(bytes[i + 1])) << 8;
-        if (i + 2 < bytes.size())
-            v |= uint8_t(bytes[i + 2]);
-        out += k[v >> 18];
-        out += k[(v >> 12) & 63];
-        out += i + 1 < bytes.size() ? k[(v >> 6) & 63] : '=';
-        out += i + 2 < bytes.size() ? k[v & 63] : '=';
-    }
-    return out;
-}
+using vox::test::base64;
 
 // ---- OBJ
 
