@@ -160,11 +160,12 @@ gpu::GpuOptions gpuOptions(const Settings& s, const Hooks& hooks)
     go.smallTriangleArea = s.smallTriangleArea.value_or(-1);
     go.progress = hooks.tileProgress;
     go.maxTileDim = hooks.maxTileDim;
+    go.attributeDevice = s.attributesOn;
     return go;
 }
 
 VoxelSet voxelizeOnGpu(PendingContext& pending, const std::vector<TriSetup>& tris, const GridSpec& grid,
-                       const gpu::GpuOptions& options, Result& r)
+                       const gpu::GpuOptions& options, Result& r, VoxelAttributes& attrs)
 {
     double waitMs = 0;
     std::unique_ptr<gpu::Context> ctx = pending.get(waitMs);
@@ -190,6 +191,20 @@ VoxelSet voxelizeOnGpu(PendingContext& pending, const std::vector<TriSetup>& tri
                              {"voxelize", t.voxelizeMs},
                              {"gpu", t.gpuMs},
                              {"readback", t.readbackMs}});
+    if (!g.attributes.empty())
+    {
+        attrs = std::move(g.attributes);
+        r.attributesOn = "gpu";
+        r.ms.emplace_back("attributes", t.attributesMs);
+        spdlog::info("attributes on the GPU ({} window(s), {} voxel(s) recomputed by the CPU rule)",
+                     g.attributeWindows, g.attributeRecomputed);
+    }
+    else if (!g.attributeObstacle.empty())
+        warn(r, "attributes computed on the CPU: " + g.attributeObstacle);
+    else if (options.attributes.mask && options.attributeDevice == AttributeDevice::Auto)
+        spdlog::info("attributes on the CPU (--attributes-on auto: '{}' is a CPU device, where the CPU rule is faster "
+                     "than the attribute pass on the same cores)",
+                     g.deviceName);
     return std::move(g.set);
 }
 
@@ -244,6 +259,10 @@ void validate(const Settings& s)
                          toString(s.mode) + " only samples the triangles");
     if (s.ignoreBadTextures && !(s.attributes & kAttrColor))
         throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
+    if (s.attributesOn != AttributeDevice::Auto && !s.attributes)
+        throw UsageError("--attributes-on applies to --attributes");
+    if (s.attributesOn == AttributeDevice::Gpu && s.reference)
+        throw UsageError("--attributes-on gpu needs a device; --reference computes everything on the CPU");
 }
 
 Format outputFormat(const Settings& s)
@@ -263,7 +282,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     Result r;
     r.format = outputFormat(s);
     refuseInputAsOutput(s, r.format);
-    const gpu::GpuOptions go = gpuOptions(s, hooks);
+    gpu::GpuOptions go = gpuOptions(s, hooks);
     std::optional<PendingContext> pending;
     if (!s.reference)
         pending.emplace(gpu::contextOptions(go));
@@ -292,6 +311,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     throwIfCancelled();
 
     VoxelSet set;
+    VoxelAttributes attrs;
     if (s.reference)
     {
         t0 = Clock::now();
@@ -300,15 +320,15 @@ Result bake(const Settings& s, const Hooks& hooks)
         r.mode = "reference";
     }
     else
-        set = voxelizeOnGpu(*pending, setup.tris, grid, go, r);
-    throwIfCancelled();
-    VoxelAttributes attrs;
-    if (s.attributes)
     {
-        // The attribute rule runs on the CPU after the voxels, from any mode: the GPU attribute pass (issue 9) is
-        // not built yet, and this is said in the log and in --stats json ("attributes_on").
-        if (!s.reference)
-            spdlog::info("attributes computed on the CPU (the GPU attribute pass is not implemented yet)");
+        go.attributes = {&mesh, &setup.source, s.attributes};
+        set = voxelizeOnGpu(*pending, setup.tris, grid, go, r, attrs);
+    }
+    throwIfCancelled();
+    if (s.attributes && attrs.empty())
+    {
+        // --reference, or a device or data the attribute pass cannot take (warned above): the CPU rule, which the GPU
+        // pass equals. --stats json says where they were computed ("attributes_on").
         t0 = Clock::now();
         attrs = computeAttributes(mesh, setup.tris, setup.source, grid, set, s.attributes);
         r.ms.emplace_back("attributes", msSince(t0));

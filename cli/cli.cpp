@@ -295,7 +295,7 @@ template <class E> std::map<std::string, E> enumMap(std::initializer_list<E> val
 struct Options
 {
     Settings settings;
-    std::string formatName, modeName = "auto", surfaceName = "conservative", statsName;
+    std::string formatName, modeName = "auto", surfaceName = "conservative", statsName, attributesOnName = "auto";
     std::vector<double> bounds;
     std::vector<std::string> attributeNames;
     std::optional<int> resolution;
@@ -352,6 +352,11 @@ void addOptions(CLI::App& app, Options& o)
     app.add_flag("--ignore-bad-textures", s.ignoreBadTextures,
                  "With --attributes: a texture that cannot be decoded (KTX2, WebP, corrupt) is ignored with a warning "
                  "instead of failing with exit 5");
+    app.add_option("--attributes-on", o.attributesOnName,
+                   "Where --attributes are computed: auto (the GPU attribute pass on a GPU, the CPU rule on a CPU "
+                   "device such as lavapipe and with --reference), gpu, cpu; the same attributes either way")
+        ->check(CLI::IsMember({"auto", "gpu", "cpu"}))
+        ->capture_default_str();
     app.add_option("--small-triangles", s.smallTriangleArea,
                    "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "
                    "tile run in a compute pass instead of the rasterizer, with the same voxels; 0 rasterizes all "
@@ -419,6 +424,9 @@ Settings toSettings(Options& o)
         s.format = enumMap({Format::Vdb, Format::Raw, Format::Ply}).at(o.formatName);
     s.mode = enumMap({Mode::None, Mode::Msaa, Mode::Edge, Mode::Hw, Mode::Auto}).at(o.modeName);
     s.surface = o.surfaceName == "thin" ? Surface::Thin : Surface::Conservative;
+    s.attributesOn = o.attributesOnName == "gpu"   ? AttributeDevice::Gpu
+                     : o.attributesOnName == "cpu" ? AttributeDevice::Cpu
+                                                   : AttributeDevice::Auto;
     for (const std::string& name : o.attributeNames)
         for (const auto& [bit, known] : kAttributeNames)
             if (name == known)

@@ -346,23 +346,46 @@ int32_t pickMaterial(const MaterialEntry* begin, const MaterialEntry* end)
 void finishVoxel(const Sums& s, uint32_t mask, VoxelAttributes& out, uint64_t index)
 {
     const bool area = s.weight > 0;
-    const int64_t w = area ? s.weight : s.touches;
     if (mask & kAttrColor)
-    {
-        const int64_t* c = area ? s.color : s.touchColor;
-        for (int k = 0; k < 4; ++k)
-            out.color[index][k] = w > 0 ? float(double(c[k]) / double(w) / kColorQuantum) : 1.0f;
-    }
+        out.color[index] = finishColor(area ? s.color : s.touchColor, area ? s.weight : s.touches);
     if (mask & kAttrNormal)
-    {
-        const int64_t* n = area ? s.normal : s.touchNormal;
-        const double len = std::sqrt(double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2]);
-        for (int k = 0; k < 3; ++k)
-            out.normal[index][k] = len > 0 ? float(double(n[k]) / len) : 0.0f;
-    }
+        out.normal[index] = finishNormal(area ? s.normal : s.touchNormal);
 }
 
 } // namespace
+
+std::array<float, 4> finishColor(const int64_t color[4], int64_t weight)
+{
+    std::array<float, 4> out{};
+    for (int k = 0; k < 4; ++k)
+        out[k] = weight > 0 ? float(double(color[k]) / double(weight) / kColorQuantum) : 1.0f;
+    return out;
+}
+
+std::array<float, 3> finishNormal(const int64_t n[3])
+{
+    const double len = std::sqrt(double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2]);
+    std::array<float, 3> out{};
+    for (int k = 0; k < 3; ++k)
+        out[k] = len > 0 ? float(double(n[k]) / len) : 0.0f;
+    return out;
+}
+
+TriangleNormal triangleNormal(const TriSetup& t)
+{
+    const P3 v[3] = {{{t.vert[0][0], t.vert[0][1], t.vert[0][2]}},
+                     {{t.vert[1][0], t.vert[1][1], t.vert[1][2]}},
+                     {{t.vert[2][0], t.vert[2][1], t.vert[2][2]}}};
+    const P3 n = cross(sub(v[1], v[0]), sub(v[2], v[0]));
+    const double len = std::sqrt(dot(n, n));
+    TriangleNormal out;
+    for (int k = 0; k < 3; ++k)
+    {
+        out.unit[k] = len > 0 ? n.v[k] / len : 0.0;
+        out.fixed[k] = roundToInt(out.unit[k] * kNormalQuantum);
+    }
+    return out;
+}
 
 std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv)
 {
@@ -459,12 +482,9 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const P3 verts[3] = {{{t.vert[0][0], t.vert[0][1], t.vert[0][2]}},
                                  {{t.vert[1][0], t.vert[1][1], t.vert[1][2]}},
                                  {{t.vert[2][0], t.vert[2][1], t.vert[2][2]}}};
-            P3 normal = cross(sub(verts[1], verts[0]), sub(verts[2], verts[0]));
-            const double len = std::sqrt(dot(normal, normal));
-            for (double& c : normal.v)
-                c = len > 0 ? c / len : 0.0;
-            const int64_t normalQ[3] = {roundToInt(normal.v[0] * kNormalQuantum), roundToInt(normal.v[1] * kNormalQuantum),
-                                        roundToInt(normal.v[2] * kNormalQuantum)};
+            const TriangleNormal tn = triangleNormal(t);
+            const P3 normal{{tn.unit[0], tn.unit[1], tn.unit[2]}};
+            const int64_t* normalQ = tn.fixed.data();
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
             forEachOverlap(t, tile, grid, [&](int x, int y, int z) {
                 const int64_t slot = index.slot(set, x, y, z);

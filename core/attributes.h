@@ -60,6 +60,21 @@ std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref
 // material baseColor x baseColorTexture(uv) x interpolated corner colour, linear RGBA. White without a material.
 std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary);
 
+// The unit geometric normal of record `t` (its float vertices, in double) and that normal in the rule's fixed point
+// (1/32767): the weights every path gives a triangle's normal. The GPU pass uploads these.
+struct TriangleNormal
+{
+    std::array<double, 3> unit{};
+    std::array<int64_t, 3> fixed{};
+};
+TriangleNormal triangleNormal(const TriSetup& t);
+
+// A voxel's final colour and normal from its fixed-point sums (summed weight x colour in 1/65535, summed weight x
+// normal in 1/32767, `weight` the summed part areas), as computeAttributes finishes every voxel. Shared with the GPU
+// pass, whose sums are the same integers.
+std::array<float, 4> finishColor(const int64_t color[4], int64_t weight);
+std::array<float, 3> finishNormal(const int64_t normal[3]);
+
 // The reference attribute rule. For every voxel of `set` and every triangle whose record overlaps it
 // (overlaps() in triangle_setup.h, so exactly the triangles that made the voxel), the triangle is clipped to the
 // voxel's closed box; the part's area is its weight and the part's centroid its sample point. Then

@@ -37,6 +37,13 @@ enum class Format
 std::string shortestText(double v);
 
 const char* toString(Mode m);
+
+enum class AttributeDevice
+{
+    Auto,
+    Gpu,
+    Cpu,
+};
 const char* toString(Surface s);
 const char* toString(Format f);
 
@@ -67,6 +74,11 @@ struct Settings
     // A texture that cannot be decoded (KTX2/Basis, WebP, a corrupt PNG) is ignored with a warning instead of
     // failing the run with exit 5 (--ignore-bad-textures).
     bool ignoreBadTextures = false;
+    // Where --attributes are computed (--attributes-on): Auto = the GPU attribute pass on a GPU, the CPU rule on a CPU
+    // device such as lavapipe (where it runs ~50x faster than the pass's shader, on the same cores) and with
+    // --reference; Gpu = the pass, or an UnsupportedError where the device or the data cannot take it; Cpu = the rule.
+    // Both give the same attributes.
+    AttributeDevice attributesOn = AttributeDevice::Auto;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

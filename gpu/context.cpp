@@ -114,8 +114,10 @@ DeviceInfo describe(VkPhysicalDevice pd, uint32_t index)
     VkPhysicalDeviceProperties2 props2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2, &driver};
     vkGetPhysicalDeviceProperties2(pd, &props2);
     const VkPhysicalDeviceProperties& p = props2.properties;
-    VkPhysicalDeviceFeatures f{};
-    vkGetPhysicalDeviceFeatures(pd, &f);
+    VkPhysicalDeviceShaderAtomicInt64Features atomics{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SHADER_ATOMIC_INT64_FEATURES};
+    VkPhysicalDeviceFeatures2 f2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &atomics};
+    vkGetPhysicalDeviceFeatures2(pd, &f2);
+    const VkPhysicalDeviceFeatures& f = f2.features;
     VkPhysicalDeviceMemoryProperties mem{};
     vkGetPhysicalDeviceMemoryProperties(pd, &mem);
     VkPhysicalDeviceMaintenance3Properties m3{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_MAINTENANCE_3_PROPERTIES};
@@ -131,6 +133,7 @@ DeviceInfo describe(VkPhysicalDevice pd, uint32_t index)
     info.conservativeRaster = hasExtension(pd, VK_EXT_CONSERVATIVE_RASTERIZATION_EXTENSION_NAME);
     info.geometryShader = f.geometryShader;
     info.fragmentStoresAndAtomics = f.fragmentStoresAndAtomics;
+    info.attributePass = f.shaderFloat64 && f.shaderInt64 && atomics.shaderBufferInt64Atomics;
     info.noAttachmentSamples = p.limits.framebufferNoAttachmentsSampleCounts;
     for (uint32_t s : {8u, 4u, 2u, 1u})
         if (info.noAttachmentSamples & s)
@@ -307,16 +310,21 @@ void Context::createDevice()
     qi.queueFamilyIndex = mQueueFamily;
     qi.queueCount = 1;
     qi.pQueuePriorities = &priority;
-    VkPhysicalDeviceFeatures features{};
+    VkPhysicalDeviceShaderAtomicInt64Features atomics{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SHADER_ATOMIC_INT64_FEATURES};
+    atomics.shaderBufferInt64Atomics = mInfo.attributePass;
+    VkPhysicalDeviceFeatures2 features2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_FEATURES_2, &atomics};
+    VkPhysicalDeviceFeatures& features = features2.features;
     features.geometryShader = VK_TRUE;
     features.fragmentStoresAndAtomics = VK_TRUE;
+    features.shaderFloat64 = mInfo.attributePass;
+    features.shaderInt64 = mInfo.attributePass;
     std::vector<const char*> exts;
     if (mInfo.conservativeRaster)
         exts.push_back(VK_EXT_CONSERVATIVE_RASTERIZATION_EXTENSION_NAME);
     VkDeviceCreateInfo di{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
     di.queueCreateInfoCount = 1;
     di.pQueueCreateInfos = &qi;
-    di.pEnabledFeatures = &features;
+    di.pNext = &features2;
     di.enabledExtensionCount = uint32_t(exts.size());
     di.ppEnabledExtensionNames = exts.data();
     VOX_VK_CHECK(vkCreateDevice(mPhysical, &di, nullptr, mDevice.out()));

@@ -32,6 +32,8 @@ struct DeviceInfo
     bool standardSampleLocations = false;
     float timestampPeriodNs = 0;
     bool timestamps = false;
+    // shaderFloat64, shaderInt64 and shaderBufferInt64Atomics: what the attribute pass (shaders/attributes.glsl) needs.
+    bool attributePass = false;
 };
 
 enum class MemoryIntent

@@ -3,6 +3,7 @@
 #include "gpu/pipeline_cache.h"
 
 #include "spirv/compact_comp.h"
+#include "spirv/attributes_comp.h"
 #include "spirv/voxelize_frag.h"
 #include "spirv/voxelize_geom.h"
 #include "spirv/voxelize_small_comp.h"
@@ -10,6 +11,7 @@
 
 #include <chrono>
 #include <future>
+#include <initializer_list>
 #include <vector>
 
 namespace vox::gpu
@@ -29,7 +31,7 @@ template <size_t N> ShaderModule createModule(VkDevice dev, const uint32_t (&cod
 
 template <size_t N>
 void createCompute(VkDevice dev, VkPipelineCache cache, const uint32_t (&code)[N], VkPipelineLayout layout,
-                   Pipeline& out)
+                   Pipeline& out, const VkSpecializationInfo* spec = nullptr)
 {
     const ShaderModule module = createModule(dev, code);
     VkComputePipelineCreateInfo ci{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
@@ -37,14 +39,15 @@ void createCompute(VkDevice dev, VkPipelineCache cache, const uint32_t (&code)[N
     ci.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
     ci.stage.module = module.get();
     ci.stage.pName = "main";
+    ci.stage.pSpecializationInfo = spec;
     ci.layout = layout;
     VOX_VK_CHECK(vkCreateComputePipelines(dev, cache, 1, &ci, nullptr, out.out()));
 }
 
-// A set layout of buffer bindings 0..N-1 and a pipeline layout over it with one push-constant range.
+// A set layout of buffer bindings 0..N-1.
 template <size_t N>
-void createLayout(VkDevice dev, const VkDescriptorType (&types)[N], const VkShaderStageFlags (&stages)[N],
-                  VkPushConstantRange push, SetLayout& setLayout, PipelineLayout& layout)
+void createSetLayout(VkDevice dev, const VkDescriptorType (&types)[N], const VkShaderStageFlags (&stages)[N],
+                     SetLayout& setLayout)
 {
     VkDescriptorSetLayoutBinding bindings[N];
     for (uint32_t b = 0; b < N; ++b)
@@ -54,14 +57,28 @@ void createLayout(VkDevice dev, const VkDescriptorType (&types)[N], const VkShad
     si.pBindings = bindings;
     setLayout = SetLayout({dev});
     VOX_VK_CHECK(vkCreateDescriptorSetLayout(dev, &si, nullptr, setLayout.out()));
-    const VkDescriptorSetLayout sl = setLayout.get();
+}
+
+// A pipeline layout over `sets` with one push-constant range.
+void createPipelineLayout(VkDevice dev, std::initializer_list<VkDescriptorSetLayout> sets, VkPushConstantRange push,
+                          PipelineLayout& layout)
+{
     VkPipelineLayoutCreateInfo li{VK_STRUCTURE_TYPE_PIPELINE_LAYOUT_CREATE_INFO};
-    li.setLayoutCount = 1;
-    li.pSetLayouts = &sl;
+    li.setLayoutCount = uint32_t(sets.size());
+    li.pSetLayouts = sets.begin();
     li.pushConstantRangeCount = 1;
     li.pPushConstantRanges = &push;
     layout = PipelineLayout({dev});
     VOX_VK_CHECK(vkCreatePipelineLayout(dev, &li, nullptr, layout.out()));
+}
+
+// A set layout of buffer bindings 0..N-1 and a pipeline layout over it with one push-constant range.
+template <size_t N>
+void createLayout(VkDevice dev, const VkDescriptorType (&types)[N], const VkShaderStageFlags (&stages)[N],
+                  VkPushConstantRange push, SetLayout& setLayout, PipelineLayout& layout)
+{
+    createSetLayout(dev, types, stages, setLayout);
+    createPipelineLayout(dev, {setLayout.get()}, push, layout);
 }
 } // namespace
 
@@ -103,10 +120,21 @@ Pipelines::Pipelines(Context& ctx, Mode mode, uint32_t samples, uint32_t viewpor
     mRaster = Pipeline({dev});
     mSmall = Pipeline({dev});
     mCompact = Pipeline({dev});
+    mAttributes = Pipeline({dev});
+    // The attribute pass's workgroup: one SIMD row of a CPU device (lavapipe runs 8 invocations at once), so a
+    // triangle of a few pixels does not step through idle invocations; 64 on a GPU.
+    mAttrGroupSize = ctx.info().type == "cpu" ? 8 : 64;
+    const int32_t attrSpec[2] = {shaderMode(mode), int32_t(mAttrGroupSize)};
+    const VkSpecializationMapEntry attrEntries[2] = {{VOX_SPEC_MODE, 0, 4}, {VOX_SPEC_ATTR_GROUP, 4, 4}};
+    const VkSpecializationInfo attrInfo{2, attrEntries, sizeof attrSpec, attrSpec};
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<std::future<void>> builds;
     if (build.raster)
         builds.push_back(std::async(std::launch::async, [&] { createRaster(dev, cache.handle(), mode, samples); }));
+    if (build.attributes)
+        builds.push_back(std::async(std::launch::async, [&] {
+            createCompute(dev, cache.handle(), k_attributes_comp, mAttrLayout.get(), mAttributes, &attrInfo);
+        }));
     if (build.small)
         builds.push_back(std::async(std::launch::async, [&] {
             createCompute(dev, cache.handle(), k_voxelize_small_comp, mTileLayout.get(), mSmall);
@@ -134,6 +162,14 @@ void Pipelines::createLayouts(VkDevice dev)
     createLayout(dev, kCompactBindings, compactStages,
                  {VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(shader::CompactPushConstants)}, mCompactSetLayout,
                  mCompactLayout);
+    VkShaderStageFlags attrStages[VOX_ATTR_BINDINGS];
+    for (auto& st : attrStages)
+        st = VK_SHADER_STAGE_COMPUTE_BIT;
+    createSetLayout(dev, kAttrBindings, attrStages, mAttrSetLayout);
+    createPipelineLayout(
+        dev, {mTileSetLayout.get(), mAttrSetLayout.get()},
+        {VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(shader::TilePushConstants) + sizeof(shader::AttrPushConstants)},
+        mAttrLayout);
 }
 
 void Pipelines::createRaster(VkDevice dev, VkPipelineCache cache, Mode mode, uint32_t samples)

@@ -19,6 +19,11 @@ inline constexpr VkDescriptorType kTileBindings[3] = {VK_DESCRIPTOR_TYPE_STORAGE
                                                       VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
 inline constexpr VkDescriptorType kCompactBindings[2] = {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
                                                          VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
+// Set 1 of the attribute variants (shaders/attributes.glsl): VOX_BINDING_ATTR_* order.
+inline constexpr VkDescriptorType kAttrBindings[VOX_ATTR_BINDINGS] = {
+    VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+    VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+    VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
 // Stages that see the voxelization stages' push constants (shader::TilePushConstants).
 inline constexpr VkShaderStageFlags kTileStages =
     VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT | VK_SHADER_STAGE_COMPUTE_BIT;
@@ -31,6 +36,7 @@ struct PipelineSet
     bool raster = false;  // tiles with triangles for the rasterizer
     bool small = false;   // tiles with triangles for the compute pass
     bool compact = false; // brick compaction before readback
+    bool attributes = false; // the attribute pass (attributes.comp)
 };
 
 class Pipelines
@@ -48,6 +54,10 @@ public:
     VkPipeline raster() const { return mRaster.get(); }
     VkPipeline small() const { return mSmall.get(); }
     VkPipeline compact() const { return mCompact.get(); }
+    VkDescriptorSetLayout attrSetLayout() const { return mAttrSetLayout.get(); }
+    VkPipelineLayout attrLayout() const { return mAttrLayout.get(); } // sets 0 (tile) and 1 (attributes)
+    VkPipeline attributes() const { return mAttributes.get(); }
+    uint32_t attrGroupSize() const { return mAttrGroupSize; }
     uint32_t viewport() const { return mViewport; }
     double buildMs() const { return mBuildMs; } // pipeline creation alone (from the cache when warm)
 
@@ -62,11 +72,15 @@ private:
     PipelineLayout mTileLayout;
     SetLayout mCompactSetLayout;
     PipelineLayout mCompactLayout;
+    SetLayout mAttrSetLayout;
+    PipelineLayout mAttrLayout;
     RenderPass mRenderPass;
     Framebuffer mFramebuffer;
     Pipeline mRaster;
     Pipeline mSmall;
     Pipeline mCompact;
+    Pipeline mAttributes;
+    uint32_t mAttrGroupSize = 64;
 };
 
 } // namespace vox::gpu

@@ -1,5 +1,7 @@
 #include "gpu/tile_buffers.h"
 
+#include "gpu/commands.h"
+
 #include <algorithm>
 #include <cstring>
 
@@ -12,23 +14,6 @@ constexpr VkDeviceSize kSlotBytes = VOX_COMPACT_SLOT_WORDS * 4;
 constexpr VkBufferUsageFlags kStorageRW =
     VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
 
-// Points bindings 0..N-1 of `set` at `buffers`.
-template <size_t N>
-void writeSet(VkDevice dev, VkDescriptorSet set, const VkDescriptorType (&types)[N],
-              const VkDescriptorBufferInfo (&buffers)[N])
-{
-    VkWriteDescriptorSet writes[N];
-    for (uint32_t b = 0; b < N; ++b)
-    {
-        writes[b] = {VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
-        writes[b].dstSet = set;
-        writes[b].dstBinding = b;
-        writes[b].descriptorCount = 1;
-        writes[b].descriptorType = types[b];
-        writes[b].pBufferInfo = &buffers[b];
-    }
-    vkUpdateDescriptorSets(dev, uint32_t(N), writes, 0, nullptr);
-}
 } // namespace
 
 TileBuffers::TileBuffers(Context& ctx, const Pipelines& pipelines, const PassConfig& config,

@@ -2,6 +2,8 @@
 
 #include "core/cancel.h"
 #include "core/draw_plan.h"
+#include "gpu/attribute_pass.h"
+#include "gpu/commands.h"
 #include "gpu/pipelines.h"
 #include "gpu/tile_buffers.h"
 
@@ -9,6 +11,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <optional>
 
 namespace vox::gpu
 {
@@ -21,13 +24,15 @@ double msSince(Clock::time_point t0)
     return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-// Stages that write a tile's bits: the small-triangle pass, the fragment stage, the compaction pass.
-constexpr VkPipelineStageFlags kWriters = VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT;
 // Entries of one small-triangle dispatch: within the guaranteed 65535 workgroups.
 constexpr uint32_t kMaxDispatchEntries = 65535u * VOX_WORKGROUP_SIZE;
+// Workgroups of one dispatch (the attribute pass: one per entry).
+constexpr uint32_t kMaxDispatchGroups = 65535u;
 // Device-side working set kept well under lavapipe's 2 GiB so tiles, records and lists fit together.
 constexpr uint64_t kTileBudgetBytes = uint64_t(512) << 20;
 constexpr VkDeviceSize kSlotBytes = VOX_COMPACT_SLOT_WORDS * 4;
+// Device memory the attribute pass's sums of one window may take.
+constexpr uint64_t kAttrBudgetBytes = uint64_t(512) << 20;
 
 uint32_t groupsFor(uint64_t invocations)
 {
@@ -56,10 +61,33 @@ Vec3i chooseTileDims(const GridSpec& grid, const DeviceInfo& info, int maxTileDi
 
 // Buffer sizes and strategies for `triCount` records on `grid`. Throws UnsupportedError when the records
 // cannot be held by one allocation of the device.
-PassConfig configurePass(const DeviceInfo& info, const GridSpec& grid, uint64_t triCount, const GpuOptions& options)
+// Voxels one attribute window holds: one storage binding of sums, at most kAttrBudgetBytes.
+uint64_t attributeWindowSlots(const DeviceInfo& info)
+{
+    return std::min<uint64_t>(info.maxStorageBufferRange, kAttrBudgetBytes) / kAttrAccumBytes;
+}
+
+// With the attribute pass, tiles small enough that a surface through one (a few times its side squared voxels)
+// fits one window, so each tile's draws run once more, not once per window.
+// On a CPU device also at most 512: llvmpipe ends an invocation's loop after 65535 iterations, and the pass's
+// invocations (attributes.comp, 8 a workgroup there) stride over a triangle's box of up to side^2 pixels.
+int attributeTileCap(const DeviceInfo& info)
+{
+    int side = 64;
+    const int most = info.type == "cpu" ? 512 : 1 << 14;
+    while (3 * uint64_t(2 * side) * uint64_t(2 * side) <= attributeWindowSlots(info) && side < most)
+        side *= 2;
+    return side;
+}
+
+PassConfig configurePass(const DeviceInfo& info, const GridSpec& grid, uint64_t triCount, const GpuOptions& options,
+                         bool attributes)
 {
     PassConfig c;
-    c.tileDims = chooseTileDims(grid, info, options.maxTileDim);
+    int maxTileDim = options.maxTileDim;
+    if (attributes)
+        maxTileDim = maxTileDim > 0 ? std::min(maxTileDim, attributeTileCap(info)) : attributeTileCap(info);
+    c.tileDims = chooseTileDims(grid, info, maxTileDim);
     c.tileBytes = VkDeviceSize(c.tileDims[0]) * c.tileDims[1] * c.tileDims[2] / 8;
     c.batchTris = std::max<uint64_t>(1, info.maxStorageBufferRange / sizeof(TriSetup));
     const uint64_t records = std::max<uint64_t>(triCount, 1);
@@ -86,23 +114,6 @@ PassConfig configurePass(const DeviceInfo& info, const GridSpec& grid, uint64_t 
         c.compactCapacity = std::min(c.compactCapacity, options.maxCompactBricks);
     c.initialReadbackBricks = options.initialReadbackBricks;
     return c;
-}
-
-// Copies `region` of `src` into the host-visible `dst` and makes it visible to the host once the submit is done.
-void copyToHost(VkCommandBuffer cmd, VkBuffer src, VkBuffer dst, const VkBufferCopy& region)
-{
-    vkCmdCopyBuffer(cmd, src, dst, 1, &region);
-    const VkMemoryBarrier host{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, VK_ACCESS_TRANSFER_WRITE_BIT,
-                               VK_ACCESS_HOST_READ_BIT};
-    vkCmdPipelineBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &host, 0, nullptr, 0,
-                         nullptr);
-}
-
-void memoryBarrier(VkCommandBuffer cmd, VkPipelineStageFlags srcStages, VkAccessFlags src,
-                   VkPipelineStageFlags dstStages, VkAccessFlags dst)
-{
-    const VkMemoryBarrier b{VK_STRUCTURE_TYPE_MEMORY_BARRIER, nullptr, src, dst};
-    vkCmdPipelineBarrier(cmd, srcStages, dstStages, 0, 1, &b, 0, nullptr, 0, nullptr);
 }
 
 // Slots written by compact.comp: brick index within the tile, then its words (= Brick::bits, little-endian).
@@ -135,6 +146,7 @@ struct TileRecording
 
     void record(VkCommandBuffer cmd) const;
     void voxelize(VkCommandBuffer cmd) const;
+    void attributes(VkCommandBuffer cmd, const shader::AttrPushConstants& attr, VkDescriptorSet attrSet) const;
 };
 
 void TileRecording::record(VkCommandBuffer cmd) const
@@ -225,6 +237,39 @@ void TileRecording::voxelize(VkCommandBuffer cmd) const
     vkCmdEndRenderPass(cmd);
 }
 
+// The attribute pass over every (tile, triangle) entry of the tile, the compute pass's and the rasterizer's alike:
+// a workgroup per entry (attributes.comp), each run bound to its record batch.
+void TileRecording::attributes(VkCommandBuffer cmd, const shader::AttrPushConstants& attr, VkDescriptorSet attrSet) const
+{
+    const Tile& tile = plan.tile;
+    const VkDescriptorSet sets[2] = {buffers.tileSet(), attrSet};
+    const VkPipelineLayout layout = pipelines.attrLayout();
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines.attributes());
+    for (const auto* runs : {&plan.dispatches, &plan.draws})
+        for (const DrawRun& d : *runs)
+        {
+            const auto offset = uint32_t(uint64_t(d.batch) * config.batchTris * sizeof(TriSetup));
+            vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, layout, 0, 2, sets, 1, &offset);
+            for (uint32_t first = 0; first < d.count; first += kMaxDispatchGroups)
+            {
+                const uint32_t count = std::min(d.count - first, kMaxDispatchGroups);
+                const struct
+                {
+                    shader::TilePushConstants tile;
+                    shader::AttrPushConstants attr;
+                } pc{{{tile.origin[0], tile.origin[1], tile.origin[2], 0},
+                      {tile.dims[0], tile.dims[1], tile.dims[2], int32_t(pipelines.viewport())},
+                      d.listBase + first,
+                      uint32_t(uint64_t(d.batch) * config.batchTris),
+                      count,
+                      0},
+                     attr};
+                vkCmdPushConstants(cmd, layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pc, &pc);
+                vkCmdDispatch(cmd, count, 1, 1);
+            }
+        }
+}
+
 // After a tile's submit: its bricks onto `bricks`. Compacted tiles bring only the bricks found across the bus
 // (a second copy), or the whole tile when they overflowed the compaction buffer.
 void readTile(Context& ctx, const Tile& tile, const PassConfig& config, TileBuffers& buffers, std::vector<Brick>& bricks)
@@ -253,6 +298,50 @@ void readTile(Context& ctx, const Tile& tile, const PassConfig& config, TileBuff
     else
         appendCompacted(static_cast<const uint32_t*>(dst.mapped()), found, tile, bricks);
 }
+// Every planned tile: its occupancy pass, readback, then its attribute pass. Polls for cancellation between tiles.
+void drawTiles(Context& ctx, const DrawPlan& plan, const PassConfig& config, const Pipelines& pipelines,
+               TileBuffers& buffers, VkQueryPool queries, AttributePass* attrPass, const GpuOptions& options,
+               GpuResult& result)
+{
+    const DeviceInfo& info = ctx.info();
+    auto& bricks = result.set.mutableBricks();
+    result.tilesDrawn = uint32_t(plan.tiles.size()); // the plan keeps only tiles some triangle touches
+    for (size_t i = 0; i < plan.tiles.size(); ++i)
+    {
+        throwIfCancelled();
+        const TilePlan& tile = plan.tiles[i];
+        const auto tPass = Clock::now();
+        const VkBuffer hostCopy = config.scanInPlace ? VK_NULL_HANDLE
+                                  : config.compacting ? buffers.compactReadback(ctx, 0).handle()
+                                                      : buffers.wholeReadback(ctx).handle();
+        const TileRecording recording{tile, config, pipelines, buffers, queries, hostCopy};
+        ctx.submit([&](VkCommandBuffer cmd) { recording.record(cmd); });
+        if (queries)
+        {
+            uint64_t ts[2] = {0, 0};
+            VOX_VK_CHECK(vkGetQueryPoolResults(ctx.device(), queries, 0, 2, sizeof ts, ts, sizeof(uint64_t),
+                                               VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
+            result.timings.gpuMs += double(ts[1] - ts[0]) * info.timestampPeriodNs * 1e-6;
+        }
+        const auto tRead = Clock::now();
+        result.timings.voxelizeMs += msSince(tPass);
+        const size_t tileFirst = bricks.size();
+        readTile(ctx, tile.tile, config, buffers, bricks);
+        result.timings.readbackMs += msSince(tRead);
+        if (attrPass)
+        {
+            const auto tAttr = Clock::now();
+            attrPass->runTile(ctx, tile.tile, bricks.begin() + std::ptrdiff_t(tileFirst), bricks.end(),
+                              [&](VkCommandBuffer cmd, const shader::AttrPushConstants& apc, VkDescriptorSet set) {
+                                  recording.attributes(cmd, apc, set);
+                              });
+            result.timings.attributesMs += msSince(tAttr);
+        }
+        if (options.progress)
+            options.progress(uint32_t(i + 1), result.tilesDrawn);
+    }
+}
+
 } // namespace
 
 std::string availableModes(const DeviceInfo& info)
@@ -320,7 +409,21 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
                  result.mode == Mode::Msaa ? " with " + std::to_string(result.samples) + " samples" : "");
 
     const auto tBin = Clock::now();
-    const PassConfig config = configurePass(info, grid, tris.size(), options);
+    const AttributeInput& attrIn = options.attributes;
+    const bool exact = result.mode == Mode::Edge || result.mode == Mode::Hw;
+    const bool cpuDevice = info.type == "cpu";
+    bool attributes = attrIn.mesh && attrIn.mask && exact &&
+                      (options.attributeDevice == AttributeDevice::Gpu ||
+                       (options.attributeDevice == AttributeDevice::Auto && !cpuDevice));
+    const PassConfig config = configurePass(info, grid, tris.size(), options, attributes);
+    if (attributes)
+    {
+        result.attributeObstacle = attributePassObstacle(info, attrIn, tris.size());
+        attributes = result.attributeObstacle.empty();
+        if (!attributes && options.attributeDevice == AttributeDevice::Gpu)
+            throw UnsupportedError("--attributes-on gpu: " + result.attributeObstacle +
+                                   "; --attributes-on cpu computes them on the CPU");
+    }
     const TileLattice lattice = planTiles(grid, config.tileDims);
     result.tiles = lattice.total();
     result.smallTriangleArea = resolveSmallTriangleArea(options.smallTriangleArea, result.mode);
@@ -335,7 +438,7 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
 
     const uint32_t view = uint32_t(std::max({config.tileDims[0], config.tileDims[1], config.tileDims[2]}));
     const Pipelines pipelines(ctx, result.mode, result.samples, view,
-                              {plan.rasterEntries > 0, plan.computeEntries > 0, config.compacting});
+                              {plan.rasterEntries > 0, plan.computeEntries > 0, config.compacting, attributes});
     result.timings.pipelinesMs = pipelines.buildMs();
     QueryPool queries({ctx.device()});
     if (info.timestamps)
@@ -350,37 +453,28 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
     const auto tUpload = Clock::now();
     TileBuffers buffers(ctx, pipelines, config, tris, plan.list);
     result.timings.uploadMs = msSince(tUpload);
+    std::optional<AttributePass> attrPass;
+    if (attributes)
+    {
+        const auto tAttr = Clock::now();
+        const uint64_t window = options.maxAttributeSlots > 0 ? options.maxAttributeSlots : attributeWindowSlots(info);
+        attrPass.emplace(ctx, pipelines, config, attrIn, tris, window);
+        result.timings.attributesMs += msSince(tAttr);
+    }
 
     result.set = VoxelSet(grid);
-    auto& bricks = result.set.mutableBricks();
-    result.tilesDrawn = uint32_t(plan.tiles.size()); // the plan keeps only tiles some triangle touches
-    for (size_t i = 0; i < plan.tiles.size(); ++i)
-    {
-        throwIfCancelled();
-        const TilePlan& tile = plan.tiles[i];
-        const auto tPass = Clock::now();
-        const VkBuffer hostCopy = config.scanInPlace ? VK_NULL_HANDLE
-                                  : config.compacting ? buffers.compactReadback(ctx, 0).handle()
-                                                      : buffers.wholeReadback(ctx).handle();
-        const TileRecording recording{tile, config, pipelines, buffers, queries.get(), hostCopy};
-        ctx.submit([&](VkCommandBuffer cmd) { recording.record(cmd); });
-        if (queries)
-        {
-            uint64_t ts[2] = {0, 0};
-            VOX_VK_CHECK(vkGetQueryPoolResults(ctx.device(), queries.get(), 0, 2, sizeof ts, ts, sizeof(uint64_t),
-                                               VK_QUERY_RESULT_64_BIT | VK_QUERY_RESULT_WAIT_BIT));
-            result.timings.gpuMs += double(ts[1] - ts[0]) * info.timestampPeriodNs * 1e-6;
-        }
-        const auto tRead = Clock::now();
-        result.timings.voxelizeMs += msSince(tPass);
-        readTile(ctx, tile.tile, config, buffers, bricks);
-        result.timings.readbackMs += msSince(tRead);
-        if (options.progress)
-            options.progress(uint32_t(i + 1), result.tilesDrawn);
-    }
+    drawTiles(ctx, plan, config, pipelines, buffers, queries.get(), attrPass ? &*attrPass : nullptr, options, result);
     const auto tRead = Clock::now();
     result.set.canonicalize();
     result.timings.readbackMs += msSince(tRead);
+    if (attrPass)
+    {
+        const auto tAttr = Clock::now();
+        result.attributes = attrPass->finish(result.set, tris, grid);
+        result.attributeRecomputed = attrPass->recomputed();
+        result.attributeWindows = attrPass->windows();
+        result.timings.attributesMs += msSince(tAttr);
+    }
     result.validationErrors = ctx.validationErrors();
     return result;
 }

@@ -2,7 +2,9 @@
 // GPU voxelization by rasterization (the method of the seed article): each triangle is projected along its
 // dominant axis onto an attachment-less render pass whose viewport is that face of the tile, and the
 // fragment shader writes bit-packed occupancy. Large grids are split into tiles that fit the device.
+#include "core/attributes.h"
 #include "core/draw_plan.h"
+#include "core/mesh.h"
 #include "core/settings.h"
 #include "core/triangle_setup.h"
 #include "core/voxel_set.h"
@@ -14,6 +16,15 @@
 
 namespace vox::gpu
 {
+
+// What the attribute pass (gpu/attribute_pass.h) reads besides the records: the mesh's materials, textures and
+// corner data.
+struct AttributeInput
+{
+    const Mesh* mesh = nullptr;                    // null: no attribute pass
+    const std::vector<uint32_t>* source = nullptr; // record -> mesh triangle (null or empty: the identity)
+    uint32_t mask = 0;                             // AttributeBits
+};
 
 struct GpuOptions
 {
@@ -45,6 +56,15 @@ struct GpuOptions
     // Called after each drawn tile with (tiles done, tiles to draw); empty = silent. Between tiles the loop also
     // polls for cancellation (core/cancel.h) and throws CancelledError.
     std::function<void(uint32_t, uint32_t)> progress;
+    // --attributes: computed by the attribute pass after each tile's occupancy (exact modes), when the device and
+    // the data allow it (GpuResult::attributeObstacle says why not).
+    AttributeInput attributes;
+    // Auto: the pass on GPUs, none on CPU devices (the caller runs the CPU rule); Gpu: the pass wherever it can run,
+    // else UnsupportedError; Cpu: no pass.
+    AttributeDevice attributeDevice = AttributeDevice::Auto;
+    // Voxels one attribute pass accumulates at most (0: as many as one storage binding holds). Tests use small
+    // values to run a tile's draws over several windows.
+    uint64_t maxAttributeSlots = 0;
 };
 
 struct GpuTimings
@@ -57,6 +77,7 @@ struct GpuTimings
     double voxelizeMs = 0;  // host wall time of the tile passes (clear, draw, copy)
     double gpuMs = 0;       // GPU timestamps around the draws (0 if the device has no timestamps)
     double readbackMs = 0;  // brick extraction from the read-back tiles
+    double attributesMs = 0; // the attribute pass: numbering, draws, finishing, CPU recomputation
 };
 
 struct GpuResult
@@ -72,6 +93,12 @@ struct GpuResult
     int smallTriangleArea = 0;   // the hybrid threshold used (options resolved)
     uint64_t computeEntries = 0; // (tile, triangle) pairs voxelized by the compute pass
     uint64_t rasterEntries = 0;  // (tile, triangle) pairs rasterized
+    // With GpuOptions::attributes: the attributes of `set` (mask 0 when the pass did not run, and attributeObstacle
+    // says why when it could not), the voxels recomputed by the CPU rule, the attribute pass's windows.
+    VoxelAttributes attributes;
+    std::string attributeObstacle;
+    uint64_t attributeRecomputed = 0;
+    uint64_t attributeWindows = 0;
     GpuTimings timings;
 };
 

@@ -135,19 +135,21 @@ def attribute_section(a, tmp):
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
     out = os.path.join(tmp, "attr.vdb")
+    # The GPU mode twice: --attributes-on auto (the attribute pass on a GPU, the CPU rule on lavapipe) and cpu.
+    variants = [("reference", ["--reference"], []), ("auto", [], []), ("auto, on cpu", [], ["--attributes-on", "cpu"])]
     for n in a.attr_res.split():
-        for mode in (["--reference"], []):
+        for label, mode, extra in variants:
             plain, colour, stage, where = [], [], [], ""
             for _ in range(a.reps):
                 plain.append(wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out] + mode)[0])
                 ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--attributes", "color", "--stats",
-                                    "json"] + mode)
+                                    "json"] + mode + extra)
                 colour.append(ms)
                 j = json.loads(text[text.index("{"):])
                 stage.append(j["ms"].get("attributes", float("nan")))
                 where = j.get("attributes_on", "")
             med = statistics.median
-            cells = [n, "reference" if mode else "auto", f"{med(plain):.0f}", f"{med(colour):.0f}",
+            cells = [n, label, f"{med(plain):.0f}", f"{med(colour):.0f}",
                      f"{med(colour) / med(plain):.2f}", f"{med(stage):.0f}", where]
             print("| " + " | ".join(cells) + " |", flush=True)
 

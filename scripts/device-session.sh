@@ -105,4 +105,13 @@ if has attributes; then
     echo "== attributes: --attributes color against the occupancy-only bake (textured sphere, 2048^2 texture)"
     timeout 240 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --attributes --attr-res "${ATTR_RES:-512 1024}" \
         --reps 3 2>&1 | tee "$out/attributes.md"
+    echo "== attributes: the GPU attribute pass against --reference (compare at tolerance 0: the bound's evidence)"
+    for m in examples/torus_knot.obj "$models"/*; do
+        [ -f "$m" ] || continue
+        a=(--attributes color,normal,material -r 512 -q)
+        $V "$m" "${a[@]}" --stats json -o /tmp/pass.vdb | grep -E '"attributes_on"|"attributes": [0-9]' | tr -d '\n '
+        $V "$m" "${a[@]}" --reference -o /tmp/ref.vdb
+        echo " $(basename "$m"): $($V compare /tmp/pass.vdb /tmp/ref.vdb --color-tolerance 0 --normal-tolerance 0.0001 |
+            grep -E 'only_|attributes_.*(differ|max)' | tr '\n' ' ')"
+    done 2>&1 | tee -a "$out/attributes.md"
 fi

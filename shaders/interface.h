@@ -15,6 +15,7 @@
 // Specialization-constant IDs.
 #define VOX_SPEC_MODE 0    // int: VOX_MODE_*
 #define VOX_SPEC_SAMPLES 1 // int: MSAA sample count (1 outside msaa)
+#define VOX_SPEC_ATTR_GROUP 2 // uint: invocations per workgroup of the attribute pass (attributes.comp)
 
 // Descriptor bindings of set 0 for the voxelization stages (rasterizer and small-triangle compute pass).
 #define VOX_BINDING_TRIANGLES 0 // TriSetup records of one batch (dynamic offset)
@@ -23,6 +24,20 @@
 // ... and for brick compaction (compact.comp).
 #define VOX_BINDING_COMPACT_BITS 0
 #define VOX_BINDING_COMPACT_OUT 1
+// ... and of set 1 for the attribute pass (attributes.comp; set 0 is the voxelization stages').
+#define VOX_BINDING_ATTR_SLOTS 0     // per brick of the tile: its first voxel's slot, or VOX_NO_SLOT
+#define VOX_BINDING_ATTR_TRIS 1      // AttrTri of every record
+#define VOX_BINDING_ATTR_MATERIALS 2 // AttrMaterial of every mesh material
+#define VOX_BINDING_ATTR_LUT 3       // 256 floats: sRGB byte -> linear (vox::srgbToLinear)
+#define VOX_BINDING_ATTR_TEXELS 4    // every texture's RGBA8 texels, one uint each (R in the low byte)
+#define VOX_BINDING_ATTR_UV 5        // per mesh triangle: 3 corners x (u, v) floats
+#define VOX_BINDING_ATTR_COLORS 6    // per mesh triangle: 3 corners x linear RGBA floats
+#define VOX_BINDING_ATTR_ACCUM 7     // AttrAccum of the pass's slot window
+#define VOX_ATTR_BINDINGS 8
+#define VOX_NO_SLOT 0xffffffffu
+// AttrAccum::flags: the voxel had more materials than AttrAccum holds; the host recomputes it.
+#define VOX_ATTR_MATERIAL_OVERFLOW 1u
+#define VOX_ATTR_MATERIAL_SLOTS 4
 
 // Invocations per workgroup of both compute passes (one per small triangle, one per brick).
 #define VOX_WORKGROUP_SIZE 64
@@ -80,6 +95,33 @@ struct TilePushConstants
     uint reserved;    // std430 rounds the struct to 16 bytes
 };
 
+// The attribute pass's per-record data, built on the host (gpu/attribute_pass.cpp) with the CPU reference's
+// arithmetic so both sides use identical values.
+struct AttrTri
+{
+    ivec4 normalQ;    // xyz: unit geometric normal in 1/32767 (fixed point); w: material index (-1: none)
+    ivec4 normalBits; // the unit normal's x and y as doubles (low word, high word each)
+    ivec4 extra;      // xy: the unit normal's z as a double; z: mesh triangle index; w: unused
+};
+
+// A material as the attribute pass samples it.
+struct AttrMaterial
+{
+    vec4 baseColor;  // linear RGBA
+    ivec4 texture;   // x: first texel in the texel buffer (-1: untextured); y: width; z: height; w: wrapS | wrapT << 8
+    vec4 transform0; // KHR_texture_transform u' = x u + y v + z
+    vec4 transform1; // v' = x u + y v + z
+};
+
+// Push constants the attribute pass adds after TilePushConstants.
+struct AttrPushConstants
+{
+    uint slotBegin; // the pass accumulates slots [slotBegin, slotBegin + slotCount)
+    uint slotCount;
+    uint mask;      // vox::AttributeBits
+    uint flags;     // bit 0: the mesh has texture coordinates; bit 1: corner colours
+};
+
 // Push constants of brick compaction.
 struct CompactPushConstants
 {
@@ -100,10 +142,39 @@ static_assert(offsetof(TilePushConstants, listBase) == 32);
 static_assert(offsetof(TilePushConstants, triBase) == 36);
 static_assert(offsetof(TilePushConstants, listCount) == 40);
 static_assert(sizeof(CompactPushConstants) == 8);
+static_assert(sizeof(AttrTri) == 48);
+static_assert(sizeof(AttrMaterial) == 64);
+static_assert(sizeof(AttrPushConstants) == 16);
 static_assert(offsetof(CompactPushConstants, capacity) == 4);
 static_assert(VOX_COMPACT_SLOT_WORDS == 1 + VOX_BRICK_WORDS);
 static_assert(VOX_BRICK_WORDS * 32 == 1 << (3 * VOX_BRICK_LOG2));
 } // namespace vox::shader
+#endif
+
+// One voxel's sums in the attribute pass (fixed point, as vox::computeAttributes). 64-bit integers: only the
+// attribute pass (GL_EXT_shader_atomic_int64) and C++ see it.
+#if defined(__cplusplus) || defined(VOX_ATTRIBUTES)
+#ifdef __cplusplus
+namespace vox::shader
+{
+#endif
+struct AttrAccum
+{
+    uint64_t weight;       // summed part areas (2^-24 voxel^2)
+    uint64_t color[4];     // summed weight x colour (1/65535)
+    int64_t normal[3];     // summed weight x normal (1/32767)
+    uint64_t matWeight[4]; // VOX_ATTR_MATERIAL_SLOTS (material, summed weight) pairs
+    uint matKey[4];        // material + 2 (0: free slot)
+    uint touches;          // parts of zero area
+    uint flags;            // VOX_ATTR_*
+    uint pad0;
+    uint pad1;
+};
+#ifdef __cplusplus
+static_assert(sizeof(AttrAccum) == 128);
+static_assert(offsetof(AttrAccum, matKey) == 96);
+} // namespace vox::shader
+#endif
 #endif
 
 #endif // VOX_SHADER_INTERFACE_H

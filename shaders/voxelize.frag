@@ -3,6 +3,11 @@
 #include "voxelize_common.glsl"
 #include "voxelize_exact.glsl"
 
+void emitVoxel(in ExactTri T, ivec3 p)
+{
+    setVoxel(p);
+}
+
 // Writes bit-packed occupancy for one pixel of a triangle's dominant projection: the voxels of the pixel's
 // depth column that the mode selects. edge/hw: voxelizeExactPixel (voxelize_exact.glsl); none/msaa: the
 // voxel at the plane's depth under the pixel centre or under each covered sample.

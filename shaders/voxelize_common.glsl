@@ -1,11 +1,19 @@
 // Shared by the voxelization stages. Layouts and constants: interface.h (shared with the C++ side).
+#ifdef VOX_ATTRIBUTES
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#extension GL_EXT_shader_atomic_int64 : require
+#endif
 #include "interface.h"
 
 layout(std430, set = 0, binding = VOX_BINDING_TRIANGLES) readonly buffer Triangles { TriSetup tris[]; };
 layout(std430, set = 0, binding = VOX_BINDING_TILE_LIST) readonly buffer TileList { uint tileList[]; };
 layout(std430, set = 0, binding = VOX_BINDING_BITS) buffer Bits { uint bits[]; };
 
+#ifdef VOX_ATTRIBUTES
+layout(push_constant) uniform Params { TilePushConstants pc; AttrPushConstants apc; };
+#else
 layout(push_constant) uniform Params { TilePushConstants pc; };
+#endif
 
 layout(constant_id = VOX_SPEC_MODE) const int kMode = VOX_MODE_EDGE;
 

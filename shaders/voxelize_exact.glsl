@@ -3,7 +3,9 @@
 // voxels, every voxel of the pixel's depth column that the plane can cross (at most four with the slack)
 // passes the exact Schwarz-Seidel test, evaluated exactly as vox::overlaps() on the CPU. Both callers give
 // the same voxels for a pixel, so a triangle's voxels do not depend on which path ran it.
-// Needs voxelize_common.glsl.
+// Needs voxelize_common.glsl. The includer defines emitVoxel: the occupancy stages set the voxel's bit, the
+// attribute pass (attributes.comp, attributes.glsl) adds the triangle's part in the voxel to its sums, so both
+// visit exactly the same (triangle, voxel) pairs.
 
 // Depth-column slack in voxels, far above the float error of the depth estimate; extra candidates are
 // rejected by the exact test.
@@ -18,7 +20,10 @@ struct ExactTri
     vec4 normal;
     vec4 plane;
     vec4 edge[9];
+    uint index; // the record within the bound batch
 };
+
+void emitVoxel(in ExactTri T, ivec3 p);
 
 ExactTri loadExactTri(uint t)
 {
@@ -29,6 +34,7 @@ ExactTri loadExactTri(uint t)
     T.plane = tris[t].plane;
     for (int i = 0; i < 9; ++i)
         T.edge[i] = tris[t].edge[i];
+    T.index = t;
     return T;
 }
 
@@ -96,7 +102,7 @@ void voxelizeExactPixelAxis(in ExactTri T, const int w, int u, int v)
     {
         p[w] = k;
         if (overlapsInColumn(T, p, w, vec3(p - lo.xyz)))
-            setVoxel(p);
+            emitVoxel(T, p);
     }
 }
 

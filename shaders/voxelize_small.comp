@@ -3,6 +3,11 @@
 #include "voxelize_common.glsl"
 #include "voxelize_exact.glsl"
 
+void emitVoxel(in ExactTri T, ivec3 p)
+{
+    setVoxel(p);
+}
+
 // The compute half of the hybrid pipeline (Rauwendaal & Bailey 2013): one invocation per small triangle of a
 // tile's list walks the pixels of the triangle's dominant-projection bounding box within the tile and runs
 // the fragment stage's exact per-pixel work on each. For triangles a few pixels across this skips the

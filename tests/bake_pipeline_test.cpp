@@ -133,7 +133,8 @@ TEST(Bake, ReferenceAndGpuGiveTheSameVoxels)
 TEST(Bake, AttributesFromEveryExactPathAgreeAndAreReported)
 {
     // A torus whose vertex colours run around it: the GPU mode and the reference give the same voxels, the same
-    // attributes (the rule runs once on the CPU for both today), and say where they were computed.
+    // attributes (--attributes-on auto: the CPU rule on lavapipe; gpu: the attribute pass, forced), and say where
+    // they were computed; the pass gives the same bytes run twice.
     const auto dir = test::scratchDir();
     Mesh torus = test::torusMesh({0.5f, -1.0f, 2.0f}, 2.0f, 0.7f, 36);
     std::string obj;
@@ -170,6 +171,20 @@ TEST(Bake, AttributesFromEveryExactPathAgreeAndAreReported)
     }
     for (const int32_t m : fa.attrs.material)
         EXPECT_EQ(m, -1);
+
+    Settings pass = gpu;
+    pass.attributesOn = AttributeDevice::Gpu;
+    pass.output = (dir / "pass.vdb").string();
+    const bake::Result c = bake::bake(pass);
+    EXPECT_EQ(c.attributesOn, "gpu");
+    const io::VoxelFile fc = io::readVoxels(pass.output);
+    ASSERT_EQ(voxelHash(fc.set), voxelHash(fb.set));
+    EXPECT_EQ(fc.attrs.color, fb.attrs.color); // bit-identical on lavapipe (README "Attributes": the bound)
+    EXPECT_EQ(fc.attrs.normal, fb.attrs.normal);
+    EXPECT_EQ(fc.attrs.material, fb.attrs.material);
+    const auto bytes = test::readBytes(pass.output);
+    bake::bake(pass);
+    EXPECT_EQ(test::readBytes(pass.output), bytes);
 }
 
 TEST(Bake, OutputThatIsAnInputIsRefusedBeforeAnyWork)

@@ -20,13 +20,6 @@ struct Baked
     VoxelAttributes attrs;
 };
 
-GridSpec unitGrid(int n)
-{
-    GridSpec g;
-    g.dims = {n, n, n};
-    return g;
-}
-
 Baked bake(const Mesh& mesh, const GridSpec& grid, uint32_t mask = kAttrColor | kAttrNormal | kAttrMaterial)
 {
     const SetupResult setup = setupTriangles(mesh, grid, Surface::Conservative);
@@ -64,7 +57,7 @@ TEST(Attributes, SrgbRoundTripsEveryByte)
 TEST(Attributes, FacesKeepTheirMaterialAndColourEdgesMix)
 {
     const Mesh mesh = sixColourBox();
-    const Baked b = bake(mesh, unitGrid(12));
+    const Baked b = bake(mesh, test::cubeGrid(12));
     ASSERT_EQ(b.attrs.color.size(), b.set.count());
     size_t i = 0;
     int faceVoxels = 0, edgeVoxels = 0;
@@ -104,7 +97,7 @@ TEST(Attributes, EqualAreasTieToTheLowestMaterial)
 {
     // An edge voxel of the box holds equal areas of two faces: the lower material index wins.
     const Mesh mesh = sixColourBox();
-    const Baked b = bake(mesh, unitGrid(12));
+    const Baked b = bake(mesh, test::cubeGrid(12));
     size_t i = 0;
     b.set.forEach([&](int x, int y, int z) {
         if (x == 2 && y == 2 && z > 2 && z < 9) // the edge of faces 0 (-x) and 2 (-y), 0.75 voxel each
@@ -131,7 +124,7 @@ TEST(Attributes, MixIsTheAreaWeightedAverage)
     blue.baseColor = {0, 0, 1, 1};
     m.materials = {red, blue};
     m.triangleMaterial = {0, 0, 1, 1};
-    const Baked b = bake(m, unitGrid(4));
+    const Baked b = bake(m, test::cubeGrid(4));
     size_t i = 0;
     b.set.forEach([&](int x, int, int) {
         const auto& c = b.attrs.color[i];
@@ -153,7 +146,7 @@ TEST(Attributes, VertexColoursInterpolateAtThePartCentroid)
     m.positions = {{0, 0, 0.5f}, {8, 0, 0.5f}, {0, 8, 0.5f}};
     m.triangles = {{0, 1, 2}};
     m.cornerColor = {{1, 0, 0, 1}, {0, 1, 0, 1}, {0, 0, 1, 1}};
-    const Baked b = bake(m, unitGrid(8), kAttrColor);
+    const Baked b = bake(m, test::cubeGrid(8), kAttrColor);
     size_t i = 0;
     b.set.forEach([&](int x, int y, int) {
         const auto& c = b.attrs.color[i++];
@@ -206,7 +199,7 @@ TEST(Attributes, TriangleOrderDoesNotChangeABit)
     m.materials.resize(3);
     for (size_t t = 0; t < m.triangles.size(); ++t)
         m.triangleMaterial.push_back(int32_t(t % 3));
-    const Baked a = bake(m, unitGrid(16));
+    const Baked a = bake(m, test::cubeGrid(16));
 
     Mesh shuffled = m;
     std::vector<size_t> order(m.triangles.size());
@@ -220,7 +213,7 @@ TEST(Attributes, TriangleOrderDoesNotChangeABit)
         for (int k = 0; k < 3; ++k)
             shuffled.cornerColor[3 * i + k] = m.cornerColor[3 * order[i] + k];
     }
-    const Baked b = bake(shuffled, unitGrid(16));
+    const Baked b = bake(shuffled, test::cubeGrid(16));
     ASSERT_EQ(voxelHash(a.set), voxelHash(b.set));
     EXPECT_EQ(a.attrs.color, b.attrs.color);
     EXPECT_EQ(a.attrs.normal, b.attrs.normal);
@@ -234,10 +227,10 @@ TEST(Attributes, OutsideTrianglesKeepTheMeshIndex)
     m.positions = {{-10, -10, 0.5f}, {-9, -10, 0.5f}, {-10, -9, 0.5f}, {0, 0, 0.5f}, {4, 0, 0.5f}, {0, 4, 0.5f}};
     m.triangles = {{0, 1, 2}, {3, 4, 5}};
     m.cornerColor = {{1, 0, 0, 1}, {1, 0, 0, 1}, {1, 0, 0, 1}, {0, 1, 0, 1}, {0, 1, 0, 1}, {0, 1, 0, 1}};
-    const SetupResult setup = setupTriangles(m, unitGrid(4), Surface::Conservative);
+    const SetupResult setup = setupTriangles(m, test::cubeGrid(4), Surface::Conservative);
     ASSERT_EQ(setup.outside, 1u);
     ASSERT_EQ(setup.source, (std::vector<uint32_t>{1}));
-    const Baked b = bake(m, unitGrid(4), kAttrColor);
+    const Baked b = bake(m, test::cubeGrid(4), kAttrColor);
     for (const auto& c : b.attrs.color)
         EXPECT_NEAR(c[1], 1.0f, 1e-5);
 }

@@ -29,14 +29,6 @@ VoxelSet reference(Mesh mesh, const GridSpec& grid, Surface surface = Surface::C
     return voxelizeReference(setupTriangles(mesh, grid, surface).tris, grid);
 }
 
-GridSpec unitGrid(int n)
-{
-    GridSpec g;
-    g.origin = {0, 0, 0};
-    g.voxelSize = 1;
-    g.dims = {n, n, n};
-    return g;
-}
 } // namespace
 
 TEST(GridPlacement, ResolutionIsVoxelsAlongLongestAxis)
@@ -123,7 +115,7 @@ TEST(Sanitize, DropsDegenerateAndNonFinite)
 TEST(Reference, GridAlignedBoxIsOneVoxelThick)
 {
     // Faces on grid planes mark the voxels on their positive side only: x = 0 -> voxel 0, x = 4 -> voxel 4.
-    const VoxelSet s = reference(test::boxMesh({0, 0, 0}, {4, 4, 4}), unitGrid(5));
+    const VoxelSet s = reference(test::boxMesh({0, 0, 0}, {4, 4, 4}), test::cubeGrid(5));
     EXPECT_EQ(s.count(), uint64_t(5 * 5 * 5 - 3 * 3 * 3));
     EXPECT_TRUE(s.contains(0, 2, 2));
     EXPECT_TRUE(s.contains(4, 2, 2));
@@ -135,7 +127,7 @@ TEST(Reference, TriangleOnGridPlaneMarksOneSide)
     Mesh m;
     m.positions = {{0.25f, 0.25f, 2.0f}, {3.5f, 0.25f, 2.0f}, {0.25f, 3.5f, 2.0f}};
     m.triangles = {{0, 1, 2}};
-    const VoxelSet s = reference(m, unitGrid(4));
+    const VoxelSet s = reference(m, test::cubeGrid(4));
     s.forEach([](int, int, int z) { EXPECT_EQ(z, 2); });
     // Voxels whose square the triangle touches: x + y <= 3.75 - 0.25 region over 4x4 columns.
     EXPECT_EQ(s.count(), 10u);
@@ -146,7 +138,7 @@ TEST(Reference, TinyTriangleInsideOneVoxel)
     Mesh m;
     m.positions = {{1.1f, 1.2f, 1.3f}, {1.2f, 1.25f, 1.31f}, {1.15f, 1.4f, 1.33f}};
     m.triangles = {{0, 1, 2}};
-    const VoxelSet s = reference(m, unitGrid(4));
+    const VoxelSet s = reference(m, test::cubeGrid(4));
     EXPECT_EQ(s.count(), 1u);
     EXPECT_TRUE(s.contains(1, 1, 1));
 }
@@ -171,7 +163,7 @@ TEST(Reference, MatchesBruteForceOnRandomSoup)
         m.triangles.push_back({base, base + 1, base + 2});
     }
     sanitize(m);
-    const GridSpec grid = unitGrid(27);
+    const GridSpec grid = test::cubeGrid(27);
     for (Surface surface : {Surface::Conservative, Surface::Thin})
     {
         const auto setup = setupTriangles(m, grid, surface);
@@ -275,7 +267,7 @@ TEST(Tiling, SlantedTriangleIsNotBinnedToItsWholeBox)
 
 TEST(VoxelSetTest, CanonicalOrderAndHash)
 {
-    GridSpec g = unitGrid(32);
+    GridSpec g = test::cubeGrid(32);
     const VoxelSet a = VoxelSet::fromVoxels(g, {{9, 1, 1}, {1, 2, 3}, {1, 2, 3}, {31, 0, 8}});
     const VoxelSet b = VoxelSet::fromVoxels(g, {{31, 0, 8}, {1, 2, 3}, {9, 1, 1}});
     EXPECT_EQ(a.count(), 3u);
@@ -568,12 +560,12 @@ TEST(Tiling, UnusableGridsAndRecordsStayInsideTheLattice)
     inf.voxelSize = std::numeric_limits<double>::infinity();
     inf.dims = {1, 1, 1};
     EXPECT_THROW(planTiles(inf, {64, 64, 64}), UsageError);
-    GridSpec tooLarge = unitGrid(8);
+    GridSpec tooLarge = test::cubeGrid(8);
     tooLarge.dims[1] = kMaxGridDim + 1;
     EXPECT_THROW(planTiles(tooLarge, {64, 64, 64}), UsageError);
     // A record whose plane is NaN (its depth range unknown) is binned to its whole box, never to tiles outside the
     // lattice nor to none (int(NaN) once dropped it).
-    const GridSpec g = unitGrid(64);
+    const GridSpec g = test::cubeGrid(64);
     const TileLattice lattice = planTiles(g, {16, 16, 16});
     TriSetup t{};
     t.lo[0] = 3, t.lo[1] = 3, t.lo[2] = 3, t.lo[3] = 2;

@@ -47,6 +47,13 @@ std::filesystem::path writeFile(const std::filesystem::path& path, const std::st
     return path;
 }
 
+GridSpec cubeGrid(int n)
+{
+    GridSpec g;
+    g.dims = {n, n, n};
+    return g;
+}
+
 Mesh boxMesh(const Vec3f& lo, const Vec3f& hi)
 {
     Mesh m;

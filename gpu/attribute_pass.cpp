@@ -1,0 +1,412 @@
+#include "gpu/attribute_pass.h"
+
+#include "core/error.h"
+#include "gpu/commands.h"
+
+#include <algorithm>
+#include <cstring>
+
+namespace vox::gpu
+{
+
+namespace
+{
+constexpr VkBufferUsageFlags kStorage =
+    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
+
+uint64_t texelCount(const Mesh& mesh)
+{
+    uint64_t n = 0;
+    for (const Texture& t : mesh.textures)
+        n += uint64_t(t.width) * t.height;
+    return n;
+}
+
+// A read-only storage buffer holding `bytes` (at least 16) of `data`: written in place on a CPU device, else
+// through a staging buffer into device-local memory.
+Buffer uploadStatic(Context& ctx, const void* data, size_t bytes, bool direct)
+{
+    const VkDeviceSize size = std::max<VkDeviceSize>(16, (bytes + 15) / 16 * 16);
+    Buffer buffer(ctx, size, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+    if (bytes == 0)
+        return buffer;
+    if (direct)
+    {
+        std::memcpy(buffer.mapped(), data, bytes);
+        buffer.flush();
+        return buffer;
+    }
+    Buffer staging(ctx, size, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+    std::memcpy(staging.mapped(), data, bytes);
+    staging.flush();
+    ctx.submit([&](VkCommandBuffer cmd) {
+        const VkBufferCopy copy{0, 0, bytes};
+        vkCmdCopyBuffer(cmd, staging.handle(), buffer.handle(), 1, &copy);
+    });
+    return buffer;
+}
+
+template <class T> Buffer uploadVector(Context& ctx, const std::vector<T>& v, bool direct)
+{
+    return uploadStatic(ctx, v.data(), v.size() * sizeof(T), direct);
+}
+
+std::vector<shader::AttrTri> attrTris(const Mesh& mesh, const std::vector<TriSetup>& tris,
+                                      const std::vector<uint32_t>* source)
+{
+    std::vector<shader::AttrTri> out(tris.size());
+    for (size_t r = 0; r < tris.size(); ++r)
+    {
+        const TriangleNormal n = triangleNormal(tris[r]);
+        const size_t tri = source && !source->empty() ? (*source)[r] : r;
+        shader::AttrTri& a = out[r];
+        for (int k = 0; k < 3; ++k)
+            a.normalQ[k] = int32_t(n.fixed[k]);
+        a.normalQ[3] = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
+        uint32_t words[6];
+        std::memcpy(words, n.unit.data(), sizeof words);
+        for (int k = 0; k < 4; ++k)
+            a.normalBits[k] = int32_t(words[k]);
+        a.extra[0] = int32_t(words[4]);
+        a.extra[1] = int32_t(words[5]);
+        a.extra[2] = int32_t(tri);
+        a.extra[3] = 0;
+    }
+    return out;
+}
+
+std::vector<shader::AttrMaterial> attrMaterials(const Mesh& mesh)
+{
+    std::vector<uint64_t> firstTexel(mesh.textures.size());
+    uint64_t texels = 0;
+    for (size_t i = 0; i < mesh.textures.size(); ++i)
+    {
+        firstTexel[i] = texels;
+        texels += uint64_t(mesh.textures[i].width) * mesh.textures[i].height;
+    }
+    std::vector<shader::AttrMaterial> out(mesh.materials.size());
+    for (size_t i = 0; i < out.size(); ++i)
+    {
+        const Material& m = mesh.materials[i];
+        shader::AttrMaterial& a = out[i];
+        for (int c = 0; c < 4; ++c)
+            a.baseColor[c] = m.baseColor[c];
+        const TextureRef& ref = m.baseColorTexture;
+        // sampleTexture reads an empty or short texture as white: so does an untextured material.
+        const bool textured = ref.texture >= 0 && size_t(ref.texture) < mesh.textures.size() &&
+                              mesh.textures[size_t(ref.texture)].width > 0 &&
+                              mesh.textures[size_t(ref.texture)].height > 0 &&
+                              mesh.textures[size_t(ref.texture)].rgba.size() >=
+                                  size_t(mesh.textures[size_t(ref.texture)].width) *
+                                      mesh.textures[size_t(ref.texture)].height * 4;
+        a.texture[0] = textured ? int32_t(firstTexel[size_t(ref.texture)]) : -1;
+        a.texture[1] = textured ? int32_t(mesh.textures[size_t(ref.texture)].width) : 0;
+        a.texture[2] = textured ? int32_t(mesh.textures[size_t(ref.texture)].height) : 0;
+        a.texture[3] = int32_t(ref.wrapS) | int32_t(ref.wrapT) << 8;
+        for (int k = 0; k < 3; ++k)
+        {
+            a.transform0[k] = ref.transform[size_t(k)];
+            a.transform1[k] = ref.transform[size_t(3 + k)];
+        }
+        a.transform0[3] = a.transform1[3] = 0;
+    }
+    return out;
+}
+
+std::vector<uint32_t> packTexels(const Mesh& mesh)
+{
+    std::vector<uint32_t> out(texelCount(mesh));
+    size_t at = 0;
+    for (const Texture& t : mesh.textures)
+    {
+        const size_t n = size_t(t.width) * t.height;
+        if (t.rgba.size() >= n * 4)
+            std::memcpy(out.data() + at, t.rgba.data(), n * 4); // RGBA bytes: R lands in the low byte
+        at += n;
+    }
+    return out;
+}
+
+int32_t pickMaterial(const shader::AttrAccum& a)
+{
+    int32_t best = -1;
+    uint64_t bestWeight = 0;
+    bool found = false;
+    for (int j = 0; j < VOX_ATTR_MATERIAL_SLOTS; ++j)
+    {
+        if (a.matKey[j] == 0)
+            continue;
+        const int32_t m = int32_t(a.matKey[j]) - 2;
+        const uint64_t w = a.matWeight[j];
+        if (!found || w > bestWeight || (w == bestWeight && m < best))
+        {
+            best = m;
+            bestWeight = w;
+            found = true;
+        }
+    }
+    return best;
+}
+} // namespace
+
+std::string attributePassObstacle(const DeviceInfo& info, const AttributeInput& input,
+                                  size_t records)
+{
+    if (!info.attributePass)
+        return "device '" + info.name + "' lacks shaderFloat64, shaderInt64 or shaderBufferInt64Atomics";
+    const uint64_t range = info.maxStorageBufferRange;
+    const Mesh& mesh = *input.mesh;
+    const auto over = [&](uint64_t bytes) { return bytes > range; };
+    if (over(records * sizeof(shader::AttrTri)))
+        return std::to_string(records) + " triangles' attribute records exceed one storage binding";
+    if (over(texelCount(mesh) * 4))
+        return "the textures (" + std::to_string(texelCount(mesh) * 4 >> 20) + " MiB) exceed one storage binding (" +
+               std::to_string(range >> 20) + " MiB)";
+    if (texelCount(mesh) > UINT32_MAX)
+        return "the textures hold more than 2^32 texels";
+    if (over(mesh.cornerColor.size() * 16) || over(mesh.cornerUv.size() * 8))
+        return "the per-corner colours or texture coordinates exceed one storage binding";
+    return "";
+}
+
+AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const PassConfig& config,
+                             const AttributeInput& input, const std::vector<TriSetup>& tris, uint64_t windowSlots)
+    : mConfig(config), mInput(input), mWindowSlots(std::max<uint64_t>(windowSlots, 1)),
+      mSetLayout(pipelines.attrSetLayout())
+{
+    const Mesh& mesh = *input.mesh;
+    const bool direct = config.cpuDevice;
+    mTris = uploadVector(ctx, attrTris(mesh, tris, input.source), direct);
+    mMaterials = uploadVector(ctx, attrMaterials(mesh), direct);
+    std::vector<float> lut(256);
+    for (int i = 0; i < 256; ++i)
+        lut[size_t(i)] = srgbToLinear(float(i) / 255.0f);
+    mLut = uploadVector(ctx, lut, direct);
+    mTexels = (input.mask & kAttrColor) ? uploadVector(ctx, packTexels(mesh), direct) : uploadStatic(ctx, nullptr, 0, direct);
+    mUv = uploadStatic(ctx, mesh.cornerUv.data(), (input.mask & kAttrColor) ? mesh.cornerUv.size() * 8 : 0, direct);
+    mColors =
+        uploadStatic(ctx, mesh.cornerColor.data(), (input.mask & kAttrColor) ? mesh.cornerColor.size() * 16 : 0, direct);
+    const VkDeviceSize slotBytes = std::max<VkDeviceSize>(16, config.tileBytes / 64 * 4); // a word per brick
+    mSlots = Buffer(ctx, slotBytes, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+    if (!direct)
+        mSlotStaging = Buffer(ctx, slotBytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+
+    const VkDevice dev = ctx.device();
+    const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VOX_ATTR_BINDINGS};
+    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    dpi.maxSets = 1;
+    dpi.poolSizeCount = 1;
+    dpi.pPoolSizes = &size;
+    mPool = DescriptorPool({dev});
+    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, mPool.out()));
+    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    dsa.descriptorPool = mPool.get();
+    dsa.descriptorSetCount = 1;
+    dsa.pSetLayouts = &mSetLayout;
+    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &mSet));
+    accumFor(ctx, std::min<uint64_t>(mWindowSlots, 1 << 16));
+    mFlat.mask = input.mask;
+}
+
+// The device sums for `slots` voxels (grown on demand; the descriptor set follows).
+const Buffer& AttributePass::accumFor(Context& ctx, uint64_t slots)
+{
+    const VkDeviceSize bytes = slots * kAttrAccumBytes;
+    if (mAccum.handle() && mAccum.size() >= bytes)
+        return mAccum;
+    const VkDeviceSize size = std::max<VkDeviceSize>(bytes, mAccum.size() * 2);
+    const VkDeviceSize capped = std::min<VkDeviceSize>(size, mWindowSlots * kAttrAccumBytes);
+    mAccum = Buffer(ctx, std::max(capped, bytes), kStorage,
+                    mConfig.cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+    if (!mConfig.cpuDevice)
+        mAccumReadback = Buffer(ctx, mAccum.size(), VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+    const auto info = [](const Buffer& b) { return VkDescriptorBufferInfo{b.handle(), 0, VK_WHOLE_SIZE}; };
+    writeSet(ctx.device(), mSet, kAttrBindings,
+             {info(mSlots), info(mTris), info(mMaterials), info(mLut), info(mTexels), info(mUv), info(mColors),
+              info(mAccum)});
+    return mAccum;
+}
+
+void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::iterator first,
+                            std::vector<Brick>::iterator last, const RecordDraws& draw)
+{
+    std::sort(first, last, [](const Brick& a, const Brick& b) { return a.coord < b.coord; });
+    const Vec3i bd = tile.brickDims();
+    const Vec3i b0{tile.origin[0] / kBrickDim, tile.origin[1] / kBrickDim, tile.origin[2] / kBrickDim};
+    auto* starts = static_cast<uint32_t*>(mConfig.cpuDevice ? mSlots.mapped() : mSlotStaging.mapped());
+    std::fill(starts, starts + tile.brickCount(), VOX_NO_SLOT);
+    const uint64_t tileBase = mFlat.mask & kAttrColor ? mFlat.color.size()
+                              : mFlat.mask & kAttrNormal ? mFlat.normal.size()
+                                                         : mFlat.material.size();
+    uint64_t slots = 0;
+    mTileBricks.clear();
+    for (auto it = first; it != last; ++it)
+    {
+        const size_t local =
+            (size_t(it->coord[0] - b0[0]) * bd[1] + size_t(it->coord[1] - b0[1])) * bd[2] + size_t(it->coord[2] - b0[2]);
+        const uint32_t n = it->count();
+        if (slots + n >= VOX_NO_SLOT)
+            throw UnsupportedError("a tile holds over 2^32 occupied voxels, more than the attribute pass numbers");
+        starts[local] = uint32_t(slots);
+        mTileBricks.push_back({it->coord, tileBase + slots, n});
+        mEntries.push_back(mTileBricks.back());
+        slots += n;
+    }
+    if (mConfig.cpuDevice)
+        mSlots.flush();
+    else
+        mSlotStaging.flush();
+    if (mFlat.mask & kAttrColor)
+        mFlat.color.resize(tileBase + slots);
+    if (mFlat.mask & kAttrNormal)
+        mFlat.normal.resize(tileBase + slots);
+    if (mFlat.mask & kAttrMaterial)
+        mFlat.material.resize(tileBase + slots);
+    uint32_t flags = 0;
+    if (!mInput.mesh->cornerUv.empty())
+        flags |= 1;
+    if (!mInput.mesh->cornerColor.empty())
+        flags |= 2;
+    for (uint64_t begin = 0; begin < slots; begin += mWindowSlots)
+    {
+        const uint64_t count = std::min(mWindowSlots, slots - begin);
+        const Buffer& accum = accumFor(ctx, count);
+        const VkDeviceSize bytes = count * kAttrAccumBytes;
+        const shader::AttrPushConstants apc{uint32_t(begin), uint32_t(count), mInput.mask, flags};
+        ctx.submit([&](VkCommandBuffer cmd) {
+            if (!mConfig.cpuDevice && begin == 0)
+            {
+                const VkBufferCopy copy{0, 0, tile.brickCount() * 4};
+                vkCmdCopyBuffer(cmd, mSlotStaging.handle(), mSlots.handle(), 1, &copy);
+            }
+            vkCmdFillBuffer(cmd, accum.handle(), 0, bytes, 0);
+            memoryBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
+                          VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                          VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+            draw(cmd, apc, mSet);
+            if (mConfig.cpuDevice)
+            {
+                memoryBarrier(cmd, kWriters, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
+                              VK_ACCESS_HOST_READ_BIT);
+                return;
+            }
+            memoryBarrier(cmd, kWriters, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
+                          VK_ACCESS_TRANSFER_READ_BIT);
+            copyToHost(cmd, accum.handle(), mAccumReadback.handle(), VkBufferCopy{0, 0, bytes});
+        });
+        const Buffer& host = mConfig.cpuDevice ? accum : mAccumReadback;
+        host.invalidate();
+        finishWindow(static_cast<const shader::AttrAccum*>(host.mapped()), begin, count);
+        ++mWindows;
+    }
+}
+
+void AttributePass::finishWindow(const shader::AttrAccum* sums, uint64_t slotBegin, uint64_t count)
+{
+    const uint64_t tileBase = mTileBricks.empty() ? 0 : mTileBricks.front().offset;
+    for (uint64_t s = 0; s < count; ++s)
+    {
+        const shader::AttrAccum& a = sums[s];
+        const uint64_t flat = tileBase + slotBegin + s;
+        const auto weight = int64_t(a.weight);
+        if (weight == 0 || (a.flags & VOX_ATTR_MATERIAL_OVERFLOW))
+        {
+            // Find the voxel: its brick (running offsets ascend), then the k-th set bit.
+            auto it = std::upper_bound(mTileBricks.begin(), mTileBricks.end(), flat,
+                                       [](uint64_t f, const BrickEntry& e) { return f < e.offset; });
+            --it;
+            mRecompute.push_back({it->coord, flat});
+            continue;
+        }
+        if (mFlat.mask & kAttrColor)
+            mFlat.color[flat] = finishColor(reinterpret_cast<const int64_t*>(a.color), weight);
+        if (mFlat.mask & kAttrNormal)
+            mFlat.normal[flat] = finishNormal(a.normal);
+        if (mFlat.mask & kAttrMaterial)
+            mFlat.material[flat] = pickMaterial(a);
+    }
+}
+
+VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid)
+{
+    std::sort(mEntries.begin(), mEntries.end(),
+              [](const BrickEntry& a, const BrickEntry& b) { return a.coord < b.coord; });
+    const auto& bricks = set.bricks();
+    if (mEntries.size() != bricks.size())
+        throw RuntimeError("attribute pass: " + std::to_string(mEntries.size()) + " bricks numbered, the set has " +
+                           std::to_string(bricks.size()));
+    VoxelAttributes out;
+    out.mask = mFlat.mask;
+    const uint64_t total = set.count();
+    if (out.mask & kAttrColor)
+        out.color.resize(total);
+    if (out.mask & kAttrNormal)
+        out.normal.resize(total);
+    if (out.mask & kAttrMaterial)
+        out.material.resize(total);
+    // flat index -> canonical index, brick by brick.
+    std::vector<uint64_t> canonical(mFlat.mask & kAttrColor ? mFlat.color.size()
+                                    : mFlat.mask & kAttrNormal ? mFlat.normal.size()
+                                                               : mFlat.material.size());
+    uint64_t at = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        const BrickEntry& e = mEntries[i];
+        if (e.coord != bricks[i].coord || e.count != bricks[i].count())
+            throw RuntimeError("attribute pass: the numbered bricks differ from the set's");
+        for (uint32_t k = 0; k < e.count; ++k)
+            canonical[e.offset + k] = at + k;
+        at += e.count;
+    }
+    for (size_t f = 0; f < canonical.size(); ++f)
+    {
+        const uint64_t c = canonical[f];
+        if (out.mask & kAttrColor)
+            out.color[c] = mFlat.color[f];
+        if (out.mask & kAttrNormal)
+            out.normal[c] = mFlat.normal[f];
+        if (out.mask & kAttrMaterial)
+            out.material[c] = mFlat.material[f];
+    }
+    if (mRecompute.empty())
+        return out;
+    // The flagged voxels, by the CPU rule: a set of just them, then back to their canonical places.
+    VoxelSet flagged(grid);
+    std::vector<uint64_t> targets;
+    for (const auto& [coord, flat] : mRecompute)
+    {
+        // The voxel is the rank-th set bit of its brick.
+        const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
+                                         [](const Brick& b, const Vec3i& v) { return b.coord < v; });
+        auto rank = uint32_t(flat - mEntries[size_t(it - bricks.begin())].offset);
+        Brick b;
+        b.coord = coord;
+        for (uint32_t bit = 0; bit < 512; ++bit)
+            if ((it->bits[bit >> 6] >> (bit & 63)) & 1u)
+            {
+                if (rank-- == 0)
+                {
+                    b.bits[bit >> 6] |= uint64_t(1) << (bit & 63);
+                    break;
+                }
+            }
+        flagged.mutableBricks().push_back(b);
+        targets.push_back(canonical[flat]);
+    }
+    flagged.canonicalize();
+    std::sort(targets.begin(), targets.end()); // the flagged set's canonical order is the global one restricted
+    const VoxelAttributes fixed = computeAttributes(*mInput.mesh, tris, mInput.source ? *mInput.source : std::vector<uint32_t>{},
+                                                    grid, flagged, out.mask);
+    for (size_t i = 0; i < targets.size(); ++i)
+    {
+        if (out.mask & kAttrColor)
+            out.color[targets[i]] = fixed.color[i];
+        if (out.mask & kAttrNormal)
+            out.normal[targets[i]] = fixed.normal[i];
+        if (out.mask & kAttrMaterial)
+            out.material[targets[i]] = fixed.material[i];
+    }
+    return out;
+}
+
+} // namespace vox::gpu

@@ -1,0 +1,79 @@
+#pragma once
+// The GPU attribute pass (--attributes). Once a tile's occupancy is read back, the host numbers the tile's occupied
+// voxels (a slot per voxel, in the set's canonical order within the tile), and the tile's draws run again through
+// the attribute variants of the same stages (shaders/attributes.glsl): the rasterizer and the compute pass visit
+// exactly the (triangle, voxel) pairs that made the voxels, and add each triangle's part to its voxel's fixed-point
+// sums with 64-bit integer atomics. The host turns the sums into values as the CPU reference does
+// (core/attributes.h), so both give the same attributes; voxels the GPU flags (only touched, more materials than a
+// voxel's sums hold) are recomputed by the CPU rule.
+#include "core/attributes.h"
+#include "core/mesh.h"
+#include "core/tiling.h"
+#include "gpu/context.h"
+#include "gpu/pipelines.h"
+#include "gpu/tile_buffers.h"
+#include "gpu/voxelizer.h"
+
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace vox::gpu
+{
+
+// Bytes of one voxel's sums on the device.
+inline constexpr uint64_t kAttrAccumBytes = sizeof(shader::AttrAccum);
+
+// Why the attribute pass cannot run for `input` on `info` ("" when it can): a missing device feature,
+// or data over one storage binding.
+std::string attributePassObstacle(const DeviceInfo& info, const AttributeInput& input,
+                                  size_t records);
+
+class AttributePass
+{
+public:
+    // Uploads the per-record and per-material data. `windowSlots`: voxels one pass accumulates at most (a tile with
+    // more runs its draws once per window).
+    AttributePass(Context& ctx, const Pipelines& pipelines, const PassConfig& config, const AttributeInput& input,
+                  const std::vector<TriSetup>& tris, uint64_t windowSlots);
+
+    // Draws of one tile through the attribute variants, with these push constants after TilePushConstants.
+    using RecordDraws = std::function<void(VkCommandBuffer, const shader::AttrPushConstants&, VkDescriptorSet)>;
+    // The tile's bricks are [first, last) of the occupancy pass's output (sorted here by coordinate); the tile's bits
+    // are still in the occupancy buffer the draws read.
+    void runTile(Context& ctx, const Tile& tile, std::vector<Brick>::iterator first, std::vector<Brick>::iterator last,
+                 const RecordDraws& draw);
+
+    // The attributes of `set` (every tile run), in its canonical order; flagged voxels recomputed on the CPU.
+    VoxelAttributes finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid);
+    uint64_t recomputed() const { return mRecompute.size(); }
+    uint64_t windows() const { return mWindows; }
+
+private:
+    void finishWindow(const shader::AttrAccum* sums, uint64_t slotBegin, uint64_t count);
+    const Buffer& accumFor(Context& ctx, uint64_t slots);
+
+    struct BrickEntry
+    {
+        Vec3i coord;
+        uint64_t offset; // first voxel in the flat arrays
+        uint32_t count;
+    };
+    PassConfig mConfig;
+    AttributeInput mInput;
+    uint64_t mWindowSlots = 0;
+    uint64_t mWindows = 0;
+    Buffer mTris, mMaterials, mLut, mTexels, mUv, mColors;
+    Buffer mSlots, mSlotStaging;
+    Buffer mAccum, mAccumReadback;
+    DescriptorPool mPool;
+    VkDescriptorSet mSet = VK_NULL_HANDLE; // freed with the pool
+    VkDescriptorSetLayout mSetLayout = VK_NULL_HANDLE;
+    // Finished voxels in tile order; the current tile's bricks with their running slot numbers.
+    std::vector<BrickEntry> mEntries;
+    std::vector<BrickEntry> mTileBricks;
+    VoxelAttributes mFlat;
+    std::vector<std::pair<Vec3i, uint64_t>> mRecompute; // voxel, index in the flat arrays
+};
+
+} // namespace vox::gpu
