@@ -41,6 +41,11 @@ const char* toString(Format f)
     return "?";
 }
 
+const char* toString(Fill f)
+{
+    return f == Fill::Solid ? "solid" : "surface";
+}
+
 void Metadata::set(const std::string& key, const std::string& value)
 {
     for (auto& [k, v] : entries)

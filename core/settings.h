@@ -25,6 +25,13 @@ enum class Surface
     Thin,         // 6-separating
 };
 
+// What of the mesh the voxels hold (--fill, core/solid.h).
+enum class Fill
+{
+    Surface, // the surface voxels of the mode
+    Solid,   // the surface voxels and every voxel whose centre is inside (core/solid.h's rule)
+};
+
 enum class Format
 {
     Vdb,
@@ -39,6 +46,7 @@ std::string shortestText(double v);
 const char* toString(Mode m);
 const char* toString(Surface s);
 const char* toString(Format f);
+const char* toString(Fill f);
 
 struct Settings
 {
@@ -67,6 +75,10 @@ struct Settings
     // A texture that cannot be decoded (KTX2/Basis, WebP, a corrupt PNG) is ignored with a warning instead of
     // failing the run with exit 5 (--ignore-bad-textures).
     bool ignoreBadTextures = false;
+    Fill fill = Fill::Surface;
+    // --sdf HALF_WIDTH: write a narrow-band signed distance field (core/solid.h) of this half width in voxels instead
+    // of occupancy.
+    std::optional<double> sdfHalfWidth;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

@@ -1,0 +1,630 @@
+#include "core/solid.h"
+
+#include "core/cancel.h"
+#include "core/tiling.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <numeric>
+
+namespace vox
+{
+
+namespace
+{
+// Fixed point of the 2-D inside test: 2^-20 voxel. Coordinates are clamped to 2^41 voxels (beyond the grid's own
+// limit of 2^40 from the world origin), so they fit 62 bits and edge functions fit an __int128.
+constexpr int kFixedBits = 20;
+constexpr double kFixedScale = double(int64_t(1) << kFixedBits);
+constexpr double kFixedLimit = 2199023255552.0; // 2^41 voxels
+using Wide = __int128;
+
+// A column crossing, packed for sorting: column key (u * dims[v] + v, < 2^40), then depth voxel (< 2^21), then the
+// facing bit. Sorted, each column's crossings are contiguous and in depth order.
+constexpr int kDepthBits = 21;
+inline uint64_t packCrossing(uint64_t column, int depth, int sign)
+{
+    return column << (kDepthBits + 1) | uint64_t(depth) << 1 | uint64_t(sign > 0);
+}
+inline uint64_t crossingColumn(uint64_t c) { return c >> (kDepthBits + 1); }
+inline int crossingDepth(uint64_t c) { return int((c >> 1) & ((uint64_t(1) << kDepthBits) - 1)); }
+inline int crossingSign(uint64_t c) { return (c & 1) ? 1 : -1; }
+
+// A triangle in grid-local voxel units (double) and snapped fixed point.
+struct SolidTri
+{
+    Vec3d p[3];
+    int64_t q[3][3];
+};
+
+int64_t toFixed(double voxel)
+{
+    return int64_t(std::llround(std::clamp(voxel, -kFixedLimit, kFixedLimit) * kFixedScale));
+}
+
+std::vector<SolidTri> solidTriangles(const Mesh& mesh, const GridSpec& grid)
+{
+    std::vector<SolidTri> tris(mesh.triangles.size());
+    tbb::parallel_for(size_t(0), tris.size(), [&](size_t t) {
+        for (int i = 0; i < 3; ++i)
+            for (int a = 0; a < 3; ++a)
+            {
+                tris[t].p[i][a] = grid.toVoxel(double(mesh.positions[mesh.triangles[t][i]][a]), a);
+                tris[t].q[i][a] = toFixed(tris[t].p[i][a]);
+            }
+    });
+    return tris;
+}
+
+// The triangle projected along axis `a` onto (u, v) = (a+1, a+2 mod 3), counter-clockwise, with its facing
+// along +a (the sign of the normal's a component: +1 when a ray along +a leaves through it).
+struct Projected
+{
+    int64_t u[3], v[3];
+    int sign = 0; // 0: edge-on, no column crosses it
+    // Plane depth along a at a point (u, v): d = (k0 - nu u - nv v) / na, in double from the unsnapped vertices.
+    double nu = 0, nv = 0, na = 0, k0 = 0;
+};
+
+Projected project(const SolidTri& t, int a)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    Projected p;
+    for (int i = 0; i < 3; ++i)
+    {
+        p.u[i] = t.q[i][ua];
+        p.v[i] = t.q[i][va];
+    }
+    const Wide area = Wide(p.u[1] - p.u[0]) * (p.v[2] - p.v[0]) - Wide(p.v[1] - p.v[0]) * (p.u[2] - p.u[0]);
+    if (area == 0)
+        return p;
+    p.sign = area > 0 ? 1 : -1;
+    if (area < 0)
+    {
+        std::swap(p.u[1], p.u[2]);
+        std::swap(p.v[1], p.v[2]);
+    }
+    const Vec3d& A = t.p[0];
+    const double e1[3] = {t.p[1][0] - A[0], t.p[1][1] - A[1], t.p[1][2] - A[2]};
+    const double e2[3] = {t.p[2][0] - A[0], t.p[2][1] - A[1], t.p[2][2] - A[2]};
+    const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    p.nu = n[ua];
+    p.nv = n[va];
+    p.na = n[a];
+    p.k0 = n[0] * A[0] + n[1] * A[1] + n[2] * A[2];
+    if (p.na == 0) // the snapped projection has area, the double plane not: a sliver; take it as edge-on too
+        p.sign = 0;
+    return p;
+}
+
+// Whether the centre of column (i, j) lies in the projection, exactly, with the top-left rule for ties: a centre
+// on an edge counts for the triangle whose interior lies on the edge's +u side, or +v side for an edge along u.
+bool covers(const Projected& p, int64_t i, int64_t j)
+{
+    const int64_t cu = (i << kFixedBits) + (int64_t(1) << (kFixedBits - 1));
+    const int64_t cv = (j << kFixedBits) + (int64_t(1) << (kFixedBits - 1));
+    for (int e = 0; e < 3; ++e)
+    {
+        const int f = (e + 1) % 3;
+        const int64_t eu = p.u[f] - p.u[e], ev = p.v[f] - p.v[e];
+        const Wide side = Wide(eu) * (cv - p.v[e]) - Wide(ev) * (cu - p.u[e]);
+        if (side < 0)
+            return false;
+        if (side == 0 && !(ev < 0 || (ev == 0 && eu > 0)))
+            return false;
+    }
+    return true;
+}
+
+// The first voxel along the column whose centre is at or beyond depth d (k + 1/2 >= d), clamped to [0, dim]; dim
+// means past the grid (the crossing only counts in the column's total).
+int firstVoxelAtOrBeyond(double d, int dim)
+{
+    const double k = std::ceil(d - 0.5);
+    if (!(k > 0)) // also NaN, which a finite mesh does not make
+        return 0;
+    return k >= double(dim) ? dim : int(k);
+}
+
+double planeDepth(const Projected& p, int64_t i, int64_t j)
+{
+    return (p.k0 - p.nu * (double(i) + 0.5) - p.nv * (double(j) + 0.5)) / p.na;
+}
+
+// Calls visit(i, j, depthVoxel) for every column of the grid the projection covers.
+template <typename Visit> void forEachCrossing(const Projected& p, const Vec3i& dims, int a, Visit&& visit)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    const auto range = [](const int64_t (&c)[3], int dim, int64_t& lo, int64_t& hi) {
+        const int64_t mn = std::min({c[0], c[1], c[2]}), mx = std::max({c[0], c[1], c[2]});
+        // Centres (i + 1/2) in [mn, mx]: i in [ceil(mn - 1/2), floor(mx - 1/2)], in fixed point.
+        const int64_t half = int64_t(1) << (kFixedBits - 1);
+        lo = std::max<int64_t>(0, -((-(mn - half)) >> kFixedBits));
+        hi = std::min<int64_t>(dim - 1, (mx - half) >> kFixedBits);
+    };
+    int64_t i0, i1, j0, j1;
+    range(p.u, dims[ua], i0, i1);
+    range(p.v, dims[va], j0, j1);
+    for (int64_t i = i0; i <= i1; ++i)
+        for (int64_t j = j0; j <= j1; ++j)
+            if (covers(p, i, j))
+                visit(i, j, firstVoxelAtOrBeyond(planeDepth(p, i, j), dims[a]));
+}
+
+inline int clampVote(int c)
+{
+    return c > 0 ? 1 : (c < 0 ? -1 : 0);
+}
+
+// Every column crossing along each axis, sorted (packCrossing).
+struct Crossings
+{
+    std::vector<uint64_t> axis[3];
+
+};
+
+Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
+{
+    Crossings out;
+    for (int a = 0; a < 3; ++a)
+    {
+        const int va = (a + 2) % 3;
+        tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+            auto& mine = local.local();
+            for (size_t t = r.begin(); t < r.end(); ++t)
+            {
+                const Projected p = project(tris[t], a);
+                if (p.sign == 0)
+                    continue;
+                forEachCrossing(p, grid.dims, a, [&](int64_t i, int64_t j, int k) {
+                    mine.push_back(packCrossing(uint64_t(i) * uint64_t(grid.dims[va]) + uint64_t(j), k, p.sign));
+                });
+            }
+        });
+        size_t total = 0;
+        for (const auto& part : local)
+            total += part.size();
+        out.axis[a].reserve(total);
+        for (auto& part : local)
+            out.axis[a].insert(out.axis[a].end(), part.begin(), part.end());
+        tbb::parallel_sort(out.axis[a].begin(), out.axis[a].end());
+        throwIfCancelled();
+    }
+    return out;
+}
+
+// Voxel-index box [lo, hi] of the voxel centres inside the triangles' bounding box, clamped to the grid; outside it
+// at most one of a centre's six rays can meet the mesh, so |v| <= 1: outside.
+bool meshVoxelBox(const std::vector<SolidTri>& tris, const GridSpec& grid, double margin, Vec3i& lo, Vec3i& hi)
+{
+    Vec3d mn{HUGE_VAL, HUGE_VAL, HUGE_VAL}, mx{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    for (const SolidTri& t : tris)
+        for (const Vec3d& p : t.p)
+            for (int a = 0; a < 3; ++a)
+            {
+                mn[a] = std::min(mn[a], p[a]);
+                mx[a] = std::max(mx[a], p[a]);
+            }
+    for (int a = 0; a < 3; ++a)
+    {
+        const double l = std::ceil(mn[a] - margin - 0.5), h = std::floor(mx[a] + margin - 0.5);
+        lo[a] = int(std::clamp(l, 0.0, double(grid.dims[a])));
+        hi[a] = int(std::clamp(h, -1.0, double(grid.dims[a] - 1)));
+        if (lo[a] > hi[a])
+            return false;
+    }
+    return true;
+}
+
+// Tiles of `side` voxels (a multiple of 8) covering the box [lo, hi], in x-major order.
+std::vector<Tile> boxTiles(const Vec3i& lo, const Vec3i& hi, int side)
+{
+    Vec3i first, count;
+    for (int a = 0; a < 3; ++a)
+    {
+        first[a] = lo[a] / side * side;
+        count[a] = (hi[a] - first[a]) / side + 1;
+    }
+    std::vector<Tile> tiles;
+    tiles.reserve(size_t(count[0]) * count[1] * count[2]);
+    for (int i = 0; i < count[0]; ++i)
+        for (int j = 0; j < count[1]; ++j)
+            for (int k = 0; k < count[2]; ++k)
+                tiles.push_back({{first[0] + i * side, first[1] + j * side, first[2] + k * side}, {side, side, side}});
+    return tiles;
+}
+
+constexpr int kSolidTile = 64;
+
+// Adds each column's clamped two-ray vote along axis a to the tile's votes (x-major, z fastest).
+void addAxisVotes(const Crossings& cx, const GridSpec& grid, const Tile& tile, int a, int8_t* votes)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    const int n = kSolidTile;
+    int stride[3] = {n * n, n, 1};
+    const int kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
+    const int uEnd = std::min(tile.origin[ua] + n, grid.dims[ua]);
+    const int vEnd = std::min(tile.origin[va] + n, grid.dims[va]);
+    const std::vector<uint64_t>& all = cx.axis[a];
+    for (int i = tile.origin[ua]; i < uEnd; ++i)
+    {
+        // One search a row of columns; the row's columns follow each other in the sorted crossings.
+        const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
+        const uint64_t* cursor =
+            std::lower_bound(all.data(), all.data() + all.size(), (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
+        const uint64_t* end = all.data() + all.size();
+        for (int j = tile.origin[va]; j < vEnd; ++j)
+        {
+            const uint64_t key = rowKey + uint64_t(j);
+            while (cursor != end && crossingColumn(*cursor) < key)
+                ++cursor;
+            const uint64_t* b = cursor;
+            while (cursor != end && crossingColumn(*cursor) == key)
+                ++cursor;
+            const uint64_t* e = cursor;
+            if (b == e)
+                continue;
+            int total = 0, below = 0;
+            const uint64_t* next = b;
+            for (const uint64_t* c = b; c != e; ++c)
+                total += crossingSign(*c);
+            while (next != e && crossingDepth(*next) < tile.origin[a])
+                below += crossingSign(*next++);
+            int8_t* col = votes + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
+            for (int k = tile.origin[a]; k < kEnd; ++k)
+            {
+                while (next != e && crossingDepth(*next) == k)
+                    below += crossingSign(*next++);
+                // Down ray: -below (it meets the crossings at or before the centre, reversed); up ray: the rest.
+                col[(k - tile.origin[a]) * stride[a]] += int8_t(clampVote(-below) + clampVote(total - below));
+            }
+        }
+    }
+}
+
+void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, std::vector<int8_t>& votes,
+                std::vector<uint64_t>& words, std::vector<Brick>& out)
+{
+    const int n = kSolidTile;
+    votes.assign(size_t(n) * n * n, 0);
+    for (int a = 0; a < 3; ++a)
+        addAxisVotes(cx, grid, tile, a, votes.data());
+    const Vec3i bd = tile.brickDims();
+    words.assign(tile.brickCount() * 8, 0);
+    for (int x = 0; x < n; ++x)
+        for (int y = 0; y < n; ++y)
+        {
+            const int8_t* row = votes.data() + (size_t(x) * n + y) * n;
+            for (int z = 0; z < n; ++z)
+                if (row[z] >= 3 || row[z] <= -3)
+                {
+                    const size_t brick = (size_t(x >> 3) * bd[1] + (y >> 3)) * bd[2] + (z >> 3);
+                    const uint32_t bit = brickBit(x, y, z);
+                    words[brick * 8 + (bit >> 6)] |= uint64_t(1) << (bit & 63);
+                }
+        }
+    appendBricks(words.data(), tile, out);
+}
+
+// One point's vote by brute force over every triangle (the tests' oracle of the column machinery).
+int bruteVote(const std::vector<SolidTri>& tris, const GridSpec& grid, const Vec3i& voxel)
+{
+    int vote = 0;
+    for (int a = 0; a < 3; ++a)
+    {
+        const int ua = (a + 1) % 3, va = (a + 2) % 3;
+        int total = 0, below = 0;
+        for (const SolidTri& t : tris)
+        {
+            const Projected p = project(t, a);
+            if (p.sign == 0 || !covers(p, voxel[ua], voxel[va]))
+                continue;
+            total += p.sign;
+            if (firstVoxelAtOrBeyond(planeDepth(p, voxel[ua], voxel[va]), grid.dims[a]) <= voxel[a])
+                below += p.sign;
+        }
+        vote += clampVote(-below) + clampVote(total - below);
+    }
+    return vote;
+}
+} // namespace
+
+VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid)
+{
+    VoxelSet set(grid);
+    const std::vector<SolidTri> tris = solidTriangles(mesh, grid);
+    Vec3i lo, hi;
+    if (tris.empty() || !meshVoxelBox(tris, grid, 0.0, lo, hi))
+        return set;
+    const Crossings cx = findCrossings(tris, grid);
+    const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile);
+    tbb::enumerable_thread_specific<std::vector<int8_t>> votes;
+    tbb::enumerable_thread_specific<std::vector<uint64_t>> words;
+    std::vector<std::vector<Brick>> found(tiles.size());
+    tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
+        throwIfCancelled();
+        insideTile(cx, grid, tiles[i], votes.local(), words.local(), found[i]);
+    });
+    auto& bricks = set.mutableBricks();
+    for (auto& part : found)
+        bricks.insert(bricks.end(), part.begin(), part.end());
+    set.canonicalize();
+    return set;
+}
+
+VoxelSet fillSolid(const Mesh& mesh, const VoxelSet& surface)
+{
+    VoxelSet set = insideVoxels(mesh, surface.grid());
+    auto& bricks = set.mutableBricks();
+    bricks.insert(bricks.end(), surface.bricks().begin(), surface.bricks().end());
+    set.canonicalize(); // merges a brick of both by OR
+    return set;
+}
+
+int insideVote(const Mesh& mesh, const GridSpec& grid, const Vec3i& voxel)
+{
+    return bruteVote(solidTriangles(mesh, grid), grid, voxel);
+}
+
+double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c)
+{
+    const auto sub = [](const Vec3d& x, const Vec3d& y) { return Vec3d{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
+    const auto dot = [](const Vec3d& x, const Vec3d& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+    const auto dist2 = [&](const Vec3d& q) { const Vec3d d = sub(p, q); return dot(d, d); };
+    const auto along = [](const Vec3d& o, const Vec3d& d, double t) {
+        return Vec3d{o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]};
+    };
+    const Vec3d ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0)
+        return dist2(a);
+    const Vec3d bp = sub(p, b);
+    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3)
+        return dist2(b);
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0)
+        return dist2(along(a, ab, d1 / (d1 - d3)));
+    const Vec3d cp = sub(p, c);
+    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6)
+        return dist2(c);
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0)
+        return dist2(along(a, ac, d2 / (d2 - d6)));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+        return dist2(along(b, sub(c, b), (d4 - d3) / ((d4 - d3) + (d5 - d6))));
+    const double denom = 1.0 / (va + vb + vc);
+    const double v = vb * denom, w = vc * denom;
+    return dist2(Vec3d{a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w});
+}
+
+namespace
+{
+constexpr int kSdfTile = 32;
+
+// A triangle for the distance pass: vertices in voxel units, unit normal, and the voxel box of the centres within
+// the half width of its bounding box.
+struct BandTri
+{
+    Vec3d p[3];
+    double n[3]{0, 0, 0}, offset = 0; // unit normal and n . p[0]
+    Vec3i lo, hi;
+};
+
+std::vector<BandTri> bandTriangles(const std::vector<SolidTri>& tris, const GridSpec& grid, double hw)
+{
+    std::vector<BandTri> out(tris.size());
+    tbb::parallel_for(size_t(0), tris.size(), [&](size_t t) {
+        BandTri& b = out[t];
+        std::copy(std::begin(tris[t].p), std::end(tris[t].p), std::begin(b.p));
+        const Vec3d& A = b.p[0];
+        const double e1[3] = {b.p[1][0] - A[0], b.p[1][1] - A[1], b.p[1][2] - A[2]};
+        const double e2[3] = {b.p[2][0] - A[0], b.p[2][1] - A[1], b.p[2][2] - A[2]};
+        double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+        const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (len > 0)
+            for (int a = 0; a < 3; ++a)
+                b.n[a] = n[a] / len;
+        b.offset = b.n[0] * A[0] + b.n[1] * A[1] + b.n[2] * A[2];
+        for (int a = 0; a < 3; ++a)
+        {
+            const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
+            const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
+            b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
+            b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
+        }
+    });
+    return out;
+}
+
+// (tile, triangle) pairs, sorted: the tiles of kSdfTile voxels each triangle's band box meets.
+std::vector<uint64_t> binBand(const std::vector<BandTri>& tris, const Vec3i& tiles)
+{
+    tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        auto& mine = local.local();
+        for (size_t t = r.begin(); t < r.end(); ++t)
+        {
+            const BandTri& b = tris[t];
+            if (b.lo[0] > b.hi[0] || b.lo[1] > b.hi[1] || b.lo[2] > b.hi[2])
+                continue;
+            for (int i = b.lo[0] / kSdfTile; i <= b.hi[0] / kSdfTile; ++i)
+                for (int j = b.lo[1] / kSdfTile; j <= b.hi[1] / kSdfTile; ++j)
+                    for (int k = b.lo[2] / kSdfTile; k <= b.hi[2] / kSdfTile; ++k)
+                        mine.push_back((uint64_t((uint64_t(i) * tiles[1] + j) * tiles[2] + k) << 32) | t);
+        }
+    });
+    std::vector<uint64_t> pairs;
+    for (auto& part : local)
+        pairs.insert(pairs.end(), part.begin(), part.end());
+    tbb::parallel_sort(pairs.begin(), pairs.end());
+    return pairs;
+}
+
+// Lowers best[] (squared voxel distances, x-major tile layout) to the triangle's distance at the tile's centres.
+// Only the centres within the half width of the plane are tested, and only where the plane is nearer than the best.
+void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, double* best)
+{
+    const int n = kSdfTile;
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a)
+    {
+        lo[a] = std::max(b.lo[a], origin[a]);
+        hi[a] = std::min(b.hi[a], origin[a] + n - 1);
+        if (lo[a] > hi[a])
+            return;
+    }
+    for (int x = lo[0]; x <= hi[0]; ++x)
+        for (int y = lo[1]; y <= hi[1]; ++y)
+        {
+            const double cx = x + 0.5, cy = y + 0.5;
+            const double base = b.n[0] * cx + b.n[1] * cy - b.offset; // plane distance at z = 0
+            int z0 = lo[2], z1 = hi[2];
+            if (std::abs(b.n[2]) > 1e-9)
+            {
+                // |base + n_z (z + 1/2)| < hw
+                double t0 = (-hw - base) / b.n[2] - 0.5, t1 = (hw - base) / b.n[2] - 0.5;
+                if (t0 > t1)
+                    std::swap(t0, t1);
+                const int k0 = int(std::clamp(std::floor(t0), double(z0), double(z1) + 1));
+                const int k1 = int(std::clamp(std::ceil(t1), double(z0) - 1, double(z1)));
+                z0 = k0;
+                z1 = k1;
+            }
+            else if (std::abs(base) >= hw)
+                continue;
+            double* row = best + ((size_t(x - origin[0]) * n) + size_t(y - origin[1])) * n - origin[2];
+            for (int z = z0; z <= z1; ++z)
+            {
+                const double cz = z + 0.5;
+                const double plane = base + b.n[2] * cz;
+                if (plane * plane >= row[z])
+                    continue;
+                const double d2 = pointTriangleDistance2({cx, cy, cz}, b.p[0], b.p[1], b.p[2]);
+                if (d2 < row[z])
+                    row[z] = d2;
+            }
+        }
+}
+
+const Brick* findBrick(const std::vector<Brick>& bricks, const Vec3i& coord)
+{
+    const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
+                                     [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+    return it != bricks.end() && it->coord == coord ? &*it : nullptr;
+}
+
+// The tile's bricks of the band: active where best < hw^2, signed by the inside set.
+void bandBricks(const DistanceField& f, const Vec3i& origin, const double* best, std::vector<DistanceBrick>& out)
+{
+    const int n = kSdfTile, nb = n / kBrickDim;
+    const double hw2 = f.halfWidth * f.halfWidth;
+    for (int bx = 0; bx < nb; ++bx)
+        for (int by = 0; by < nb; ++by)
+            for (int bz = 0; bz < nb; ++bz)
+            {
+                DistanceBrick db;
+                db.coord = {(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
+                            (origin[2] >> kBrickLog2) + bz};
+                const Brick* in = findBrick(f.inside.bricks(), db.coord);
+                bool any = false;
+                for (int x = 0; x < kBrickDim; ++x)
+                    for (int y = 0; y < kBrickDim; ++y)
+                        for (int z = 0; z < kBrickDim; ++z)
+                        {
+                            const uint32_t bit = brickBit(x, y, z);
+                            const bool inside = in && in->test(x, y, z);
+                            const double d2 =
+                                best[(size_t(bx * 8 + x) * n + size_t(by * 8 + y)) * n + size_t(bz * 8 + z)];
+                            if (d2 < hw2)
+                            {
+                                const float d = float(std::sqrt(d2) * f.grid.voxelSize);
+                                db.value[bit] = inside && d > 0 ? -d : d;
+                                db.active[bit >> 6] |= uint64_t(1) << (bit & 63);
+                                any = true;
+                            }
+                            else
+                                db.value[bit] = inside ? -f.background : f.background;
+                        }
+                if (any)
+                    out.push_back(db);
+            }
+}
+} // namespace
+
+uint64_t DistanceField::activeCount() const
+{
+    uint64_t n = 0;
+    for (const DistanceBrick& b : bricks)
+        for (uint64_t w : b.active)
+            n += uint64_t(std::popcount(w));
+    return n;
+}
+
+float DistanceField::at(int x, int y, int z) const
+{
+    const Vec3i coord{x >> kBrickLog2, y >> kBrickLog2, z >> kBrickLog2};
+    const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
+                                     [](const DistanceBrick& b, const Vec3i& c) { return b.coord < c; });
+    if (it != bricks.end() && it->coord == coord)
+        return it->value[brickBit(x, y, z)];
+    return inside.contains(x, y, z) ? -background : background;
+}
+
+DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth)
+{
+    DistanceField f;
+    f.grid = grid;
+    f.halfWidth = halfWidth;
+    f.background = float(halfWidth * grid.voxelSize);
+    f.inside = insideVoxels(mesh, grid);
+    const std::vector<BandTri> tris = bandTriangles(solidTriangles(mesh, grid), grid, halfWidth);
+    const Vec3i tiles{(grid.dims[0] + kSdfTile - 1) / kSdfTile, (grid.dims[1] + kSdfTile - 1) / kSdfTile,
+                      (grid.dims[2] + kSdfTile - 1) / kSdfTile};
+    const std::vector<uint64_t> pairs = binBand(tris, tiles);
+    throwIfCancelled();
+    std::vector<size_t> starts; // where each tile's pairs begin
+    for (size_t i = 0; i < pairs.size(); ++i)
+        if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
+            starts.push_back(i);
+    starts.push_back(pairs.size());
+    tbb::enumerable_thread_specific<std::vector<double>> scratch;
+    std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
+    tbb::parallel_for(size_t(0), starts.size() - 1, [&](size_t g) {
+        throwIfCancelled();
+        const uint64_t key = pairs[starts[g]] >> 32;
+        const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
+                           int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
+        auto& best = scratch.local();
+        best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
+        for (size_t i = starts[g]; i < starts[g + 1]; ++i)
+            distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, best.data());
+        bandBricks(f, origin, best.data(), found[g]);
+    });
+    size_t total = 0;
+    for (const auto& part : found)
+        total += part.size();
+    f.bricks.reserve(total);
+    for (auto& part : found)
+        f.bricks.insert(f.bricks.end(), part.begin(), part.end());
+    // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order.
+    std::vector<uint32_t> order(f.bricks.size());
+    std::iota(order.begin(), order.end(), 0u);
+    tbb::parallel_sort(order.begin(), order.end(),
+                       [&](uint32_t a, uint32_t b) { return f.bricks[a].coord < f.bricks[b].coord; });
+    std::vector<DistanceBrick> sorted(f.bricks.size());
+    tbb::parallel_for(size_t(0), order.size(), [&](size_t i) { sorted[i] = f.bricks[order[i]]; });
+    f.bricks = std::move(sorted);
+    return f;
+}
+
+} // namespace vox
