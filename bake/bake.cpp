@@ -5,6 +5,7 @@
 #include "core/cancel.h"
 #include "core/error.h"
 #include "core/reference.h"
+#include "core/solid.h"
 #include "core/triangle_setup.h"
 #include "gpu/voxelizer.h"
 #include "io/mesh_loader.h"
@@ -211,7 +212,50 @@ Metadata outputMetadata(const Settings& s, const Result& r)
         meta.set("voxelize:device", r.device);
     if (s.attributes)
         meta.set("voxelize:attributes", attributeList(s.attributes));
+    if (s.fill == Fill::Solid)
+        meta.set("voxelize:fill", toString(s.fill));
+    if (s.sdfHalfWidth)
+        meta.set("voxelize:sdf_half_width", shortestText(*s.sdfHalfWidth));
     return meta;
+}
+// The rules of --fill solid and --sdf.
+void validateSolid(const Settings& s)
+{
+    if (s.fill == Fill::Solid && s.attributes)
+        throw UsageError("--fill solid and --attributes are mutually exclusive: interior voxels have no surface to "
+                         "take attributes from");
+    if (!s.sdfHalfWidth)
+        return;
+    const double hw = *s.sdfHalfWidth;
+    if (!(hw > 0 && hw <= kMaxSdfHalfWidth))
+        throw UsageError("--sdf " + shortestText(hw) + " is out of range (a half width in voxels, > 0 and <= " +
+                         shortestText(kMaxSdfHalfWidth) + ")");
+    if (s.fill == Fill::Solid)
+        throw UsageError("--sdf and --fill solid are mutually exclusive (a distance field is not an occupancy grid)");
+    if (s.attributes)
+        throw UsageError("--sdf and --attributes are mutually exclusive");
+    if (s.mode != Mode::Auto || s.smallTriangleArea || s.surface != Surface::Conservative)
+        throw UsageError("--sdf computes exact distances to the triangles; --conservative, --small-triangles and "
+                         "--surface do not apply");
+}
+
+// Above this many voxels a solid .ply (15 bytes a point) warns: a .vdb stores an interior as tiles.
+constexpr uint64_t kSolidPlyWarnVoxels = uint64_t(1) << 24;
+
+// --sdf: the distance field on the CPU (core/solid.h).
+DistanceField bakeDistance(const Settings& s, Mesh& mesh, Result& r)
+{
+    const auto t0 = Clock::now();
+    DistanceField field = signedDistance(mesh, r.grid, *s.sdfHalfWidth);
+    mesh = Mesh();
+    r.ms.emplace_back("sdf", msSince(t0));
+    r.mode = "reference";
+    r.fillOn = "cpu";
+    r.sdfActive = field.activeCount();
+    r.occupied = field.inside.count();
+    r.bricks = field.bricks.size();
+    spdlog::info("{} band voxels of half width {}, {} inside", r.sdfActive, shortestText(*s.sdfHalfWidth), r.occupied);
+    return field;
 }
 } // namespace
 
@@ -242,6 +286,7 @@ void validate(const Settings& s)
         throw UsageError(std::string("--attributes needs an exact mode (auto, edge, hw or --reference); "
                                      "--conservative ") +
                          toString(s.mode) + " only samples the triangles");
+    validateSolid(s);
     if (s.ignoreBadTextures && !(s.attributes & kAttrColor))
         throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
 }
@@ -265,7 +310,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     refuseInputAsOutput(s, r.format);
     const gpu::GpuOptions go = gpuOptions(s, hooks);
     std::optional<PendingContext> pending;
-    if (!s.reference)
+    if (!s.reference && !s.sdfHalfWidth)
         pending.emplace(gpu::contextOptions(go));
 
     Mesh mesh = loadInputs(s, r);
@@ -277,8 +322,22 @@ Result bake(const Settings& s, const Hooks& hooks)
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
                  shortestText(grid.voxelSize), shortestText(grid.origin[0]), shortestText(grid.origin[1]),
                  shortestText(grid.origin[2]));
-    io::checkWritable(s.output, r.format, grid, s.maxRawBytes, s.attributes);
+    if (s.sdfHalfWidth)
+        io::checkDistanceWritable(s.output, r.format, grid, s.maxRawBytes);
+    else
+        io::checkWritable(s.output, r.format, grid, s.maxRawBytes, s.attributes);
     checkOutputBudget(mesh, grid, s.maxVoxels); // before minutes of work on a grid far too fine
+    if (s.sdfHalfWidth)
+    {
+        const DistanceField field = bakeDistance(s, mesh, r);
+        throwIfCancelled();
+        cancellable.reset();
+        const auto tw = Clock::now();
+        io::writeDistance(s.output, r.format, field, outputMetadata(s, r), s.maxRawBytes);
+        r.ms.emplace_back("write", msSince(tw));
+        r.ms.emplace_back("total", msSince(tTotal));
+        return r;
+    }
 
     auto t0 = Clock::now();
     SetupResult setup = setupTriangles(mesh, grid, s.surface);
@@ -287,7 +346,7 @@ Result bake(const Settings& s, const Hooks& hooks)
         warn(r, std::to_string(setup.outside) + " triangle(s) lie outside " +
                     (s.grid.bounds ? "--bounds" : "the grid") + " and were skipped");
     r.ms.emplace_back("setup", msSince(t0));
-    if (!s.attributes)
+    if (!s.attributes && s.fill != Fill::Solid)
         mesh = Mesh(); // only the records are needed from here on
     throwIfCancelled();
 
@@ -316,6 +375,19 @@ Result bake(const Settings& s, const Hooks& hooks)
         mesh = Mesh();
     }
     setup = SetupResult();
+    if (s.fill == Fill::Solid)
+    {
+        // The interior runs on the CPU after the surface, from any mode (the GPU pass of issue 10 is not built yet):
+        // "fill_on" in --stats json says so.
+        t0 = Clock::now();
+        set = fillSolid(mesh, set);
+        mesh = Mesh();
+        r.ms.emplace_back("fill", msSince(t0));
+        r.fillOn = "cpu";
+        if (r.format == Format::Ply && set.count() > kSolidPlyWarnVoxels)
+            warn(r, "a solid grid of " + std::to_string(set.count()) + " voxels makes a .ply of " +
+                        std::to_string(set.count() * 15 >> 20) + " MiB; a .vdb stores it sparsely");
+    }
     throwIfCancelled();
     cancellable.reset(); // the write is short; a signal now removes the temporaries and ends the process
     spdlog::info("{} occupied voxels ({}{})", set.count(), r.mode,
@@ -360,6 +432,12 @@ std::string statsJson(const Settings& s, const Result& r)
         j["attributes"] = attributeList(s.attributes);
         j["attributes_on"] = r.attributesOn;
     }
+    if (s.fill == Fill::Solid)
+        j["fill"] = toString(s.fill);
+    if (!r.fillOn.empty())
+        j["fill_on"] = r.fillOn;
+    if (s.sdfHalfWidth)
+        j["sdf"] = {{"half_width", *s.sdfHalfWidth}, {"active", r.sdfActive}, {"background", *s.sdfHalfWidth * g.voxelSize}};
     if (!r.device.empty())
     {
         j["device"] = r.device;

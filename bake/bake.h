@@ -47,6 +47,8 @@ struct Result
     uint64_t computeEntries = 0; // (tile, triangle) pairs of the compute pass
     uint64_t rasterEntries = 0;  // (tile, triangle) pairs of the rasterizer
     std::string attributesOn;    // where the attributes were computed ("cpu"); empty without --attributes
+    std::string fillOn;          // where --fill solid's interior or --sdf's distances were computed ("cpu"); else empty
+    uint64_t sdfActive = 0;      // --sdf: band voxels (active in the level set)
     // Milliseconds per stage, in pipeline order: load, setup, startup (startup_context, startup_pipelines), bin,
     // upload, voxelize, gpu, readback, write, total. GPU stages are absent for the reference.
     std::vector<std::pair<std::string, double>> ms;
@@ -55,7 +57,8 @@ struct Result
 };
 
 // The option rules: throws UsageError naming the options that do not combine (--reference with a GPU mode or
-// --small-triangles, --small-triangles or --surface thin with none/msaa, no input, no output).
+// --small-triangles, --small-triangles or --surface thin with none/msaa, no input, no output, --sdf out of range or
+// with --fill solid, --attributes or a GPU option, --fill solid with --attributes).
 void validate(const Settings& settings);
 
 // The output's format: Settings::format, else from the output's extension. Throws UsageError.

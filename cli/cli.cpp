@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/printable.h"
 #include "core/settings.h"
+#include "core/solid.h"
 #include "gpu/context.h"
 #include "gpu/voxelizer.h"
 #include "io/voxel_io.h"
@@ -20,6 +21,7 @@
 #include <algorithm>
 #include <clocale>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <map>
 
@@ -66,7 +68,9 @@ const char* kExamples = "Examples:\n"
                         "  voxelize mesh.obj -r 128 --reference -o ref.vdb && voxelize mesh.obj -r 128 -o gpu.vdb &&\n"
                         "    voxelize compare ref.vdb gpu.vdb\n"
                         "  voxelize mesh.obj -r 128 -o out.vdb --stats json | jq .occupied\n"
-                        "  voxelize info out.vdb --json\n";
+                        "  voxelize info out.vdb --json\n"
+                        "  voxelize bunny.obj -r 512 --fill solid -o solid.vdb\n"
+                        "  voxelize bunny.obj -r 512 --sdf 3 -o bunny_sdf.vdb\n";
 
 void configureLogging(int verbosity)
 {
@@ -298,6 +302,8 @@ struct Options
     std::string formatName, modeName = "auto", surfaceName = "conservative", statsName;
     std::vector<double> bounds;
     std::vector<std::string> attributeNames;
+    std::string fillName = "surface", sdfText;
+    CLI::Option* sdf = nullptr;
     std::optional<int> resolution;
     std::optional<double> voxelSize;
     int quiet = 0, verbose = 0;
@@ -349,6 +355,18 @@ void addOptions(CLI::App& app, Options& o)
         ->delimiter(',')
         ->check(CLI::IsMember(attributeNameList()))
         ->type_name("LIST");
+    app.add_option("--fill", o.fillName,
+                   "surface (the surface voxels) or solid (also every voxel whose centre is inside: generalized "
+                   "winding number by six axis rays, README Solid fill)")
+        ->check(CLI::IsMember({"surface", "solid"}))
+        ->capture_default_str();
+    o.sdf = app.add_option("--sdf", o.sdfText,
+                           "Write a signed distance field instead of voxels: exact distances within HALF_WIDTH voxels "
+                           "of the surface (default " +
+                               shortestText(kDefaultSdfHalfWidth) +
+                               "), negative inside; .vdb level set or .nhdr/.raw float32 (README Solid fill)")
+                ->expected(0, 1)
+                ->type_name("[HALF_WIDTH]");
     app.add_flag("--ignore-bad-textures", s.ignoreBadTextures,
                  "With --attributes: a texture that cannot be decoded (KTX2, WebP, corrupt) is ignored with a warning "
                  "instead of failing with exit 5");
@@ -423,6 +441,15 @@ Settings toSettings(Options& o)
         for (const auto& [bit, known] : kAttributeNames)
             if (name == known)
                 s.attributes |= bit;
+    s.fill = o.fillName == "solid" ? Fill::Solid : Fill::Surface;
+    if (o.sdf->count())
+    {
+        char* end = nullptr;
+        const double hw = o.sdfText.empty() ? kDefaultSdfHalfWidth : std::strtod(o.sdfText.c_str(), &end);
+        if (!o.sdfText.empty() && (end == o.sdfText.c_str() || *end != '\0'))
+            throw UsageError("--sdf " + o.sdfText + ": not a number (a half width in voxels)");
+        s.sdfHalfWidth = hw;
+    }
     s.grid.resolution = o.resolution;
     s.grid.voxelSize = o.voxelSize;
     if (!o.bounds.empty())

@@ -243,28 +243,29 @@ std::vector<Tile> boxTiles(const Vec3i& lo, const Vec3i& hi, int side)
 
 constexpr int kSolidTile = 64;
 
-// Adds each column's clamped two-ray vote along axis a to the tile's votes (x-major, z fastest).
-void addAxisVotes(const Crossings& cx, const GridSpec& grid, const Tile& tile, int a, int8_t* votes)
+// Each column's clamped two-ray vote along axis a, as its changes: deltas[k] holds the vote at the tile's first
+// voxel and then the change at each crossing's voxel (and back to 0 past the grid), so that a prefix sum along a
+// gives the votes (the vote is constant between crossings). Returns whether any vote is non-zero.
+bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile, int a, int8_t* deltas)
 {
     const int ua = (a + 1) % 3, va = (a + 2) % 3;
     const int n = kSolidTile;
-    int stride[3] = {n * n, n, 1};
-    const int kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
+    const int stride[3] = {n * n, n, 1};
+    const int k0 = tile.origin[a], kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
     const int uEnd = std::min(tile.origin[ua] + n, grid.dims[ua]);
     const int vEnd = std::min(tile.origin[va] + n, grid.dims[va]);
     const std::vector<uint64_t>& all = cx.axis[a];
+    const uint64_t* const end = all.data() + all.size();
+    bool any = false;
     for (int i = tile.origin[ua]; i < uEnd; ++i)
     {
         // One search a row of columns; the row's columns follow each other in the sorted crossings.
         const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
         const uint64_t* cursor =
-            std::lower_bound(all.data(), all.data() + all.size(), (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
-        const uint64_t* end = all.data() + all.size();
+            std::lower_bound(all.data(), end, (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
         for (int j = tile.origin[va]; j < vEnd; ++j)
         {
             const uint64_t key = rowKey + uint64_t(j);
-            while (cursor != end && crossingColumn(*cursor) < key)
-                ++cursor;
             const uint64_t* b = cursor;
             while (cursor != end && crossingColumn(*cursor) == key)
                 ++cursor;
@@ -272,45 +273,97 @@ void addAxisVotes(const Crossings& cx, const GridSpec& grid, const Tile& tile, i
             if (b == e)
                 continue;
             int total = 0, below = 0;
-            const uint64_t* next = b;
             for (const uint64_t* c = b; c != e; ++c)
                 total += crossingSign(*c);
-            while (next != e && crossingDepth(*next) < tile.origin[a])
+            const uint64_t* next = b;
+            while (next != e && crossingDepth(*next) <= k0)
                 below += crossingSign(*next++);
-            int8_t* col = votes + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
-            for (int k = tile.origin[a]; k < kEnd; ++k)
+            int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
+            // Down ray: -below (it meets the crossings at or before the centre, reversed); up ray: the rest.
+            int vote = clampVote(-below) + clampVote(total - below);
+            col[0] = int8_t(vote);
+            any |= vote != 0;
+            while (next != e && crossingDepth(*next) < kEnd)
             {
+                const int k = crossingDepth(*next);
                 while (next != e && crossingDepth(*next) == k)
                     below += crossingSign(*next++);
-                // Down ray: -below (it meets the crossings at or before the centre, reversed); up ray: the rest.
-                col[(k - tile.origin[a]) * stride[a]] += int8_t(clampVote(-below) + clampVote(total - below));
+                const int now = clampVote(-below) + clampVote(total - below);
+                col[(k - k0) * stride[a]] += int8_t(now - vote);
+                any |= now != 0;
+                vote = now;
             }
+            if (kEnd - k0 < n)
+                col[(kEnd - k0) * stride[a]] += int8_t(-vote);
         }
     }
+    return any;
 }
 
-void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, std::vector<int8_t>& votes,
-                std::vector<uint64_t>& words, std::vector<Brick>& out)
+// In-place prefix sums of a tile's deltas along axis a (x-major, z fastest): rows of the faster axes at once.
+void prefixAlong(int a, int8_t* d)
 {
     const int n = kSolidTile;
-    votes.assign(size_t(n) * n * n, 0);
+    if (a == 0)
+    {
+        for (int x = 1; x < n; ++x)
+            for (int r = 0; r < n * n; ++r)
+                d[x * n * n + r] = int8_t(d[x * n * n + r] + d[(x - 1) * n * n + r]);
+    }
+    else if (a == 1)
+    {
+        for (int x = 0; x < n; ++x)
+            for (int y = 1; y < n; ++y)
+                for (int z = 0; z < n; ++z)
+                    d[(x * n + y) * n + z] = int8_t(d[(x * n + y) * n + z] + d[(x * n + y - 1) * n + z]);
+    }
+    else
+        for (int r = 0; r < n * n; ++r)
+            for (int z = 1; z < n; ++z)
+                d[r * n + z] = int8_t(d[r * n + z] + d[r * n + z - 1]);
+}
+
+struct SolidScratch
+{
+    std::vector<int8_t> axis[3];
+    std::vector<uint64_t> words;
+};
+
+void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, SolidScratch& scratch,
+                std::vector<Brick>& out)
+{
+    const int n = kSolidTile;
+    bool any = false;
     for (int a = 0; a < 3; ++a)
-        addAxisVotes(cx, grid, tile, a, votes.data());
+    {
+        scratch.axis[a].assign(size_t(n) * n * n, 0);
+        any |= axisVoteDeltas(cx, grid, tile, a, scratch.axis[a].data());
+    }
+    if (!any) // every ray of every centre meets no crossing: all outside
+        return;
+    for (int a = 0; a < 3; ++a)
+        prefixAlong(a, scratch.axis[a].data());
     const Vec3i bd = tile.brickDims();
-    words.assign(tile.brickCount() * 8, 0);
+    scratch.words.assign(tile.brickCount() * 8, 0);
+    const int8_t *vx = scratch.axis[0].data(), *vy = scratch.axis[1].data(), *vz = scratch.axis[2].data();
     for (int x = 0; x < n; ++x)
         for (int y = 0; y < n; ++y)
         {
-            const int8_t* row = votes.data() + (size_t(x) * n + y) * n;
-            for (int z = 0; z < n; ++z)
-                if (row[z] >= 3 || row[z] <= -3)
+            const size_t row = (size_t(x) * n + y) * n;
+            for (int bz = 0; bz < n / kBrickDim; ++bz)
+            {
+                uint64_t byte = 0; // the brick's 8 z voxels of this (x, y)
+                for (int z = 0; z < kBrickDim; ++z)
                 {
-                    const size_t brick = (size_t(x >> 3) * bd[1] + (y >> 3)) * bd[2] + (z >> 3);
-                    const uint32_t bit = brickBit(x, y, z);
-                    words[brick * 8 + (bit >> 6)] |= uint64_t(1) << (bit & 63);
+                    const size_t v = row + size_t(bz * kBrickDim + z);
+                    const int sum = vx[v] + vy[v] + vz[v];
+                    byte |= uint64_t(sum >= 3 || sum <= -3) << z;
                 }
+                const size_t brick = (size_t(x >> 3) * bd[1] + (y >> 3)) * bd[2] + size_t(bz);
+                scratch.words[brick * 8 + size_t(x & 7)] |= byte << ((y & 7) * 8);
+            }
         }
-    appendBricks(words.data(), tile, out);
+    appendBricks(scratch.words.data(), tile, out);
 }
 
 // One point's vote by brute force over every triangle (the tests' oracle of the column machinery).
@@ -345,12 +398,11 @@ VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid)
         return set;
     const Crossings cx = findCrossings(tris, grid);
     const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile);
-    tbb::enumerable_thread_specific<std::vector<int8_t>> votes;
-    tbb::enumerable_thread_specific<std::vector<uint64_t>> words;
+    tbb::enumerable_thread_specific<SolidScratch> scratch;
     std::vector<std::vector<Brick>> found(tiles.size());
     tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
         throwIfCancelled();
-        insideTile(cx, grid, tiles[i], votes.local(), words.local(), found[i]);
+        insideTile(cx, grid, tiles[i], scratch.local(), found[i]);
     });
     auto& bricks = set.mutableBricks();
     for (auto& part : found)
@@ -417,7 +469,9 @@ struct BandTri
 {
     Vec3d p[3];
     double n[3]{0, 0, 0}, offset = 0; // unit normal and n . p[0]
-    Vec3i lo, hi;
+    Vec3d boxLo, boxHi;               // bounding box
+    Vec3i lo, hi;                     // voxels whose centre lies within the half width of the box
+    Vec3i nearLo, nearHi;             // ... within one voxel (or the half width, if less): the seeds
 };
 
 std::vector<BandTri> bandTriangles(const std::vector<SolidTri>& tris, const GridSpec& grid, double hw)
@@ -439,8 +493,13 @@ std::vector<BandTri> bandTriangles(const std::vector<SolidTri>& tris, const Grid
         {
             const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
             const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
+            const double m = std::min(hw, 1.0);
+            b.boxLo[a] = mn;
+            b.boxHi[a] = mx;
             b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
             b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
+            b.nearLo[a] = int(std::clamp(std::ceil(mn - m - 0.5), 0.0, double(grid.dims[a])));
+            b.nearHi[a] = int(std::clamp(std::floor(mx + m - 0.5), -1.0, double(grid.dims[a] - 1)));
         }
     });
     return out;
@@ -470,23 +529,91 @@ std::vector<uint64_t> binBand(const std::vector<BandTri>& tris, const Vec3i& til
     return pairs;
 }
 
-// Lowers best[] (squared voxel distances, x-major tile layout) to the triangle's distance at the tile's centres.
-// Only the centres within the half width of the plane are tested, and only where the plane is nearer than the best.
-void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, double* best)
+// A tile's working arrays, x-major, z fastest: the exact squared distance to the nearest triangle tried so far, and
+// an upper bound of the distance (voxels) from the seeds, spread by the triangle inequality.
+struct BandScratch
 {
-    const int n = kSdfTile;
-    int lo[3], hi[3];
+    std::vector<double> best;
+    std::vector<float> bound;
+};
+
+// The box [lo, hi] of voxel indices clipped to the tile; false if empty.
+bool clipToTile(const Vec3i& lo, const Vec3i& hi, const Vec3i& origin, int (&l)[3], int (&h)[3])
+{
     for (int a = 0; a < 3; ++a)
     {
-        lo[a] = std::max(b.lo[a], origin[a]);
-        hi[a] = std::min(b.hi[a], origin[a] + n - 1);
-        if (lo[a] > hi[a])
-            return;
+        l[a] = std::max(lo[a], origin[a]);
+        h[a] = std::min(hi[a], origin[a] + kSdfTile - 1);
+        if (l[a] > h[a])
+            return false;
     }
+    return true;
+}
+
+size_t tileIndex(const Vec3i& origin, int x, int y, int z)
+{
+    return (size_t(x - origin[0]) * kSdfTile + size_t(y - origin[1])) * kSdfTile + size_t(z - origin[2]);
+}
+
+// Pass 1: exact distances at the centres within one voxel of the triangle's box.
+void seedTriangle(const BandTri& b, const Vec3i& origin, BandScratch& s)
+{
+    int l[3], h[3];
+    if (!clipToTile(b.nearLo, b.nearHi, origin, l, h))
+        return;
+    for (int x = l[0]; x <= h[0]; ++x)
+        for (int y = l[1]; y <= h[1]; ++y)
+            for (int z = l[2]; z <= h[2]; ++z)
+            {
+                const size_t i = tileIndex(origin, x, y, z);
+                const double d2 = pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, b.p[0], b.p[1], b.p[2]);
+                if (d2 < s.best[i])
+                {
+                    s.best[i] = d2;
+                    s.bound[i] = float(std::sqrt(d2));
+                }
+            }
+}
+
+// The seeds' bounds spread to the whole tile: bound(v) <= bound(v -+ e_a) + 1 (a path of unit steps is at least as
+// long as the straight line), one sweep each way along each axis.
+void spreadBounds(std::vector<float>& bound)
+{
+    const int n = kSdfTile;
+    const size_t stride[3] = {size_t(n) * n, size_t(n), 1};
+    for (int a = 0; a < 3; ++a)
+        for (size_t r = 0; r < size_t(n) * n; ++r)
+        {
+            // The r-th line along a: its first voxel, from the two other axes' indices.
+            const size_t hiIdx = r / n, loIdx = r % n;
+            const int o1 = (a + 1) % 3, o2 = (a + 2) % 3;
+            const int slow = std::min(o1, o2), fast = std::max(o1, o2);
+            float* line = bound.data() + hiIdx * stride[slow] + loIdx * stride[fast];
+            const size_t st = stride[a];
+            for (int k = 1; k < n; ++k)
+                line[k * st] = std::min(line[k * st], line[(k - 1) * st] + 1.0f);
+            for (int k = n - 2; k >= 0; --k)
+                line[k * st] = std::min(line[k * st], line[(k + 1) * st] + 1.0f);
+        }
+}
+
+// Pass 2: every centre within the half width of the triangle's plane and box, where a lower bound of its distance
+// (the plane's, the box's) does not rule it out against the nearest tried so far, the spread bound and the band.
+void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, BandScratch& s)
+{
+    int lo[3], hi[3];
+    if (!clipToTile(b.lo, b.hi, origin, lo, hi))
+        return;
+    const double hw2 = hw * hw;
     for (int x = lo[0]; x <= hi[0]; ++x)
         for (int y = lo[1]; y <= hi[1]; ++y)
         {
             const double cx = x + 0.5, cy = y + 0.5;
+            const double bx = std::max({0.0, b.boxLo[0] - cx, cx - b.boxHi[0]});
+            const double by = std::max({0.0, b.boxLo[1] - cy, cy - b.boxHi[1]});
+            const double bxy = bx * bx + by * by;
+            if (bxy >= hw2)
+                continue;
             const double base = b.n[0] * cx + b.n[1] * cy - b.offset; // plane distance at z = 0
             int z0 = lo[2], z1 = hi[2];
             if (std::abs(b.n[2]) > 1e-9)
@@ -502,16 +629,23 @@ void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, doub
             }
             else if (std::abs(base) >= hw)
                 continue;
-            double* row = best + ((size_t(x - origin[0]) * n) + size_t(y - origin[1])) * n - origin[2];
+            const size_t rowIdx = tileIndex(origin, x, y, origin[2]);
+            double* best = s.best.data() + rowIdx - origin[2];
+            const float* bound = s.bound.data() + rowIdx - origin[2];
             for (int z = z0; z <= z1; ++z)
             {
                 const double cz = z + 0.5;
                 const double plane = base + b.n[2] * cz;
-                if (plane * plane >= row[z])
+                const double bz = std::max({0.0, b.boxLo[2] - cz, cz - b.boxHi[2]});
+                const double lb2 = std::max(plane * plane, bxy + bz * bz);
+                // The bound is a float: widened by far more than its rounding, it still rules out only triangles
+                // farther than some tried one.
+                const double ub = double(bound[z]) * (1 + 1e-5) + 1e-5;
+                if (lb2 >= best[z] || lb2 >= hw2 || lb2 > ub * ub)
                     continue;
                 const double d2 = pointTriangleDistance2({cx, cy, cz}, b.p[0], b.p[1], b.p[2]);
-                if (d2 < row[z])
-                    row[z] = d2;
+                if (d2 < best[z])
+                    best[z] = d2;
             }
         }
 }
@@ -597,18 +731,23 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
         if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
             starts.push_back(i);
     starts.push_back(pairs.size());
-    tbb::enumerable_thread_specific<std::vector<double>> scratch;
+    tbb::enumerable_thread_specific<BandScratch> scratch;
     std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
     tbb::parallel_for(size_t(0), starts.size() - 1, [&](size_t g) {
         throwIfCancelled();
         const uint64_t key = pairs[starts[g]] >> 32;
         const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
                            int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
-        auto& best = scratch.local();
-        best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
+        BandScratch& s = scratch.local();
+        const size_t voxels = size_t(kSdfTile) * kSdfTile * kSdfTile;
+        s.best.assign(voxels, HUGE_VAL);
+        s.bound.assign(voxels, HUGE_VALF);
         for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-            distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, best.data());
-        bandBricks(f, origin, best.data(), found[g]);
+            seedTriangle(tris[uint32_t(pairs[i])], origin, s);
+        spreadBounds(s.bound);
+        for (size_t i = starts[g]; i < starts[g + 1]; ++i)
+            distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s);
+        bandBricks(f, origin, s.best.data(), found[g]);
     });
     size_t total = 0;
     for (const auto& part : found)

@@ -499,6 +499,72 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
     commitAll(order);
 }
 
+void writeRawDistance(const std::string& path, const DistanceField& field, const Metadata& meta, uint64_t maxRawBytes)
+{
+    const GridSpec& g = field.grid;
+    checkDistanceWritable(path, Format::Raw, g, maxRawBytes);
+    checkMetadataKeys(path, meta, kReservedRawKeys);
+    const RawPaths paths = outputPaths(path);
+    const bool headerFirst = paths.header == path;
+    std::optional<AtomicFile> first(std::in_place, headerFirst ? paths.header : paths.raw);
+    std::optional<AtomicFile> second(std::in_place, headerFirst ? paths.raw : paths.header);
+    AtomicFile& raw = headerFirst ? *second : *first;
+    AtomicFile& hdr = headerFirst ? *first : *second;
+
+    // Slabs of 8 z layers (one brick deep), x fastest: +background, -background where the inside rule says inside,
+    // then the band bricks' values over it.
+    const auto byLayer = [&](const auto& bricks) {
+        std::vector<std::vector<uint32_t>> layers(size_t((g.dims[2] + kBrickDim - 1) / kBrickDim));
+        for (size_t i = 0; i < bricks.size(); ++i)
+            if (bricks[i].coord[2] >= 0 && size_t(bricks[i].coord[2]) < layers.size())
+                layers[size_t(bricks[i].coord[2])].push_back(uint32_t(i));
+        return layers;
+    };
+    const auto insideLayers = byLayer(field.inside.bricks());
+    const auto bandLayers = byLayer(field.bricks);
+    const size_t nx = size_t(g.dims[0]), ny = size_t(g.dims[1]);
+    std::vector<float> slab(nx * ny * kBrickDim);
+    DataHash hash;
+    for (size_t bz = 0; bz < insideLayers.size(); ++bz)
+    {
+        std::fill(slab.begin(), slab.end(), field.background);
+        const auto put = [&](const Vec3i& c, int x, int y, int z, float v) {
+            const size_t gx = size_t(c[0]) * kBrickDim + size_t(x), gy = size_t(c[1]) * kBrickDim + size_t(y);
+            if (gx < nx && gy < ny)
+                slab[(size_t(z) * ny + gy) * nx + gx] = v;
+        };
+        for (uint32_t i : insideLayers[bz])
+        {
+            const Brick& b = field.inside.bricks()[i];
+            for (int x = 0; x < kBrickDim; ++x)
+                for (int y = 0; y < kBrickDim; ++y)
+                    for (int z = 0; z < kBrickDim; ++z)
+                        if (b.test(x, y, z))
+                            put(b.coord, x, y, z, -field.background);
+        }
+        for (uint32_t i : bandLayers[bz])
+        {
+            const DistanceBrick& b = field.bricks[i];
+            for (int x = 0; x < kBrickDim; ++x)
+                for (int y = 0; y < kBrickDim; ++y)
+                    for (int z = 0; z < kBrickDim; ++z)
+                        put(b.coord, x, y, z, b.value[brickBit(x, y, z)]);
+        }
+        const size_t layers = std::min<size_t>(kBrickDim, size_t(g.dims[2]) - bz * kBrickDim);
+        const size_t bytes = layers * nx * ny * sizeof(float);
+        raw.write(slab.data(), bytes); // little-endian, as every supported host (vdb_io.cpp asserts it)
+        hash.add(reinterpret_cast<const uint8_t*>(slab.data()), bytes);
+    }
+    const std::string comment = "voxelize signed distance field: float32 world units, negative inside; outside the "
+                                "band of " +
+                                formatDouble(field.halfWidth) + " voxels -" + formatDouble(field.background) +
+                                " inside, +" + formatDouble(field.background) + " outside";
+    const VolumeLayout layout = {"float", 1, nullptr, 4, comment.c_str()};
+    hdr.write(nrrdHeader(g, layout, meta, fileName(paths.raw), hash.text()));
+    AtomicFile* order[] = {&raw, &hdr};
+    commitAll(order);
+}
+
 // The fields of the main volume's header: a one-byte, raw-encoded volume, 3-D (occupancy) or 4-D with a fastest axis
 // of 4 samples (RGBA, as writeRaw writes colour). Throws InputError.
 struct RawHeaderInfo

@@ -19,6 +19,7 @@
 #include <openvdb/io/Compression.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/SignedFloodFill.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -876,6 +877,94 @@ void writeVdbPortable(const std::string& path, const VoxelSet& set, const VoxelA
 void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metadata& meta)
 {
     writeVdbPortable(path, set, VoxelAttributes(), meta);
+}
+
+namespace
+{
+constexpr const char* kLevelSetName = "surface";
+
+// The level set's tree: one leaf a band brick (values and active mask as they are), then the internal nodes' and
+// the root's inactive tiles signed by openvdb::tools::signedFloodFill from the leaves' boundary values (minLevel 1:
+// the leaves keep the inside rule's signs, which the flood fill would only repeat where the band is closed).
+openvdb::FloatGrid::Ptr levelSetOf(const DistanceField& f, const Metadata& meta)
+{
+    auto grid = openvdb::FloatGrid::create(f.background);
+    grid->setName(kLevelSetName);
+    grid->setGridClass(openvdb::GRID_LEVEL_SET);
+    grid->setTransform(transformOf(f.grid));
+    for (const auto& [key, value] : meta.entries)
+        grid->insertMeta(key, openvdb::StringMetadata(value));
+    grid->insertMeta(std::string(kGridOriginKey), openvdb::StringMetadata(gridOriginText(f.grid)));
+    grid->insertMeta(std::string(kGridVoxelSizeKey), openvdb::StringMetadata(gridVoxelSizeText(f.grid)));
+    grid->insertMeta(std::string(kGridDimsKey), openvdb::StringMetadata(gridDimsText(f.grid)));
+    std::vector<std::unique_ptr<FloatLeaf>> leaves(f.bricks.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, f.bricks.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i)
+        {
+            const DistanceBrick& b = f.bricks[i];
+            auto leaf = std::make_unique<FloatLeaf>(
+                openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), f.background);
+            for (openvdb::Index n = 0; n < FloatLeaf::SIZE; ++n)
+            {
+                leaf->setValueOnly(n, b.value[n]);
+                if ((b.active[n >> 6] >> (n & 63)) & 1u)
+                    leaf->setValueOn(n);
+            }
+            leaves[i] = std::move(leaf);
+        }
+    });
+    for (auto& leaf : leaves)
+        grid->tree().addLeaf(leaf.release());
+    openvdb::tools::signedFloodFill(grid->tree(), /*threaded=*/true, /*grainSize=*/1, /*minLevel=*/1);
+    return grid;
+}
+
+ContentHash levelSetHash(const DistanceField& f, const Metadata& meta)
+{
+    ContentHash hash;
+    hash.add(std::string_view(OPENVDB_LIBRARY_VERSION_STRING));
+    hash.add(std::string_view(kLevelSetName));
+    hash.add(gridOriginText(f.grid) + "|" + gridVoxelSizeText(f.grid) + "|" + gridDimsText(f.grid));
+    for (const auto& [key, value] : meta.entries)
+    {
+        hash.add(key);
+        hash.add(value);
+    }
+    uint64_t sum = 0;
+    for (const DistanceBrick& b : f.bricks)
+    {
+        uint64_t h = mix64((uint64_t(uint32_t(b.coord[0])) << 32) ^ uint32_t(b.coord[1]));
+        h = mix64(h ^ uint32_t(b.coord[2]));
+        for (uint64_t w : b.active)
+            h = mix64(h ^ w);
+        for (float v : b.value)
+            h = mix64(h ^ std::bit_cast<uint32_t>(v));
+        sum += h;
+    }
+    hash.add(sum);
+    hash.add(uint64_t(f.bricks.size()));
+    return hash;
+}
+} // namespace
+
+void writeVdbLevelSet(const std::string& path, const DistanceField& field, const Metadata& meta)
+{
+    checkMetadataKeys(path, meta, reservedVdbKeys());
+    initOpenVdb();
+    AtomicFile out(path);
+    std::string tag;
+    translateOpenVdbErrors(path, out, [&] {
+        const openvdb::GridCPtrVec grids{levelSetOf(field, meta)};
+        std::vector<char> buffer;
+        std::ofstream os;
+        openOutput(os, buffer, path, out);
+        StreamArchive archive;
+        archive.writeGridsTo(os, grids);
+        closeOutput(os, path, out);
+        tag = archive.getUniqueTag();
+    });
+    replaceUuid(path, out, tag, levelSetHash(field, meta));
+    out.commit();
 }
 
 bool vdbFastWriterEnabled()

@@ -367,6 +367,29 @@ void checkWritable(const std::string& path, Format format, const GridSpec& grid,
     }
 }
 
+void checkDistanceWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes)
+{
+    if (format == Format::Ply)
+        throw UsageError(path + ": --sdf writes a distance field, which a .ply point cloud cannot hold; write .vdb "
+                                "(a level set) or .nhdr/.raw (float32)");
+    const uint64_t voxels = grid.voxelCount();
+    const uint64_t bytes = voxels > UINT64_MAX / 4 ? UINT64_MAX : voxels * 4;
+    if (format == Format::Raw && bytes > maxRawBytes)
+        throw UsageError(path + ": the float32 distance volume would be " + std::to_string(bytes) +
+                         " bytes, over --max-raw-bytes " + std::to_string(maxRawBytes));
+    checkWritable(path, format, grid, maxRawBytes);
+}
+
+void writeDistance(const std::string& path, Format format, const DistanceField& field, const Metadata& meta,
+                   uint64_t maxRawBytes)
+{
+    checkDistanceWritable(path, format, field.grid, maxRawBytes);
+    if (format == Format::Vdb)
+        detail::writeVdbLevelSet(path, field, meta);
+    else
+        detail::writeRawDistance(path, field, meta, maxRawBytes);
+}
+
 VoxelFile readVoxels(const std::string& path)
 {
     // A .raw holds no signature, so its name decides; everything else is recognised by its first bytes, which

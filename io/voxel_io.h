@@ -3,6 +3,7 @@
 // all three (voxelize info / compare).
 #include "core/attributes.h"
 #include "core/settings.h"
+#include "core/solid.h"
 #include "core/voxel_set.h"
 
 #include <optional>
@@ -57,6 +58,16 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
 // Consuming the set and the attributes, as the .vdb writer reorders bricks in place; both are left empty.
 void writeVoxels(const std::string& path, Format format, VoxelSet&& set, VoxelAttributes&& attrs, const Metadata& meta,
                  uint64_t maxRawBytes = uint64_t(4) << 30);
+
+// --sdf outputs (README "Solid fill and distance fields"): a .vdb holds one OpenVDB level set (GRID_LEVEL_SET, grid
+// "surface", FloatGrid, background halfWidth * voxel size, the band voxels active, inactive tiles signed by
+// openvdb::tools::signedFloodFill); a .raw/.nhdr holds every voxel as float32 little-endian (NRRD type float), the
+// band's distance and elsewhere -background inside, +background outside. A .ply cannot hold a distance field
+// (UsageError). Same atomic-write rules as writeVoxels.
+void writeDistance(const std::string& path, Format format, const DistanceField& field, const Metadata& meta,
+                   uint64_t maxRawBytes = uint64_t(4) << 30);
+// checkWritable for a distance field: 4 bytes a voxel in a .raw; UsageError for .ply.
+void checkDistanceWritable(const std::string& path, Format format, const GridSpec& grid, uint64_t maxRawBytes);
 
 struct VoxelFile
 {

@@ -103,6 +103,10 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
 // `path` may be the .nhdr or the .raw beside it.
 VoxelFile readRaw(const std::string& path);
 
+// The --sdf writers (writeDistance).
+void writeVdbLevelSet(const std::string& path, const DistanceField& field, const Metadata& meta);
+void writeRawDistance(const std::string& path, const DistanceField& field, const Metadata& meta, uint64_t maxRawBytes);
+
 void writePly(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
 VoxelFile readPly(const std::string& path);
 
