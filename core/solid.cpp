@@ -580,21 +580,31 @@ void seedTriangle(const BandTri& b, const Vec3i& origin, BandScratch& s)
 void spreadBounds(std::vector<float>& bound)
 {
     const int n = kSdfTile;
-    const size_t stride[3] = {size_t(n) * n, size_t(n), 1};
-    for (int a = 0; a < 3; ++a)
-        for (size_t r = 0; r < size_t(n) * n; ++r)
-        {
-            // The r-th line along a: its first voxel, from the two other axes' indices.
-            const size_t hiIdx = r / n, loIdx = r % n;
-            const int o1 = (a + 1) % 3, o2 = (a + 2) % 3;
-            const int slow = std::min(o1, o2), fast = std::max(o1, o2);
-            float* line = bound.data() + hiIdx * stride[slow] + loIdx * stride[fast];
-            const size_t st = stride[a];
-            for (int k = 1; k < n; ++k)
-                line[k * st] = std::min(line[k * st], line[(k - 1) * st] + 1.0f);
-            for (int k = n - 2; k >= 0; --k)
-                line[k * st] = std::min(line[k * st], line[(k + 1) * st] + 1.0f);
-        }
+    float* b = bound.data();
+    const auto relax = [](float* dst, const float* src, int count) {
+        for (int i = 0; i < count; ++i) // whole rows or planes at once: vectorized
+            dst[i] = std::min(dst[i], src[i] + 1.0f);
+    };
+    for (int x = 1; x < n; ++x) // along x: planes of n * n
+        relax(b + x * n * n, b + (x - 1) * n * n, n * n);
+    for (int x = n - 2; x >= 0; --x)
+        relax(b + x * n * n, b + (x + 1) * n * n, n * n);
+    for (int x = 0; x < n; ++x) // along y: rows of n
+    {
+        float* plane = b + x * n * n;
+        for (int y = 1; y < n; ++y)
+            relax(plane + y * n, plane + (y - 1) * n, n);
+        for (int y = n - 2; y >= 0; --y)
+            relax(plane + y * n, plane + (y + 1) * n, n);
+    }
+    for (int r = 0; r < n * n; ++r) // along z: each line in turn
+    {
+        float* line = b + r * n;
+        for (int z = 1; z < n; ++z)
+            line[z] = std::min(line[z], line[z - 1] + 1.0f);
+        for (int z = n - 2; z >= 0; --z)
+            line[z] = std::min(line[z], line[z + 1] + 1.0f);
+    }
 }
 
 // Pass 2: every centre within the half width of the triangle's plane and box, where a lower bound of its distance
@@ -749,19 +759,18 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
             distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s);
         bandBricks(f, origin, s.best.data(), found[g]);
     });
-    size_t total = 0;
-    for (const auto& part : found)
-        total += part.size();
-    f.bricks.reserve(total);
-    for (auto& part : found)
-        f.bricks.insert(f.bricks.end(), part.begin(), part.end());
-    // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order.
-    std::vector<uint32_t> order(f.bricks.size());
-    std::iota(order.begin(), order.end(), 0u);
-    tbb::parallel_sort(order.begin(), order.end(),
-                       [&](uint32_t a, uint32_t b) { return f.bricks[a].coord < f.bricks[b].coord; });
-    std::vector<DistanceBrick> sorted(f.bricks.size());
-    tbb::parallel_for(size_t(0), order.size(), [&](size_t i) { sorted[i] = f.bricks[order[i]]; });
+    // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order: sort
+    // (part, index) pairs by coordinate and copy each brick once.
+    std::vector<std::pair<uint32_t, uint32_t>> order;
+    for (size_t g = 0; g < found.size(); ++g)
+        for (size_t i = 0; i < found[g].size(); ++i)
+            order.emplace_back(uint32_t(g), uint32_t(i));
+    const auto coordOf = [&](const std::pair<uint32_t, uint32_t>& e) -> const Vec3i& {
+        return found[e.first][e.second].coord;
+    };
+    tbb::parallel_sort(order.begin(), order.end(), [&](const auto& a, const auto& b) { return coordOf(a) < coordOf(b); });
+    std::vector<DistanceBrick> sorted(order.size());
+    tbb::parallel_for(size_t(0), order.size(), [&](size_t i) { sorted[i] = found[order[i].first][order[i].second]; });
     f.bricks = std::move(sorted);
     return f;
 }

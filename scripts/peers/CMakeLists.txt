@@ -1,3 +1,6 @@
 # Benchmark peers (scripts/bench.sh builds them on demand; not part of the default build or CI).
 add_executable(vdb_udf EXCLUDE_FROM_ALL vdb_udf.cpp)
 target_link_libraries(vdb_udf PRIVATE voxio voxcore OpenVDB::openvdb)
+# The --sdf peer: meshToLevelSet with the same half width (scripts/bench.sh --sdf).
+add_executable(vdb_sdf EXCLUDE_FROM_ALL vdb_sdf.cpp)
+target_link_libraries(vdb_sdf PRIVATE voxio voxcore OpenVDB::openvdb)
