@@ -2,6 +2,7 @@
 
 #include "core/cancel.h"
 #include "core/tiling.h"
+#include "core/triangle_setup.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -461,7 +462,7 @@ double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, co
 
 namespace
 {
-constexpr int kSdfTile = 32;
+constexpr int kSdfTile = 16;
 
 // A triangle for the distance pass: vertices in voxel units, unit normal, and the voxel box of the centres within
 // the half width of its bounding box.
@@ -615,47 +616,52 @@ void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, Band
     if (!clipToTile(b.lo, b.hi, origin, lo, hi))
         return;
     const double hw2 = hw * hw;
-    for (int x = lo[0]; x <= hi[0]; ++x)
-        for (int y = lo[1]; y <= hi[1]; ++y)
+    // The innermost loop runs along the normal's dominant axis w, over the slab |plane distance| < hw only.
+    const double an[3] = {std::abs(b.n[0]), std::abs(b.n[1]), std::abs(b.n[2])};
+    const int w = an[0] >= an[1] && an[0] >= an[2] ? 0 : (an[1] >= an[2] ? 1 : 2);
+    int u, v;
+    projectionAxes(w, u, v);
+    const size_t stride[3] = {size_t(kSdfTile) * kSdfTile, size_t(kSdfTile), 1};
+    const auto boxGap = [&](int a, double c) { return std::max({0.0, b.boxLo[a] - c, c - b.boxHi[a]}); };
+    for (int i = lo[u]; i <= hi[u]; ++i)
+        for (int j = lo[v]; j <= hi[v]; ++j)
         {
-            const double cx = x + 0.5, cy = y + 0.5;
-            const double bx = std::max({0.0, b.boxLo[0] - cx, cx - b.boxHi[0]});
-            const double by = std::max({0.0, b.boxLo[1] - cy, cy - b.boxHi[1]});
-            const double bxy = bx * bx + by * by;
-            if (bxy >= hw2)
+            const double cu = i + 0.5, cv = j + 0.5;
+            const double gu = boxGap(u, cu), gv = boxGap(v, cv);
+            const double guv = gu * gu + gv * gv;
+            if (guv >= hw2)
                 continue;
-            const double base = b.n[0] * cx + b.n[1] * cy - b.offset; // plane distance at z = 0
-            int z0 = lo[2], z1 = hi[2];
-            if (std::abs(b.n[2]) > 1e-9)
+            const double base = b.n[u] * cu + b.n[v] * cv - b.offset; // plane distance at depth 0
+            int k0 = lo[w], k1 = hi[w]; // a zero normal (no plane bound): the box bound only
+            if (an[w] > 0)
             {
-                // |base + n_z (z + 1/2)| < hw
-                double t0 = (-hw - base) / b.n[2] - 0.5, t1 = (hw - base) / b.n[2] - 0.5;
+                // |base + n_w (k + 1/2)| < hw
+                double t0 = (-hw - base) / b.n[w] - 0.5, t1 = (hw - base) / b.n[w] - 0.5;
                 if (t0 > t1)
                     std::swap(t0, t1);
-                const int k0 = int(std::clamp(std::floor(t0), double(z0), double(z1) + 1));
-                const int k1 = int(std::clamp(std::ceil(t1), double(z0) - 1, double(z1)));
-                z0 = k0;
-                z1 = k1;
+                k0 = int(std::clamp(std::floor(t0), double(lo[w]), double(hi[w]) + 1));
+                k1 = int(std::clamp(std::ceil(t1), double(lo[w]) - 1, double(hi[w])));
             }
-            else if (std::abs(base) >= hw)
-                continue;
-            const size_t rowIdx = tileIndex(origin, x, y, origin[2]);
-            double* best = s.best.data() + rowIdx - origin[2];
-            const float* bound = s.bound.data() + rowIdx - origin[2];
-            for (int z = z0; z <= z1; ++z)
+            const size_t rowIdx = size_t(i - origin[u]) * stride[u] + size_t(j - origin[v]) * stride[v];
+            for (int k = k0; k <= k1; ++k)
             {
-                const double cz = z + 0.5;
-                const double plane = base + b.n[2] * cz;
-                const double bz = std::max({0.0, b.boxLo[2] - cz, cz - b.boxHi[2]});
-                const double lb2 = std::max(plane * plane, bxy + bz * bz);
+                const double ck = k + 0.5;
+                const size_t idx = rowIdx + size_t(k - origin[w]) * stride[w];
+                const double plane = base + b.n[w] * ck;
+                const double gw = boxGap(w, ck);
+                const double lb2 = std::max(plane * plane, guv + gw * gw);
                 // The bound is a float: widened by far more than its rounding, it still rules out only triangles
                 // farther than some tried one.
-                const double ub = double(bound[z]) * (1 + 1e-5) + 1e-5;
-                if (lb2 >= best[z] || lb2 >= hw2 || lb2 > ub * ub)
+                const double ub = double(s.bound[idx]) * (1 + 1e-5) + 1e-5;
+                if (lb2 >= s.best[idx] || lb2 >= hw2 || lb2 > ub * ub)
                     continue;
-                const double d2 = pointTriangleDistance2({cx, cy, cz}, b.p[0], b.p[1], b.p[2]);
-                if (d2 < best[z])
-                    best[z] = d2;
+                Vec3d c;
+                c[u] = cu;
+                c[v] = cv;
+                c[w] = ck;
+                const double d2 = pointTriangleDistance2(c, b.p[0], b.p[1], b.p[2]);
+                if (d2 < s.best[idx])
+                    s.best[idx] = d2;
             }
         }
 }

@@ -152,6 +152,57 @@ def attribute_section(a, tmp):
             print("| " + " | ".join(cells) + " |", flush=True)
 
 
+def solid_section(a, meshes):
+    """--fill solid against the surface bake of the same mesh and mode (bound of issue 10: 1.5x), and --sdf HW
+    against OpenVDB's meshToLevelSet (vdb_sdf, same grid and half width; bound: 10x faster on the same CPU), as
+    whole processes alternated rep by rep, with the stages the run reports; medians."""
+    med = statistics.median
+    for mesh in meshes:
+        name = os.path.basename(mesh)
+        print(f"\nSolid fill ({name}; medians of {a.reps}):\n")
+        cols = ["N", "mode", "surface ms", "solid ms", "ratio", "fill stage ms", "occupied", "on"]
+        print("| " + " | ".join(cols) + " |")
+        print("|" + "---|" * len(cols))
+        out = os.path.join(tempfile.gettempdir(), f"voxbench-solid-{os.getpid()}.vdb")
+        for n in a.solid_res.split():
+            for mode in (["--reference"], []):
+                surf, solid, stage, occ, where = [], [], [], 0, ""
+                for _ in range(a.reps):
+                    surf.append(wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out] + mode)[0])
+                    ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--fill", "solid", "--stats", "json"]
+                                       + mode)
+                    solid.append(ms)
+                    j = json.loads(text[text.index("{"):])
+                    stage.append(j["ms"].get("fill", float("nan")))
+                    occ, where = j["occupied"], j.get("fill_on", "")
+                cells = [n, "reference" if mode else "auto", f"{med(surf):.0f}", f"{med(solid):.0f}",
+                         f"{med(solid) / med(surf):.2f}", f"{med(stage):.0f}", str(occ), where]
+                print("| " + " | ".join(cells) + " |", flush=True)
+        print(f"\nSigned distance, half width {a.sdf_width} ({name}; medians of {a.reps}):\n")
+        cols = ["N", "--sdf process ms", "sdf stage ms", "band voxels", "meshToLevelSet ms", "its active",
+                "OpenVDB / ours (stage)"]
+        print("| " + " | ".join(cols) + " |")
+        print("|" + "---|" * len(cols))
+        for n in a.solid_res.split():
+            proc, stage, peer, band, active = [], [], [], 0, 0
+            for _ in range(a.reps):
+                ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--sdf", a.sdf_width, "--stats", "json"])
+                proc.append(ms)
+                j = json.loads(text[text.index("{"):])
+                stage.append(j["ms"]["sdf"])
+                band = j["sdf"]["active"]
+                if a.sdf_peer:
+                    _, ptext = wall_ms([a.sdf_peer, mesh, "-r", n, a.sdf_width])
+                    pj = json.loads(ptext[ptext.index("{"):])
+                    peer.append(pj["ms"])
+                    active = pj["active"]
+            cells = [n, f"{med(proc):.0f}", f"{med(stage):.0f}", str(band),
+                     f"{med(peer):.0f}" if peer else "-", str(active) if peer else "-",
+                     f"{med(peer) / med(stage):.2f}" if peer else "-"]
+            print("| " + " | ".join(cells) + " |", flush=True)
+        os.remove(out) if os.path.exists(out) else None
+
+
 def wall_ms(cmd, cwd=None):
     t0 = time.perf_counter()
     p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd)
@@ -237,6 +288,10 @@ def main():
     ap.add_argument("--attr-res", default="512 1024", help="resolutions of the attribute section")
     ap.add_argument("--attr-tris", type=int, default=102400, help="triangles of the textured sphere")
     ap.add_argument("--attr-texture", type=int, default=2048, help="its texture's side in texels")
+    ap.add_argument("--solid", action="store_true", help="only the --fill solid and --sdf section (issue 10)")
+    ap.add_argument("--solid-res", default="256 512 1024", help="resolutions of the solid section")
+    ap.add_argument("--sdf-width", default="3", help="--sdf half width (voxels) of the solid section")
+    ap.add_argument("--sdf-peer", help="the meshToLevelSet peer (scripts/peers/vdb_sdf)")
     ap.add_argument("meshes", nargs="*")
     a = ap.parse_args()
 
@@ -268,6 +323,9 @@ def main():
     print(f"device: {dev[0] if dev else 'none'}; cores: {os.cpu_count()}; reps: {a.reps} (median)\n")
     if a.attributes:
         attribute_section(a, tmp)
+        return
+    if a.solid:
+        solid_section(a, [m for m in meshes if m.endswith("stanford-bunny.obj")] or meshes[:1])
         return
     if not a.no_process:
         process_section(a, meshes, tmp)

@@ -5,6 +5,8 @@
 #   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers]
 #                    [--process | --no-process] [--baseline OTHER_VOXELIZE] [--cuda-voxelizer PATH] [MESH...]
 #   scripts/bench.sh --attributes [--attr-res "512 1024"] [--reps 3]   (the cost of --attributes color, issue 9)
+#   scripts/bench.sh --solid [--solid-res "256 512 1024"] [--sdf-width 3] [--reps 3] [MESH]
+#     (--fill solid against the surface bake, --sdf against OpenVDB meshToLevelSet in the same run, issue 10)
 # First a whole-process table: voxelize, the --baseline build and cuda_voxelizer's CPU path (from
 # ../shared/peers, when present) run alternately as processes, medians and ratios, with our
 # "triangles to voxels" stages beside the peer's voxelization loop. Then the stage table.
@@ -20,5 +22,6 @@ while [ $# -gt 0 ]; do
     *) args+=("$1"); shift ;;
     esac
 done
-cmake --build "$build" --target voxelize vdb_udf >/dev/null
-exec python3 "$(dirname "$0")/bench.py" --bin "$build/cli/voxelize" --peer "$build/scripts/peers/vdb_udf" "${args[@]+"${args[@]}"}"
+cmake --build "$build" --target voxelize vdb_udf vdb_sdf >/dev/null
+exec python3 "$(dirname "$0")/bench.py" --bin "$build/cli/voxelize" --peer "$build/scripts/peers/vdb_udf" \
+    --sdf-peer "$build/scripts/peers/vdb_sdf" "${args[@]+"${args[@]}"}"
