@@ -12,7 +12,7 @@ build=${1:-build}
 stage=$(mktemp -d)/vox
 mkdir -p "$stage/lib" "$stage/layers"
 bins=("$build/cli/voxelize")
-for extra in tests/gpu_tests scripts/peers/vdb_udf; do [ -x "$build/$extra" ] && bins+=("$build/$extra"); done
+for extra in tests/gpu_tests scripts/peers/vdb_udf scripts/peers/vdb_sdf; do [ -x "$build/$extra" ] && bins+=("$build/$extra"); done
 [ -n "${BASELINE:-}" ] && bins+=("$BASELINE")
 peer=$(dirname "$0")/../../shared/peers/cuda_voxelizer
 [ -x "$peer/cuda_voxelizer" ] && cp "$peer/cuda_voxelizer" "$peer/libcudart.so.13" "$stage/"

@@ -3,7 +3,7 @@
 # with .gl/ (the loader's .deb files, README "Running on an NVIDIA GPU") and .bundle/ (scripts/bundle-device.sh,
 # plus copies of the bench meshes under .bundle/models/) carried along:
 #   bash scripts/device-session.sh
-# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes.
+# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes solid.
 # Prints Markdown; the tables also land in $OUT when set.
 set -u
 if ! ldconfig -p | grep -q libvulkan.so.1; then
@@ -19,7 +19,7 @@ fi
 out=${OUT:-/tmp/out}
 mkdir -p "$out"
 V=/tmp/vox/voxelize
-sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes}
+sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes solid}
 has() { [[ " $sections " == *" $1 "* ]]; }
 models=.bundle/models
 bunny=$models/stanford-bunny.obj
@@ -105,4 +105,12 @@ if has attributes; then
     echo "== attributes: --attributes color against the occupancy-only bake (textured sphere, 2048^2 texture)"
     timeout 240 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --attributes --attr-res "${ATTR_RES:-512 1024}" \
         --reps 3 2>&1 | tee "$out/attributes.md"
+fi
+
+if has solid; then
+    # Issue 10: --fill solid against the surface bake (bound 1.5x) and --sdf 3 against meshToLevelSet on this
+    # machine's CPU cores (bound 50x on an NVIDIA GPU). The interior and the distances run on the CPU today (fill_on).
+    echo "== solid: --fill solid and --sdf 3 (bunny; vdb_sdf = OpenVDB meshToLevelSet, same grid and half width)"
+    timeout 400 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --sdf-peer /tmp/vox/vdb_sdf --solid \
+        --solid-res "${SOLID_RES:-512 1024}" --reps 3 "$bunny" 2>&1 | tee "$out/solid.md"
 fi
