@@ -242,6 +242,20 @@ void validateSolid(const Settings& s)
 // Above this many voxels a solid .ply (15 bytes a point) warns: a .vdb stores an interior as tiles.
 constexpr uint64_t kSolidPlyWarnVoxels = uint64_t(1) << 24;
 
+// --fill solid: the interior, on the CPU after the surface from any mode (the GPU pass of issue 10 is not built yet;
+// "fill_on" in --stats json says so). Frees the mesh.
+void addInterior(Mesh& mesh, VoxelSet& set, Result& r)
+{
+    const auto t0 = Clock::now();
+    set = fillSolid(mesh, set);
+    mesh = Mesh();
+    r.ms.emplace_back("fill", msSince(t0));
+    r.fillOn = "cpu";
+    if (r.format == Format::Ply && set.count() > kSolidPlyWarnVoxels)
+        warn(r, "a solid grid of " + std::to_string(set.count()) + " voxels makes a .ply of " +
+                    std::to_string(set.count() * 15 >> 20) + " MiB; a .vdb stores it sparsely");
+}
+
 // --sdf: the distance field on the CPU (core/solid.h).
 DistanceField bakeDistance(const Settings& s, Mesh& mesh, Result& r)
 {
@@ -256,6 +270,14 @@ DistanceField bakeDistance(const Settings& s, Mesh& mesh, Result& r)
     r.bricks = field.bricks.size();
     spdlog::info("{} band voxels of half width {}, {} inside", r.sdfActive, shortestText(*s.sdfHalfWidth), r.occupied);
     return field;
+}
+
+void writeDistanceTimed(const Settings& s, const DistanceField& field, Result& r, Clock::time_point tTotal)
+{
+    const auto t0 = Clock::now();
+    io::writeDistance(s.output, r.format, field, outputMetadata(s, r), s.maxRawBytes);
+    r.ms.emplace_back("write", msSince(t0));
+    r.ms.emplace_back("total", msSince(tTotal));
 }
 } // namespace
 
@@ -332,10 +354,7 @@ Result bake(const Settings& s, const Hooks& hooks)
         const DistanceField field = bakeDistance(s, mesh, r);
         throwIfCancelled();
         cancellable.reset();
-        const auto tw = Clock::now();
-        io::writeDistance(s.output, r.format, field, outputMetadata(s, r), s.maxRawBytes);
-        r.ms.emplace_back("write", msSince(tw));
-        r.ms.emplace_back("total", msSince(tTotal));
+        writeDistanceTimed(s, field, r, tTotal);
         return r;
     }
 
@@ -376,18 +395,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     }
     setup = SetupResult();
     if (s.fill == Fill::Solid)
-    {
-        // The interior runs on the CPU after the surface, from any mode (the GPU pass of issue 10 is not built yet):
-        // "fill_on" in --stats json says so.
-        t0 = Clock::now();
-        set = fillSolid(mesh, set);
-        mesh = Mesh();
-        r.ms.emplace_back("fill", msSince(t0));
-        r.fillOn = "cpu";
-        if (r.format == Format::Ply && set.count() > kSolidPlyWarnVoxels)
-            warn(r, "a solid grid of " + std::to_string(set.count()) + " voxels makes a .ply of " +
-                        std::to_string(set.count() * 15 >> 20) + " MiB; a .vdb stores it sparsely");
-    }
+        addInterior(mesh, set, r);
     throwIfCancelled();
     cancellable.reset(); // the write is short; a signal now removes the temporaries and ends the process
     spdlog::info("{} occupied voxels ({}{})", set.count(), r.mode,

@@ -33,9 +33,18 @@ inline uint64_t packCrossing(uint64_t column, int depth, int sign)
 {
     return column << (kDepthBits + 1) | uint64_t(depth) << 1 | uint64_t(sign > 0);
 }
-inline uint64_t crossingColumn(uint64_t c) { return c >> (kDepthBits + 1); }
-inline int crossingDepth(uint64_t c) { return int((c >> 1) & ((uint64_t(1) << kDepthBits) - 1)); }
-inline int crossingSign(uint64_t c) { return (c & 1) ? 1 : -1; }
+inline uint64_t crossingColumn(uint64_t c)
+{
+    return c >> (kDepthBits + 1);
+}
+inline int crossingDepth(uint64_t c)
+{
+    return int((c >> 1) & ((uint64_t(1) << kDepthBits) - 1));
+}
+inline int crossingSign(uint64_t c)
+{
+    return (c & 1) ? 1 : -1;
+}
 
 // A triangle in grid-local voxel units (double) and snapped fixed point.
 struct SolidTri
@@ -52,14 +61,16 @@ int64_t toFixed(double voxel)
 std::vector<SolidTri> solidTriangles(const Mesh& mesh, const GridSpec& grid)
 {
     std::vector<SolidTri> tris(mesh.triangles.size());
-    tbb::parallel_for(size_t(0), tris.size(), [&](size_t t) {
-        for (int i = 0; i < 3; ++i)
-            for (int a = 0; a < 3; ++a)
-            {
-                tris[t].p[i][a] = grid.toVoxel(double(mesh.positions[mesh.triangles[t][i]][a]), a);
-                tris[t].q[i][a] = toFixed(tris[t].p[i][a]);
-            }
-    });
+    tbb::parallel_for(size_t(0), tris.size(),
+                      [&](size_t t)
+                      {
+                          for (int i = 0; i < 3; ++i)
+                              for (int a = 0; a < 3; ++a)
+                              {
+                                  tris[t].p[i][a] = grid.toVoxel(double(mesh.positions[mesh.triangles[t][i]][a]), a);
+                                  tris[t].q[i][a] = toFixed(tris[t].p[i][a]);
+                              }
+                      });
     return tris;
 }
 
@@ -142,7 +153,8 @@ double planeDepth(const Projected& p, int64_t i, int64_t j)
 template <typename Visit> void forEachCrossing(const Projected& p, const Vec3i& dims, int a, Visit&& visit)
 {
     const int ua = (a + 1) % 3, va = (a + 2) % 3;
-    const auto range = [](const int64_t (&c)[3], int dim, int64_t& lo, int64_t& hi) {
+    const auto range = [](const int64_t(&c)[3], int dim, int64_t& lo, int64_t& hi)
+    {
         const int64_t mn = std::min({c[0], c[1], c[2]}), mx = std::max({c[0], c[1], c[2]});
         // Centres (i + 1/2) in [mn, mx]: i in [ceil(mn - 1/2), floor(mx - 1/2)], in fixed point.
         const int64_t half = int64_t(1) << (kFixedBits - 1);
@@ -167,7 +179,6 @@ inline int clampVote(int c)
 struct Crossings
 {
     std::vector<uint64_t> axis[3];
-
 };
 
 Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
@@ -177,18 +188,23 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
     {
         const int va = (a + 2) % 3;
         tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-            auto& mine = local.local();
-            for (size_t t = r.begin(); t < r.end(); ++t)
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, tris.size(), 256),
+            [&](const tbb::blocked_range<size_t>& r)
             {
-                const Projected p = project(tris[t], a);
-                if (p.sign == 0)
-                    continue;
-                forEachCrossing(p, grid.dims, a, [&](int64_t i, int64_t j, int k) {
-                    mine.push_back(packCrossing(uint64_t(i) * uint64_t(grid.dims[va]) + uint64_t(j), k, p.sign));
-                });
-            }
-        });
+                auto& mine = local.local();
+                for (size_t t = r.begin(); t < r.end(); ++t)
+                {
+                    const Projected p = project(tris[t], a);
+                    if (p.sign == 0)
+                        continue;
+                    forEachCrossing(p, grid.dims, a,
+                                    [&](int64_t i, int64_t j, int k) {
+                                        mine.push_back(packCrossing(uint64_t(i) * uint64_t(grid.dims[va]) + uint64_t(j),
+                                                                    k, p.sign));
+                                    });
+                }
+            });
         size_t total = 0;
         for (const auto& part : local)
             total += part.size();
@@ -401,10 +417,12 @@ VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid)
     const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile);
     tbb::enumerable_thread_specific<SolidScratch> scratch;
     std::vector<std::vector<Brick>> found(tiles.size());
-    tbb::parallel_for(size_t(0), tiles.size(), [&](size_t i) {
-        throwIfCancelled();
-        insideTile(cx, grid, tiles[i], scratch.local(), found[i]);
-    });
+    tbb::parallel_for(size_t(0), tiles.size(),
+                      [&](size_t i)
+                      {
+                          throwIfCancelled();
+                          insideTile(cx, grid, tiles[i], scratch.local(), found[i]);
+                      });
     auto& bricks = set.mutableBricks();
     for (auto& part : found)
         bricks.insert(bricks.end(), part.begin(), part.end());
@@ -430,7 +448,11 @@ double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, co
 {
     const auto sub = [](const Vec3d& x, const Vec3d& y) { return Vec3d{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
     const auto dot = [](const Vec3d& x, const Vec3d& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
-    const auto dist2 = [&](const Vec3d& q) { const Vec3d d = sub(p, q); return dot(d, d); };
+    const auto dist2 = [&](const Vec3d& q)
+    {
+        const Vec3d d = sub(p, q);
+        return dot(d, d);
+    };
     const auto along = [](const Vec3d& o, const Vec3d& d, double t) {
         return Vec3d{o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]};
     };
@@ -478,31 +500,34 @@ struct BandTri
 std::vector<BandTri> bandTriangles(const std::vector<SolidTri>& tris, const GridSpec& grid, double hw)
 {
     std::vector<BandTri> out(tris.size());
-    tbb::parallel_for(size_t(0), tris.size(), [&](size_t t) {
-        BandTri& b = out[t];
-        std::copy(std::begin(tris[t].p), std::end(tris[t].p), std::begin(b.p));
-        const Vec3d& A = b.p[0];
-        const double e1[3] = {b.p[1][0] - A[0], b.p[1][1] - A[1], b.p[1][2] - A[2]};
-        const double e2[3] = {b.p[2][0] - A[0], b.p[2][1] - A[1], b.p[2][2] - A[2]};
-        double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-        const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-        if (len > 0)
-            for (int a = 0; a < 3; ++a)
-                b.n[a] = n[a] / len;
-        b.offset = b.n[0] * A[0] + b.n[1] * A[1] + b.n[2] * A[2];
-        for (int a = 0; a < 3; ++a)
+    tbb::parallel_for(
+        size_t(0), tris.size(),
+        [&](size_t t)
         {
-            const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
-            const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
-            const double m = std::min(hw, 1.0);
-            b.boxLo[a] = mn;
-            b.boxHi[a] = mx;
-            b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
-            b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
-            b.nearLo[a] = int(std::clamp(std::ceil(mn - m - 0.5), 0.0, double(grid.dims[a])));
-            b.nearHi[a] = int(std::clamp(std::floor(mx + m - 0.5), -1.0, double(grid.dims[a] - 1)));
-        }
-    });
+            BandTri& b = out[t];
+            std::copy(std::begin(tris[t].p), std::end(tris[t].p), std::begin(b.p));
+            const Vec3d& A = b.p[0];
+            const double e1[3] = {b.p[1][0] - A[0], b.p[1][1] - A[1], b.p[1][2] - A[2]};
+            const double e2[3] = {b.p[2][0] - A[0], b.p[2][1] - A[1], b.p[2][2] - A[2]};
+            double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+            const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+            if (len > 0)
+                for (int a = 0; a < 3; ++a)
+                    b.n[a] = n[a] / len;
+            b.offset = b.n[0] * A[0] + b.n[1] * A[1] + b.n[2] * A[2];
+            for (int a = 0; a < 3; ++a)
+            {
+                const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
+                const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
+                const double m = std::min(hw, 1.0);
+                b.boxLo[a] = mn;
+                b.boxHi[a] = mx;
+                b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
+                b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
+                b.nearLo[a] = int(std::clamp(std::ceil(mn - m - 0.5), 0.0, double(grid.dims[a])));
+                b.nearHi[a] = int(std::clamp(std::floor(mx + m - 0.5), -1.0, double(grid.dims[a] - 1)));
+            }
+        });
     return out;
 }
 
@@ -510,19 +535,22 @@ std::vector<BandTri> bandTriangles(const std::vector<SolidTri>& tris, const Grid
 std::vector<uint64_t> binBand(const std::vector<BandTri>& tris, const Vec3i& tiles)
 {
     tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-        auto& mine = local.local();
-        for (size_t t = r.begin(); t < r.end(); ++t)
-        {
-            const BandTri& b = tris[t];
-            if (b.lo[0] > b.hi[0] || b.lo[1] > b.hi[1] || b.lo[2] > b.hi[2])
-                continue;
-            for (int i = b.lo[0] / kSdfTile; i <= b.hi[0] / kSdfTile; ++i)
-                for (int j = b.lo[1] / kSdfTile; j <= b.hi[1] / kSdfTile; ++j)
-                    for (int k = b.lo[2] / kSdfTile; k <= b.hi[2] / kSdfTile; ++k)
-                        mine.push_back((uint64_t((uint64_t(i) * tiles[1] + j) * tiles[2] + k) << 32) | t);
-        }
-    });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 256),
+                      [&](const tbb::blocked_range<size_t>& r)
+                      {
+                          auto& mine = local.local();
+                          for (size_t t = r.begin(); t < r.end(); ++t)
+                          {
+                              const BandTri& b = tris[t];
+                              if (b.lo[0] > b.hi[0] || b.lo[1] > b.hi[1] || b.lo[2] > b.hi[2])
+                                  continue;
+                              for (int i = b.lo[0] / kSdfTile; i <= b.hi[0] / kSdfTile; ++i)
+                                  for (int j = b.lo[1] / kSdfTile; j <= b.hi[1] / kSdfTile; ++j)
+                                      for (int k = b.lo[2] / kSdfTile; k <= b.hi[2] / kSdfTile; ++k)
+                                          mine.push_back((uint64_t((uint64_t(i) * tiles[1] + j) * tiles[2] + k) << 32) |
+                                                         t);
+                          }
+                      });
     std::vector<uint64_t> pairs;
     for (auto& part : local)
         pairs.insert(pairs.end(), part.begin(), part.end());
@@ -582,7 +610,8 @@ void spreadBounds(std::vector<float>& bound)
 {
     const int n = kSdfTile;
     float* b = bound.data();
-    const auto relax = [](float* dst, const float* src, int count) {
+    const auto relax = [](float* dst, const float* src, int count)
+    {
         for (int i = 0; i < count; ++i) // whole rows or planes at once: vectorized
             dst[i] = std::min(dst[i], src[i] + 1.0f);
     };
@@ -749,32 +778,34 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     starts.push_back(pairs.size());
     tbb::enumerable_thread_specific<BandScratch> scratch;
     std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
-    tbb::parallel_for(size_t(0), starts.size() - 1, [&](size_t g) {
-        throwIfCancelled();
-        const uint64_t key = pairs[starts[g]] >> 32;
-        const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
-                           int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
-        BandScratch& s = scratch.local();
-        const size_t voxels = size_t(kSdfTile) * kSdfTile * kSdfTile;
-        s.best.assign(voxels, HUGE_VAL);
-        s.bound.assign(voxels, HUGE_VALF);
-        for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-            seedTriangle(tris[uint32_t(pairs[i])], origin, s);
-        spreadBounds(s.bound);
-        for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-            distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s);
-        bandBricks(f, origin, s.best.data(), found[g]);
-    });
+    tbb::parallel_for(size_t(0), starts.size() - 1,
+                      [&](size_t g)
+                      {
+                          throwIfCancelled();
+                          const uint64_t key = pairs[starts[g]] >> 32;
+                          const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
+                                             int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
+                          BandScratch& s = scratch.local();
+                          const size_t voxels = size_t(kSdfTile) * kSdfTile * kSdfTile;
+                          s.best.assign(voxels, HUGE_VAL);
+                          s.bound.assign(voxels, HUGE_VALF);
+                          for (size_t i = starts[g]; i < starts[g + 1]; ++i)
+                              seedTriangle(tris[uint32_t(pairs[i])], origin, s);
+                          spreadBounds(s.bound);
+                          for (size_t i = starts[g]; i < starts[g + 1]; ++i)
+                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s);
+                          bandBricks(f, origin, s.best.data(), found[g]);
+                      });
     // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order: sort
     // (part, index) pairs by coordinate and copy each brick once.
     std::vector<std::pair<uint32_t, uint32_t>> order;
     for (size_t g = 0; g < found.size(); ++g)
         for (size_t i = 0; i < found[g].size(); ++i)
             order.emplace_back(uint32_t(g), uint32_t(i));
-    const auto coordOf = [&](const std::pair<uint32_t, uint32_t>& e) -> const Vec3i& {
-        return found[e.first][e.second].coord;
-    };
-    tbb::parallel_sort(order.begin(), order.end(), [&](const auto& a, const auto& b) { return coordOf(a) < coordOf(b); });
+    const auto coordOf = [&](const std::pair<uint32_t, uint32_t>& e) -> const Vec3i&
+    { return found[e.first][e.second].coord; };
+    tbb::parallel_sort(order.begin(), order.end(),
+                       [&](const auto& a, const auto& b) { return coordOf(a) < coordOf(b); });
     std::vector<DistanceBrick> sorted(order.size());
     tbb::parallel_for(size_t(0), order.size(), [&](size_t i) { sorted[i] = found[order[i].first][order[i].second]; });
     f.bricks = std::move(sorted);

@@ -90,6 +90,24 @@ RawPaths outputPaths(const std::string& path)
     return {path + ".nhdr", path};
 }
 
+// The temporaries of a .nhdr/.raw pair. Every temporary is complete before any is renamed, so a failure leaves no file
+// replaced; the file the caller named is created first, so an unwritable folder is reported under that name.
+class RawPair
+{
+public:
+    RawPair(const RawPaths& paths, const std::string& named)
+        : mHeaderFirst(paths.header == named), mFirst(mHeaderFirst ? paths.header : paths.raw),
+          mSecond(mHeaderFirst ? paths.raw : paths.header)
+    {
+    }
+    AtomicFile& raw() { return mHeaderFirst ? mSecond : mFirst; }
+    AtomicFile& header() { return mHeaderFirst ? mFirst : mSecond; }
+
+private:
+    bool mHeaderFirst;
+    AtomicFile mFirst, mSecond;
+};
+
 std::string gibText(uint64_t bytes)
 {
     char buf[64];
@@ -429,13 +447,9 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
 
     const RawPaths paths = outputPaths(path);
 
-    // Every temporary is complete before any is renamed, so a failure leaves no file replaced.
-    // The file the caller named is created first, so an unwritable folder is reported under that name.
-    const bool headerFirst = paths.header == path;
-    std::optional<AtomicFile> first(std::in_place, headerFirst ? paths.header : paths.raw);
-    std::optional<AtomicFile> second(std::in_place, headerFirst ? paths.raw : paths.header);
-    AtomicFile& raw = headerFirst ? *second : *first;
-    AtomicFile& hdr = headerFirst ? *first : *second;
+    RawPair pair(paths, path);
+    AtomicFile& raw = pair.raw();
+    AtomicFile& hdr = pair.header();
 
     Metadata mainMeta = meta; // with the companions' names and hashes after the caller's entries
     std::vector<CompanionWrite> companions;
@@ -505,11 +519,9 @@ void writeRawDistance(const std::string& path, const DistanceField& field, const
     checkDistanceWritable(path, Format::Raw, g, maxRawBytes);
     checkMetadataKeys(path, meta, kReservedRawKeys);
     const RawPaths paths = outputPaths(path);
-    const bool headerFirst = paths.header == path;
-    std::optional<AtomicFile> first(std::in_place, headerFirst ? paths.header : paths.raw);
-    std::optional<AtomicFile> second(std::in_place, headerFirst ? paths.raw : paths.header);
-    AtomicFile& raw = headerFirst ? *second : *first;
-    AtomicFile& hdr = headerFirst ? *first : *second;
+    RawPair pair(paths, path);
+    AtomicFile& raw = pair.raw();
+    AtomicFile& hdr = pair.header();
 
     // Slabs of 8 z layers (one brick deep), x fastest: +background, -background where the inside rule says inside,
     // then the band bricks' values over it.

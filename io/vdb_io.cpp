@@ -458,6 +458,26 @@ void replaceUuid(const std::string& path, const AtomicFile& out, const std::stri
         throw IoError(path + ": patching " + out.tempPath() + " failed: " + std::strerror(errno));
 }
 
+// The grids makeGrids() returns, written by io::Archive to a temporary renamed into place, with the UUID from `hash`.
+template <typename MakeGrids>
+void writeGridsAtomically(const std::string& path, const ContentHash& hash, MakeGrids&& makeGrids)
+{
+    AtomicFile out(path);
+    std::string tag;
+    translateOpenVdbErrors(path, out, [&] {
+        const openvdb::GridCPtrVec grids = makeGrids();
+        std::vector<char> buffer;
+        std::ofstream os;
+        openOutput(os, buffer, path, out);
+        StreamArchive archive;
+        archive.writeGridsTo(os, grids);
+        closeOutput(os, path, out);
+        tag = archive.getUniqueTag();
+    });
+    replaceUuid(path, out, tag, hash);
+    out.commit();
+}
+
 // The FloatGrid itself, for the portable writer: one leaf a brick, 1.0 on its voxels, the background 0 elsewhere.
 // Only long-standing API (LeafNode::setValueOn, Tree::addLeaf), so it builds against any OpenVDB. The leaves are
 // filled in parallel; inserting them, which creates the internal nodes, is serial.
@@ -694,21 +714,11 @@ void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const
         });
     const ContentHash hash = contentHash(sum, bricks.size(), spec, meta, attrs);
 
-    AtomicFile out(path);
-    std::string tag;
-    translateOpenVdbErrors(path, out, [&] {
+    writeGridsAtomically(path, hash, [&] {
         openvdb::GridCPtrVec grids = attributeGrids(spec, bricks, attrs);
         grids.insert(grids.begin(), gridOf(spec, bricks, meta));
-        std::vector<char> buffer;
-        std::ofstream os;
-        openOutput(os, buffer, path, out);
-        StreamArchive archive;
-        archive.writeGridsTo(os, grids);
-        closeOutput(os, path, out);
-        tag = archive.getUniqueTag();
+        return grids;
     });
-    replaceUuid(path, out, tag, hash);
-    out.commit();
 }
 
 #if VOXELIZE_VDB_FAST_WRITER
@@ -951,20 +961,8 @@ void writeVdbLevelSet(const std::string& path, const DistanceField& field, const
 {
     checkMetadataKeys(path, meta, reservedVdbKeys());
     initOpenVdb();
-    AtomicFile out(path);
-    std::string tag;
-    translateOpenVdbErrors(path, out, [&] {
-        const openvdb::GridCPtrVec grids{levelSetOf(field, meta)};
-        std::vector<char> buffer;
-        std::ofstream os;
-        openOutput(os, buffer, path, out);
-        StreamArchive archive;
-        archive.writeGridsTo(os, grids);
-        closeOutput(os, path, out);
-        tag = archive.getUniqueTag();
-    });
-    replaceUuid(path, out, tag, levelSetHash(field, meta));
-    out.commit();
+    writeGridsAtomically(path, levelSetHash(field, meta),
+                         [&] { return openvdb::GridCPtrVec{levelSetOf(field, meta)}; });
 }
 
 bool vdbFastWriterEnabled()

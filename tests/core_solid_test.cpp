@@ -89,9 +89,9 @@ void expectParityInterior(const Mesh& m, const VoxelSet& set, uint64_t* inside =
 TEST(SolidFill, CubeSphereTorusAreTheParityInterior)
 {
     const GridSpec g = unitGrid(32);
-    for (const Mesh& m : {boxMesh({3.3f, 4.1f, 5.7f}, {20.7f, 27.2f, 18.9f}),
-                          sanitized(sphereMesh({16.1f, 15.9f, 16.05f}, 13.37f, 16)),
-                          sanitized(torusMesh({16.2f, 15.8f, 16.1f}, 9.3f, 4.1f, 32))})
+    for (const Mesh& m :
+         {boxMesh({3.3f, 4.1f, 5.7f}, {20.7f, 27.2f, 18.9f}), sanitized(sphereMesh({16.1f, 15.9f, 16.05f}, 13.37f, 16)),
+          sanitized(torusMesh({16.2f, 15.8f, 16.1f}, 9.3f, 4.1f, 32))})
         expectParityInterior(m, insideVoxels(m, g));
 }
 
@@ -129,7 +129,8 @@ TEST(SolidFill, NestedAndOverlappingShellsOfOneOrientationFillTheirUnion)
     for (int x = 0; x < 32; ++x)
         for (int y = 0; y < 32; ++y)
             for (int z = 0; z < 32; ++z)
-                ASSERT_EQ(sab.contains(x, y, z), sa.contains(x, y, z) || sb.contains(x, y, z)) << x << " " << y << " " << z;
+                ASSERT_EQ(sab.contains(x, y, z), sa.contains(x, y, z) || sb.contains(x, y, z))
+                    << x << " " << y << " " << z;
 }
 
 TEST(SolidFill, ACentreOnAFaceFollowsTheHalfOpenConvention)
@@ -237,11 +238,11 @@ TEST(SolidFill, FillIsTheSurfaceAndTheInside)
 TEST(PointTriangleDistance, VoronoiRegions)
 {
     const Vec3d a{0, 0, 0}, b{4, 0, 0}, c{0, 4, 0};
-    EXPECT_DOUBLE_EQ(pointTriangleDistance2({1, 1, 3}, a, b, c), 9);       // face
-    EXPECT_DOUBLE_EQ(pointTriangleDistance2({-3, -4, 0}, a, b, c), 25);    // vertex a
-    EXPECT_DOUBLE_EQ(pointTriangleDistance2({2, -2, 1}, a, b, c), 5);      // edge ab
-    EXPECT_DOUBLE_EQ(pointTriangleDistance2({3, 3, 0}, a, b, c), 2);       // edge bc
-    EXPECT_DOUBLE_EQ(pointTriangleDistance2({7, 0, 4}, a, b, c), 9 + 16);  // vertex b
+    EXPECT_DOUBLE_EQ(pointTriangleDistance2({1, 1, 3}, a, b, c), 9);      // face
+    EXPECT_DOUBLE_EQ(pointTriangleDistance2({-3, -4, 0}, a, b, c), 25);   // vertex a
+    EXPECT_DOUBLE_EQ(pointTriangleDistance2({2, -2, 1}, a, b, c), 5);     // edge ab
+    EXPECT_DOUBLE_EQ(pointTriangleDistance2({3, 3, 0}, a, b, c), 2);      // edge bc
+    EXPECT_DOUBLE_EQ(pointTriangleDistance2({7, 0, 4}, a, b, c), 9 + 16); // vertex b
 }
 
 TEST(SignedDistance, BandEqualsBruteForceAndSignsEqualTheFill)
