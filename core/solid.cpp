@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 
 namespace vox
@@ -179,6 +180,9 @@ inline int clampVote(int c)
 struct Crossings
 {
     std::vector<uint64_t> axis[3];
+    // Where each row of columns (one u index) begins in axis[a]: dims[u] + 1 entries, so that a tile finds its rows
+    // without searching the whole array (which missed the cache at every step).
+    std::vector<size_t> rowStart[3];
 };
 
 Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
@@ -212,6 +216,13 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
         for (auto& part : local)
             out.axis[a].insert(out.axis[a].end(), part.begin(), part.end());
         tbb::parallel_sort(out.axis[a].begin(), out.axis[a].end());
+        const int ua = (a + 1) % 3;
+        auto& rows = out.rowStart[a];
+        rows.assign(size_t(grid.dims[ua]) + 1, out.axis[a].size());
+        for (size_t i = out.axis[a].size(); i-- > 0;)
+            rows[crossingColumn(out.axis[a][i]) / uint64_t(grid.dims[va])] = i;
+        for (size_t r = rows.size() - 1; r-- > 0;) // empty rows start where the next begins
+            rows[r] = std::min(rows[r], rows[r + 1]);
         throwIfCancelled();
     }
     return out;
@@ -278,8 +289,9 @@ bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile,
     {
         // One search a row of columns; the row's columns follow each other in the sorted crossings.
         const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
-        const uint64_t* cursor =
-            std::lower_bound(all.data(), end, (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
+        const uint64_t* cursor = std::lower_bound(all.data() + cx.rowStart[a][size_t(i)],
+                                                  all.data() + cx.rowStart[a][size_t(i) + 1],
+                                                  (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
         for (int j = tile.origin[va]; j < vEnd; ++j)
         {
             const uint64_t key = rowKey + uint64_t(j);
@@ -298,7 +310,11 @@ bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile,
             int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
             // Down ray: -below (it meets the crossings at or before the centre, reversed); up ray: the rest.
             int vote = clampVote(-below) + clampVote(total - below);
-            col[0] = int8_t(vote);
+            // Along z (contiguous) the votes themselves, run by run; across, their changes.
+            const bool runs = stride[a] == 1;
+            int runStart = 0;
+            if (!runs)
+                col[0] = int8_t(vote);
             any |= vote != 0;
             while (next != e && crossingDepth(*next) < kEnd)
             {
@@ -306,18 +322,27 @@ bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile,
                 while (next != e && crossingDepth(*next) == k)
                     below += crossingSign(*next++);
                 const int now = clampVote(-below) + clampVote(total - below);
-                col[(k - k0) * stride[a]] += int8_t(now - vote);
+                if (runs)
+                {
+                    std::fill(col + runStart, col + (k - k0), int8_t(vote));
+                    runStart = k - k0;
+                }
+                else
+                    col[(k - k0) * stride[a]] += int8_t(now - vote);
                 any |= now != 0;
                 vote = now;
             }
-            if (kEnd - k0 < n)
+            if (runs)
+                std::fill(col + runStart, col + (kEnd - k0), int8_t(vote));
+            else if (kEnd - k0 < n)
                 col[(kEnd - k0) * stride[a]] += int8_t(-vote);
         }
     }
     return any;
 }
 
-// In-place prefix sums of a tile's deltas along axis a (x-major, z fastest): rows of the faster axes at once.
+// In-place prefix sums of a tile's deltas along x (a = 0) or y (a = 1) (x-major, z fastest): rows of the faster axes
+// at once.
 void prefixAlong(int a, int8_t* d)
 {
     const int n = kSolidTile;
@@ -327,17 +352,13 @@ void prefixAlong(int a, int8_t* d)
             for (int r = 0; r < n * n; ++r)
                 d[x * n * n + r] = int8_t(d[x * n * n + r] + d[(x - 1) * n * n + r]);
     }
-    else if (a == 1)
+    else
     {
         for (int x = 0; x < n; ++x)
             for (int y = 1; y < n; ++y)
                 for (int z = 0; z < n; ++z)
                     d[(x * n + y) * n + z] = int8_t(d[(x * n + y) * n + z] + d[(x * n + y - 1) * n + z]);
     }
-    else
-        for (int r = 0; r < n * n; ++r)
-            for (int z = 1; z < n; ++z)
-                d[r * n + z] = int8_t(d[r * n + z] + d[r * n + z - 1]);
 }
 
 struct SolidScratch
@@ -358,28 +379,30 @@ void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, Sol
     }
     if (!any) // every ray of every centre meets no crossing: all outside
         return;
-    for (int a = 0; a < 3; ++a)
-        prefixAlong(a, scratch.axis[a].data());
+    prefixAlong(0, scratch.axis[0].data()); // z holds the votes already
+    prefixAlong(1, scratch.axis[1].data());
     const Vec3i bd = tile.brickDims();
     scratch.words.assign(tile.brickCount() * 8, 0);
-    const int8_t *vx = scratch.axis[0].data(), *vy = scratch.axis[1].data(), *vz = scratch.axis[2].data();
+    // Inside (0 or 1 a byte) for the whole tile, vectorized; then 8 bytes along z become one byte of a brick word.
+    int8_t* vx = scratch.axis[0].data();
+    const int8_t *vy = scratch.axis[1].data(), *vz = scratch.axis[2].data();
+    for (size_t v = 0; v < size_t(n) * n * n; ++v)
+    {
+        const int sum = vx[v] + vy[v] + vz[v];
+        vx[v] = int8_t(sum >= 3 || sum <= -3);
+    }
     for (int x = 0; x < n; ++x)
         for (int y = 0; y < n; ++y)
-        {
-            const size_t row = (size_t(x) * n + y) * n;
             for (int bz = 0; bz < n / kBrickDim; ++bz)
             {
-                uint64_t byte = 0; // the brick's 8 z voxels of this (x, y)
-                for (int z = 0; z < kBrickDim; ++z)
-                {
-                    const size_t v = row + size_t(bz * kBrickDim + z);
-                    const int sum = vx[v] + vy[v] + vz[v];
-                    byte |= uint64_t(sum >= 3 || sum <= -3) << z;
-                }
+                uint64_t flags;
+                std::memcpy(&flags, vx + (size_t(x) * n + y) * n + size_t(bz) * kBrickDim, 8);
+                static_assert(std::endian::native == std::endian::little, "byte z of the load is byte z in memory");
+                // Byte i (0 or 1) to bit i: every product lands on its own bit, so nothing carries into the top byte.
+                const uint64_t byte = (flags * 0x0102040810204080ull) >> 56;
                 const size_t brick = (size_t(x >> 3) * bd[1] + (y >> 3)) * bd[2] + size_t(bz);
                 scratch.words[brick * 8 + size_t(x & 7)] |= byte << ((y & 7) * 8);
             }
-        }
     appendBricks(scratch.words.data(), tile, out);
 }
 
