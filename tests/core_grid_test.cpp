@@ -29,14 +29,7 @@ VoxelSet reference(Mesh mesh, const GridSpec& grid, Surface surface = Surface::C
     return voxelizeReference(setupTriangles(mesh, grid, surface).tris, grid);
 }
 
-GridSpec unitGrid(int n)
-{
-    GridSpec g;
-    g.origin = {0, 0, 0};
-    g.voxelSize = 1;
-    g.dims = {n, n, n};
-    return g;
-}
+using test::unitGrid;
 } // namespace
 
 TEST(GridPlacement, ResolutionIsVoxelsAlongLongestAxis)

@@ -16,14 +16,7 @@ using test::boxMesh;
 using test::sphereMesh;
 using test::torusMesh;
 
-GridSpec unitGrid(int n)
-{
-    GridSpec g;
-    g.origin = {0, 0, 0};
-    g.voxelSize = 1;
-    g.dims = {n, n, n};
-    return g;
-}
+using test::unitGrid;
 
 Mesh reversed(Mesh m)
 {

@@ -62,6 +62,15 @@ Mesh boxMesh(const Vec3f& lo, const Vec3f& hi)
     return m;
 }
 
+GridSpec unitGrid(int n)
+{
+    GridSpec g;
+    g.origin = {0, 0, 0};
+    g.voxelSize = 1;
+    g.dims = {n, n, n};
+    return g;
+}
+
 Mesh sphereMesh(const Vec3f& centre, float radius, int rings)
 {
     Mesh m;

@@ -1,6 +1,7 @@
 #pragma once
 // Helpers shared by the test suites: scratch folders and small generated meshes.
 #include "base64.h"
+#include "core/grid.h"
 #include "core/mesh.h"
 
 #include <gtest/gtest.h>
@@ -28,6 +29,9 @@ std::vector<std::string> listDir(const std::filesystem::path& dir);
 
 // Writes `mesh` as an OBJ file (1-based "v"/"f" lines) and returns the path.
 std::filesystem::path writeObj(const std::filesystem::path& path, const Mesh& mesh);
+
+// An n^3 grid of unit voxels from the origin.
+GridSpec unitGrid(int n);
 
 // An axis-aligned box [lo, hi] as 12 triangles, outward-facing.
 Mesh boxMesh(const Vec3f& lo, const Vec3f& hi);
