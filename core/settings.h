@@ -25,6 +25,13 @@ enum class Surface
     Thin,         // 6-separating
 };
 
+// What of the mesh the voxels hold (--fill, core/solid.h).
+enum class Fill
+{
+    Surface, // the surface voxels of the mode
+    Solid,   // the surface voxels and every voxel whose centre is inside (core/solid.h's rule)
+};
+
 enum class Format
 {
     Vdb,
@@ -46,6 +53,7 @@ enum class AttributeDevice
 };
 const char* toString(Surface s);
 const char* toString(Format f);
+const char* toString(Fill f);
 
 struct Settings
 {
@@ -79,6 +87,10 @@ struct Settings
     // --reference; Gpu = the pass, or an UnsupportedError where the device or the data cannot take it; Cpu = the rule.
     // Both give the same attributes.
     AttributeDevice attributesOn = AttributeDevice::Auto;
+    Fill fill = Fill::Surface;
+    // --sdf HALF_WIDTH: write a narrow-band signed distance field (core/solid.h) of this half width in voxels instead
+    // of occupancy.
+    std::optional<double> sdfHalfWidth;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

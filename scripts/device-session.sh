@@ -3,7 +3,7 @@
 # with .gl/ (the loader's .deb files, README "Running on an NVIDIA GPU") and .bundle/ (scripts/bundle-device.sh,
 # plus copies of the bench meshes under .bundle/models/) carried along:
 #   bash scripts/device-session.sh
-# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes.
+# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes solid.
 # Prints Markdown; the tables also land in $OUT when set.
 set -u
 if ! ldconfig -p | grep -q libvulkan.so.1; then
@@ -19,7 +19,7 @@ fi
 out=${OUT:-/tmp/out}
 mkdir -p "$out"
 V=/tmp/vox/voxelize
-sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes}
+sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes solid}
 has() { [[ " $sections " == *" $1 "* ]]; }
 models=.bundle/models
 bunny=$models/stanford-bunny.obj
@@ -114,4 +114,12 @@ if has attributes; then
         echo " $(basename "$m"): $($V compare /tmp/pass.vdb /tmp/ref.vdb --color-tolerance 0 --normal-tolerance 0.0001 |
             grep -E 'only_|attributes_.*(differ|max)' | tr '\n' ' ')"
     done 2>&1 | tee -a "$out/attributes.md"
+fi
+
+if has solid; then
+    # Issue 10: --fill solid against the surface bake (bound 1.5x) and --sdf 3 against meshToLevelSet on this
+    # machine's CPU cores (bound 50x on an NVIDIA GPU). The interior and the distances run on the CPU today (fill_on).
+    echo "== solid: --fill solid and --sdf 3 (bunny; vdb_sdf = OpenVDB meshToLevelSet, same grid and half width)"
+    timeout 400 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --sdf-peer /tmp/vox/vdb_sdf --solid \
+        --solid-res "${SOLID_RES:-512 1024}" --reps 3 "$bunny" 2>&1 | tee "$out/solid.md"
 fi

@@ -114,7 +114,7 @@ void expectPassEqualsReference(const Case& c, Path path, uint32_t mask = kAttrCo
 // The box [2.25, 9.75]^3 on a 12^3 grid, each face a material of its own colour (edges mix, corners tie).
 Case sixColourBox()
 {
-    Case c{test::boxMesh({2.25f, 2.25f, 2.25f}, {9.75f, 9.75f, 9.75f}), test::cubeGrid(12)};
+    Case c{test::boxMesh({2.25f, 2.25f, 2.25f}, {9.75f, 9.75f, 9.75f}), test::unitGrid(12)};
     const std::array<float, 4> colours[6] = {{1, 0, 0, 1}, {0, 1, 0, 1}, {0, 0, 1, 1},
                                              {1, 1, 0, 1}, {0, 1, 1, 1}, {1, 0, 1, 1}};
     for (int f = 0; f < 6; ++f)
@@ -132,7 +132,7 @@ Case sixColourBox()
 // texture coordinates beyond [0, 1] so the wrap matters.
 Case texturedQuad(Wrap wrap)
 {
-    Case c{{}, test::cubeGrid(20)};
+    Case c{{}, test::unitGrid(20)};
     c.mesh.positions = {{1.3f, 1.1f, 2.2f}, {18.6f, 1.4f, 6.1f}, {18.2f, 18.7f, 15.3f}, {1.6f, 18.1f, 9.9f}};
     c.mesh.triangles = {{0, 1, 2}, {0, 2, 3}};
     Texture t;
@@ -159,7 +159,7 @@ Case texturedQuad(Wrap wrap)
 // A torus with vertex colours running around it, on a grid whose origin is off the lattice.
 Case colouredTorus()
 {
-    Case c{test::torusMesh({16.3f, 15.7f, 16.1f}, 9.0f, 3.2f, 40), test::cubeGrid(32)};
+    Case c{test::torusMesh({16.3f, 15.7f, 16.1f}, 9.0f, 3.2f, 40), test::unitGrid(32)};
     for (const auto& tri : c.mesh.triangles)
         for (uint32_t v : tri)
         {
@@ -199,7 +199,7 @@ TEST(GpuAttributesPass, TouchOnlyAndManyMaterialVoxelsAreRecomputedByTheRule)
     // A fan of eight thin triangles of eight materials around one voxel's centre (more than the four a voxel's
     // sums hold), and a triangle whose edge runs along the voxel faces x = 6 (parts of zero area: touch-only
     // voxels on the far side). Both kinds are flagged by the pass and finished by the CPU rule.
-    Case c{{}, test::cubeGrid(12)};
+    Case c{{}, test::unitGrid(12)};
     const float cx = 3.5f, cy = 3.5f, z = 3.5f;
     for (int k = 0; k < 8; ++k)
     {

@@ -47,13 +47,6 @@ std::filesystem::path writeFile(const std::filesystem::path& path, const std::st
     return path;
 }
 
-GridSpec cubeGrid(int n)
-{
-    GridSpec g;
-    g.dims = {n, n, n};
-    return g;
-}
-
 Mesh boxMesh(const Vec3f& lo, const Vec3f& hi)
 {
     Mesh m;
@@ -67,6 +60,15 @@ Mesh boxMesh(const Vec3f& lo, const Vec3f& hi)
         m.triangles.push_back({f[0], f[2], f[3]});
     }
     return m;
+}
+
+GridSpec unitGrid(int n)
+{
+    GridSpec g;
+    g.origin = {0, 0, 0};
+    g.voxelSize = 1;
+    g.dims = {n, n, n};
+    return g;
 }
 
 Mesh sphereMesh(const Vec3f& centre, float radius, int rings)

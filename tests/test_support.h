@@ -30,8 +30,8 @@ std::vector<std::string> listDir(const std::filesystem::path& dir);
 // Writes `mesh` as an OBJ file (1-based "v"/"f" lines) and returns the path.
 std::filesystem::path writeObj(const std::filesystem::path& path, const Mesh& mesh);
 
-// An n^3 grid of unit voxels with its origin at 0.
-GridSpec cubeGrid(int n);
+// An n^3 grid of unit voxels from the origin.
+GridSpec unitGrid(int n);
 
 // An axis-aligned box [lo, hi] as 12 triangles, outward-facing.
 Mesh boxMesh(const Vec3f& lo, const Vec3f& hi);

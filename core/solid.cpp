@@ -1,0 +1,838 @@
+#include "core/solid.h"
+
+#include "core/cancel.h"
+#include "core/tiling.h"
+#include "core/triangle_setup.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <numeric>
+
+namespace vox
+{
+
+namespace
+{
+// Fixed point of the 2-D inside test: 2^-20 voxel. Coordinates are clamped to 2^41 voxels (beyond the grid's own
+// limit of 2^40 from the world origin), so they fit 62 bits and edge functions fit an __int128.
+constexpr int kFixedBits = 20;
+constexpr double kFixedScale = double(int64_t(1) << kFixedBits);
+constexpr double kFixedLimit = 2199023255552.0; // 2^41 voxels
+using Wide = __int128;
+
+// A column crossing, packed for sorting: column key (u * dims[v] + v, < 2^40), then depth voxel (< 2^21), then the
+// facing bit. Sorted, each column's crossings are contiguous and in depth order.
+constexpr int kDepthBits = 21;
+inline uint64_t packCrossing(uint64_t column, int depth, int sign)
+{
+    return column << (kDepthBits + 1) | uint64_t(depth) << 1 | uint64_t(sign > 0);
+}
+inline uint64_t crossingColumn(uint64_t c)
+{
+    return c >> (kDepthBits + 1);
+}
+inline int crossingDepth(uint64_t c)
+{
+    return int((c >> 1) & ((uint64_t(1) << kDepthBits) - 1));
+}
+inline int crossingSign(uint64_t c)
+{
+    return (c & 1) ? 1 : -1;
+}
+
+// A triangle in grid-local voxel units (double) and snapped fixed point.
+struct SolidTri
+{
+    Vec3d p[3];
+    int64_t q[3][3];
+};
+
+int64_t toFixed(double voxel)
+{
+    return int64_t(std::llround(std::clamp(voxel, -kFixedLimit, kFixedLimit) * kFixedScale));
+}
+
+std::vector<SolidTri> solidTriangles(const Mesh& mesh, const GridSpec& grid)
+{
+    std::vector<SolidTri> tris(mesh.triangles.size());
+    tbb::parallel_for(size_t(0), tris.size(),
+                      [&](size_t t)
+                      {
+                          for (int i = 0; i < 3; ++i)
+                              for (int a = 0; a < 3; ++a)
+                              {
+                                  tris[t].p[i][a] = grid.toVoxel(double(mesh.positions[mesh.triangles[t][i]][a]), a);
+                                  tris[t].q[i][a] = toFixed(tris[t].p[i][a]);
+                              }
+                      });
+    return tris;
+}
+
+// The triangle projected along axis `a` onto (u, v) = (a+1, a+2 mod 3), counter-clockwise, with its facing
+// along +a (the sign of the normal's a component: +1 when a ray along +a leaves through it).
+struct Projected
+{
+    int64_t u[3], v[3];
+    int sign = 0; // 0: edge-on, no column crosses it
+    // Plane depth along a at a point (u, v): d = (k0 - nu u - nv v) / na, in double from the unsnapped vertices.
+    double nu = 0, nv = 0, na = 0, k0 = 0;
+};
+
+Projected project(const SolidTri& t, int a)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    Projected p;
+    for (int i = 0; i < 3; ++i)
+    {
+        p.u[i] = t.q[i][ua];
+        p.v[i] = t.q[i][va];
+    }
+    const Wide area = Wide(p.u[1] - p.u[0]) * (p.v[2] - p.v[0]) - Wide(p.v[1] - p.v[0]) * (p.u[2] - p.u[0]);
+    if (area == 0)
+        return p;
+    p.sign = area > 0 ? 1 : -1;
+    if (area < 0)
+    {
+        std::swap(p.u[1], p.u[2]);
+        std::swap(p.v[1], p.v[2]);
+    }
+    const Vec3d& A = t.p[0];
+    const double e1[3] = {t.p[1][0] - A[0], t.p[1][1] - A[1], t.p[1][2] - A[2]};
+    const double e2[3] = {t.p[2][0] - A[0], t.p[2][1] - A[1], t.p[2][2] - A[2]};
+    const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+    p.nu = n[ua];
+    p.nv = n[va];
+    p.na = n[a];
+    p.k0 = n[0] * A[0] + n[1] * A[1] + n[2] * A[2];
+    if (p.na == 0) // the snapped projection has area, the double plane not: a sliver; take it as edge-on too
+        p.sign = 0;
+    return p;
+}
+
+// Whether the centre of column (i, j) lies in the projection, exactly, with the top-left rule for ties: a centre
+// on an edge counts for the triangle whose interior lies on the edge's +u side, or +v side for an edge along u.
+bool covers(const Projected& p, int64_t i, int64_t j)
+{
+    const int64_t cu = (i << kFixedBits) + (int64_t(1) << (kFixedBits - 1));
+    const int64_t cv = (j << kFixedBits) + (int64_t(1) << (kFixedBits - 1));
+    for (int e = 0; e < 3; ++e)
+    {
+        const int f = (e + 1) % 3;
+        const int64_t eu = p.u[f] - p.u[e], ev = p.v[f] - p.v[e];
+        const Wide side = Wide(eu) * (cv - p.v[e]) - Wide(ev) * (cu - p.u[e]);
+        if (side < 0)
+            return false;
+        if (side == 0 && !(ev < 0 || (ev == 0 && eu > 0)))
+            return false;
+    }
+    return true;
+}
+
+// The first voxel along the column whose centre is at or beyond depth d (k + 1/2 >= d), clamped to [0, dim]; dim
+// means past the grid (the crossing only counts in the column's total).
+int firstVoxelAtOrBeyond(double d, int dim)
+{
+    const double k = std::ceil(d - 0.5);
+    if (!(k > 0)) // also NaN, which a finite mesh does not make
+        return 0;
+    return k >= double(dim) ? dim : int(k);
+}
+
+double planeDepth(const Projected& p, int64_t i, int64_t j)
+{
+    return (p.k0 - p.nu * (double(i) + 0.5) - p.nv * (double(j) + 0.5)) / p.na;
+}
+
+// Calls visit(i, j, depthVoxel) for every column of the grid the projection covers.
+template <typename Visit> void forEachCrossing(const Projected& p, const Vec3i& dims, int a, Visit&& visit)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    const auto range = [](const int64_t(&c)[3], int dim, int64_t& lo, int64_t& hi)
+    {
+        const int64_t mn = std::min({c[0], c[1], c[2]}), mx = std::max({c[0], c[1], c[2]});
+        // Centres (i + 1/2) in [mn, mx]: i in [ceil(mn - 1/2), floor(mx - 1/2)], in fixed point.
+        const int64_t half = int64_t(1) << (kFixedBits - 1);
+        lo = std::max<int64_t>(0, -((-(mn - half)) >> kFixedBits));
+        hi = std::min<int64_t>(dim - 1, (mx - half) >> kFixedBits);
+    };
+    int64_t i0, i1, j0, j1;
+    range(p.u, dims[ua], i0, i1);
+    range(p.v, dims[va], j0, j1);
+    for (int64_t i = i0; i <= i1; ++i)
+        for (int64_t j = j0; j <= j1; ++j)
+            if (covers(p, i, j))
+                visit(i, j, firstVoxelAtOrBeyond(planeDepth(p, i, j), dims[a]));
+}
+
+inline int clampVote(int c)
+{
+    return c > 0 ? 1 : (c < 0 ? -1 : 0);
+}
+
+// Every column crossing along each axis, sorted (packCrossing).
+struct Crossings
+{
+    std::vector<uint64_t> axis[3];
+    // Where each row of columns (one u index) begins in axis[a]: dims[u] + 1 entries, so that a tile finds its rows
+    // without searching the whole array (which missed the cache at every step).
+    std::vector<size_t> rowStart[3];
+};
+
+Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
+{
+    Crossings out;
+    for (int a = 0; a < 3; ++a)
+    {
+        const int va = (a + 2) % 3;
+        tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, tris.size(), 256),
+            [&](const tbb::blocked_range<size_t>& r)
+            {
+                auto& mine = local.local();
+                for (size_t t = r.begin(); t < r.end(); ++t)
+                {
+                    const Projected p = project(tris[t], a);
+                    if (p.sign == 0)
+                        continue;
+                    forEachCrossing(p, grid.dims, a,
+                                    [&](int64_t i, int64_t j, int k) {
+                                        mine.push_back(packCrossing(uint64_t(i) * uint64_t(grid.dims[va]) + uint64_t(j),
+                                                                    k, p.sign));
+                                    });
+                }
+            });
+        size_t total = 0;
+        for (const auto& part : local)
+            total += part.size();
+        out.axis[a].reserve(total);
+        for (auto& part : local)
+            out.axis[a].insert(out.axis[a].end(), part.begin(), part.end());
+        tbb::parallel_sort(out.axis[a].begin(), out.axis[a].end());
+        const int ua = (a + 1) % 3;
+        auto& rows = out.rowStart[a];
+        rows.assign(size_t(grid.dims[ua]) + 1, out.axis[a].size());
+        for (size_t i = out.axis[a].size(); i-- > 0;)
+            rows[crossingColumn(out.axis[a][i]) / uint64_t(grid.dims[va])] = i;
+        for (size_t r = rows.size() - 1; r-- > 0;) // empty rows start where the next begins
+            rows[r] = std::min(rows[r], rows[r + 1]);
+        throwIfCancelled();
+    }
+    return out;
+}
+
+// Voxel-index box [lo, hi] of the voxel centres inside the triangles' bounding box, clamped to the grid; outside it
+// at most one of a centre's six rays can meet the mesh, so |v| <= 1: outside.
+bool meshVoxelBox(const std::vector<SolidTri>& tris, const GridSpec& grid, double margin, Vec3i& lo, Vec3i& hi)
+{
+    Vec3d mn{HUGE_VAL, HUGE_VAL, HUGE_VAL}, mx{-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    for (const SolidTri& t : tris)
+        for (const Vec3d& p : t.p)
+            for (int a = 0; a < 3; ++a)
+            {
+                mn[a] = std::min(mn[a], p[a]);
+                mx[a] = std::max(mx[a], p[a]);
+            }
+    for (int a = 0; a < 3; ++a)
+    {
+        const double l = std::ceil(mn[a] - margin - 0.5), h = std::floor(mx[a] + margin - 0.5);
+        lo[a] = int(std::clamp(l, 0.0, double(grid.dims[a])));
+        hi[a] = int(std::clamp(h, -1.0, double(grid.dims[a] - 1)));
+        if (lo[a] > hi[a])
+            return false;
+    }
+    return true;
+}
+
+// Tiles of `side` voxels (a multiple of 8) covering the box [lo, hi], in x-major order.
+std::vector<Tile> boxTiles(const Vec3i& lo, const Vec3i& hi, int side)
+{
+    Vec3i first, count;
+    for (int a = 0; a < 3; ++a)
+    {
+        first[a] = lo[a] / side * side;
+        count[a] = (hi[a] - first[a]) / side + 1;
+    }
+    std::vector<Tile> tiles;
+    tiles.reserve(size_t(count[0]) * count[1] * count[2]);
+    for (int i = 0; i < count[0]; ++i)
+        for (int j = 0; j < count[1]; ++j)
+            for (int k = 0; k < count[2]; ++k)
+                tiles.push_back({{first[0] + i * side, first[1] + j * side, first[2] + k * side}, {side, side, side}});
+    return tiles;
+}
+
+constexpr int kSolidTile = 64;
+
+// Each column's clamped two-ray vote along axis a, as its changes: deltas[k] holds the vote at the tile's first
+// voxel and then the change at each crossing's voxel (and back to 0 past the grid), so that a prefix sum along a
+// gives the votes (the vote is constant between crossings). Returns whether any vote is non-zero.
+bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile, int a, int8_t* deltas)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    const int n = kSolidTile;
+    const int stride[3] = {n * n, n, 1};
+    const int k0 = tile.origin[a], kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
+    const int uEnd = std::min(tile.origin[ua] + n, grid.dims[ua]);
+    const int vEnd = std::min(tile.origin[va] + n, grid.dims[va]);
+    const std::vector<uint64_t>& all = cx.axis[a];
+    const uint64_t* const end = all.data() + all.size();
+    bool any = false;
+    for (int i = tile.origin[ua]; i < uEnd; ++i)
+    {
+        // One search a row of columns; the row's columns follow each other in the sorted crossings.
+        const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
+        const uint64_t* cursor = std::lower_bound(all.data() + cx.rowStart[a][size_t(i)],
+                                                  all.data() + cx.rowStart[a][size_t(i) + 1],
+                                                  (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
+        for (int j = tile.origin[va]; j < vEnd; ++j)
+        {
+            const uint64_t key = rowKey + uint64_t(j);
+            const uint64_t* b = cursor;
+            while (cursor != end && crossingColumn(*cursor) == key)
+                ++cursor;
+            const uint64_t* e = cursor;
+            if (b == e)
+                continue;
+            int total = 0, below = 0;
+            for (const uint64_t* c = b; c != e; ++c)
+                total += crossingSign(*c);
+            const uint64_t* next = b;
+            while (next != e && crossingDepth(*next) <= k0)
+                below += crossingSign(*next++);
+            int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
+            // Down ray: -below (it meets the crossings at or before the centre, reversed); up ray: the rest.
+            int vote = clampVote(-below) + clampVote(total - below);
+            // Along z (contiguous) the votes themselves, run by run; across, their changes.
+            const bool runs = stride[a] == 1;
+            int runStart = 0;
+            if (!runs)
+                col[0] = int8_t(vote);
+            any |= vote != 0;
+            while (next != e && crossingDepth(*next) < kEnd)
+            {
+                const int k = crossingDepth(*next);
+                while (next != e && crossingDepth(*next) == k)
+                    below += crossingSign(*next++);
+                const int now = clampVote(-below) + clampVote(total - below);
+                if (runs)
+                {
+                    std::fill(col + runStart, col + (k - k0), int8_t(vote));
+                    runStart = k - k0;
+                }
+                else
+                    col[(k - k0) * stride[a]] += int8_t(now - vote);
+                any |= now != 0;
+                vote = now;
+            }
+            if (runs)
+                std::fill(col + runStart, col + (kEnd - k0), int8_t(vote));
+            else if (kEnd - k0 < n)
+                col[(kEnd - k0) * stride[a]] += int8_t(-vote);
+        }
+    }
+    return any;
+}
+
+// In-place prefix sums of a tile's deltas along x (a = 0) or y (a = 1) (x-major, z fastest): rows of the faster axes
+// at once.
+void prefixAlong(int a, int8_t* d)
+{
+    const int n = kSolidTile;
+    if (a == 0)
+    {
+        for (int x = 1; x < n; ++x)
+            for (int r = 0; r < n * n; ++r)
+                d[x * n * n + r] = int8_t(d[x * n * n + r] + d[(x - 1) * n * n + r]);
+    }
+    else
+    {
+        for (int x = 0; x < n; ++x)
+            for (int y = 1; y < n; ++y)
+                for (int z = 0; z < n; ++z)
+                    d[(x * n + y) * n + z] = int8_t(d[(x * n + y) * n + z] + d[(x * n + y - 1) * n + z]);
+    }
+}
+
+struct SolidScratch
+{
+    std::vector<int8_t> axis[3];
+    std::vector<uint64_t> words;
+};
+
+void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, SolidScratch& scratch,
+                std::vector<Brick>& out)
+{
+    const int n = kSolidTile;
+    bool any = false;
+    for (int a = 0; a < 3; ++a)
+    {
+        scratch.axis[a].assign(size_t(n) * n * n, 0);
+        any |= axisVoteDeltas(cx, grid, tile, a, scratch.axis[a].data());
+    }
+    if (!any) // every ray of every centre meets no crossing: all outside
+        return;
+    prefixAlong(0, scratch.axis[0].data()); // z holds the votes already
+    prefixAlong(1, scratch.axis[1].data());
+    const Vec3i bd = tile.brickDims();
+    scratch.words.assign(tile.brickCount() * 8, 0);
+    // Inside (0 or 1 a byte) for the whole tile, vectorized; then 8 bytes along z become one byte of a brick word.
+    int8_t* vx = scratch.axis[0].data();
+    const int8_t *vy = scratch.axis[1].data(), *vz = scratch.axis[2].data();
+    for (size_t v = 0; v < size_t(n) * n * n; ++v)
+    {
+        const int sum = vx[v] + vy[v] + vz[v];
+        vx[v] = int8_t(sum >= 3 || sum <= -3);
+    }
+    for (int x = 0; x < n; ++x)
+        for (int y = 0; y < n; ++y)
+            for (int bz = 0; bz < n / kBrickDim; ++bz)
+            {
+                uint64_t flags;
+                std::memcpy(&flags, vx + (size_t(x) * n + y) * n + size_t(bz) * kBrickDim, 8);
+                static_assert(std::endian::native == std::endian::little, "byte z of the load is byte z in memory");
+                // Byte i (0 or 1) to bit i: every product lands on its own bit, so nothing carries into the top byte.
+                const uint64_t byte = (flags * 0x0102040810204080ull) >> 56;
+                const size_t brick = (size_t(x >> 3) * bd[1] + (y >> 3)) * bd[2] + size_t(bz);
+                scratch.words[brick * 8 + size_t(x & 7)] |= byte << ((y & 7) * 8);
+            }
+    appendBricks(scratch.words.data(), tile, out);
+}
+
+// One point's vote by brute force over every triangle (the tests' oracle of the column machinery).
+int bruteVote(const std::vector<SolidTri>& tris, const GridSpec& grid, const Vec3i& voxel)
+{
+    int vote = 0;
+    for (int a = 0; a < 3; ++a)
+    {
+        const int ua = (a + 1) % 3, va = (a + 2) % 3;
+        int total = 0, below = 0;
+        for (const SolidTri& t : tris)
+        {
+            const Projected p = project(t, a);
+            if (p.sign == 0 || !covers(p, voxel[ua], voxel[va]))
+                continue;
+            total += p.sign;
+            if (firstVoxelAtOrBeyond(planeDepth(p, voxel[ua], voxel[va]), grid.dims[a]) <= voxel[a])
+                below += p.sign;
+        }
+        vote += clampVote(-below) + clampVote(total - below);
+    }
+    return vote;
+}
+} // namespace
+
+VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid)
+{
+    VoxelSet set(grid);
+    const std::vector<SolidTri> tris = solidTriangles(mesh, grid);
+    Vec3i lo, hi;
+    if (tris.empty() || !meshVoxelBox(tris, grid, 0.0, lo, hi))
+        return set;
+    const Crossings cx = findCrossings(tris, grid);
+    const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile);
+    tbb::enumerable_thread_specific<SolidScratch> scratch;
+    std::vector<std::vector<Brick>> found(tiles.size());
+    tbb::parallel_for(size_t(0), tiles.size(),
+                      [&](size_t i)
+                      {
+                          throwIfCancelled();
+                          insideTile(cx, grid, tiles[i], scratch.local(), found[i]);
+                      });
+    auto& bricks = set.mutableBricks();
+    for (auto& part : found)
+        bricks.insert(bricks.end(), part.begin(), part.end());
+    set.canonicalize();
+    return set;
+}
+
+VoxelSet fillSolid(const Mesh& mesh, const VoxelSet& surface)
+{
+    VoxelSet set = insideVoxels(mesh, surface.grid());
+    auto& bricks = set.mutableBricks();
+    bricks.insert(bricks.end(), surface.bricks().begin(), surface.bricks().end());
+    set.canonicalize(); // merges a brick of both by OR
+    return set;
+}
+
+int insideVote(const Mesh& mesh, const GridSpec& grid, const Vec3i& voxel)
+{
+    return bruteVote(solidTriangles(mesh, grid), grid, voxel);
+}
+
+double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c)
+{
+    const auto sub = [](const Vec3d& x, const Vec3d& y) { return Vec3d{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
+    const auto dot = [](const Vec3d& x, const Vec3d& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+    const auto dist2 = [&](const Vec3d& q)
+    {
+        const Vec3d d = sub(p, q);
+        return dot(d, d);
+    };
+    const auto along = [](const Vec3d& o, const Vec3d& d, double t) {
+        return Vec3d{o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]};
+    };
+    const Vec3d ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0)
+        return dist2(a);
+    const Vec3d bp = sub(p, b);
+    const double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3)
+        return dist2(b);
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0)
+        return dist2(along(a, ab, d1 / (d1 - d3)));
+    const Vec3d cp = sub(p, c);
+    const double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6)
+        return dist2(c);
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0)
+        return dist2(along(a, ac, d2 / (d2 - d6)));
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+        return dist2(along(b, sub(c, b), (d4 - d3) / ((d4 - d3) + (d5 - d6))));
+    const double denom = 1.0 / (va + vb + vc);
+    const double v = vb * denom, w = vc * denom;
+    return dist2(Vec3d{a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w});
+}
+
+namespace
+{
+constexpr int kSdfTile = 16;
+
+// A triangle for the distance pass: vertices in voxel units, unit normal, and the voxel box of the centres within
+// the half width of its bounding box.
+struct BandTri
+{
+    Vec3d p[3];
+    double n[3]{0, 0, 0}, offset = 0; // unit normal and n . p[0]
+    Vec3d boxLo, boxHi;               // bounding box
+    Vec3i lo, hi;                     // voxels whose centre lies within the half width of the box
+    Vec3i nearLo, nearHi;             // ... within one voxel (or the half width, if less): the seeds
+};
+
+std::vector<BandTri> bandTriangles(const std::vector<SolidTri>& tris, const GridSpec& grid, double hw)
+{
+    std::vector<BandTri> out(tris.size());
+    tbb::parallel_for(
+        size_t(0), tris.size(),
+        [&](size_t t)
+        {
+            BandTri& b = out[t];
+            std::copy(std::begin(tris[t].p), std::end(tris[t].p), std::begin(b.p));
+            const Vec3d& A = b.p[0];
+            const double e1[3] = {b.p[1][0] - A[0], b.p[1][1] - A[1], b.p[1][2] - A[2]};
+            const double e2[3] = {b.p[2][0] - A[0], b.p[2][1] - A[1], b.p[2][2] - A[2]};
+            double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+            const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+            if (len > 0)
+                for (int a = 0; a < 3; ++a)
+                    b.n[a] = n[a] / len;
+            b.offset = b.n[0] * A[0] + b.n[1] * A[1] + b.n[2] * A[2];
+            for (int a = 0; a < 3; ++a)
+            {
+                const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
+                const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
+                const double m = std::min(hw, 1.0);
+                b.boxLo[a] = mn;
+                b.boxHi[a] = mx;
+                b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
+                b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
+                b.nearLo[a] = int(std::clamp(std::ceil(mn - m - 0.5), 0.0, double(grid.dims[a])));
+                b.nearHi[a] = int(std::clamp(std::floor(mx + m - 0.5), -1.0, double(grid.dims[a] - 1)));
+            }
+        });
+    return out;
+}
+
+// (tile, triangle) pairs, sorted: the tiles of kSdfTile voxels each triangle's band box meets.
+std::vector<uint64_t> binBand(const std::vector<BandTri>& tris, const Vec3i& tiles)
+{
+    tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 256),
+                      [&](const tbb::blocked_range<size_t>& r)
+                      {
+                          auto& mine = local.local();
+                          for (size_t t = r.begin(); t < r.end(); ++t)
+                          {
+                              const BandTri& b = tris[t];
+                              if (b.lo[0] > b.hi[0] || b.lo[1] > b.hi[1] || b.lo[2] > b.hi[2])
+                                  continue;
+                              for (int i = b.lo[0] / kSdfTile; i <= b.hi[0] / kSdfTile; ++i)
+                                  for (int j = b.lo[1] / kSdfTile; j <= b.hi[1] / kSdfTile; ++j)
+                                      for (int k = b.lo[2] / kSdfTile; k <= b.hi[2] / kSdfTile; ++k)
+                                          mine.push_back((uint64_t((uint64_t(i) * tiles[1] + j) * tiles[2] + k) << 32) |
+                                                         t);
+                          }
+                      });
+    std::vector<uint64_t> pairs;
+    for (auto& part : local)
+        pairs.insert(pairs.end(), part.begin(), part.end());
+    tbb::parallel_sort(pairs.begin(), pairs.end());
+    return pairs;
+}
+
+// A tile's working arrays, x-major, z fastest: the exact squared distance to the nearest triangle tried so far, and
+// an upper bound of the distance (voxels) from the seeds, spread by the triangle inequality.
+struct BandScratch
+{
+    std::vector<double> best;
+    std::vector<float> bound;
+};
+
+// The box [lo, hi] of voxel indices clipped to the tile; false if empty.
+bool clipToTile(const Vec3i& lo, const Vec3i& hi, const Vec3i& origin, int (&l)[3], int (&h)[3])
+{
+    for (int a = 0; a < 3; ++a)
+    {
+        l[a] = std::max(lo[a], origin[a]);
+        h[a] = std::min(hi[a], origin[a] + kSdfTile - 1);
+        if (l[a] > h[a])
+            return false;
+    }
+    return true;
+}
+
+size_t tileIndex(const Vec3i& origin, int x, int y, int z)
+{
+    return (size_t(x - origin[0]) * kSdfTile + size_t(y - origin[1])) * kSdfTile + size_t(z - origin[2]);
+}
+
+// Pass 1: exact distances at the centres within one voxel of the triangle's box.
+void seedTriangle(const BandTri& b, const Vec3i& origin, BandScratch& s)
+{
+    int l[3], h[3];
+    if (!clipToTile(b.nearLo, b.nearHi, origin, l, h))
+        return;
+    for (int x = l[0]; x <= h[0]; ++x)
+        for (int y = l[1]; y <= h[1]; ++y)
+            for (int z = l[2]; z <= h[2]; ++z)
+            {
+                const size_t i = tileIndex(origin, x, y, z);
+                const double d2 = pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, b.p[0], b.p[1], b.p[2]);
+                if (d2 < s.best[i])
+                {
+                    s.best[i] = d2;
+                    s.bound[i] = float(std::sqrt(d2));
+                }
+            }
+}
+
+// The seeds' bounds spread to the whole tile: bound(v) <= bound(v -+ e_a) + 1 (a path of unit steps is at least as
+// long as the straight line), one sweep each way along each axis.
+void spreadBounds(std::vector<float>& bound)
+{
+    const int n = kSdfTile;
+    float* b = bound.data();
+    const auto relax = [](float* dst, const float* src, int count)
+    {
+        for (int i = 0; i < count; ++i) // whole rows or planes at once: vectorized
+            dst[i] = std::min(dst[i], src[i] + 1.0f);
+    };
+    for (int x = 1; x < n; ++x) // along x: planes of n * n
+        relax(b + x * n * n, b + (x - 1) * n * n, n * n);
+    for (int x = n - 2; x >= 0; --x)
+        relax(b + x * n * n, b + (x + 1) * n * n, n * n);
+    for (int x = 0; x < n; ++x) // along y: rows of n
+    {
+        float* plane = b + x * n * n;
+        for (int y = 1; y < n; ++y)
+            relax(plane + y * n, plane + (y - 1) * n, n);
+        for (int y = n - 2; y >= 0; --y)
+            relax(plane + y * n, plane + (y + 1) * n, n);
+    }
+    for (int r = 0; r < n * n; ++r) // along z: each line in turn
+    {
+        float* line = b + r * n;
+        for (int z = 1; z < n; ++z)
+            line[z] = std::min(line[z], line[z - 1] + 1.0f);
+        for (int z = n - 2; z >= 0; --z)
+            line[z] = std::min(line[z], line[z + 1] + 1.0f);
+    }
+}
+
+// Pass 2: every centre within the half width of the triangle's plane and box, where a lower bound of its distance
+// (the plane's, the box's) does not rule it out against the nearest tried so far, the spread bound and the band.
+void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, BandScratch& s)
+{
+    int lo[3], hi[3];
+    if (!clipToTile(b.lo, b.hi, origin, lo, hi))
+        return;
+    const double hw2 = hw * hw;
+    // The innermost loop runs along the normal's dominant axis w, over the slab |plane distance| < hw only.
+    const double an[3] = {std::abs(b.n[0]), std::abs(b.n[1]), std::abs(b.n[2])};
+    const int w = an[0] >= an[1] && an[0] >= an[2] ? 0 : (an[1] >= an[2] ? 1 : 2);
+    int u, v;
+    projectionAxes(w, u, v);
+    const size_t stride[3] = {size_t(kSdfTile) * kSdfTile, size_t(kSdfTile), 1};
+    const auto boxGap = [&](int a, double c) { return std::max({0.0, b.boxLo[a] - c, c - b.boxHi[a]}); };
+    for (int i = lo[u]; i <= hi[u]; ++i)
+        for (int j = lo[v]; j <= hi[v]; ++j)
+        {
+            const double cu = i + 0.5, cv = j + 0.5;
+            const double gu = boxGap(u, cu), gv = boxGap(v, cv);
+            const double guv = gu * gu + gv * gv;
+            if (guv >= hw2)
+                continue;
+            const double base = b.n[u] * cu + b.n[v] * cv - b.offset; // plane distance at depth 0
+            int k0 = lo[w], k1 = hi[w]; // a zero normal (no plane bound): the box bound only
+            if (an[w] > 0)
+            {
+                // |base + n_w (k + 1/2)| < hw
+                double t0 = (-hw - base) / b.n[w] - 0.5, t1 = (hw - base) / b.n[w] - 0.5;
+                if (t0 > t1)
+                    std::swap(t0, t1);
+                k0 = int(std::clamp(std::floor(t0), double(lo[w]), double(hi[w]) + 1));
+                k1 = int(std::clamp(std::ceil(t1), double(lo[w]) - 1, double(hi[w])));
+            }
+            const size_t rowIdx = size_t(i - origin[u]) * stride[u] + size_t(j - origin[v]) * stride[v];
+            for (int k = k0; k <= k1; ++k)
+            {
+                const double ck = k + 0.5;
+                const size_t idx = rowIdx + size_t(k - origin[w]) * stride[w];
+                const double plane = base + b.n[w] * ck;
+                const double gw = boxGap(w, ck);
+                const double lb2 = std::max(plane * plane, guv + gw * gw);
+                // The bound is a float: widened by far more than its rounding, it still rules out only triangles
+                // farther than some tried one.
+                const double ub = double(s.bound[idx]) * (1 + 1e-5) + 1e-5;
+                if (lb2 >= s.best[idx] || lb2 >= hw2 || lb2 > ub * ub)
+                    continue;
+                Vec3d c;
+                c[u] = cu;
+                c[v] = cv;
+                c[w] = ck;
+                const double d2 = pointTriangleDistance2(c, b.p[0], b.p[1], b.p[2]);
+                if (d2 < s.best[idx])
+                    s.best[idx] = d2;
+            }
+        }
+}
+
+const Brick* findBrick(const std::vector<Brick>& bricks, const Vec3i& coord)
+{
+    const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
+                                     [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+    return it != bricks.end() && it->coord == coord ? &*it : nullptr;
+}
+
+// The tile's bricks of the band: active where best < hw^2, signed by the inside set.
+void bandBricks(const DistanceField& f, const Vec3i& origin, const double* best, std::vector<DistanceBrick>& out)
+{
+    const int n = kSdfTile, nb = n / kBrickDim;
+    const double hw2 = f.halfWidth * f.halfWidth;
+    for (int bx = 0; bx < nb; ++bx)
+        for (int by = 0; by < nb; ++by)
+            for (int bz = 0; bz < nb; ++bz)
+            {
+                DistanceBrick db;
+                db.coord = {(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
+                            (origin[2] >> kBrickLog2) + bz};
+                const Brick* in = findBrick(f.inside.bricks(), db.coord);
+                bool any = false;
+                for (int x = 0; x < kBrickDim; ++x)
+                    for (int y = 0; y < kBrickDim; ++y)
+                        for (int z = 0; z < kBrickDim; ++z)
+                        {
+                            const uint32_t bit = brickBit(x, y, z);
+                            const bool inside = in && in->test(x, y, z);
+                            const double d2 =
+                                best[(size_t(bx * 8 + x) * n + size_t(by * 8 + y)) * n + size_t(bz * 8 + z)];
+                            if (d2 < hw2)
+                            {
+                                const float d = float(std::sqrt(d2) * f.grid.voxelSize);
+                                db.value[bit] = inside && d > 0 ? -d : d;
+                                db.active[bit >> 6] |= uint64_t(1) << (bit & 63);
+                                any = true;
+                            }
+                            else
+                                db.value[bit] = inside ? -f.background : f.background;
+                        }
+                if (any)
+                    out.push_back(db);
+            }
+}
+} // namespace
+
+uint64_t DistanceField::activeCount() const
+{
+    uint64_t n = 0;
+    for (const DistanceBrick& b : bricks)
+        for (uint64_t w : b.active)
+            n += uint64_t(std::popcount(w));
+    return n;
+}
+
+float DistanceField::at(int x, int y, int z) const
+{
+    const Vec3i coord{x >> kBrickLog2, y >> kBrickLog2, z >> kBrickLog2};
+    const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
+                                     [](const DistanceBrick& b, const Vec3i& c) { return b.coord < c; });
+    if (it != bricks.end() && it->coord == coord)
+        return it->value[brickBit(x, y, z)];
+    return inside.contains(x, y, z) ? -background : background;
+}
+
+DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth)
+{
+    DistanceField f;
+    f.grid = grid;
+    f.halfWidth = halfWidth;
+    f.background = float(halfWidth * grid.voxelSize);
+    f.inside = insideVoxels(mesh, grid);
+    const std::vector<BandTri> tris = bandTriangles(solidTriangles(mesh, grid), grid, halfWidth);
+    const Vec3i tiles{(grid.dims[0] + kSdfTile - 1) / kSdfTile, (grid.dims[1] + kSdfTile - 1) / kSdfTile,
+                      (grid.dims[2] + kSdfTile - 1) / kSdfTile};
+    const std::vector<uint64_t> pairs = binBand(tris, tiles);
+    throwIfCancelled();
+    std::vector<size_t> starts; // where each tile's pairs begin
+    for (size_t i = 0; i < pairs.size(); ++i)
+        if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
+            starts.push_back(i);
+    starts.push_back(pairs.size());
+    tbb::enumerable_thread_specific<BandScratch> scratch;
+    std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
+    tbb::parallel_for(size_t(0), starts.size() - 1,
+                      [&](size_t g)
+                      {
+                          throwIfCancelled();
+                          const uint64_t key = pairs[starts[g]] >> 32;
+                          const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
+                                             int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
+                          BandScratch& s = scratch.local();
+                          const size_t voxels = size_t(kSdfTile) * kSdfTile * kSdfTile;
+                          s.best.assign(voxels, HUGE_VAL);
+                          s.bound.assign(voxels, HUGE_VALF);
+                          for (size_t i = starts[g]; i < starts[g + 1]; ++i)
+                              seedTriangle(tris[uint32_t(pairs[i])], origin, s);
+                          spreadBounds(s.bound);
+                          for (size_t i = starts[g]; i < starts[g + 1]; ++i)
+                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s);
+                          bandBricks(f, origin, s.best.data(), found[g]);
+                      });
+    // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order: sort
+    // (part, index) pairs by coordinate and copy each brick once.
+    std::vector<std::pair<uint32_t, uint32_t>> order;
+    for (size_t g = 0; g < found.size(); ++g)
+        for (size_t i = 0; i < found[g].size(); ++i)
+            order.emplace_back(uint32_t(g), uint32_t(i));
+    const auto coordOf = [&](const std::pair<uint32_t, uint32_t>& e) -> const Vec3i&
+    { return found[e.first][e.second].coord; };
+    tbb::parallel_sort(order.begin(), order.end(),
+                       [&](const auto& a, const auto& b) { return coordOf(a) < coordOf(b); });
+    std::vector<DistanceBrick> sorted(order.size());
+    tbb::parallel_for(size_t(0), order.size(), [&](size_t i) { sorted[i] = found[order[i].first][order[i].second]; });
+    f.bricks = std::move(sorted);
+    return f;
+}
+
+} // namespace vox
