@@ -114,22 +114,26 @@ bool isReservedRawKey(std::string_view key)
            std::find(std::begin(kReservedRawKeys), std::end(kReservedRawKeys), key) != std::end(kReservedRawKeys);
 }
 
-// What one volume of an output stores per voxel and how its header describes it.
+// What one volume of an output stores per voxel and how its header describes it. Every volume is written 4-D, its
+// fastest axis the `components` samples of a voxel (1 for a scalar volume), because vtkNrrdReader (VTK, ParaView)
+// ignores 'kinds' and guesses: a 3-D volume whose fastest axis has 9 or fewer samples is read as a 2-D image of
+// vector voxels (issue 12: x size 6 came back as dims 256 256 1 with 6 components), while a 4-D one always takes
+// its first axis as the components. "scalar" is the teem kind of an axis of 1 sample; teem, ITK and 3D Slicer read
+// such a volume as a plain 3-D scalar one (ITK's NrrdImageIO: one range axis of kind scalar, size 1 component).
 struct VolumeLayout
 {
     const char* type;    // NRRD type
-    int components;      // samples per voxel: 1 gives a 3-D NRRD, more a 4-D one with that fastest axis
-    const char* kind;    // the component axis's NRRD kind (components > 1)
+    int components;      // samples per voxel, the size of the fastest (range) axis
+    const char* kind;    // that axis's NRRD kind
     int componentBytes;  // bytes a sample
     const char* comment; // what the values mean
 };
 
 // The occupancy volume, as before issue 9: 255 occupied, 0 empty.
-constexpr VolumeLayout kOccupancyLayout = {"uint8", 1, nullptr, 1,
+constexpr VolumeLayout kOccupancyLayout = {"uint8", 1, "scalar", 1,
                                            "voxelize occupancy volume: 255 = occupied voxel, 0 = empty"};
 // With colour: RGBA8, sRGB-encoded (what a VK_FORMAT_R8G8B8A8_SRGB image holds), alpha 255 occupied, 0 empty.
-// "RGBA-color" is the teem kind for exactly 4 such samples (3D Slicer reads it as a colour volume); VTK and ParaView
-// take a fastest axis of at most 9 samples as the components of one voxel.
+// "RGBA-color" is the teem kind for exactly 4 such samples (3D Slicer reads it as a colour volume).
 constexpr VolumeLayout kColorLayout = {"uint8", 4, "RGBA-color", 1,
                                        "voxelize colour volume: sRGB red, green, blue; alpha 255 = occupied, 0 = "
                                        "empty"};
@@ -138,24 +142,25 @@ constexpr VolumeLayout kColorLayout = {"uint8", 4, "RGBA-color", 1,
 constexpr VolumeLayout kNormalLayout = {"int8", 3, "3-normal", 1,
                                         "voxelize normal volume: x y z as int8, value / 127; 0 0 0 = empty"};
 // Materials: int32 little-endian, the material index, -1 where empty or without a material.
-constexpr VolumeLayout kMaterialLayout = {"int32", 1, nullptr, 4,
+constexpr VolumeLayout kMaterialLayout = {"int32", 1, "scalar", 4,
                                           "voxelize material volume: material index, -1 = empty or none"};
 
 std::string nrrdHeader(const GridSpec& g, const VolumeLayout& layout, const Metadata& meta, const std::string& dataFile,
                        const std::string& dataHash)
 {
     const std::string s = formatDouble(g.voxelSize);
-    const bool vector = layout.components > 1;
     std::string h;
     h += "NRRD0004\n";
     h += std::string("# ") + layout.comment + "; x fastest, then y, then z\n";
     h += std::string("type: ") + layout.type + "\n";
-    h += vector ? "dimension: 4\n" : "dimension: 3\n";
+    // 'space dimension' before 'dimension': vtkNrrdReader sizes its axis list by the last of the two it has seen
+    // when it reads 'sizes', so the other order drops the z axis (NRRD itself only needs 'dimension' before the
+    // per-axis fields).
     h += "space dimension: 3\n";
-    h += "sizes: " + (vector ? std::to_string(layout.components) + " " : std::string()) + gridDimsText(g) + "\n";
-    h += std::string("space directions: ") + (vector ? "none " : "") + "(" + s + ",0,0) (0," + s + ",0) (0,0," + s +
-         ")\n";
-    h += std::string("kinds: ") + (vector ? std::string(layout.kind) + " " : std::string()) + "domain domain domain\n";
+    h += "dimension: 4\n";
+    h += "sizes: " + std::to_string(layout.components) + " " + gridDimsText(g) + "\n";
+    h += "space directions: none (" + s + ",0,0) (0," + s + ",0) (0,0," + s + ")\n";
+    h += std::string("kinds: ") + layout.kind + " domain domain domain\n";
     if (layout.componentBytes > 1)
         h += "endian: little\n";
     h += "encoding: raw\n";
@@ -360,7 +365,9 @@ GridSpec gridFromNrrd(const std::string& path, const NrrdHeader& h, const Vec3i&
     }
     else if (const std::string* sp = field(h, "spacings"))
     {
-        const auto w = splitWords(*sp);
+        auto w = splitWords(*sp);
+        if (w.size() == 4 && w[0] == "nan") // a 4-D volume's component axis has no spacing
+            w.erase(w.begin());
         double s[3];
         if (w.size() != 3 || !parseDouble(w[0], s[0]) || !parseDouble(w[1], s[1]) || !parseDouble(w[2], s[2]) ||
             s[0] != s[1] || s[0] != s[2])
@@ -499,8 +506,9 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
     commitAll(order);
 }
 
-// The fields of the main volume's header: a one-byte, raw-encoded volume, 3-D (occupancy) or 4-D with a fastest axis
-// of 4 samples (RGBA, as writeRaw writes colour). Throws InputError.
+// The fields of the main volume's header: a one-byte, raw-encoded volume, 3-D (occupancy, another tool's or voxelize's
+// before issue 12) or 4-D with a fastest axis of 1 sample (occupancy) or 4 (RGBA), as writeRaw writes them. Throws
+// InputError.
 struct RawHeaderInfo
 {
     Vec3i sizes{0, 0, 0};
@@ -515,7 +523,8 @@ RawHeaderInfo checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
         throw InputError(headerPath + ": 'type' must be a one-byte type (uint8)");
     const std::string* dimension = field(h, "dimension");
     if (!dimension || (*dimension != "3" && *dimension != "4"))
-        throw InputError(headerPath + ": 'dimension' must be 3 (occupancy), or 4 with 'sizes: 4 X Y Z' (RGBA)");
+        throw InputError(headerPath + ": 'dimension' must be 3 (occupancy), or 4 with 'sizes: 1 X Y Z' (occupancy) or "
+                                      "'sizes: 4 X Y Z' (RGBA)");
     const int dims = *dimension == "4" ? 4 : 3;
     const std::string* encoding = field(h, "encoding");
     if (!encoding || *encoding != "raw")
@@ -530,10 +539,11 @@ RawHeaderInfo checkRawHeader(const std::string& headerPath, const NrrdHeader& h)
         throw InputError(headerPath + ": 'sizes' must list " + std::to_string(dims) + " sizes");
     if (dims == 4)
     {
-        if (w[0] != "4")
-            throw InputError(headerPath + ": a 4-D volume must have 4 samples (RGBA) on its first axis, not '" +
+        if (w[0] != "1" && w[0] != "4")
+            throw InputError(headerPath + ": a 4-D volume must have 1 sample (occupancy) or 4 (RGBA) on its first "
+                                          "axis, not '" +
                              printable(w[0], 20) + "'");
-        info.components = 4;
+        info.components = w[0] == "4" ? 4 : 1;
     }
     for (int a = 0; a < 3; ++a)
     {
@@ -680,16 +690,18 @@ std::optional<Companion> openCompanion(const std::string& mainHeader, const Nrrd
     c.headerPath = (std::filesystem::path(mainHeader).parent_path() / *name).string();
     c.expectedHash = *expected;
     const NrrdHeader ch = parseNrrd(c.headerPath, readWholeFile(c.headerPath));
-    const bool vector = layout.components > 1;
-    const std::string sizes = (vector ? std::to_string(layout.components) + " " : std::string()) + gridDimsText(grid);
+    const std::string sizes = std::to_string(layout.components) + " " + gridDimsText(grid);
     const auto is = [&](const char* f, const std::string& want)
     {
         const std::string* v = field(ch, f);
         return v && (want.empty() || *v == want);
     };
-    // Only what writeRaw writes: this is voxelize's own companion, not a general NRRD reader.
-    if (!is("type", layout.type) || !is("dimension", vector ? "4" : "3") || !is("encoding", "raw") ||
-        !is("sizes", sizes) || (layout.componentBytes > 1 && !is("endian", "little")))
+    // Only what writeRaw writes: this is voxelize's own companion, not a general NRRD reader. A scalar volume is 4-D
+    // with a first axis of 1 since issue 12, 3-D before it; both read.
+    const bool layoutMatches = (is("dimension", "4") && is("sizes", sizes)) ||
+                               (layout.components == 1 && is("dimension", "3") && is("sizes", gridDimsText(grid)));
+    if (!is("type", layout.type) || !layoutMatches || !is("encoding", "raw") ||
+        (layout.componentBytes > 1 && !is("endian", "little")))
         throw InputError(c.headerPath + ": not the " + layout.comment + " header '" + mainHeader +
                          "' names (expected type " + layout.type + ", sizes " + sizes + ", raw encoding)");
     if (headerGrid(c.headerPath, ch, grid.dims) != grid)

@@ -26,3 +26,9 @@ add_test(NAME golden
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/golden/run_golden.sh $<TARGET_FILE:voxelize>
                  ${CMAKE_CURRENT_SOURCE_DIR}/golden ${CMAKE_CURRENT_BINARY_DIR}/golden_work)
 set_tests_properties(golden PROPERTIES LABELS golden)
+
+# Client programs opening the outputs (issue 12): tests/clients/*. Skipped (exit 77) where the client is not installed.
+add_test(NAME clients_nrrd_vtk
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/clients/nrrd_vtk.py $<TARGET_FILE:voxelize>
+                 ${CMAKE_CURRENT_BINARY_DIR}/clients_nrrd_vtk)
+set_tests_properties(clients_nrrd_vtk PROPERTIES LABELS clients SKIP_RETURN_CODE 77)

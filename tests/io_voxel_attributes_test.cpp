@@ -367,7 +367,8 @@ TEST(AttributeIoTest, RawHeadersDescribeColourNormalAndMaterialVolumes)
         EXPECT_NE(normal.find(line), std::string::npos) << line << " in\n" << normal;
     const std::string material = readBytes(dir / "v.material.nhdr");
     for (const char* line :
-         {"type: int32\n", "dimension: 3\n", "sizes: 37 21 13\n", "endian: little\n", "kinds: domain domain domain\n"})
+         {"type: int32\n", "dimension: 4\n", "sizes: 1 37 21 13\n", "endian: little\n",
+          "kinds: scalar domain domain domain\n"})
         EXPECT_NE(material.find(line), std::string::npos) << line << " in\n" << material;
 
     // Voxel (1,0,0): RGBA 255 188 0 255 (alpha 255 whatever the colour's alpha), empty voxels 0 0 0 0.

@@ -1063,11 +1063,11 @@ TEST(RawIoTest, HeaderLayout)
                                            "# voxelize occupancy volume: 255 = occupied voxel, 0 = empty; x fastest, "
                                            "then y, then z\n"
                                            "type: uint8\n"
-                                           "dimension: 3\n"
                                            "space dimension: 3\n"
-                                           "sizes: 37 21 13\n"
-                                           "space directions: (0.1,0,0) (0,0.1,0) (0,0,0.1)\n"
-                                           "kinds: domain domain domain\n"
+                                           "dimension: 4\n"
+                                           "sizes: 1 37 21 13\n"
+                                           "space directions: none (0.1,0,0) (0,0.1,0) (0,0,0.1)\n"
+                                           "kinds: scalar domain domain domain\n"
                                            "encoding: raw\n"
                                            "space origin: (-1.2,3.55,0.175)\n"
                                            "grid_origin:=-1.25 3.5 0.125\n"
@@ -1329,7 +1329,12 @@ TEST(RawIoTest, MalformedHeaderIsInputError)
     test::writeFile(dir / "v.raw", std::string(8, '\0'));
     const std::string good = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\n";
     EXPECT_EQ(io::readVoxels(test::writeFile(dir / "v.nhdr", good).string()).set.grid().dims, (Vec3i{2, 2, 2}));
+    // The 4-D scalar layout voxelize writes since issue 12 (a first axis of 1 sample), as another tool might write it.
+    const std::string good4 = "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 1 2 2 2\nspacings: nan 1 1 1\n"
+                              "encoding: raw\ndata file: v.raw\n";
+    EXPECT_EQ(io::readVoxels(test::writeFile(dir / "v.nhdr", good4).string()).set.grid().dims, (Vec3i{2, 2, 2}));
     const char* bad[] = {
+        "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 2 2 2 2\nencoding: raw\ndata file: v.raw\n",
         "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\n",
         "NRRD0004\ntype: uint8\ndimension: 2\nsizes: 2 4\nencoding: raw\ndata file: v.raw\n",
         "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2\nencoding: raw\ndata file: v.raw\n",
