@@ -253,7 +253,7 @@ Format outputFormat(const Settings& s)
     if (const auto f = io::formatFromPath(s.output))
         return *f;
     throw UsageError("cannot tell the output format of '" + s.output +
-                     "' (use .vdb, .nhdr, .raw or .ply, or --format); see 'voxelize --help'");
+                     "' (use .vdb, .nhdr, .raw, .ply, .binvox, .vox or .nvdb, or --format); see 'voxelize --help'");
 }
 
 Result bake(const Settings& s, const Hooks& hooks)

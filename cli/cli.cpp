@@ -325,9 +325,9 @@ void addOptions(CLI::App& app, Options& o)
 {
     Settings& s = o.settings;
     app.add_option("inputs", s.inputs, "Input meshes (.obj, .gltf, .glb); several give one grid of their union");
-    app.add_option("-o,--output", s.output, "Output file: .vdb, .nhdr or .raw (raw + NRRD header), .ply");
+    app.add_option("-o,--output", s.output, "Output file: .vdb, .nhdr or .raw (raw + NRRD header), .ply, .binvox, .vox (MagicaVoxel), .nvdb (NanoVDB)");
     app.add_option("--format", o.formatName, "Output format, overriding the extension")
-        ->check(CLI::IsMember({"vdb", "raw", "ply"}));
+        ->check(CLI::IsMember({"vdb", "raw", "ply", "binvox", "vox", "nvdb"}));
     auto* optRes = app.add_option("-r,--resolution", o.resolution,
                                   "Voxels along the longest axis of the bounds (default " +
                                       std::to_string(kDefaultResolution) + ")");
@@ -384,7 +384,7 @@ void addOptions(CLI::App& app, Options& o)
     app.add_flag("-q,--quiet", o.quiet, "Only errors on stderr");
     app.add_flag("-v,--verbose", o.verbose, "More log output (-vv for debug)");
 
-    o.info = app.add_subcommand("info", "Print a canonical digest of an output file (.vdb, .nhdr/.raw, .ply)");
+    o.info = app.add_subcommand("info", "Print a canonical digest of an output file (.vdb, .nhdr/.raw, .ply, .binvox, .vox, .nvdb)");
     o.info->add_option("file", o.infoPath, "Output file to describe")->required();
     o.info->add_flag("--json", o.infoJson, "JSON on stdout");
 
@@ -416,7 +416,7 @@ Settings toSettings(Options& o)
 {
     Settings s = std::move(o.settings);
     if (!o.formatName.empty())
-        s.format = enumMap({Format::Vdb, Format::Raw, Format::Ply}).at(o.formatName);
+        s.format = enumMap({Format::Vdb, Format::Raw, Format::Ply, Format::Binvox, Format::Vox, Format::Nvdb}).at(o.formatName);
     s.mode = enumMap({Mode::None, Mode::Msaa, Mode::Edge, Mode::Hw, Mode::Auto}).at(o.modeName);
     s.surface = o.surfaceName == "thin" ? Surface::Thin : Surface::Conservative;
     for (const std::string& name : o.attributeNames)

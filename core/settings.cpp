@@ -37,6 +37,9 @@ const char* toString(Format f)
     case Format::Vdb: return "vdb";
     case Format::Raw: return "raw";
     case Format::Ply: return "ply";
+    case Format::Binvox: return "binvox";
+    case Format::Vox: return "vox";
+    case Format::Nvdb: return "nvdb";
     }
     return "?";
 }

@@ -30,6 +30,9 @@ enum class Format
     Vdb,
     Raw, // .raw + .nhdr
     Ply,
+    Binvox, // Min's .binvox (io/binvox_io.cpp)
+    Vox,    // MagicaVoxel .vox (io/vox_io.cpp)
+    Nvdb,   // NanoVDB .nvdb (io/nvdb_io.cpp)
 };
 
 // Shortest text that reads back as the same double (std::to_chars: locale-independent, 0.1 not

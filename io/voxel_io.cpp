@@ -276,6 +276,12 @@ std::optional<Format> formatFromPath(const std::string& path)
         return Format::Raw;
     if (endsWithNoCase(path, ".ply"))
         return Format::Ply;
+    if (endsWithNoCase(path, ".binvox"))
+        return Format::Binvox;
+    if (endsWithNoCase(path, ".vox"))
+        return Format::Vox;
+    if (endsWithNoCase(path, ".nvdb"))
+        return Format::Nvdb;
     return std::nullopt;
 }
 
@@ -293,6 +299,15 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
         return;
     case Format::Ply:
         detail::writePly(path, set, attrs, meta);
+        return;
+    case Format::Binvox:
+        detail::writeBinvox(path, set);
+        return;
+    case Format::Vox:
+        detail::writeVox(path, set, attrs, meta);
+        return;
+    case Format::Nvdb:
+        detail::writeNvdb(path, set, attrs);
         return;
     }
     throw UsageError(path + ": unknown output format");
@@ -388,10 +403,16 @@ VoxelFile readVoxels(const std::string& path)
         return detail::readPly(path);
     if (n >= 4 && std::memcmp(head, "NRRD", 4) == 0)
         return detail::readRaw(path);
+    if (n >= 7 && std::memcmp(head, "#binvox", 7) == 0)
+        return detail::readBinvox(path);
+    if (n >= 4 && std::memcmp(head, "VOX ", 4) == 0)
+        return detail::readVox(path);
+    if (n == 8 && std::memcmp(head, "NanoVDB0", 8) == 0)
+        return detail::readNvdb(path);
     // --format raw with another extension writes PATH (the data) and PATH.nhdr.
     if (std::filesystem::exists(path + ".nhdr"))
         return detail::readRaw(path + ".nhdr");
-    throw InputError(path + ": not a voxel file written by voxelize (expected .vdb, .nhdr/.raw or .ply content)");
+    throw InputError(path + ": not a voxel file written by voxelize (expected .vdb, .nhdr/.raw, .ply, .binvox, .vox or .nvdb content)");
 }
 
 } // namespace vox::io

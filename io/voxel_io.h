@@ -15,7 +15,7 @@ namespace vox::io
 // die of the signal as before, so an interrupted run leaves nothing behind (io/atomic_file.cpp).
 void removeTemporariesOnSignal();
 
-// .vdb, .raw, .nhdr, .ply (case-insensitive); nullopt for anything else.
+// .vdb, .raw, .nhdr, .ply, .binvox, .vox, .nvdb (case-insensitive); nullopt for anything else.
 std::optional<Format> formatFromPath(const std::string& path);
 
 // Checks, before any voxelization, that a grid can be written in `format`: a .raw within maxRawBytes (all the data

@@ -106,4 +106,16 @@ VoxelFile readRaw(const std::string& path);
 void writePly(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
 VoxelFile readPly(const std::string& path);
 
+// Occupancy only: the format has no attributes or metadata (io/binvox_io.cpp).
+void writeBinvox(const std::string& path, const VoxelSet& set);
+VoxelFile readBinvox(const std::string& path);
+
+// Colour through a palette; normals and materials are not stored (io/vox_io.cpp).
+void writeVox(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
+VoxelFile readVox(const std::string& path);
+
+// Density and colour grids; normals, materials and metadata are not stored (io/nvdb_io.cpp).
+void writeNvdb(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs);
+VoxelFile readNvdb(const std::string& path);
+
 } // namespace vox::io::detail
