@@ -20,8 +20,11 @@ packages=(
     libjemalloc-dev
     # real OBJ/glTF models used by tests
     assimp-testmodels
-    # client programs the tests open outputs with (tests/clients/): VTK's vtkNrrdReader (ParaView's), teem's unu
-    python3-vtk9 teem-apps
+    # NanoVDB (.nvdb output, header-only)
+    libnanovdb-dev
+    # client programs the tests open outputs with (tests/clients/, io_formats_test): VTK's vtkNrrdReader (ParaView's),
+    # teem's unu, NanoVDB's nanovdb_convert / nanovdb_print
+    python3-vtk9 teem-apps libnanovdb-tools
     # fuzzing (scripts/fuzz.sh): clang 14; its libFuzzer and sanitizer runtimes are only a Recommends of clang-14,
     # which --no-install-recommends skips; llvm-symbolizer (llvm-14) for readable sanitizer stack traces
     clang libclang-rt-14-dev llvm-14

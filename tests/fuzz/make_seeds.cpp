@@ -356,6 +356,14 @@ void voxelSeeds(const fs::path& scratch)
         seed("vdb", c.name + ".vdb", readFile(scratch / "in.vdb"));
         vox::io::writeVoxels((scratch / "in.ply").string(), vox::Format::Ply, set, c.meta);
         seed("ply", c.name + ".ply", readFile(scratch / "in.ply"));
+        // The formats of issue 12; .vox and .nvdb also with colour (below, with the other attributes).
+        for (const auto& [format, ext] : {std::pair{vox::Format::Binvox, std::string("binvox")},
+                                          std::pair{vox::Format::Vox, std::string("vox")},
+                                          std::pair{vox::Format::Nvdb, std::string("nvdb")}})
+        {
+            vox::io::writeVoxels((scratch / ("in." + ext)).string(), format, set, c.meta);
+            seed(ext, c.name + "." + ext, readFile(scratch / ("in." + ext)));
+        }
         vox::io::writeVoxels((scratch / "in.nhdr").string(), vox::Format::Raw, set, c.meta);
         seed("nhdr", c.name + ".nhdr",
              vox::fuzz::joinParts(readFile(scratch / "in.nhdr"), {{"in.raw", readFile(scratch / "in.raw")}}));
@@ -375,6 +383,10 @@ void voxelSeeds(const fs::path& scratch)
         seed("vdb", c.name + "-attributes.vdb", readFile(scratch / "in.vdb"));
         vox::io::writeVoxels((scratch / "in.ply").string(), vox::Format::Ply, set, attrs, c.meta);
         seed("ply", c.name + "-attributes.ply", readFile(scratch / "in.ply"));
+        vox::io::writeVoxels((scratch / "in.vox").string(), vox::Format::Vox, set, attrs, c.meta);
+        seed("vox", c.name + "-attributes.vox", readFile(scratch / "in.vox"));
+        vox::io::writeVoxels((scratch / "in.nvdb").string(), vox::Format::Nvdb, set, attrs, c.meta);
+        seed("nvdb", c.name + "-attributes.nvdb", readFile(scratch / "in.nvdb"));
         vox::io::writeVoxels((scratch / "in.nhdr").string(), vox::Format::Raw, set, attrs, c.meta);
         seed("nhdr", c.name + "-attributes.nhdr",
              vox::fuzz::joinParts(readFile(scratch / "in.nhdr"),
