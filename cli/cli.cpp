@@ -6,10 +6,12 @@
 #include "core/cancel.h"
 #include "core/draw_plan.h"
 #include "core/error.h"
+#include "core/preview.h"
 #include "core/printable.h"
 #include "core/settings.h"
 #include "gpu/context.h"
 #include "gpu/voxelizer.h"
+#include "io/png_io.h"
 #include "io/voxel_io.h"
 
 #include <CLI/CLI.hpp>
@@ -66,7 +68,8 @@ const char* kExamples = "Examples:\n"
                         "  voxelize mesh.obj -r 128 --reference -o ref.vdb && voxelize mesh.obj -r 128 -o gpu.vdb &&\n"
                         "    voxelize compare ref.vdb gpu.vdb\n"
                         "  voxelize mesh.obj -r 128 -o out.vdb --stats json | jq .occupied\n"
-                        "  voxelize info out.vdb --json\n";
+                        "  voxelize info out.vdb --json\n"
+                        "  voxelize preview out.vox -o view.png --view iso --size 512\n";
 
 void configureLogging(int verbosity)
 {
@@ -200,8 +203,59 @@ uint64_t compareAttributes(const io::VoxelFile& fa, const io::VoxelFile& fb, con
     return std::max({d.colorDiffer, d.normalDiffer, d.materialDiffer});
 }
 
+// The colour of each voxel of `f` in canonical order, as 8-bit sRGB (grey without colour).
+std::function<Rgb8(uint64_t)> previewColors(const io::VoxelFile& f)
+{
+    if (!(f.attrs.mask & kAttrColor))
+        return [](uint64_t) { return kPreviewGrey; };
+    return [&f](uint64_t i)
+    {
+        const auto& c = f.attrs.color[i];
+        return Rgb8{linearToSrgb8(c[0]), linearToSrgb8(c[1]), linearToSrgb8(c[2])};
+    };
+}
+
+std::optional<PreviewView> previewView(const std::string& name)
+{
+    if (name == "x")
+        return PreviewView::X;
+    if (name == "y")
+        return PreviewView::Y;
+    if (name == "z")
+        return PreviewView::Z;
+    if (name == "iso")
+        return PreviewView::Iso;
+    return std::nullopt;
+}
+
+int runPreview(const std::string& path, const std::string& out, const std::string& view, int size)
+{
+    const io::VoxelFile f = io::readVoxels(path);
+    io::writePng(out, renderPreview(f.set, previewColors(f), *previewView(view), size));
+    return 0;
+}
+
+// Both files' voxels over A's grid: grey in both, red only in A, blue only in B (compare --diff-image).
+void writeDiffImage(const std::string& out, const io::VoxelFile& fa, const io::VoxelFile& fb, const std::string& view,
+                    int size)
+{
+    VoxelSet both(fa.set.grid());
+    both.mutableBricks() = fa.set.bricks();
+    both.mutableBricks().insert(both.mutableBricks().end(), fb.set.bricks().begin(), fb.set.bricks().end());
+    both.canonicalize();
+    std::vector<Rgb8> colors;
+    colors.reserve(size_t(both.count()));
+    both.forEach(
+        [&](int x, int y, int z)
+        {
+            const bool inA = fa.set.contains(x, y, z), inB = fb.set.contains(x, y, z);
+            colors.push_back(inA && inB ? kPreviewGrey : inA ? Rgb8{235, 64, 52} : Rgb8{52, 120, 235});
+        });
+    io::writePng(out, renderPreview(both, [&](uint64_t i) { return colors[i]; }, *previewView(view), size));
+}
+
 int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, const AttributeTolerance& tolerance,
-               bool json)
+               bool json, const std::string& diffImage, const std::string& view, int size)
 {
     const io::VoxelFile fa = io::readVoxels(a);
     const io::VoxelFile fb = io::readVoxels(b);
@@ -224,6 +278,8 @@ int runCompare(const std::string& a, const std::string& b, uint64_t maxDiff, con
     else
     {
         const SetDiff d = diff(fa.set, fb.set);
+        if (!diffImage.empty())
+            writeDiffImage(diffImage, fa, fb, view, size);
         j["count_a"] = d.countA;
         j["count_b"] = d.countB;
         j["only_a"] = d.onlyA;
@@ -310,7 +366,23 @@ struct Options
     uint64_t maxDiff = 0;
     AttributeTolerance tolerance;
     bool cmpJson = false;
+    std::string diffImage;
+    CLI::App* preview = nullptr;
+    std::string previewPath, previewOut, view = "iso";
+    int previewSize = 512;
 };
+
+// --view and --size, shared by preview and compare --diff-image.
+void addPictureOptions(CLI::App* app, Options& o)
+{
+    app->add_option("--view", o.view, "Picture's view: x, y, z (orthographic along that axis) or iso (isometric)")
+        ->check(CLI::IsMember({"x", "y", "z", "iso"}))
+        ->capture_default_str();
+    app->add_option("--size", o.previewSize, "Picture's width and height in pixels")
+        ->check(CLI::Range(16, 8192))
+        ->type_name("PX")
+        ->capture_default_str();
+}
 
 // The names --attributes takes (kAttributeNames).
 std::vector<std::string> attributeNameList()
@@ -408,6 +480,17 @@ void addOptions(CLI::App& app, Options& o)
         ->type_name("DEG")
         ->capture_default_str();
     o.compare->add_flag("--json", o.cmpJson, "JSON on stdout");
+    o.compare->add_option("--diff-image", o.diffImage,
+                          "Also write a PNG of both files' voxels (same grid): grey in both, red only in A, blue only "
+                          "in B")
+        ->type_name("PNG");
+    addPictureOptions(o.compare, o);
+
+    o.preview = app.add_subcommand("preview", "Write a PNG picture of an output file: orthographic, depth-shaded, in "
+                                              "the file's colours where it has them");
+    o.preview->add_option("file", o.previewPath, "Output file to picture (any format info reads)")->required();
+    o.preview->add_option("-o,--output", o.previewOut, "PNG to write")->required()->type_name("PNG");
+    addPictureOptions(o.preview, o);
     app.require_subcommand(0, 1);
 }
 
@@ -435,7 +518,9 @@ int dispatch(Options& o)
     if (*o.info)
         return runInfo(o.infoPath, o.infoJson);
     if (*o.compare)
-        return runCompare(o.cmpA, o.cmpB, o.maxDiff, o.tolerance, o.cmpJson);
+        return runCompare(o.cmpA, o.cmpB, o.maxDiff, o.tolerance, o.cmpJson, o.diffImage, o.view, o.previewSize);
+    if (*o.preview)
+        return runPreview(o.previewPath, o.previewOut, o.view, o.previewSize);
     if (o.listDevices)
         return runListDevices();
     const bool progress = !o.quiet && isatty(STDERR_FILENO);
@@ -449,7 +534,7 @@ int run(int argc, char** argv)
     std::setlocale(LC_ALL, "C");
     CLI::App app{
         "voxelize: bake triangle meshes (OBJ, glTF 2.0) into voxel grids (.vdb, .raw+.nhdr, .ply) on the "
-        "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | --list-devices",
+        "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | preview FILE -o PNG | --list-devices",
         "voxelize"};
     app.footer(std::string("\n") + kExamples + "\n" + kExitCodes +
                "\nGrid convention: voxel (i,j,k) is the half-open world box [o + i*s, o + (i+1)*s) on each axis; "
