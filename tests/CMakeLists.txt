@@ -19,7 +19,8 @@ voxelize_test_suite(core "voxcore")
 voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb;vox_stb;spdlog::spdlog")
 voxelize_test_suite(gpu "voxgpu;voxcore;spdlog::spdlog")
 voxelize_test_suite(bake "voxbake;voxio;voxgpu;voxcore")
-voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore")
+# cli_run_test.cpp decodes the preview PNGs with stb_image.
+voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore;vox_stb")
 
 # Golden command-line cases: tests/golden/cases.txt, checked by tests/golden/run_golden.sh.
 add_test(NAME golden

@@ -2,13 +2,17 @@
 // carries only the --stats JSON.
 #include "cli/cli.h"
 #include "core/attributes.h"
+#include "core/preview.h"
 #include "core/voxel_set.h"
 #include "io/voxel_io.h"
 #include "test_support.h"
 
+#include <stb_image.h>
+
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -47,6 +51,18 @@ TEST(CliRun, AllFormatsHoldTheSameVoxels)
     EXPECT_EQ(vox::voxelHash(vdb.set), vox::voxelHash(raw.set));
     EXPECT_EQ(vox::voxelHash(vdb.set), vox::voxelHash(ply.set));
     EXPECT_EQ(*vdb.meta.find("voxelize:mode"), *ply.meta.find("voxelize:mode"));
+    // The outputs of issue 12: .vox and .nvdb on the same grid, .binvox on its padded cube, the same voxels.
+    for (const char* ext : {"binvox", "vox", "nvdb"})
+    {
+        const std::string out = (dir / (std::string("t.") + ext)).string();
+        ASSERT_EQ(runCli({mesh, "-r", "40", "-q", "-o", out}), 0) << ext;
+        const auto f = vox::io::readVoxels(out);
+        EXPECT_EQ(vox::voxelHash(vdb.set), vox::voxelHash(f.set)) << ext;
+        if (std::string(ext) != "binvox")
+        {
+            EXPECT_EQ(runCli({"compare", (dir / "t.vdb").string(), out}), 0) << ext;
+        }
+    }
 }
 
 TEST(CliRun, ReferenceAndEdgeAgreeAndCompareSaysSo)
@@ -124,4 +140,103 @@ TEST(CliRun, InfoAndCompareReportAttributes)
     EXPECT_NE(out.find("attributes_normal_differ: 1\n"), std::string::npos) << out;
     EXPECT_NE(out.find("attributes_compared: none\n"), std::string::npos) << out;
     EXPECT_EQ(runCli({"compare", (dir / "a.vdb").string(), (dir / "b.vdb").string(), "--color-tolerance", "-1"}), 1);
+}
+
+namespace
+{
+// FNV-1a 64 of a file's bytes: the golden digest of a picture (stb_image_write's output depends only on the pixels).
+uint64_t fileDigest(const std::filesystem::path& p)
+{
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (char c : vox::test::readBytes(p))
+        h = (h ^ uint8_t(c)) * 0x100000001b3ull;
+    return h;
+}
+
+struct Picture
+{
+    int w = 0, h = 0;
+    std::vector<uint8_t> rgb;
+    const uint8_t* at(int x, int y) const { return rgb.data() + (size_t(y) * size_t(w) + size_t(x)) * 3; }
+};
+
+Picture decodePng(const std::filesystem::path& p)
+{
+    const std::string bytes = vox::test::readBytes(p);
+    Picture pic;
+    int n = 0;
+    unsigned char* data = stbi_load_from_memory(reinterpret_cast<const unsigned char*>(bytes.data()), int(bytes.size()),
+                                                &pic.w, &pic.h, &n, 3);
+    if (data)
+        pic.rgb.assign(data, data + size_t(pic.w) * size_t(pic.h) * 3);
+    stbi_image_free(data);
+    return pic;
+}
+} // namespace
+
+TEST(CliPreview, PicturesAreDeterministicAndShowTheVoxels)
+{
+    const auto dir = vox::test::scratchDir();
+    // A 4 x 4 x 4 grid with one voxel at (3, 0, 0): in the z view it is the bottom-right quarter of each axis.
+    vox::GridSpec g;
+    g.dims = {4, 4, 4};
+    vox::io::writeVoxels((dir / "one.vdb").string(), vox::Format::Vdb, vox::VoxelSet::fromVoxels(g, {{3, 0, 0}}),
+                         vox::Metadata());
+    ASSERT_EQ(runCli({"preview", (dir / "one.vdb").string(), "-o", (dir / "z.png").string(), "--view", "z", "--size",
+                      "64"}),
+              0);
+    const Picture z = decodePng(dir / "z.png");
+    ASSERT_EQ(z.w, 64);
+    ASSERT_EQ(z.h, 64);
+    EXPECT_EQ(z.at(56, 56)[0], uint8_t(std::lround(215 * 0.4f))); // the voxel, at the far depth (z = 0 of 0..3)
+    EXPECT_EQ(z.at(8, 8)[0], vox::kPreviewBackground[0]);
+    EXPECT_EQ(z.at(40, 56)[0], vox::kPreviewBackground[0]);
+
+    // Every view of a torus: the same bytes twice, and golden digests.
+    const std::string mesh = writeTorusObj(dir);
+    ASSERT_EQ(runCli({mesh, "-r", "40", "-q", "--reference", "-o", (dir / "t.vdb").string()}), 0);
+    std::vector<uint64_t> digests;
+    for (const char* view : {"x", "y", "z", "iso"})
+    {
+        const auto out = dir / (std::string(view) + ".png");
+        ASSERT_EQ(runCli({"preview", (dir / "t.vdb").string(), "-o", out.string(), "--view", view, "--size", "128"}), 0);
+        const uint64_t d = fileDigest(out);
+        ASSERT_EQ(runCli({"preview", (dir / "t.vdb").string(), "-o", out.string(), "--view", view, "--size", "128"}), 0);
+        EXPECT_EQ(fileDigest(out), d) << view;
+        digests.push_back(d);
+    }
+    // Golden: regenerate (print fileDigest of each picture) only when the renderer changes on purpose.
+    EXPECT_EQ(digests, (std::vector<uint64_t>{0x788b930d7fc259baull, 0x0391cb197e7129c5ull, 0x2ca4e3f9c2ffe975ull,
+                                              0xfbfd9cb9ef4fcf70ull}));
+}
+
+TEST(CliPreview, DiffImageColoursWhatOnlyOneFileHas)
+{
+    const auto dir = vox::test::scratchDir();
+    vox::GridSpec g;
+    g.dims = {4, 4, 4};
+    vox::io::writeVoxels((dir / "a.vdb").string(), vox::Format::Vdb, vox::VoxelSet::fromVoxels(g, {{0, 0, 0}, {3, 3, 3}}),
+                         vox::Metadata());
+    vox::io::writeVoxels((dir / "b.vdb").string(), vox::Format::Vdb, vox::VoxelSet::fromVoxels(g, {{0, 0, 0}, {3, 0, 3}}),
+                         vox::Metadata());
+    const auto png = dir / "d.png";
+    EXPECT_EQ(runCli({"compare", (dir / "a.vdb").string(), (dir / "b.vdb").string(), "--diff-image", png.string(),
+                      "--view", "z", "--size", "64"}),
+              7);
+    const Picture d = decodePng(png);
+    ASSERT_EQ(d.w, 64);
+    EXPECT_EQ(d.at(8, 56)[0], uint8_t(std::lround(215 * 0.4f))); // (0,0,0) in both: grey, at the far depth
+    EXPECT_GT(d.at(56, 8)[0], d.at(56, 8)[2]);   // (3,3,3) only in A: red
+    EXPECT_GT(d.at(56, 56)[2], d.at(56, 56)[0]); // (3,0,3) only in B: blue
+}
+
+TEST(CliPreview, BadInputsWriteNothing)
+{
+    const auto dir = vox::test::scratchDir();
+    EXPECT_EQ(runCli({"preview", (dir / "missing.vdb").string(), "-o", (dir / "p.png").string()}), 2);
+    vox::test::writeFile(dir / "junk.vdb", "not a voxel file");
+    EXPECT_EQ(runCli({"preview", (dir / "junk.vdb").string(), "-o", (dir / "p.png").string()}), 3);
+    EXPECT_EQ(runCli({"preview", (dir / "junk.vdb").string(), "-o", (dir / "p.png").string(), "--view", "w"}), 1);
+    EXPECT_EQ(runCli({"preview", (dir / "junk.vdb").string(), "-o", (dir / "p.png").string(), "--size", "9"}), 1);
+    EXPECT_FALSE(std::filesystem::exists(dir / "p.png"));
 }
