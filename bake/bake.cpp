@@ -4,6 +4,7 @@
 #include "core/budget.h"
 #include "core/cancel.h"
 #include "core/error.h"
+#include "core/palette.h"
 #include "core/reference.h"
 #include "core/triangle_setup.h"
 #include "gpu/voxelizer.h"
@@ -242,8 +243,29 @@ void validate(const Settings& s)
         throw UsageError(std::string("--attributes needs an exact mode (auto, edge, hw or --reference); "
                                      "--conservative ") +
                          toString(s.mode) + " only samples the triangles");
+    if (s.paletteFromTextures && !(s.attributes & kAttrColor))
+        throw UsageError("--palette-from-textures applies to --attributes color");
     if (s.ignoreBadTextures && !(s.attributes & kAttrColor))
         throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
+}
+
+// --palette-from-textures: each voxel's colour becomes the nearest of at most 255 texel colours (memberPalette), so
+// the output's palette holds only colours the textures have. Throws UsageError when the inputs have no texture.
+void snapToTexels(const Mesh& mesh, VoxelAttributes& attrs)
+{
+    std::vector<Rgb8> texels;
+    for (const Texture& t : mesh.textures)
+        for (size_t i = 0; i + 4 <= t.rgba.size(); i += 4)
+            texels.push_back({t.rgba[i], t.rgba[i + 1], t.rgba[i + 2]});
+    if (texels.empty())
+        throw UsageError("--palette-from-textures: the inputs have no (decoded) texture to take colours from");
+    const std::vector<Rgb8> palette = memberPalette(texels);
+    for (auto& c : attrs.color)
+    {
+        const Rgb8 e = palette[nearestEntry(palette, {linearToSrgb8(c[0]), linearToSrgb8(c[1]), linearToSrgb8(c[2])})];
+        c = {srgbToLinear(float(e[0]) / 255.0f), srgbToLinear(float(e[1]) / 255.0f), srgbToLinear(float(e[2]) / 255.0f),
+             c[3]};
+    }
 }
 
 Format outputFormat(const Settings& s)
@@ -311,6 +333,8 @@ Result bake(const Settings& s, const Hooks& hooks)
             spdlog::info("attributes computed on the CPU (the GPU attribute pass is not implemented yet)");
         t0 = Clock::now();
         attrs = computeAttributes(mesh, setup.tris, setup.source, grid, set, s.attributes);
+        if (s.paletteFromTextures)
+            snapToTexels(mesh, attrs);
         r.ms.emplace_back("attributes", msSince(t0));
         r.attributesOn = "cpu";
         mesh = Mesh();

@@ -421,6 +421,9 @@ void addOptions(CLI::App& app, Options& o)
         ->delimiter(',')
         ->check(CLI::IsMember(attributeNameList()))
         ->type_name("LIST");
+    app.add_flag("--palette-from-textures", s.paletteFromTextures,
+                 "With --attributes color: snap every voxel's colour to the nearest of at most 255 colours taken from "
+                 "the textures' texels, so a .vox palette holds only colours the textures have");
     app.add_flag("--ignore-bad-textures", s.ignoreBadTextures,
                  "With --attributes: a texture that cannot be decoded (KTX2, WebP, corrupt) is ignored with a warning "
                  "instead of failing with exit 5");

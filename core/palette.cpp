@@ -75,7 +75,15 @@ bool splitBox(std::vector<Entry>& h, const Box& b, Box& left, Box& right)
     return true;
 }
 
-Rgb8 meanColor(const std::vector<Entry>& h, const Box& b)
+int distance2(const Rgb8& a, const Rgb8& b)
+{
+    int d = 0;
+    for (size_t k = 0; k < 3; ++k)
+        d += (int(a[k]) - int(b[k])) * (int(a[k]) - int(b[k]));
+    return d;
+}
+
+Rgb8 meanColor(const std::vector<Entry>& h, const Box& b, bool member)
 {
     uint64_t sum[3] = {0, 0, 0};
     for (size_t i = b.begin; i < b.end; ++i)
@@ -84,10 +92,17 @@ Rgb8 meanColor(const std::vector<Entry>& h, const Box& b)
     Rgb8 m{};
     for (size_t c = 0; c < 3; ++c)
         m[c] = uint8_t((sum[c] + b.voxels / 2) / b.voxels);
-    return m;
+    if (!member)
+        return m;
+    Rgb8 best = h[b.begin].color;
+    for (size_t i = b.begin; i < b.end; ++i)
+        if (distance2(h[i].color, m) < distance2(best, m) ||
+            (distance2(h[i].color, m) == distance2(best, m) && h[i].color < best))
+            best = h[i].color;
+    return best;
 }
 
-std::vector<Rgb8> medianCut(std::vector<Entry> h, size_t maxColors)
+std::vector<Rgb8> medianCut(std::vector<Entry> h, size_t maxColors, bool member)
 {
     uint64_t total = 0;
     for (const Entry& e : h)
@@ -116,31 +131,10 @@ std::vector<Rgb8> medianCut(std::vector<Entry> h, size_t maxColors)
     }
     std::vector<Rgb8> palette;
     for (const Box& b : boxes)
-        palette.push_back(meanColor(h, b));
+        palette.push_back(meanColor(h, b, member));
     std::sort(palette.begin(), palette.end());
     palette.erase(std::unique(palette.begin(), palette.end()), palette.end());
     return palette;
-}
-
-uint8_t nearest(const std::vector<Rgb8>& palette, const Rgb8& c)
-{
-    size_t best = 0;
-    int bestDist = INT32_MAX;
-    for (size_t i = 0; i < palette.size(); ++i)
-    {
-        int d = 0;
-        for (size_t k = 0; k < 3; ++k)
-        {
-            const int diff = int(palette[i][k]) - int(c[k]);
-            d += diff * diff;
-        }
-        if (d < bestDist)
-        {
-            bestDist = d;
-            best = i;
-        }
-    }
-    return uint8_t(best);
 }
 
 } // namespace
@@ -160,16 +154,44 @@ Palette buildPalette(std::span<const Rgb8> colors, size_t maxColors)
         std::vector<Entry> h;
         for (const auto& [c, n] : histogram)
             h.push_back({c, n});
-        p.colors = medianCut(std::move(h), maxColors);
+        p.colors = medianCut(std::move(h), maxColors, false);
     }
     // One lookup per distinct colour, not per voxel.
     std::map<Rgb8, uint8_t> lookup;
     for (const auto& [c, n] : histogram)
-        lookup[c] = nearest(p.colors, c);
+        lookup[c] = nearestEntry(p.colors, c);
     p.indices.reserve(colors.size());
     for (const Rgb8& c : colors)
         p.indices.push_back(lookup[c]);
     return p;
+}
+
+uint8_t nearestEntry(std::span<const Rgb8> palette, const Rgb8& c)
+{
+    size_t best = 0;
+    for (size_t i = 1; i < palette.size(); ++i)
+        if (distance2(palette[i], c) < distance2(palette[best], c))
+            best = i;
+    return uint8_t(best);
+}
+
+std::vector<Rgb8> memberPalette(std::span<const Rgb8> colors, size_t maxColors)
+{
+    maxColors = std::clamp<size_t>(maxColors, 1, kMaxPaletteColors);
+    std::map<Rgb8, uint64_t> histogram;
+    for (const Rgb8& c : colors)
+        ++histogram[c];
+    std::vector<Entry> h;
+    for (const auto& [c, n] : histogram)
+        h.push_back({c, n});
+    if (h.size() <= maxColors)
+    {
+        std::vector<Rgb8> all;
+        for (const Entry& e : h)
+            all.push_back(e.color);
+        return all;
+    }
+    return medianCut(std::move(h), maxColors, true);
 }
 
 } // namespace vox

@@ -28,4 +28,12 @@ struct Palette
 // on the multiset of colours, never on their order. maxColors in [1, kMaxPaletteColors].
 Palette buildPalette(std::span<const Rgb8> colors, size_t maxColors = kMaxPaletteColors);
 
+// At most maxColors colours, each one of `colors` (texels, for --palette-from-textures): the distinct colours when
+// few, else the median cut above with each box's entry the member colour nearest its weighted mean (ties: the
+// lower colour), so no entry is a blend. Sorted by (r, g, b); order-independent like buildPalette.
+std::vector<Rgb8> memberPalette(std::span<const Rgb8> colors, size_t maxColors = kMaxPaletteColors);
+
+// The entry of `palette` nearest `c` (squared RGB distance, ties to the lower entry); palette not empty.
+uint8_t nearestEntry(std::span<const Rgb8> palette, const Rgb8& c);
+
 } // namespace vox

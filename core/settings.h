@@ -70,6 +70,10 @@ struct Settings
     // A texture that cannot be decoded (KTX2/Basis, WebP, a corrupt PNG) is ignored with a warning instead of
     // failing the run with exit 5 (--ignore-bad-textures).
     bool ignoreBadTextures = false;
+    // With --attributes color: every voxel's colour is replaced by the nearest of at most 255 colours taken from the
+    // inputs' texture texels (a median cut of them that keeps member colours), so an indexed output (.vox) holds only
+    // colours the textures have (--palette-from-textures; core/palette.h texelPalette).
+    bool paletteFromTextures = false;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

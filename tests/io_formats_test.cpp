@@ -281,6 +281,21 @@ TEST(PaletteTest, ExactWhenFewAndOrderIndependent)
     }
 }
 
+TEST(PaletteTest, MemberPaletteTakesOnlyInputColours)
+{
+    std::mt19937 rng(5);
+    std::vector<Rgb8> texels;
+    for (int i = 0; i < 4000; ++i)
+        texels.push_back({uint8_t(rng()), uint8_t(rng()), uint8_t(rng())});
+    const std::vector<Rgb8> p = memberPalette(texels);
+    EXPECT_EQ(p.size(), kMaxPaletteColors);
+    for (const Rgb8& c : p)
+        EXPECT_NE(std::find(texels.begin(), texels.end(), c), texels.end());
+    std::shuffle(texels.begin(), texels.end(), rng);
+    EXPECT_EQ(memberPalette(texels), p);
+    EXPECT_EQ(nearestEntry(p, p[17]), 17u);
+}
+
 // ---- .nvdb ----
 
 TEST(NvdbTest, RoundTripKeepsGridAndColours)
