@@ -393,6 +393,8 @@ std::vector<std::string> attributeNameList()
     return names;
 }
 
+void addSubcommands(CLI::App& app, Options& o);
+
 void addOptions(CLI::App& app, Options& o)
 {
     Settings& s = o.settings;
@@ -458,7 +460,12 @@ void addOptions(CLI::App& app, Options& o)
     app.add_flag("--validation", s.validation, "Enable the Vulkan validation layer; its errors fail the run");
     app.add_flag("-q,--quiet", o.quiet, "Only errors on stderr");
     app.add_flag("-v,--verbose", o.verbose, "More log output (-vv for debug)");
+    addSubcommands(app, o);
+}
 
+// info, compare, preview.
+void addSubcommands(CLI::App& app, Options& o)
+{
     o.info = app.add_subcommand("info", "Print a canonical digest of an output file (.vdb, .nhdr/.raw, .ply, .binvox, .vox, .nvdb)");
     o.info->add_option("file", o.infoPath, "Output file to describe")->required();
     o.info->add_flag("--json", o.infoJson, "JSON on stdout");
