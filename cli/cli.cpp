@@ -438,7 +438,7 @@ void addOptions(CLI::App& app, Options& o)
     app.add_option("--device", s.device, "Vulkan device index or name substring (see --list-devices)");
     app.add_flag("--list-devices", o.listDevices, "List Vulkan devices and the modes they support, then exit");
     app.add_option("--stats", o.statsName, "Print run statistics to stdout: json")->check(CLI::IsMember({"json"}));
-    app.add_option("--max-raw-bytes", s.maxRawBytes, "Refuse .raw outputs larger than this")
+    app.add_option("--max-raw-bytes", s.maxRawBytes, "Refuse .raw outputs (and .binvox, dense too) larger than this")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
     app.add_option("--allow-dir", s.allowedDirs,

@@ -301,6 +301,7 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
         detail::writePly(path, set, attrs, meta);
         return;
     case Format::Binvox:
+        checkWritable(path, format, set.grid(), maxRawBytes);
         detail::writeBinvox(path, set);
         return;
     case Format::Vox:
@@ -370,6 +371,16 @@ void checkWritable(const std::string& path, Format format, const GridSpec& grid,
         throw UsageError(path + ": the raw volume" + std::string(attributeMask ? "s" : "") + " would be " +
                          std::to_string(bytes) + " bytes (" + gib + " GiB), over --max-raw-bytes " +
                          std::to_string(maxRawBytes));
+    }
+    // A .binvox is dense: its empty runs alone are 2 bytes per 255 voxels of the padded cube.
+    if (format == Format::Binvox)
+    {
+        const auto n = uint64_t(std::max({grid.dims[0], grid.dims[1], grid.dims[2]}));
+        const double least = 2.0 * std::ceil(double(n) * double(n) * double(n) / 255.0);
+        if (least > double(maxRawBytes))
+            throw UsageError(path + ": a .binvox of the " + std::to_string(n) + "^3 cube this grid pads to is at least " +
+                             std::to_string(uint64_t(least)) + " bytes, over --max-raw-bytes " +
+                             std::to_string(maxRawBytes) + "; use a coarser grid or write .vdb");
     }
     // openvdb::math::ScaleMap throws "Non-zero scale values required" when isApproxEqual(s^3, 0) (1e-15).
     if (format == Format::Vdb && grid.voxelSize * grid.voxelSize * grid.voxelSize < 2e-15)

@@ -114,6 +114,17 @@ TEST(BinvoxTest, RoundTripPadsToACube)
     EXPECT_EQ(io::readVoxels(path).set.count(), 0u);
 }
 
+TEST(BinvoxTest, HugeCubesAreRefusedBeforeWriting)
+{
+    const auto dir = vox::test::scratchDir();
+    // 2000 x 1 x 1 pads to 2000^3: at least 62.7 MB of empty runs, over a 1 MB limit.
+    const std::string path = (dir / "h.binvox").string();
+    expectThrows<UsageError>([&] { io::checkWritable(path, Format::Binvox, grid({2000, 1, 1}), 1 << 20); });
+    expectThrows<UsageError>(
+        [&] { io::writeVoxels(path, Format::Binvox, VoxelSet(grid({2000, 1, 1})), Metadata(), 1 << 20); });
+    EXPECT_TRUE(listDir(dir).empty());
+}
+
 TEST(BinvoxTest, ReadsMinsLayoutFromAnotherWriter)
 {
     // As binvox itself writes: 'dim' before 'translate' and 'scale'; 1 at x=0, z=1, y=2 of a 3^3 grid -> index 5.
