@@ -4,6 +4,7 @@
 #include "core/budget.h"
 #include "core/cancel.h"
 #include "core/error.h"
+#include "core/palette.h"
 #include "core/reference.h"
 #include "core/solid.h"
 #include "core/triangle_setup.h"
@@ -324,12 +325,33 @@ void validate(const Settings& s)
                                      "--conservative ") +
                          toString(s.mode) + " only samples the triangles");
     validateSolid(s);
+    if (s.paletteFromTextures && !(s.attributes & kAttrColor))
+        throw UsageError("--palette-from-textures applies to --attributes color");
     if (s.ignoreBadTextures && !(s.attributes & kAttrColor))
         throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
     if (s.attributesOn != AttributeDevice::Auto && !s.attributes)
         throw UsageError("--attributes-on applies to --attributes");
     if (s.attributesOn == AttributeDevice::Gpu && s.reference)
         throw UsageError("--attributes-on gpu needs a device; --reference computes everything on the CPU");
+}
+
+// --palette-from-textures: each voxel's colour becomes the nearest of at most 255 texel colours (memberPalette), so
+// the output's palette holds only colours the textures have. Throws UsageError when the inputs have no texture.
+void snapToTexels(const Mesh& mesh, VoxelAttributes& attrs)
+{
+    std::vector<Rgb8> texels;
+    for (const Texture& t : mesh.textures)
+        for (size_t i = 0; i + 4 <= t.rgba.size(); i += 4)
+            texels.push_back({t.rgba[i], t.rgba[i + 1], t.rgba[i + 2]});
+    if (texels.empty())
+        throw UsageError("--palette-from-textures: the inputs have no (decoded) texture to take colours from");
+    const std::vector<Rgb8> palette = memberPalette(texels);
+    for (auto& c : attrs.color)
+    {
+        const Rgb8 e = palette[nearestEntry(palette, {linearToSrgb8(c[0]), linearToSrgb8(c[1]), linearToSrgb8(c[2])})];
+        c = {srgbToLinear(float(e[0]) / 255.0f), srgbToLinear(float(e[1]) / 255.0f), srgbToLinear(float(e[2]) / 255.0f),
+             c[3]};
+    }
 }
 
 Format outputFormat(const Settings& s)
@@ -339,7 +361,7 @@ Format outputFormat(const Settings& s)
     if (const auto f = io::formatFromPath(s.output))
         return *f;
     throw UsageError("cannot tell the output format of '" + s.output +
-                     "' (use .vdb, .nhdr, .raw or .ply, or --format); see 'voxelize --help'");
+                     "' (use .vdb, .nhdr, .raw, .ply, .binvox, .vox or .nvdb, or --format); see 'voxelize --help'");
 }
 
 Result bake(const Settings& s, const Hooks& hooks)
@@ -409,6 +431,8 @@ Result bake(const Settings& s, const Hooks& hooks)
         // pass equals. --stats json says where they were computed ("attributes_on").
         t0 = Clock::now();
         attrs = computeAttributes(mesh, setup.tris, setup.source, grid, set, s.attributes);
+        if (s.paletteFromTextures)
+            snapToTexels(mesh, attrs);
         r.ms.emplace_back("attributes", msSince(t0));
         r.attributesOn = "cpu";
         mesh = Mesh();

@@ -37,6 +37,9 @@ enum class Format
     Vdb,
     Raw, // .raw + .nhdr
     Ply,
+    Binvox, // Min's .binvox (io/binvox_io.cpp)
+    Vox,    // MagicaVoxel .vox (io/vox_io.cpp)
+    Nvdb,   // NanoVDB .nvdb (io/nvdb_io.cpp)
 };
 
 // Shortest text that reads back as the same double (std::to_chars: locale-independent, 0.1 not
@@ -91,6 +94,10 @@ struct Settings
     // --sdf HALF_WIDTH: write a narrow-band signed distance field (core/solid.h) of this half width in voxels instead
     // of occupancy.
     std::optional<double> sdfHalfWidth;
+    // With --attributes color: every voxel's colour is replaced by the nearest of at most 255 colours taken from the
+    // inputs' texture texels (a median cut of them that keeps member colours), so an indexed output (.vox) holds only
+    // colours the textures have (--palette-from-textures; core/palette.h texelPalette).
+    bool paletteFromTextures = false;
 };
 
 // Key/value metadata stored in every output (text formats keep this order; .vdb reads back sorted by key).

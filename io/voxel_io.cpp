@@ -276,6 +276,12 @@ std::optional<Format> formatFromPath(const std::string& path)
         return Format::Raw;
     if (endsWithNoCase(path, ".ply"))
         return Format::Ply;
+    if (endsWithNoCase(path, ".binvox"))
+        return Format::Binvox;
+    if (endsWithNoCase(path, ".vox"))
+        return Format::Vox;
+    if (endsWithNoCase(path, ".nvdb"))
+        return Format::Nvdb;
     return std::nullopt;
 }
 
@@ -293,6 +299,16 @@ void writeVoxels(const std::string& path, Format format, const VoxelSet& set, co
         return;
     case Format::Ply:
         detail::writePly(path, set, attrs, meta);
+        return;
+    case Format::Binvox:
+        checkWritable(path, format, set.grid(), maxRawBytes);
+        detail::writeBinvox(path, set);
+        return;
+    case Format::Vox:
+        detail::writeVox(path, set, attrs, meta);
+        return;
+    case Format::Nvdb:
+        detail::writeNvdb(path, set, attrs);
         return;
     }
     throw UsageError(path + ": unknown output format");
@@ -356,6 +372,16 @@ void checkWritable(const std::string& path, Format format, const GridSpec& grid,
                          std::to_string(bytes) + " bytes (" + gib + " GiB), over --max-raw-bytes " +
                          std::to_string(maxRawBytes));
     }
+    // A .binvox is dense: its empty runs alone are 2 bytes per 255 voxels of the padded cube.
+    if (format == Format::Binvox)
+    {
+        const auto n = uint64_t(std::max({grid.dims[0], grid.dims[1], grid.dims[2]}));
+        const double least = 2.0 * std::ceil(double(n) * double(n) * double(n) / 255.0);
+        if (least > double(maxRawBytes))
+            throw UsageError(path + ": a .binvox of the " + std::to_string(n) + "^3 cube this grid pads to is at least " +
+                             std::to_string(uint64_t(least)) + " bytes, over --max-raw-bytes " +
+                             std::to_string(maxRawBytes) + "; use a coarser grid or write .vdb");
+    }
     // openvdb::math::ScaleMap throws "Non-zero scale values required" when isApproxEqual(s^3, 0) (1e-15).
     if (format == Format::Vdb && grid.voxelSize * grid.voxelSize * grid.voxelSize < 2e-15)
     {
@@ -411,10 +437,16 @@ VoxelFile readVoxels(const std::string& path)
         return detail::readPly(path);
     if (n >= 4 && std::memcmp(head, "NRRD", 4) == 0)
         return detail::readRaw(path);
+    if (n >= 7 && std::memcmp(head, "#binvox", 7) == 0)
+        return detail::readBinvox(path);
+    if (n >= 4 && std::memcmp(head, "VOX ", 4) == 0)
+        return detail::readVox(path);
+    if (n == 8 && std::memcmp(head, "NanoVDB0", 8) == 0)
+        return detail::readNvdb(path);
     // --format raw with another extension writes PATH (the data) and PATH.nhdr.
     if (std::filesystem::exists(path + ".nhdr"))
         return detail::readRaw(path + ".nhdr");
-    throw InputError(path + ": not a voxel file written by voxelize (expected .vdb, .nhdr/.raw or .ply content)");
+    throw InputError(path + ": not a voxel file written by voxelize (expected .vdb, .nhdr/.raw, .ply, .binvox, .vox or .nvdb content)");
 }
 
 } // namespace vox::io
