@@ -324,7 +324,8 @@ std::vector<std::string> attributeNameList()
 void addOptions(CLI::App& app, Options& o)
 {
     Settings& s = o.settings;
-    app.add_option("inputs", s.inputs, "Input meshes (.obj, .gltf, .glb); several give one grid of their union");
+    app.add_option("inputs", s.inputs,
+                   "Input meshes (.obj, .gltf, .glb, .stl, .ply, .off); several give one grid of their union");
     app.add_option("-o,--output", s.output, "Output file: .vdb, .nhdr or .raw (raw + NRRD header), .ply");
     app.add_option("--format", o.formatName, "Output format, overriding the extension")
         ->check(CLI::IsMember({"vdb", "raw", "ply"}));

@@ -4,6 +4,8 @@
 #include "core/mesh.h"
 #include "io/mesh_loader.h"
 
+#include <algorithm>
+#include <array>
 #include <cstdint>
 #include <exception>
 #include <string>
@@ -138,6 +140,84 @@ bool decodeTexture(const std::string& path, const std::string& source, const uns
 // options.ignoreBadTextures, adds a warning and returns; the caller then leaves the material without a texture.
 void badTexture(const std::string& path, const std::string& source, const std::string& problem,
                 const LoadOptions& options, Warnings& warnings);
+
+// What a face-list format gives (PLY, OFF): faces as lists of 0-based vertex indices, kept until the whole file is read
+// (a PLY may put its faces before its vertices), then checked and triangulated into a mesh by appendTo().
+class FaceList
+{
+public:
+    // One face of `count` corners; each index has been checked to fit uint32 by the caller.
+    void add(const uint32_t* indices, uint32_t count);
+    uint64_t faces() const { return mSizes.size(); }
+    // What the faces split into: corners - 2 each for faces of three or more corners.
+    uint64_t triangles() const { return mTriangles; }
+    // Appends the faces to `mesh` (its positions already read): throws UnsupportedError when the triangles are over
+    // options.maxTriangles, InputError for an index past the positions ("face F refers to vertex V, but the file
+    // defines only N vertices") or a polygon too convoluted to triangulate. Polygons are ear-clipped with one work
+    // allowance for the file, as OBJ's are; faces of one or two corners are skipped points and segments
+    // (noteSkipped). With `vertexColors` non-empty (one linear RGBA a position), cornerColor gets each corner's.
+    void appendTo(const std::string& path, const LoadOptions& options,
+                  const std::vector<std::array<float, 4>>& vertexColors, Warnings& warnings, Mesh& mesh) const;
+
+private:
+    std::vector<uint32_t> mIndices;
+    std::vector<uint32_t> mSizes;
+    uint64_t mTriangles = 0;
+};
+
+// Warnings and errors of polygon triangulation, worded alike for every format: `tangled` polygons were fanned
+// (triangulatePolygon's Tangled), and a face (`where`: "line 12", "face 7") of `corners` was TooComplex.
+void noteTangled(Warnings& warnings, uint64_t tangled);
+[[noreturn]] void throwTooComplex(const std::string& path, const std::string& where, uint32_t corners);
+
+// The text readers' tokens (STL, PLY and OFF; OBJ's are tinyobjloader's). Numbers are read as std::from_chars reads
+// them, whatever the locale, with an optional leading '+' as strtod allows; "nan" and "inf" (any case, signed) are
+// numbers, which core::sanitize later skips with the triangles that use them. False unless the whole token is one.
+bool parseNumber(std::string_view token, double& out);
+// A decimal unsigned integer (optional '+'), no more than `max`.
+bool parseCount(std::string_view token, uint64_t max, uint64_t& out);
+
+// A cursor over text, whitespace-separated token by token, that counts lines for messages. A line ends at "\n",
+// "\r\n" or a lone "\r".
+class TextCursor
+{
+public:
+    explicit TextCursor(std::string_view text, size_t offset = 0, uint64_t line = 1)
+        : mText(text), mPos(offset), mLine(line)
+    {
+    }
+    // The next token, skipping spaces, tabs and line breaks; empty at the end of the text.
+    std::string_view token();
+    // The rest of the current line (from the cursor, after leading blanks, without its line break), then moves to
+    // the start of the next line. Empty, with atEnd(), at the end of the text.
+    std::string_view line();
+    bool atEnd() const { return mPos >= mText.size(); }
+    // The line the cursor is on (1-based).
+    uint64_t lineNumber() const { return mLine; }
+    size_t offset() const { return mPos; }
+    size_t bytesLeft() const { return mText.size() - std::min(mPos, mText.size()); }
+
+private:
+    void skipBlanks(bool lineBreaks);
+    std::string_view mText;
+    size_t mPos;
+    uint64_t mLine;
+};
+
+// A token quoted for a message: 'abc', cut after 32 bytes ("'abc...'"), or "the end of the file" when empty.
+std::string quoteToken(std::string_view token);
+
+// Per-vertex display colours (OBJ "v x y z r g b", PLY red/green/blue, COFF) as the linear RGBA the attribute rule
+// averages: MeshLab, Blender and CloudCompare write them sRGB-encoded, so RGB is decoded with the sRGB transfer
+// function (IEC 61966-2-1); alpha is linear. `scale` maps a stored value to [0, 1] (1/255 for 8-bit values); the
+// result is clamped to [0, 1]. `rgba` holds 4 values a vertex.
+std::vector<std::array<float, 4>> displayColors(const std::vector<float>& rgba, double scale);
+
+// Binary STL, ASCII STL (told apart by size and content; io/stl_loader.cpp), PLY meshes (io/ply_loader.cpp) and OFF
+// (io/off_loader.cpp). `bytes` is the whole file.
+Mesh loadStl(const std::string& path, const std::string& bytes, LoadContext& context);
+Mesh loadPly(const std::string& path, const std::string& bytes, LoadContext& context);
+Mesh loadOff(const std::string& path, const std::string& bytes, LoadContext& context);
 
 // `text` is the whole file (may be modified: UTF-16 is converted to UTF-8). Material libraries are read through
 // `context`; one that is missing or refused is ignored with a warning.

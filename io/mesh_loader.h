@@ -1,5 +1,5 @@
 #pragma once
-// Mesh loading: OBJ (tinyobjloader), glTF 2.0 .gltf/.glb (tinygltf). The only place those headers appear.
+// Mesh loading: OBJ (tinyobjloader), glTF 2.0 .gltf/.glb (tinygltf), STL, PLY and OFF (readers of our own).
 #include "core/budget.h"
 #include "core/mesh.h"
 
@@ -36,7 +36,7 @@ struct LoadOptions
 };
 
 // Loads one file into world space (glTF node transforms applied). The format comes from the extension
-// (.obj, .gltf, .glb; case-insensitive), else from the content. Loader warnings go to spdlog::warn, each
+// (.obj, .gltf, .glb, .stl, .ply, .off; case-insensitive), else from the content. Loader warnings go to spdlog::warn, each
 // naming the file. Skipped points/lines are counted in Mesh::skippedPrimitives.
 // Files the mesh names are read only inside its folder or options.allowedDirs (README, "Inputs"): a glTF buffer
 // elsewhere, or one that is not a regular file, is an InputError; such an OBJ material library is ignored with

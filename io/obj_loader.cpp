@@ -610,10 +610,7 @@ void ObjFaces::addShape(const tinyobj::shape_t& shape)
             mLocal.clear();
             const Triangulation result = triangulatePolygon(mCorners.data(), size, mLocal, &mWork);
             if (result == Triangulation::TooComplex)
-                throwInput(mPath, "line " + std::to_string(mScan.faceLines[mFace]) + ": a face of " +
-                                      std::to_string(size) + " corners is too convoluted to triangulate within " +
-                                      "the work limit (" + std::to_string(kTriangulationWorkPerCorner) +
-                                      " steps a corner of the file's polygons); split it into simpler faces");
+                throwTooComplex(mPath, "line " + std::to_string(mScan.faceLines[mFace]), size);
             mTangled += result == Triangulation::Tangled;
             for (const auto& t : mLocal)
                 addTriangle(corner, t, material);
@@ -629,9 +626,7 @@ void ObjFaces::finish(Warnings& warnings) const
 {
     if (mFace != mScan.faceSizes.size())
         throwMismatch(mPath);
-    if (mTangled != 0)
-        warnings.add(std::to_string(mTangled) + (mTangled == 1 ? " polygon is" : " polygons are") +
-                     " self-intersecting or folded; fanned, so the triangles may overlap");
+    noteTangled(warnings, mTangled);
     if (mCornersWithoutUv != 0)
         warnings.add(std::to_string(mCornersWithoutUv) +
                      " corners of textured faces have no usable texture coordinate (none given, zero, not a number "

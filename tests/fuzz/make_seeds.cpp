@@ -398,6 +398,74 @@ void voxelSeeds(const fs::path& scratch)
                               {{"in.raw", raw}}));
 }
 
+// ---- STL, PLY meshes, OFF: a quad and a triangle in each form, with colours where the format has them
+
+void faceFormatSeeds()
+{
+    const float corners[4][3] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 1}};
+    const int triangles[2][3] = {{0, 1, 2}, {0, 2, 3}};
+    std::string ascii = "solid seed\n";
+    std::string binary(80, '\0');
+    put(binary, uint32_t(2));
+    for (const auto& t : triangles)
+    {
+        ascii += " facet normal 0 0 1\n  outer loop\n";
+        for (int k = 0; k < 3; ++k)
+            put(binary, 0.0f);
+        for (const int v : t)
+        {
+            ascii += "   vertex " + std::to_string(corners[v][0]) + " " + std::to_string(corners[v][1]) + " " +
+                     std::to_string(corners[v][2]) + "\n";
+            for (const float c : corners[v])
+                put(binary, c);
+        }
+        put(binary, uint16_t(0));
+        ascii += "  endloop\n endfacet\n";
+    }
+    seed("stl", "quad-ascii.stl", ascii + "endsolid seed\nsolid two\nendsolid\n");
+    seed("stl", "quad-binary.stl", binary);
+    seed("stl", "quad-binary-solid.stl", "solid" + binary.substr(5));
+
+    const std::string plyHead = "element vertex 4\nproperty float x\nproperty double y\nproperty short z\n"
+                                "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty float alpha\n"
+                                "element face 2\nproperty list uchar int vertex_indices\nproperty ushort flags\n"
+                                "element edge 1\nproperty list int uint vertex_indices\nend_header\n";
+    std::string plyAscii = "ply\nformat ascii 1.0\ncomment seed\n" + plyHead;
+    std::string plyBinary = "ply\nformat binary_little_endian 1.0\n" + plyHead;
+    for (const auto& c : corners)
+    {
+        plyAscii += std::to_string(c[0]) + " " + std::to_string(c[1]) + " " + std::to_string(int(c[2])) +
+                    " 255 128 0 0.5\n";
+        put(plyBinary, c[0]);
+        put(plyBinary, double(c[1]));
+        put(plyBinary, int16_t(c[2]));
+        plyBinary += "\xff\x80";
+        plyBinary += '\0';
+        put(plyBinary, 0.5f);
+    }
+    plyAscii += "4 0 1 2 3 7\n3 0 2 3 0\n2 0 1\n";
+    for (const int n : {4, 3})
+    {
+        plyBinary += char(n);
+        for (int k = 0; k < n; ++k)
+            put(plyBinary, int32_t(k));
+        put(plyBinary, uint16_t(7));
+    }
+    put(plyBinary, int32_t(2));
+    put(plyBinary, uint32_t(0));
+    put(plyBinary, uint32_t(1));
+    seed("ply_mesh", "quad-ascii.ply", plyAscii);
+    seed("ply_mesh", "quad-little.ply", plyBinary);
+    seed("ply_mesh", "points.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                                   "property float z\nend_header\n0 0 0\n1 1 1\n");
+
+    seed("off", "quad.off", "OFF\n# seed\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 1\n4 0 1 2 3\n2 0 1\n");
+    seed("off", "quad-color.off",
+         "COFF\n4 1 0\n0 0 0 255 0 0\n1 0 0 0 255 0 255\n1 1 0 0 0 255\n0 1 1 9 9 9\n4 0 1 2 3 1 1 1\n");
+    seed("off", "modelnet.off", "OFF4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 1\n3 0 1 2\n");
+    seed("off", "cnoff.off", "CNOFF 3 1\n0 0 0 0 0 1 0.5 0.5 0.5 1\n1 0 0 0 0 1 1 1 1 1\n0 1 0 0 0 1 0 0 0 1\n3 0 1 2\n");
+}
+
 // ---- assimp-testmodels (or any folder of models)
 
 std::string lower(std::string s)
@@ -448,12 +516,20 @@ void modelSeeds(const fs::path& root)
         if (!it->is_regular_file(ec) || it->file_size(ec) > kMaxSeedBytes)
             continue;
         const std::string ext = lower(it->path().extension().string());
-        const std::string target = ext == ".obj" ? "obj" : ext == ".gltf" ? "gltf" : ext == ".glb" ? "glb" : "";
+        const std::string target = ext == ".obj"    ? "obj"
+                                   : ext == ".gltf" ? "gltf"
+                                   : ext == ".glb"  ? "glb"
+                                   : ext == ".stl"  ? "stl"
+                                   : ext == ".ply"  ? "ply_mesh"
+                                   : ext == ".off"  ? "off"
+                                                    : "";
         if (target.empty())
             continue;
         const std::string text = readFile(it->path());
         Companions companions;
-        for (const std::string& name : companionNames(text, target == "obj"))
+        for (const std::string& name :
+             target == "obj" || target == "gltf" || target == "glb" ? companionNames(text, target == "obj")
+                                                                    : std::vector<std::string>())
         {
             const fs::path file = it->path().parent_path() / name;
             if (vox::fuzz::validPartName(name) && fs::is_regular_file(file, ec) &&
@@ -483,6 +559,7 @@ int main(int argc, char** argv)
         objSeeds();
         gltfSeeds();
         attributeSeeds();
+        faceFormatSeeds();
         voxelSeeds(gOut / ".scratch");
         fs::remove_all(gOut / ".scratch");
         for (int i = 2; i < argc; ++i)

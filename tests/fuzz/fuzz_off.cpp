@@ -1,0 +1,9 @@
+// .off meshes through io::loadMesh, without and with attributes (io/off_loader.cpp).
+#include "fuzz_support.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
+{
+    const vox::fuzz::InputFiles files(data, size, "in.off");
+    vox::fuzz::checkMeshLoads(files.main());
+    return 0;
+}

@@ -1,0 +1,9 @@
+// .stl meshes through io::loadMesh, without and with attributes (io/stl_loader.cpp).
+#include "fuzz_support.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
+{
+    const vox::fuzz::InputFiles files(data, size, "in.stl");
+    vox::fuzz::checkMeshLoads(files.main());
+    return 0;
+}
