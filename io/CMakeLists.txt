@@ -13,8 +13,33 @@ add_library(vox_stb INTERFACE IMPORTED GLOBAL)
 target_include_directories(vox_stb INTERFACE ${STB_INCLUDE_DIR})
 target_link_libraries(vox_stb INTERFACE ${STB_LIBRARY})
 
+# Compressed glTF geometry (io/gltf_compression.cpp): Debian's libdraco-dev and libmeshoptimizer-dev ship CMake
+# packages (draco::draco, meshoptimizer::meshoptimizer); libdraco-dev also a pkg-config file, which is the fallback.
+find_package(draco CONFIG QUIET)
+if(TARGET draco::draco)
+    set(VOX_DRACO draco::draco)
+else()
+    find_package(PkgConfig QUIET)
+    if(PkgConfig_FOUND)
+        pkg_check_modules(VOX_DRACO_PC QUIET IMPORTED_TARGET draco)
+    endif()
+    if(NOT TARGET PkgConfig::VOX_DRACO_PC)
+        message(FATAL_ERROR "draco not found: install libdraco-dev (scripts/install-deps.sh), or pass -Ddraco_DIR=")
+    endif()
+    set(VOX_DRACO PkgConfig::VOX_DRACO_PC)
+endif()
+find_package(meshoptimizer CONFIG QUIET)
+if(NOT TARGET meshoptimizer::meshoptimizer)
+    message(FATAL_ERROR "meshoptimizer not found: install libmeshoptimizer-dev (scripts/install-deps.sh), or pass "
+                        "-Dmeshoptimizer_DIR=")
+endif()
+# GLOBAL, so that the tests (which encode their compressed files with these libraries) link them too.
+add_library(vox_draco INTERFACE IMPORTED GLOBAL)
+target_link_libraries(vox_draco INTERFACE ${VOX_DRACO})
+add_library(vox_meshopt INTERFACE IMPORTED GLOBAL)
+target_link_libraries(vox_meshopt INTERFACE meshoptimizer::meshoptimizer)
 target_link_libraries(voxio PUBLIC voxcore PRIVATE tinyobjloader::tinyobjloader OpenVDB::openvdb spdlog::spdlog fmt::fmt
-                      vox_stb)
+                      vox_stb vox_draco vox_meshopt)
 
 # The tree-less .vdb writer (io/vdb_io.cpp) reproduces io::Archive's output byte for byte, which io_tests checks
 # against the OpenVDB it is built with: it is on by default only for the major versions listed here, where that

@@ -24,6 +24,7 @@
 //   mimeType. A WebP data URI fails earlier, in tinygltf, which decodes only JPEG, PNG, BMP and GIF data URIs.
 #include "core/error.h"
 #include "core/printable.h"
+#include "io/gltf_compression.h"
 #include "io/input_file.h"
 #include "io/loaders_internal.h"
 
@@ -61,8 +62,8 @@ constexpr uint32_t kMaxVertices = std::numeric_limits<uint32_t>::max();
 constexpr size_t kMaxJsonDepth = 256;
 
 // Extensions that may be required without changing the geometry read here: materials, textures, lights, metadata.
-// Anything else that is required (KHR_draco_mesh_compression, EXT_meshopt_compression, EXT_mesh_gpu_instancing,
-// unknown ones) is refused: ignoring it would voxelize the wrong shape or none.
+// Anything else that is required and not decoded (EXT_mesh_gpu_instancing, unknown ones) is refused: ignoring it
+// would voxelize the wrong shape or none.
 constexpr std::string_view kGeometryNeutralExtensions[] = {
     "KHR_materials_anisotropy",
     "KHR_materials_clearcoat",
@@ -90,7 +91,9 @@ constexpr std::string_view kGeometryNeutralExtensions[] = {
     "KHR_xmp",
     "KHR_xmp_json_ld",
 };
-constexpr std::string_view kDecodedExtensions[] = {"KHR_mesh_quantization"};
+// Compressed geometry is decoded by io/gltf_compression.cpp before the model is read.
+constexpr std::string_view kDecodedExtensions[] = {"KHR_mesh_quantization", "KHR_draco_mesh_compression",
+                                                   "EXT_meshopt_compression", "KHR_meshopt_compression"};
 
 using Mat4 = std::array<double, 16>; // column-major, as glTF stores it
 constexpr Mat4 kIdentity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
@@ -1404,6 +1407,13 @@ Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& con
     else
         checkJsonDepth(path, data);
 
+    // Draco and meshopt files need a patched JSON before tinygltf accepts them (io/gltf_compression.h).
+    CompressionPatch patch;
+    std::string patched;
+    const bool isPatched = patchCompressedJson(data, binary, length, patched, patch);
+    const std::string& document = isPatched ? patched : data;
+    const size_t documentLength = isPatched ? patched.size() : length;
+
     std::string folder = std::filesystem::path(path).parent_path().string();
     if (folder.empty())
         folder = ".";
@@ -1420,10 +1430,11 @@ Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& con
     try
     {
         if (binary)
-            ok = loader.LoadBinaryFromMemory(&model, &err, &warn, reinterpret_cast<const unsigned char*>(data.data()),
-                                             unsigned(length), folder);
+            ok = loader.LoadBinaryFromMemory(&model, &err, &warn,
+                                             reinterpret_cast<const unsigned char*>(document.data()),
+                                             unsigned(documentLength), folder);
         else
-            ok = loader.LoadASCIIFromString(&model, &err, &warn, data.data(), unsigned(length), folder);
+            ok = loader.LoadASCIIFromString(&model, &err, &warn, document.data(), unsigned(documentLength), folder);
     }
     catch (const std::bad_alloc&)
     {
@@ -1449,6 +1460,7 @@ Mesh loadGltf(const std::string& path, const std::string& data, LoadContext& con
         (model.asset.version.size() > 1 && model.asset.version[1] != '.'))
         throwInput(path, "glTF version " + printable(model.asset.version, 100) + " is not supported (only 2.x)");
 
+    decodeCompressed(path, model, patch, context, warnings);
     return GltfReader(path, model, context, warnings).run();
 }
 

@@ -266,27 +266,7 @@ public:
                                   std::to_string(left) + " bytes are left");
     }
 
-    double value(PlyType type, const Where& where)
-    {
-        if (mFormat == PlyFormat::Ascii)
-        {
-            const std::string_view t = mCursor.token();
-            double v;
-            if (!parseNumber(t, v))
-                throwInput(mPath, "line " + std::to_string(mCursor.lineNumber()) + ": " + where.text() +
-                                      ": expected a number, found " + quoteToken(t));
-            return v;
-        }
-        const size_t size = typeSize(type);
-        if (mBytes.size() - mPos < size)
-            throwInput(mPath, "truncated: the file ends in " + where.text());
-        uint8_t b[8];
-        std::memcpy(b, mBytes.data() + mPos, size);
-        mPos += size;
-        if (mFormat == PlyFormat::BigEndian)
-            std::reverse(b, b + size);
-        return decode(type, b);
-    }
+    double value(PlyType type, const Where& where);
 
     // A list's count or index: an integer in [0, max].
     uint64_t integer(PlyType type, uint64_t max, const Where& where)
@@ -348,6 +328,28 @@ private:
     TextCursor mCursor; // ASCII
 };
 
+double PlyBody::value(PlyType type, const Where& where)
+{
+    if (mFormat == PlyFormat::Ascii)
+    {
+        const std::string_view t = mCursor.token();
+        double v;
+        if (!parseNumber(t, v))
+            throwInput(mPath, "line " + std::to_string(mCursor.lineNumber()) + ": " + where.text() +
+                                  ": expected a number, found " + quoteToken(t));
+        return v;
+    }
+    const size_t size = typeSize(type);
+    if (mBytes.size() - mPos < size)
+        throwInput(mPath, "truncated: the file ends in " + where.text());
+    uint8_t b[8];
+    std::memcpy(b, mBytes.data() + mPos, size);
+    mPos += size;
+    if (mFormat == PlyFormat::BigEndian)
+        std::reverse(b, b + size);
+    return decode(type, b);
+}
+
 // What the vertex element's properties are for.
 struct VertexRoles
 {
@@ -388,41 +390,7 @@ public:
     {
     }
 
-    Mesh read()
-    {
-        Mesh mesh;
-        FaceList faces;
-        std::vector<float> rgba;
-        bool haveVertices = false;
-        bool haveFaces = false;
-        for (const PlyElement& element : mHeader.elements)
-        {
-            mBody.checkFits(element);
-            if (element.name == "vertex" && !haveVertices)
-            {
-                readVertices(element, mesh, rgba);
-                haveVertices = true;
-            }
-            else if (element.name == "face" && !haveFaces && indexProperty(element) >= 0)
-            {
-                readFaces(element, faces);
-                haveFaces = true;
-            }
-            else
-            {
-                if (element.name == "tristrips" && element.count != 0)
-                    mWarnings.add("element 'tristrips' is not read: its triangles are missing");
-                for (uint64_t i = 0; i < element.count; ++i)
-                    skipItem(element, i, -1);
-            }
-        }
-        const std::vector<std::array<float, 4>> colors =
-            rgba.empty() ? std::vector<std::array<float, 4>>() : displayColors(rgba, 1.0);
-        faces.appendTo(mPath, mContext.options, colors, mWarnings, mesh);
-        if (!haveFaces)
-            noteSkipped(mesh, mWarnings, mesh.positions.size(), 0);
-        return mesh;
-    }
+    Mesh read();
 
 private:
     static int indexProperty(const PlyElement& element)
@@ -437,33 +405,7 @@ private:
     }
 
     // Reads one item's values; the scalar values land in mScalars (by property), the list `keepList` in mList.
-    void skipItem(const PlyElement& element, uint64_t item, int keepList)
-    {
-        Where where{&element, item, nullptr, -1};
-        mScalars.resize(element.properties.size());
-        for (size_t i = 0; i < element.properties.size(); ++i)
-        {
-            const PlyProperty& p = element.properties[i];
-            where.property = &p;
-            where.listItem = -1;
-            if (!p.list)
-            {
-                mScalars[i] = mBody.value(p.type, where);
-                continue;
-            }
-            const uint64_t n = mBody.integer(p.countType, std::numeric_limits<uint32_t>::max(), where);
-            if (int(i) == keepList)
-                mList.clear();
-            for (uint64_t k = 0; k < n; ++k)
-            {
-                where.listItem = int64_t(k);
-                if (int(i) == keepList)
-                    mList.push_back(uint32_t(mBody.integer(p.type, std::numeric_limits<uint32_t>::max(), where)));
-                else
-                    mBody.value(p.type, where);
-            }
-        }
-    }
+    void skipItem(const PlyElement& element, uint64_t item, int keepList);
 
     void readVertices(const PlyElement& element, Mesh& mesh, std::vector<float>& rgba)
     {
@@ -505,6 +447,71 @@ private:
     std::vector<double> mScalars;
     std::vector<uint32_t> mList;
 };
+
+Mesh PlyReader::read()
+{
+    Mesh mesh;
+    FaceList faces;
+    std::vector<float> rgba;
+    bool haveVertices = false;
+    bool haveFaces = false;
+    for (const PlyElement& element : mHeader.elements)
+    {
+        mBody.checkFits(element);
+        if (element.name == "vertex" && !haveVertices)
+        {
+            readVertices(element, mesh, rgba);
+            haveVertices = true;
+        }
+        else if (element.name == "face" && !haveFaces && indexProperty(element) >= 0)
+        {
+            readFaces(element, faces);
+            haveFaces = true;
+        }
+        else
+        {
+            if (element.name == "tristrips" && element.count != 0)
+                mWarnings.add("element 'tristrips' is not read: its triangles are missing");
+            // An element without properties has nothing to read however many items it declares.
+            for (uint64_t i = 0; i < element.count && !element.properties.empty(); ++i)
+                skipItem(element, i, -1);
+        }
+    }
+    const std::vector<std::array<float, 4>> colors =
+        rgba.empty() ? std::vector<std::array<float, 4>>() : displayColors(rgba, 1.0);
+    faces.appendTo(mPath, mContext.options, colors, mWarnings, mesh);
+    if (!haveFaces)
+        noteSkipped(mesh, mWarnings, mesh.positions.size(), 0);
+    return mesh;
+}
+
+void PlyReader::skipItem(const PlyElement& element, uint64_t item, int keepList)
+{
+    Where where{&element, item, nullptr, -1};
+    mScalars.resize(element.properties.size());
+    for (size_t i = 0; i < element.properties.size(); ++i)
+    {
+        const PlyProperty& p = element.properties[i];
+        where.property = &p;
+        where.listItem = -1;
+        if (!p.list)
+        {
+            mScalars[i] = mBody.value(p.type, where);
+            continue;
+        }
+        const uint64_t n = mBody.integer(p.countType, std::numeric_limits<uint32_t>::max(), where);
+        if (int(i) == keepList)
+            mList.clear();
+        for (uint64_t k = 0; k < n; ++k)
+        {
+            where.listItem = int64_t(k);
+            if (int(i) == keepList)
+                mList.push_back(uint32_t(mBody.integer(p.type, std::numeric_limits<uint32_t>::max(), where)));
+            else
+                mBody.value(p.type, where);
+        }
+    }
+}
 
 } // namespace
 

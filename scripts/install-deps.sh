@@ -10,6 +10,8 @@ packages=(
     libvulkan-dev mesa-vulkan-drivers glslang-tools vulkan-validationlayers vulkan-tools
     # mesh loaders
     libtinygltf-dev nlohmann-json3-dev libtinyobjloader-dev
+    # compressed glTF geometry: KHR_draco_mesh_compression, EXT_/KHR_meshopt_compression (io/gltf_compression.cpp)
+    libdraco-dev libmeshoptimizer-dev
     # texture decoding for --attributes (stb_image; libstb holds the compiled implementation)
     libstb-dev
     # OpenVDB and what its headers need
@@ -18,7 +20,7 @@ packages=(
     libcli11-dev libspdlog-dev libfmt-dev libgtest-dev
     # the executable's allocator (huge-page backed arenas, cli/allocator.cpp)
     libjemalloc-dev
-    # real OBJ/glTF models used by tests
+    # real OBJ/glTF/STL/PLY/OFF models used by tests
     assimp-testmodels
     # fuzzing (scripts/fuzz.sh): clang 14; its libFuzzer and sanitizer runtimes are only a Recommends of clang-14,
     # which --no-install-recommends skips; llvm-symbolizer (llvm-14) for readable sanitizer stack traces

@@ -15,8 +15,9 @@ endfunction()
 
 voxelize_test_suite(core "voxcore")
 # io_voxel_io_test.cpp opens outputs with plain OpenVDB to check them independently of our reader;
-# io_attribute_test.cpp writes its PNG textures with stb_image_write and reads the loaders' warnings from spdlog.
-voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb;vox_stb;spdlog::spdlog")
+# io_attribute_test.cpp writes its PNG textures with stb_image_write and reads the loaders' warnings from spdlog;
+# io_gltf_compression_test.cpp encodes its Draco and meshopt files with those libraries.
+voxelize_test_suite(io "voxio;voxcore;OpenVDB::openvdb;vox_stb;spdlog::spdlog;vox_draco;vox_meshopt")
 voxelize_test_suite(gpu "voxgpu;voxcore;spdlog::spdlog")
 voxelize_test_suite(bake "voxbake;voxio;voxgpu;voxcore")
 voxelize_test_suite(cli "voxcli;voxio;voxgpu;voxcore")

@@ -1073,11 +1073,12 @@ TEST(GltfLoader, RequiredExtensions)
                                                                R"("],"nodes")"))
             .string();
     };
-    for (const char* refused :
-         {"KHR_draco_mesh_compression", "EXT_meshopt_compression", "EXT_mesh_gpu_instancing", "VENDOR_something_new"})
+    for (const char* refused : {"EXT_mesh_gpu_instancing", "VENDOR_something_new"})
         expectInputError(requiring(refused), std::string("requires the glTF extension ") + refused);
+    // Decoded (io_gltf_compression_test.cpp), so a file that requires them but compresses nothing loads as it is.
     for (const char* allowed : {"KHR_mesh_quantization", "KHR_materials_clearcoat", "KHR_texture_transform",
-                                "KHR_lights_punctual", "KHR_materials_pbrSpecularGlossiness"})
+                                "KHR_lights_punctual", "KHR_materials_pbrSpecularGlossiness",
+                                "KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression"})
         EXPECT_EQ(loadMesh(requiring(allowed)).triangles.size(), 1u) << allowed;
 }
 

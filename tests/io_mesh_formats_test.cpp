@@ -2,10 +2,6 @@
 // from Debian's assimp-testmodels, malformed ones, limits, truncations; and the same mesh in every format, OBJ
 // included, voxelizes to the same voxels.
 #include "core/error.h"
-#include "core/grid.h"
-#include "core/reference.h"
-#include "core/triangle_setup.h"
-#include "core/voxel_set.h"
 #include "io/mesh_loader.h"
 #include "test_support.h"
 
@@ -177,19 +173,6 @@ std::string replaced(std::string text, const std::string& from, const std::strin
     return at == std::string::npos ? text : text.replace(at, from.size(), to);
 }
 
-// The exact CPU voxels of a mesh on a fixed grid, as (count, canonical hash).
-std::pair<uint64_t, uint64_t> voxels(Mesh mesh, const vox::Aabb& box, int resolution)
-{
-    vox::sanitize(mesh);
-    vox::GridRequest request;
-    request.resolution = resolution;
-    request.bounds = box;
-    const vox::GridSpec grid = vox::placeGrid(box, request);
-    const vox::SetupResult setup = vox::setupTriangles(mesh, grid, vox::Surface::Conservative);
-    const vox::VoxelSet set = vox::voxelizeReference(setup.tris, grid);
-    return {set.count(), vox::voxelHash(set)};
-}
-
 // Every triangle as its three corner positions, rotated so the smallest corner comes first (the winding kept),
 // sorted: the geometry whatever the vertex sharing.
 std::vector<std::array<Vec3f, 3>> triangleSoup(const Mesh& mesh)
@@ -281,7 +264,7 @@ TEST(MeshFormats, SameCubeAndSphereGiveTheSameVoxelsInEveryFormat)
         };
         const Mesh obj = loadMesh(vox::test::writeFile(dir / files[0].first, files[0].second).string());
         const vox::Aabb box = vox::bounds(obj);
-        const auto expected = voxels(obj, box, 24);
+        const auto expected = vox::test::exactVoxels(obj, box, 24);
         EXPECT_GT(expected.first, 100u);
         for (const auto& [name, bytes] : files)
         {
@@ -291,7 +274,7 @@ TEST(MeshFormats, SameCubeAndSphereGiveTheSameVoxelsInEveryFormat)
             {
                 EXPECT_EQ(triangleSoup(loaded), triangleSoup(obj));
             }
-            EXPECT_EQ(voxels(loaded, box, 24), expected);
+            EXPECT_EQ(vox::test::exactVoxels(loaded, box, 24), expected);
         }
     }
 }
@@ -483,7 +466,8 @@ TEST(PlyLoader, VertexColorsBecomeCornerColors)
 TEST(PlyLoader, FacesBeforeVerticesAndOtherElements)
 {
     const fs::path dir = vox::test::scratchDir();
-    const std::string ply = "ply\r\nformat ascii 1.0\r\nobj_info made by hand\r\nelement material 1\r\n"
+    const std::string ply = "ply\r\nformat ascii 1.0\r\nobj_info made by hand\r\nelement nothing 99999999999999\r\n"
+                            "element material 1\r\n"
                             "property list uchar float values\r\nelement face 2\r\nproperty uchar flags\r\n"
                             "property list uint16 int8 vertex_index\r\nproperty float quality\r\n"
                             "element vertex 4\r\nproperty int16 z\r\nproperty int8 y\r\nproperty float x\r\n"

@@ -1,5 +1,10 @@
 #include "test_support.h"
 
+#include "core/grid.h"
+#include "core/reference.h"
+#include "core/triangle_setup.h"
+#include "core/voxel_set.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -144,6 +149,18 @@ std::string glbContainer(std::string json, std::string bin, uint32_t version)
         out += bin;
     }
     return out;
+}
+
+std::pair<uint64_t, uint64_t> exactVoxels(Mesh mesh, const Aabb& box, int resolution)
+{
+    sanitize(mesh);
+    GridRequest request;
+    request.resolution = resolution;
+    request.bounds = box;
+    const GridSpec grid = placeGrid(box, request);
+    const SetupResult setup = setupTriangles(mesh, grid, Surface::Conservative);
+    const VoxelSet set = voxelizeReference(setup.tris, grid);
+    return {set.count(), voxelHash(set)};
 }
 
 } // namespace vox::test

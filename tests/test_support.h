@@ -9,6 +9,7 @@
 #include <initializer_list>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vox::test
@@ -61,6 +62,10 @@ template <typename E, typename F> std::string expectThrows(F&& f)
     ADD_FAILURE() << "no exception";
     return {};
 }
+
+// The exact CPU voxels (core/reference.h) of a mesh, sanitized first, on the grid of `resolution` voxels along the
+// longest side of `box`: (count, canonical hash). Two meshes with the same voxels give the same pair.
+std::pair<uint64_t, uint64_t> exactVoxels(Mesh mesh, const Aabb& box, int resolution);
 
 // A glTF test buffer; every piece starts 4-byte aligned, as glTF requires of accessors.
 class Bin
