@@ -157,10 +157,7 @@ bool patchCompressedJson(const std::string& document, bool binary, size_t length
     return true;
 }
 
-namespace
-{
-
-size_t componentBytes(int componentType)
+int componentSize(int componentType)
 {
     switch (componentType)
     {
@@ -174,9 +171,12 @@ size_t componentBytes(int componentType)
     case TINYGLTF_COMPONENT_TYPE_FLOAT:
         return 4;
     default:
-        return 0;
+        return 0; // INT and DOUBLE exist in tinygltf but not in glTF 2.0
     }
 }
+
+namespace
+{
 
 bool fitsIn(uint64_t first, uint64_t length, uint64_t limit)
 {
@@ -379,7 +379,7 @@ void Decompressor::decodeDracoIndices(const draco::Mesh& mesh, int accessorIndex
         fail(what + ": the Draco data has " + std::to_string(mesh.num_faces()) + " triangles, " +
              std::to_string(corners) + " indices, and its index accessor " + std::to_string(accessorIndex) +
              " declares " + std::to_string(accessor.count));
-    const size_t size = componentBytes(accessor.componentType);
+    const size_t size = size_t(componentSize(accessor.componentType));
     if (size == 0 || accessor.componentType == TINYGLTF_COMPONENT_TYPE_BYTE ||
         accessor.componentType == TINYGLTF_COMPONENT_TYPE_SHORT ||
         accessor.componentType == TINYGLTF_COMPONENT_TYPE_FLOAT)
@@ -414,7 +414,7 @@ void Decompressor::decodeDracoAttribute(const draco::Mesh& mesh, int accessorInd
         fail(what + ": the Draco data has " + std::to_string(mesh.num_points()) + " points, and accessor " +
              std::to_string(accessorIndex) + " declares " + std::to_string(accessor.count));
     const int components = tinygltf::GetNumComponentsInType(uint32_t(accessor.type));
-    const size_t size = componentBytes(accessor.componentType);
+    const size_t size = size_t(componentSize(accessor.componentType));
     if (components < 1 || components > 16 || size == 0)
         fail(what + ": accessor " + std::to_string(accessorIndex) +
              " has a type or component type Draco data cannot "

@@ -34,6 +34,9 @@ struct CompressionPatch
     std::set<int> dracoAccessors; // Draco primitives' index accessors without a bufferView, given the Draco one
 };
 
+// Bytes of a glTF accessor component type (TINYGLTF_COMPONENT_TYPE_*); 0 for one glTF 2.0 does not have.
+int componentSize(int componentType);
+
 // `document` is the whole file (JSON, or the GLB container of `length` bytes). Returns true, with the patched
 // document in `out`, when the file names either extension and something had to change; false leaves `out` alone
 // (malformed JSON is left for tinygltf to report).

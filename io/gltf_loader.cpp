@@ -235,24 +235,6 @@ bool noWrite(std::string*, const std::string&, const std::vector<unsigned char>&
     return false; // a loader writes nothing
 }
 
-int componentSize(int componentType)
-{
-    switch (componentType)
-    {
-    case TINYGLTF_COMPONENT_TYPE_BYTE:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
-        return 1;
-    case TINYGLTF_COMPONENT_TYPE_SHORT:
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT:
-        return 2;
-    case TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT:
-    case TINYGLTF_COMPONENT_TYPE_FLOAT:
-        return 4;
-    default:
-        return 0; // INT and DOUBLE exist in tinygltf but not in glTF 2.0
-    }
-}
-
 const char* componentName(int componentType)
 {
     switch (componentType)

@@ -451,3 +451,17 @@ TEST(GltfCompression, MalformedMeshopt)
             "the meshopt data is malformed");
     }
 }
+
+TEST(GltfCompression, AssimpsDracoEngine)
+{
+    // assimp-testmodels' Draco 2CylinderEngine (quantized, and re-meshed by its encoder, so neither the positions nor
+    // the triangle count are the uncompressed .glb's) against that .glb: voxels within a percent.
+    const fs::path models = "/usr/share/assimp/models/glTF2";
+    const Mesh draco = loadMesh((models / "draco/2CylinderEngine.gltf").string());
+    const Mesh plain = loadMesh((models / "2CylinderEngine-glTF-Binary/2CylinderEngine.glb").string());
+    EXPECT_GT(draco.triangles.size(), 100000u);
+    const vox::Aabb box = vox::bounds(plain);
+    const auto a = vox::test::exactVoxels(draco, box, 64);
+    const auto b = vox::test::exactVoxels(plain, box, 64);
+    EXPECT_NEAR(double(a.first), double(b.first), 0.01 * double(b.first));
+}

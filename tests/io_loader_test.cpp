@@ -1510,8 +1510,6 @@ TEST(GltfModels, InvalidModels)
                      "is out of range: POSITION has 24 vertices");
     expectInputError(model("glTF2/MissingBin/BoxTextured.gltf"), "File not found : BoxTextured0.bin");
     expectInputError(model("glTF2/RecursiveNodes/RecursiveNodes.gltf"), "node hierarchy has a cycle: 0 -> 1 -> 0");
-    expectInputError(model("glTF2/draco/2CylinderEngine.gltf"),
-                     "requires the glTF extension KHR_draco_mesh_compression");
     expectInputError(model("glTF2/TestNoRootNode/NoScene.gltf"), "the default scene 0 does not exist");
     // "scene": "hello" is ignored by tinygltf; the folder lacks the buffer the file names.
     expectInputError(model("glTF2/SchemaFailures/sceneWrongType.gltf"), "File not found : BoxTextured0.bin");
