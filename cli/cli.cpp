@@ -404,8 +404,11 @@ void addSubcommands(CLI::App& app, Options& o);
 void addOptions(CLI::App& app, Options& o)
 {
     Settings& s = o.settings;
-    app.add_option("inputs", s.inputs, "Input meshes (.obj, .gltf, .glb); several give one grid of their union");
-    app.add_option("-o,--output", s.output, "Output file: .vdb, .nhdr or .raw (raw + NRRD header), .ply, .binvox, .vox (MagicaVoxel), .nvdb (NanoVDB)");
+    app.add_option("inputs", s.inputs,
+                   "Input meshes (.obj, .gltf, .glb, .stl, .ply, .off); several give one grid of their union");
+    app.add_option("-o,--output", s.output,
+                   "Output file: .vdb, .nhdr or .raw (raw + NRRD header), .ply, .binvox, .vox (MagicaVoxel), .nvdb "
+                   "(NanoVDB)");
     app.add_option("--format", o.formatName, "Output format, overriding the extension")
         ->check(CLI::IsMember({"vdb", "raw", "ply", "binvox", "vox", "nvdb"}));
     auto* optRes = app.add_option("-r,--resolution", o.resolution,
