@@ -1,4 +1,5 @@
 #include "bake/bake.h"
+#include "bake/stages.h"
 
 #include "core/attributes.h"
 #include "core/budget.h"
@@ -6,6 +7,7 @@
 #include "core/error.h"
 #include "core/reference.h"
 #include "core/triangle_setup.h"
+#include "gpu/pipelines.h"
 #include "gpu/voxelizer.h"
 #include "io/mesh_loader.h"
 #include "io/voxel_io.h"
@@ -71,33 +73,6 @@ void refuseInputAsOutput(const Settings& s, Format format)
         }
 }
 
-// Every input, in world space, sanitized. Throws InputError when no usable triangle is left.
-Mesh loadInputs(const Settings& s, Result& r)
-{
-    const auto t0 = Clock::now();
-    io::LoadOptions options;
-    options.allowedDirs = s.allowedDirs;
-    options.maxInputBytes = s.maxInputBytes;
-    options.maxTriangles = s.maxTriangles;
-    options.attributes = s.attributes != 0;
-    options.ignoreBadTextures = s.ignoreBadTextures;
-    Mesh mesh;
-    for (const auto& in : s.inputs)
-        mesh.append(io::loadMesh(in, options));
-    r.skippedPrimitives = mesh.skippedPrimitives;
-    r.ms.emplace_back("load", msSince(t0));
-    r.sanitize = sanitize(mesh);
-    if (r.sanitize.degenerate || r.sanitize.nonFinite)
-        warn(r, "skipped " + std::to_string(r.sanitize.degenerate) + " degenerate triangle(s) and " +
-                    std::to_string(r.sanitize.nonFinite) + " with non-finite coordinates");
-    if (mesh.triangles.empty())
-        throw InputError(join(s.inputs, ", ") + ": no triangles to voxelize" +
-                         (r.sanitize.trianglesRead == 0 ? std::string(" (none found in the file)")
-                                                        : " (read " + std::to_string(r.sanitize.trianglesRead) +
-                                                              ", all degenerate or with non-finite coordinates)"));
-    return mesh;
-}
-
 // Cores this process may run on (its affinity mask: taskset, cgroup cpusets), not the machine's count.
 unsigned availableCores()
 {
@@ -112,7 +87,7 @@ unsigned availableCores()
 // 2-core CI machine, so the creation is hidden (on one core it would only compete with the load, so it is
 // made when first needed). A bad input still fails first: its error is thrown by the caller, and the
 // context's (if any) is dropped with the future.
-class PendingContext
+class PendingContext : public detail::Device
 {
 public:
     explicit PendingContext(const gpu::ContextOptions& options)
@@ -126,15 +101,15 @@ public:
                              })))
     {
     }
-    // The context, and how long the caller waited for it.
-    std::unique_ptr<gpu::Context> get(double& waitMs)
+    gpu::Context& acquire(double& waitMs) override
     {
         const auto t = Clock::now();
-        auto ctx = mFuture.get();
+        mContext = mFuture.get();
         waitMs = msSince(t);
-        return ctx;
+        return *mContext;
     }
-    double createMs() const { return mCreateMs; }
+    void release() override { mContext.reset(); } // the device's memory goes before the write
+    double createMs() override { return mCreateMs; }
 
 private:
     // TBB loads its allocator and its thread pool's back end with dlopen on first use. The Vulkan loader's dlopen of
@@ -149,6 +124,7 @@ private:
 
     double mCreateMs = 0; // written by the worker before the future is ready
     std::future<std::unique_ptr<gpu::Context>> mFuture;
+    std::unique_ptr<gpu::Context> mContext;
 };
 
 gpu::GpuOptions gpuOptions(const Settings& s, const Hooks& hooks)
@@ -163,13 +139,14 @@ gpu::GpuOptions gpuOptions(const Settings& s, const Hooks& hooks)
     return go;
 }
 
-VoxelSet voxelizeOnGpu(PendingContext& pending, const std::vector<TriSetup>& tris, const GridSpec& grid,
-                       const gpu::GpuOptions& options, Result& r)
+VoxelSet voxelizeOnGpu(detail::Device& device, const std::vector<TriSetup>& tris, const GridSpec& grid,
+                       gpu::GpuOptions options, Result& r)
 {
     double waitMs = 0;
-    std::unique_ptr<gpu::Context> ctx = pending.get(waitMs);
-    gpu::GpuResult g = gpu::voxelize(*ctx, tris, grid, options);
-    ctx.reset(); // the device's memory goes before the write
+    gpu::Context& ctx = device.acquire(waitMs);
+    options.pipelinePool = device.pipelines();
+    gpu::GpuResult g = gpu::voxelize(ctx, tris, grid, options);
+    device.release();
     if (g.validationErrors)
         throw RuntimeError(std::to_string(g.validationErrors) + " Vulkan validation error(s)");
     r.mode = toString(g.mode);
@@ -183,7 +160,7 @@ VoxelSet voxelizeOnGpu(PendingContext& pending, const std::vector<TriSetup>& tri
     const gpu::GpuTimings& t = g.timings;
     // Start-up on the critical path: what the context still took after the load, then the pipelines.
     r.ms.insert(r.ms.end(), {{"startup", t.startupMs + waitMs},
-                             {"startup_context", pending.createMs()},
+                             {"startup_context", device.createMs()},
                              {"startup_pipelines", t.pipelinesMs},
                              {"bin", t.binMs},
                              {"upload", t.uploadMs},
@@ -256,22 +233,43 @@ Format outputFormat(const Settings& s)
                      "' (use .vdb, .nhdr, .raw or .ply, or --format); see 'voxelize --help'");
 }
 
-Result bake(const Settings& s, const Hooks& hooks)
+namespace detail
 {
-    const auto tTotal = Clock::now();
+void prepare(const Settings& s, Result& r)
+{
     validate(s);
-    Result r;
     r.format = outputFormat(s);
     refuseInputAsOutput(s, r.format);
-    const gpu::GpuOptions go = gpuOptions(s, hooks);
-    std::optional<PendingContext> pending;
-    if (!s.reference)
-        pending.emplace(gpu::contextOptions(go));
+}
 
-    Mesh mesh = loadInputs(s, r);
-    // From here until the write, a first SIGINT/SIGTERM/SIGHUP stops the bake between units of work (the loaders do
-    // not poll: a signal during the load ends the process at once, before any output exists).
-    std::optional<CancelScope> cancellable(std::in_place);
+Mesh loadInputs(const Settings& s, Result& r)
+{
+    const auto t0 = Clock::now();
+    io::LoadOptions options;
+    options.allowedDirs = s.allowedDirs;
+    options.maxInputBytes = s.maxInputBytes;
+    options.maxTriangles = s.maxTriangles;
+    options.attributes = s.attributes != 0;
+    options.ignoreBadTextures = s.ignoreBadTextures;
+    Mesh mesh;
+    for (const auto& in : s.inputs)
+        mesh.append(io::loadMesh(in, options));
+    r.skippedPrimitives = mesh.skippedPrimitives;
+    r.ms.emplace_back("load", msSince(t0));
+    r.sanitize = sanitize(mesh);
+    if (r.sanitize.degenerate || r.sanitize.nonFinite)
+        warn(r, "skipped " + std::to_string(r.sanitize.degenerate) + " degenerate triangle(s) and " +
+                    std::to_string(r.sanitize.nonFinite) + " with non-finite coordinates");
+    if (mesh.triangles.empty())
+        throw InputError(join(s.inputs, ", ") + ": no triangles to voxelize" +
+                         (r.sanitize.trianglesRead == 0 ? std::string(" (none found in the file)")
+                                                        : " (read " + std::to_string(r.sanitize.trianglesRead) +
+                                                              ", all degenerate or with non-finite coordinates)"));
+    return mesh;
+}
+
+Voxels voxelize(const Settings& s, const Hooks& hooks, Mesh&& mesh, Device* device, Result& r)
+{
     r.grid = placeGrid(bounds(mesh), s.grid);
     const GridSpec& grid = r.grid;
     spdlog::info("grid {}x{}x{}, voxel size {}, origin ({}, {}, {})", grid.dims[0], grid.dims[1], grid.dims[2],
@@ -291,18 +289,17 @@ Result bake(const Settings& s, const Hooks& hooks)
         mesh = Mesh(); // only the records are needed from here on
     throwIfCancelled();
 
-    VoxelSet set;
+    Voxels v;
     if (s.reference)
     {
         t0 = Clock::now();
-        set = voxelizeReference(setup.tris, grid);
+        v.set = voxelizeReference(setup.tris, grid);
         r.ms.emplace_back("voxelize", msSince(t0));
         r.mode = "reference";
     }
     else
-        set = voxelizeOnGpu(*pending, setup.tris, grid, go, r);
+        v.set = voxelizeOnGpu(*device, setup.tris, grid, gpuOptions(s, hooks), r);
     throwIfCancelled();
-    VoxelAttributes attrs;
     if (s.attributes)
     {
         // The attribute rule runs on the CPU after the voxels, from any mode: the GPU attribute pass (issue 9) is
@@ -310,28 +307,74 @@ Result bake(const Settings& s, const Hooks& hooks)
         if (!s.reference)
             spdlog::info("attributes computed on the CPU (the GPU attribute pass is not implemented yet)");
         t0 = Clock::now();
-        attrs = computeAttributes(mesh, setup.tris, setup.source, grid, set, s.attributes);
+        v.attrs = computeAttributes(mesh, setup.tris, setup.source, grid, v.set, s.attributes);
         r.ms.emplace_back("attributes", msSince(t0));
         r.attributesOn = "cpu";
         mesh = Mesh();
     }
     setup = SetupResult();
     throwIfCancelled();
-    cancellable.reset(); // the write is short; a signal now removes the temporaries and ends the process
-    spdlog::info("{} occupied voxels ({}{})", set.count(), r.mode,
+    spdlog::info("{} occupied voxels ({}{})", v.set.count(), r.mode,
                  r.mode == "msaa" ? ", " + std::to_string(r.samples) + " samples" : "");
+    r.occupied = v.set.count();
+    r.bricks = v.set.bricks().size();
+    return v;
+}
 
-    r.occupied = set.count();
-    r.bricks = set.bricks().size();
+void write(const Settings& s, Voxels&& v, Result& r)
+{
+    const auto t0 = Clock::now();
+    io::writeVoxels(s.output, r.format, std::move(v.set), std::move(v.attrs), outputMetadata(s, r), s.maxRawBytes);
+    r.ms.emplace_back("write", msSince(t0));
+}
+} // namespace detail
+
+Result bake(const Settings& s, const Hooks& hooks)
+{
+    const auto tTotal = Clock::now();
+    Result r;
+    detail::prepare(s, r);
+    std::optional<PendingContext> pending;
+    if (!s.reference)
+        pending.emplace(gpu::contextOptions(gpuOptions(s, hooks)));
+
+    Mesh mesh = detail::loadInputs(s, r);
+    // From here until the write, a first SIGINT/SIGTERM/SIGHUP stops the bake between units of work (the loaders do
+    // not poll: a signal during the load ends the process at once, before any output exists).
+    std::optional<CancelScope> cancellable(std::in_place);
+    detail::Voxels voxels = detail::voxelize(s, hooks, std::move(mesh), pending ? &*pending : nullptr, r);
+    cancellable.reset(); // the write is short; a signal now removes the temporaries and ends the process
 #ifdef __GLIBC__
     // Hand the heap that the voxelization freed (driver, tiles, records) back before the writer's buffers grow.
     malloc_trim(0);
 #endif
-    t0 = Clock::now();
-    io::writeVoxels(s.output, r.format, std::move(set), std::move(attrs), outputMetadata(s, r), s.maxRawBytes);
-    r.ms.emplace_back("write", msSince(t0));
+    detail::write(s, std::move(voxels), r);
     r.ms.emplace_back("total", msSince(tTotal));
     return r;
+}
+
+Failure describeFailure(std::exception_ptr error)
+{
+    try
+    {
+        std::rethrow_exception(error);
+    }
+    catch (const CancelledError& e)
+    {
+        return {int(ExitCode::Cancelled) + e.signal, e.what()};
+    }
+    catch (const Error& e)
+    {
+        return {int(e.code()), e.what()};
+    }
+    catch (const std::bad_alloc&)
+    {
+        return {int(ExitCode::Unsupported), "out of host memory"};
+    }
+    catch (const std::exception& e)
+    {
+        return {int(ExitCode::Runtime), e.what()};
+    }
 }
 
 std::string statsJson(const Settings& s, const Result& r)

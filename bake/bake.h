@@ -12,6 +12,7 @@
 #include "core/mesh.h"
 
 #include <cstdint>
+#include <exception>
 #include <functional>
 #include <string>
 #include <utility>
@@ -65,6 +66,15 @@ Format outputFormat(const Settings& settings);
 // output that is an input), IoError, InputError, UnsupportedError, RuntimeError, CancelledError (a signal
 // during the run). On any throw no output file is left behind or changed.
 Result bake(const Settings& settings, const Hooks& hooks = {});
+
+// What a caught exception means to the user, as cli::run reports it: a vox::Error's exit code and message, 128 +
+// the signal for a CancelledError, 5 "out of host memory" for std::bad_alloc, 4 for any other exception.
+struct Failure
+{
+    int exitCode = 0;
+    std::string message;
+};
+Failure describeFailure(std::exception_ptr error);
 
 // The --stats json document (pretty-printed, one trailing newline).
 std::string statsJson(const Settings& settings, const Result& result);

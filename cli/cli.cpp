@@ -1,6 +1,7 @@
 #include "cli/cli.h"
 
 #include "bake/bake.h"
+#include "bake/batch.h"
 #include "core/attribute_diff.h"
 #include "core/attributes.h"
 #include "core/cancel.h"
@@ -20,8 +21,15 @@
 #include <algorithm>
 #include <clocale>
 #include <cstdio>
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
+#include <thread>
+
+#include <glob.h>
 
 #include <unistd.h>
 
@@ -321,11 +329,17 @@ std::vector<std::string> attributeNameList()
     return names;
 }
 
-void addOptions(CLI::App& app, Options& o)
+void addInputOutput(CLI::App& app, Settings& s)
 {
-    Settings& s = o.settings;
     app.add_option("inputs", s.inputs, "Input meshes (.obj, .gltf, .glb); several give one grid of their union");
     app.add_option("-o,--output", s.output, "Output file: .vdb, .nhdr or .raw (raw + NRRD header), .ply");
+}
+
+// The options of one bake besides its inputs and output: the single-asset command line's, the batch's defaults and
+// every manifest line's (README "Batch"), so all three are parsed and validated alike.
+void addBakeOptions(CLI::App& app, Options& o)
+{
+    Settings& s = o.settings;
     app.add_option("--format", o.formatName, "Output format, overriding the extension")
         ->check(CLI::IsMember({"vdb", "raw", "ply"}));
     auto* optRes = app.add_option("-r,--resolution", o.resolution,
@@ -359,8 +373,6 @@ void addOptions(CLI::App& app, Options& o)
                        std::to_string(kMaxSmallArea) + ")")
         ->type_name("PIXELS");
     app.add_option("--device", s.device, "Vulkan device index or name substring (see --list-devices)");
-    app.add_flag("--list-devices", o.listDevices, "List Vulkan devices and the modes they support, then exit");
-    app.add_option("--stats", o.statsName, "Print run statistics to stdout: json")->check(CLI::IsMember({"json"}));
     app.add_option("--max-raw-bytes", s.maxRawBytes, "Refuse .raw outputs larger than this")
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
@@ -381,6 +393,14 @@ void addOptions(CLI::App& app, Options& o)
         ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
     app.add_flag("--validation", s.validation, "Enable the Vulkan validation layer; its errors fail the run");
+}
+
+void addOptions(CLI::App& app, Options& o)
+{
+    addInputOutput(app, o.settings);
+    addBakeOptions(app, o);
+    app.add_flag("--list-devices", o.listDevices, "List Vulkan devices and the modes they support, then exit");
+    app.add_option("--stats", o.statsName, "Print run statistics to stdout: json")->check(CLI::IsMember({"json"}));
     app.add_flag("-q,--quiet", o.quiet, "Only errors on stderr");
     app.add_flag("-v,--verbose", o.verbose, "More log output (-vv for debug)");
 
@@ -430,8 +450,308 @@ Settings toSettings(Options& o)
     return s;
 }
 
-int dispatch(Options& o)
+// 'voxelize batch' (README "Batch"): its own options, and the bake options its command line gives as the defaults of
+// every asset.
+struct BatchArgs
 {
+    CLI::App* app = nullptr;
+    Options defaults;                   // the bake options on the batch's command line
+    std::vector<const CLI::Option*> own; // the batch's own options (not defaults)
+    std::string manifest, inputs, outDir, report = "-", shard;
+    bool resume = false;
+    unsigned queueDepth = 0, jobs = 0;
+};
+
+void addBatch(CLI::App& app, BatchArgs& b, Options& o)
+{
+    b.app = app.add_subcommand("batch", "Bake many assets through one device: a JSON Lines MANIFEST, or --inputs and "
+                                        "--out-dir; the bake options given here are every asset's defaults");
+    b.own = {
+        b.app->add_option("manifest", b.manifest, "JSON Lines: one asset a line, {\"input\", \"output\", options by long "
+                                                  "name} ('-': stdin)"),
+        b.app->add_option("--inputs", b.inputs, "Instead of a manifest: a folder (its .obj, .gltf, .glb files) or a glob")
+            ->type_name("DIR|GLOB"),
+        b.app->add_option("--out-dir", b.outDir, "With --inputs: the folder of the outputs (NAME.vdb, or by --format)")
+            ->type_name("DIR"),
+        b.app->add_option("--report", b.report, "One JSON line per asset and a summary line, flushed as assets finish "
+                                                "('-': stdout)")
+            ->capture_default_str(),
+        b.app->add_flag("--resume", b.resume, "Skip assets that --report FILE lists as made with the same options and "
+                                              "inputs whose output exists; the report is appended to"),
+        b.app->add_option("--shard", b.shard, "Only the assets K, K+N, K+2N, ... (0 <= K < N)")->type_name("K/N"),
+        b.app->add_option("--queue-depth", b.queueDepth, "Assets in memory at once, at most (default max(8, 3 x jobs))")
+            ->check(CLI::Range(1u, 1024u)),
+        b.app->add_option("--jobs", b.jobs, "Loader threads and writer threads, each (default: half the cores, 1-4)")
+            ->check(CLI::Range(1u, 64u)),
+        b.app->add_flag("-q,--quiet", o.quiet, "Only errors on stderr"),
+        b.app->add_flag("-v,--verbose", o.verbose, "More log output (-vv for debug)"),
+    };
+    addBakeOptions(*b.app, b.defaults);
+}
+
+// The batch command line's bake options, as manifest values, in the command line's order of definition.
+std::vector<std::pair<std::string, bake::ManifestValue>> batchDefaults(const BatchArgs& b)
+{
+    std::vector<std::pair<std::string, bake::ManifestValue>> d;
+    for (const CLI::Option* opt : b.app->get_options())
+    {
+        if (opt->count() == 0 || opt->get_lnames().empty() ||
+            std::find(b.own.begin(), b.own.end(), opt) != b.own.end())
+            continue;
+        bake::ManifestValue v;
+        v.isBool = opt->get_type_size_max() == 0;
+        v.boolean = true;
+        if (!v.isBool)
+            v.values = opt->results();
+        d.emplace_back(opt->get_lnames()[0], std::move(v));
+    }
+    return d;
+}
+
+// One manifest line's settings: the batch's defaults, the line's options over them (displacing the defaults they
+// exclude, as --voxel-size does -r), parsed by the single-asset command line's own parser.
+Settings lineSettings(const bake::ManifestEntry& m, const BatchArgs& b)
+{
+    auto merged = batchDefaults(b);
+    for (const auto& [name, value] : m.options)
+    {
+        CLI::Option* opt = b.app->get_option_no_throw("--" + name);
+        if (opt && std::find(b.own.begin(), b.own.end(), opt) != b.own.end())
+            throw UsageError("\"" + name + "\" is an option of the batch, not of an asset");
+        if (opt && opt->get_type_size_max() == 0 && !value.isBool)
+            throw UsageError("\"" + name + "\" is a flag: true or false");
+        std::erase_if(merged,
+                      [&](const auto& d)
+                      {
+                          CLI::Option* other = b.app->get_option_no_throw("--" + d.first);
+                          return d.first == name || (opt && other && (opt->get_excludes().count(other) ||
+                                                                      other->get_excludes().count(opt)));
+                      });
+        merged.emplace_back(name, value);
+    }
+    std::vector<std::string> args{"-o", m.output};
+    for (const auto& [name, value] : merged)
+    {
+        if (value.isBool && !value.boolean)
+            continue;
+        args.push_back("--" + name);
+        args.insert(args.end(), value.values.begin(), value.values.end());
+    }
+    args.push_back("--");
+    args.insert(args.end(), m.inputs.begin(), m.inputs.end());
+    std::reverse(args.begin(), args.end()); // CLI11 takes them last first
+    CLI::App app;
+    Options o;
+    addInputOutput(app, o.settings);
+    addBakeOptions(app, o);
+    try
+    {
+        app.parse(std::move(args));
+    }
+    catch (const CLI::ParseError& e)
+    {
+        throw UsageError(std::string(e.what()) + ". See 'voxelize --help'");
+    }
+    return toSettings(o);
+}
+
+std::pair<uint64_t, uint64_t> parseShard(const std::string& text)
+{
+    unsigned long long k = 0, n = 0;
+    char end = 0;
+    if (text.empty())
+        return {0, 1};
+    if (std::sscanf(text.c_str(), "%llu/%llu%c", &k, &n, &end) != 2 || n == 0 || k >= n)
+        throw UsageError("--shard " + text + ": expected K/N with 0 <= K < N; see 'voxelize --help'");
+    return {k, n};
+}
+
+bool isMeshFile(const std::filesystem::path& p)
+{
+    std::string ext = p.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return ext == ".obj" || ext == ".gltf" || ext == ".glb";
+}
+
+// --inputs: a folder's mesh files, or a glob's matches, in byte order of their names.
+std::vector<std::string> expandInputs(const std::string& pattern)
+{
+    std::vector<std::string> files;
+    std::error_code ec;
+    if (std::filesystem::is_directory(pattern, ec))
+    {
+        for (const auto& e : std::filesystem::directory_iterator(pattern, ec))
+            if (isMeshFile(e.path()) && !e.is_directory(ec))
+                files.push_back(e.path().string());
+        if (ec)
+            throw IoError(pattern + ": cannot list the folder: " + ec.message());
+        std::sort(files.begin(), files.end());
+    }
+    else
+    {
+        glob_t g{};
+        const int rc = glob(pattern.c_str(), 0, nullptr, &g);
+        for (size_t i = 0; rc == 0 && i < g.gl_pathc; ++i)
+            files.push_back(g.gl_pathv[i]);
+        globfree(&g);
+    }
+    if (files.empty())
+        throw UsageError("--inputs " + pattern + ": no .obj, .gltf or .glb file matches");
+    return files;
+}
+
+// The assets of the batch's source, taken one at a time (a manifest is read as the batch goes, never whole).
+class BatchSource
+{
+public:
+    explicit BatchSource(const BatchArgs& b) : mArgs(b), mShard(parseShard(b.shard))
+    {
+        if (b.manifest.empty() == b.inputs.empty())
+            throw UsageError("batch: give a MANIFEST or --inputs (and --out-dir), not both; see 'voxelize batch --help'");
+        if (!b.inputs.empty())
+        {
+            if (b.outDir.empty())
+                throw UsageError("batch --inputs needs --out-dir");
+            const char* ext = b.defaults.formatName == "raw" ? ".nhdr" : b.defaults.formatName == "ply" ? ".ply" : ".vdb";
+            std::map<std::string, std::string> outputs;
+            for (const std::string& in : expandInputs(b.inputs))
+            {
+                const std::string out = (std::filesystem::path(b.outDir) / std::filesystem::path(in).stem()).string() + ext;
+                if (!outputs.emplace(out, in).second)
+                    throw UsageError("batch --inputs: " + outputs[out] + " and " + in + " would both write " + out);
+                mList.push_back({{in}, out, {}});
+            }
+        }
+        else if (b.manifest != "-")
+        {
+            mFile.open(b.manifest);
+            if (!mFile)
+                throw IoError(b.manifest + ": cannot open the manifest: " + std::strerror(errno));
+        }
+        else if (!b.outDir.empty())
+            throw UsageError("batch: --out-dir goes with --inputs");
+    }
+
+    std::optional<bake::BatchAsset> next()
+    {
+        for (;;)
+        {
+            std::optional<bake::BatchAsset> a = read();
+            if (!a || a->index % mShard.second == mShard.first)
+                return a;
+        }
+    }
+
+private:
+    std::optional<bake::BatchAsset> read()
+    {
+        bake::BatchAsset a;
+        a.index = mIndex;
+        std::optional<bake::ManifestEntry> entry;
+        std::string where;
+        try
+        {
+            if (!mArgs.inputs.empty())
+            {
+                if (mIndex >= mList.size())
+                    return std::nullopt;
+                entry = mList[mIndex];
+                where = entry->inputs[0];
+            }
+            else
+            {
+                std::string line;
+                do
+                {
+                    if (!std::getline(mArgs.manifest == "-" ? std::cin : mFile, line))
+                        return std::nullopt;
+                    ++mLine;
+                } while (line.find_first_not_of(" \t\r") == std::string::npos);
+                where = mArgs.manifest + ":" + std::to_string(mLine);
+                entry = bake::parseManifestLine(line);
+            }
+            ++mIndex;
+            a.settings = lineSettings(*entry, mArgs);
+        }
+        catch (const Error& e)
+        {
+            mIndex = a.index + 1;
+            a.refused = bake::Failure{int(e.code()), where + ": " + e.what()};
+            if (entry)
+            {
+                a.settings.inputs = entry->inputs;
+                a.settings.output = entry->output;
+            }
+        }
+        return a;
+    }
+
+    const BatchArgs& mArgs;
+    std::pair<uint64_t, uint64_t> mShard;
+    std::vector<bake::ManifestEntry> mList; // --inputs
+    std::ifstream mFile;
+    uint64_t mIndex = 0, mLine = 0;
+};
+
+// Where the report goes: stdout or a file, a line at a time, flushed. A write error is remembered, never thrown
+// (the batch's threads call it).
+class ReportSink
+{
+public:
+    ReportSink(const std::string& path, bool append) : mPath(path)
+    {
+        mFile = path == "-" ? stdout : std::fopen(path.c_str(), append ? "a" : "w");
+        if (!mFile)
+            throw IoError(path + ": cannot write the report: " + std::strerror(errno));
+    }
+    ~ReportSink()
+    {
+        if (mFile && mFile != stdout)
+            std::fclose(mFile);
+    }
+    void line(const std::string& text)
+    {
+        if (std::fprintf(mFile, "%s\n", text.c_str()) < 0 || std::fflush(mFile) != 0)
+            mFailed = true;
+    }
+    void check() const
+    {
+        if (mFailed)
+            throw IoError(mPath + ": writing the report failed");
+    }
+
+private:
+    std::string mPath;
+    std::FILE* mFile = nullptr;
+    bool mFailed = false;
+};
+
+int runBatch(BatchArgs& b)
+{
+    BatchSource source(b);
+    if (b.resume && b.report == "-")
+        throw UsageError("--resume reads the report of the earlier run: give it with --report FILE");
+    const bake::ResumeRecords records = b.resume ? bake::readResumeRecords(b.report) : bake::ResumeRecords{};
+    ReportSink sink(b.report, b.resume);
+    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+    bake::BatchOptions options;
+    options.loaders = options.writers = b.jobs ? b.jobs : std::clamp(cores / 2, 1u, 4u);
+    options.queueDepth = b.queueDepth ? b.queueDepth : std::max(8u, 3 * options.loaders);
+    options.resume = b.resume ? &records : nullptr;
+    Options defaults = b.defaults;
+    options.warmDevice = toSettings(defaults);
+    const bake::BatchSummary summary = bake::runBatch([&] { return source.next(); }, options,
+                                                      [&](const std::string& line) { sink.line(line); });
+    sink.check();
+    spdlog::info("batch: {} assets, {} ok, {} skipped, {} failed, {} cancelled", summary.assets, summary.ok,
+                 summary.skipped, summary.failed, summary.cancelled);
+    return summary.exitCode;
+}
+
+int dispatch(Options& o, BatchArgs& b)
+{
+    if (*b.app)
+        return runBatch(b);
     if (*o.info)
         return runInfo(o.infoPath, o.infoJson);
     if (*o.compare)
@@ -457,6 +777,8 @@ int run(int argc, char** argv)
     app.set_version_flag("--version", std::string("voxelize ") + VOXELIZE_VERSION);
     Options o;
     addOptions(app, o);
+    BatchArgs batch;
+    addBatch(app, batch, o);
     try
     {
         app.parse(argc, argv);
@@ -476,28 +798,14 @@ int run(int argc, char** argv)
     io::removeTemporariesOnSignal();
     try
     {
-        return dispatch(o);
+        return dispatch(o, batch);
     }
-    catch (const CancelledError& e)
-    {
-        spdlog::error("{}", printable(e.what()));
-        return int(ExitCode::Cancelled) + e.signal;
-    }
-    catch (const Error& e)
+    catch (...)
     {
         // Messages quote file contents (names, URIs, a parser's echo): escaped and cut, one line on a terminal.
-        spdlog::error("{}", printable(e.what()));
-        return int(e.code());
-    }
-    catch (const std::bad_alloc&)
-    {
-        spdlog::error("out of host memory");
-        return int(ExitCode::Unsupported);
-    }
-    catch (const std::exception& e)
-    {
-        spdlog::error("{}", printable(e.what()));
-        return int(ExitCode::Runtime);
+        const bake::Failure f = bake::describeFailure(std::current_exception());
+        spdlog::error("{}", printable(f.message));
+        return f.exitCode;
     }
 }
 

@@ -15,6 +15,7 @@ enum class ExitCode : int
     InvalidInput = 3, // a mesh file is malformed or holds no usable triangle
     Runtime = 4,      // Vulkan or other run-time failure
     Unsupported = 5,  // the mode or grid is not supported on this device
+    BatchFailed = 6,  // 'voxelize batch': some assets failed (each with its own code in the report)
     Differ = 7,       // 'voxelize compare': the two outputs differ
     // A bake stopped by SIGINT/SIGTERM/SIGHUP (core/cancel.h): the process then dies of that signal, so a
     // shell sees 128 + the signal's number; cli::run, called in-process, returns 128 + signal.

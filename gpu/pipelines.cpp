@@ -194,4 +194,29 @@ void Pipelines::createRaster(VkDevice dev, VkPipelineCache cache, Mode mode, uin
     VOX_VK_CHECK(vkCreateGraphicsPipelines(dev, cache, 1, &gpi, nullptr, mRaster.out()));
 }
 
+const Pipelines& PipelinePool::get(Context& ctx, Mode mode, uint32_t samples, uint32_t viewport, PipelineSet need)
+{
+    for (auto it = mEntries.begin(); it != mEntries.end(); ++it)
+    {
+        const PipelineSet& b = it->built;
+        if (it->mode != mode || it->samples != samples || it->viewport != viewport)
+            continue;
+        if ((need.raster && !b.raster) || (need.small && !b.small) || (need.compact && !b.compact))
+        {
+            need = {true, true, need.compact || b.compact}; // rebuilt below with what both needed
+            mEntries.erase(it);
+            break;
+        }
+        mEntries.splice(mEntries.begin(), mEntries, it);
+        ++mHits;
+        return *mEntries.front().pipelines;
+    }
+    const PipelineSet build{true, true, need.compact};
+    mEntries.push_front({mode, samples, viewport, build, std::make_unique<Pipelines>(ctx, mode, samples, viewport, build)});
+    ++mBuilds;
+    while (mEntries.size() > std::max<size_t>(mCapacity, 1))
+        mEntries.pop_back();
+    return *mEntries.front().pipelines;
+}
+
 } // namespace vox::gpu

@@ -8,6 +8,8 @@
 #include "shaders/interface.h"
 
 #include <cstdint>
+#include <list>
+#include <memory>
 
 namespace vox::gpu
 {
@@ -67,6 +69,35 @@ private:
     Pipeline mRaster;
     Pipeline mSmall;
     Pipeline mCompact;
+};
+
+// Pipelines kept across the voxelizations of a batch (bake/batch.h), on one Context: building them is a pipeline
+// JIT in a CPU driver (40-60 ms a set on lavapipe, which has no pipeline cache) and a cache lookup on a GPU, paid
+// once per distinct (mode, samples, viewport) instead of once per asset. A set is built with the rasterizer and the
+// compute pass both, since which of them an asset needs depends on its triangles. The least recently used set goes
+// once `capacity` are held. Not thread-safe: one thread (the batch's GPU worker) uses a pool. Destroy it before
+// its Context.
+class PipelinePool
+{
+public:
+    explicit PipelinePool(size_t capacity = 8) : mCapacity(capacity) {}
+
+    // The set for (mode, samples, viewport) holding at least the pipelines of `need`.
+    const Pipelines& get(Context& ctx, Mode mode, uint32_t samples, uint32_t viewport, PipelineSet need);
+    uint64_t builds() const { return mBuilds; } // sets built so far (misses)
+    uint64_t hits() const { return mHits; }
+
+private:
+    struct Entry
+    {
+        Mode mode;
+        uint32_t samples, viewport;
+        PipelineSet built;
+        std::unique_ptr<Pipelines> pipelines;
+    };
+    size_t mCapacity;
+    std::list<Entry> mEntries; // most recently used first
+    uint64_t mBuilds = 0, mHits = 0;
 };
 
 } // namespace vox::gpu

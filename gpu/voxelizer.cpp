@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <optional>
 
 namespace vox::gpu
 {
@@ -334,9 +335,13 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
     result.timings.binMs = msSince(tBin);
 
     const uint32_t view = uint32_t(std::max({config.tileDims[0], config.tileDims[1], config.tileDims[2]}));
-    const Pipelines pipelines(ctx, result.mode, result.samples, view,
-                              {plan.rasterEntries > 0, plan.computeEntries > 0, config.compacting});
-    result.timings.pipelinesMs = pipelines.buildMs();
+    const PipelineSet need{plan.rasterEntries > 0, plan.computeEntries > 0, config.compacting};
+    std::optional<Pipelines> own;
+    const auto tPipelines = Clock::now();
+    const Pipelines& pipelines = options.pipelinePool
+                                     ? options.pipelinePool->get(ctx, result.mode, result.samples, view, need)
+                                     : own.emplace(ctx, result.mode, result.samples, view, need);
+    result.timings.pipelinesMs = options.pipelinePool ? msSince(tPipelines) : pipelines.buildMs();
     QueryPool queries({ctx.device()});
     if (info.timestamps)
     {

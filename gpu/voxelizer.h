@@ -15,6 +15,8 @@
 namespace vox::gpu
 {
 
+class PipelinePool; // gpu/pipelines.h
+
 struct GpuOptions
 {
     Mode mode = Mode::Auto;
@@ -45,6 +47,9 @@ struct GpuOptions
     // Called after each drawn tile with (tiles done, tiles to draw); empty = silent. Between tiles the loop also
     // polls for cancellation (core/cancel.h) and throws CancelledError.
     std::function<void(uint32_t, uint32_t)> progress;
+    // Pipelines kept across calls on the same Context (a batch, bake/batch.h); null: built for this call alone.
+    // The voxels are the same either way.
+    PipelinePool* pipelinePool = nullptr;
 };
 
 struct GpuTimings
