@@ -1,6 +1,6 @@
 // The command line in-process (cli::run): the three formats of one run hold the same voxels, and stdout
 // carries only the --stats JSON.
-#include "cli/cli.h"
+#include "cli_support.h"
 #include "core/attributes.h"
 #include "core/voxel_set.h"
 #include "io/voxel_io.h"
@@ -17,14 +17,7 @@
 
 namespace
 {
-int runCli(std::vector<std::string> args)
-{
-    args.insert(args.begin(), "voxelize");
-    std::vector<char*> argv;
-    for (auto& a : args)
-        argv.push_back(a.data());
-    return vox::cli::run(int(argv.size()), argv.data());
-}
+using vox::test::runCli;
 
 std::string writeTorusObj(const std::filesystem::path& dir)
 {
