@@ -20,6 +20,8 @@ packages=(
     libjemalloc-dev
     # real OBJ/glTF models used by tests
     assimp-testmodels
+    # the Dask driver of 'voxelize batch' (scripts/voxelize_dask.py) and its test
+    python3-distributed python3-numpy
     # fuzzing (scripts/fuzz.sh): clang 14; its libFuzzer and sanitizer runtimes are only a Recommends of clang-14,
     # which --no-install-recommends skips; llvm-symbolizer (llvm-14) for readable sanitizer stack traces
     clang libclang-rt-14-dev llvm-14

@@ -26,3 +26,12 @@ add_test(NAME golden
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/golden/run_golden.sh $<TARGET_FILE:voxelize>
                  ${CMAKE_CURRENT_SOURCE_DIR}/golden ${CMAKE_CURRENT_BINARY_DIR}/golden_work)
 set_tests_properties(golden PROPERTIES LABELS golden)
+
+# The Dask driver (scripts/voxelize_dask.py) on a LocalCluster of 2 workers, one of them killed mid-shard. Debian's
+# python3 with python3-distributed (scripts/install-deps.sh): /usr/bin first, ahead of any other python3 on PATH.
+find_program(VOXELIZE_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(VOXELIZE_PYTHON3 python3 REQUIRED)
+add_test(NAME dask_driver
+         COMMAND ${VOXELIZE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/dask_driver_test.py $<TARGET_FILE:voxelize>
+                 ${PROJECT_SOURCE_DIR}/scripts ${CMAKE_CURRENT_BINARY_DIR}/dask_work)
+set_tests_properties(dask_driver PROPERTIES LABELS dask TIMEOUT 300)
