@@ -5,6 +5,8 @@
 #   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers]
 #                    [--process | --no-process] [--baseline OTHER_VOXELIZE] [--cuda-voxelizer PATH] [MESH...]
 #   scripts/bench.sh --attributes [--attr-res "512 1024"] [--reps 3]   (the cost of --attributes color, issue 9)
+#   scripts/bench.sh --batch [--assets 200] [--long 10000] [--jobs N] [MESH...]   (batch against a loop, issue 11:
+#                    scripts/bench_batch.py)
 # First a whole-process table: voxelize, the --baseline build and cuda_voxelizer's CPU path (from
 # ../shared/peers, when present) run alternately as processes, medians and ratios, with our
 # "triangles to voxels" stages beside the peer's voxelization loop. Then the stage table.
@@ -14,11 +16,17 @@
 set -euo pipefail
 build=build
 args=()
+batch=0
 while [ $# -gt 0 ]; do
     case "$1" in
     --build) build=$2; shift 2 ;;
+    --batch) batch=1; shift ;;
     *) args+=("$1"); shift ;;
     esac
 done
+if [ $batch = 1 ]; then
+    cmake --build "$build" --target voxelize >/dev/null
+    exec python3 "$(dirname "$0")/bench_batch.py" --bin "$build/cli/voxelize" "${args[@]+"${args[@]}"}"
+fi
 cmake --build "$build" --target voxelize vdb_udf >/dev/null
 exec python3 "$(dirname "$0")/bench.py" --bin "$build/cli/voxelize" --peer "$build/scripts/peers/vdb_udf" "${args[@]+"${args[@]}"}"

@@ -3,7 +3,7 @@
 # with .gl/ (the loader's .deb files, README "Running on an NVIDIA GPU") and .bundle/ (scripts/bundle-device.sh,
 # plus copies of the bench meshes under .bundle/models/) carried along:
 #   bash scripts/device-session.sh
-# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes.
+# Sections, each optional through SECTIONS (default all): tests fidelity bench hybrid large startup attributes batch.
 # Prints Markdown; the tables also land in $OUT when set.
 set -u
 if ! ldconfig -p | grep -q libvulkan.so.1; then
@@ -19,7 +19,7 @@ fi
 out=${OUT:-/tmp/out}
 mkdir -p "$out"
 V=/tmp/vox/voxelize
-sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes}
+sections=${SECTIONS:-tests fidelity bench hybrid large startup attributes batch}
 has() { [[ " $sections " == *" $1 "* ]]; }
 models=.bundle/models
 bunny=$models/stanford-bunny.obj
@@ -105,4 +105,26 @@ if has attributes; then
     echo "== attributes: --attributes color against the occupancy-only bake (textured sphere, 2048^2 texture)"
     timeout 240 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --attributes --attr-res "${ATTR_RES:-512 1024}" \
         --reps 3 2>&1 | tee "$out/attributes.md"
+fi
+
+if has batch; then
+    echo "== batch: ${BATCH_N:-100} bunnies at 256^3 through one device ('voxelize batch'), against a loop of single runs"
+    rm -rf /tmp/vb && mkdir -p /tmp/vb/batch /tmp/vb/loop
+    for i in $(seq 1 "${BATCH_N:-100}"); do
+        echo "{\"input\": \"$bunny\", \"output\": \"/tmp/vb/batch/b$i.vdb\", \"resolution\": 256}"
+    done >/tmp/vb/m.jsonl
+    t0=$(date +%s.%N)
+    $V batch /tmp/vb/m.jsonl -q --report /tmp/vb/report.jsonl
+    t1=$(date +%s.%N)
+    for i in $(seq 1 "${BATCH_N:-100}"); do $V "$bunny" -r 256 -q -o /tmp/vb/loop/b$i.vdb; done
+    t2=$(date +%s.%N)
+    same=$(cd /tmp/vb && for f in batch/*.vdb; do cmp -s "$f" "loop/${f#batch/}" || echo differ; done | wc -l)
+    python3 -c "
+import json, sys
+b, l = $t1 - $t0, $t2 - $t1
+s = json.loads(open('/tmp/vb/report.jsonl').readlines()[-1])['summary']
+print('| assets | batch s | loop s | batch assets/s | loop/batch | ok | max in flight | pipeline sets | outputs differing |')
+print('|---|---|---|---|---|---|---|---|---|')
+print('| %d | %.2f | %.2f | %.1f | %.1f | %d | %d | %d | $same |' % (s['assets'], b, l, s['assets'] / b, l / b, s['ok'],
+      s['max_in_flight'], s['pipeline_builds']))" | tee "$out/batch.md"
 fi
