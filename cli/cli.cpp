@@ -64,6 +64,7 @@ const char* kExitCodes =
     "  3  invalid input (malformed mesh, no usable triangles)\n"
     "  4  GPU or runtime error\n"
     "  5  not supported here (no Vulkan driver, mode missing on the device, out of memory, over a --max-* limit)\n"
+    "  6  batch: some assets failed (each with its own code in the report)\n"
     "  7  compare: the outputs differ\n"
     "  128+N  stopped by signal N (SIGINT, SIGTERM, SIGHUP); nothing written\n";
 
@@ -74,7 +75,8 @@ const char* kExamples = "Examples:\n"
                         "  voxelize mesh.obj -r 128 --reference -o ref.vdb && voxelize mesh.obj -r 128 -o gpu.vdb &&\n"
                         "    voxelize compare ref.vdb gpu.vdb\n"
                         "  voxelize mesh.obj -r 128 -o out.vdb --stats json | jq .occupied\n"
-                        "  voxelize info out.vdb --json\n";
+                        "  voxelize info out.vdb --json\n"
+                        "  voxelize batch assets.jsonl -r 128 --report report.jsonl [--resume] [--shard 0/4]\n";
 
 void configureLogging(int verbosity)
 {
@@ -769,7 +771,8 @@ int run(int argc, char** argv)
     std::setlocale(LC_ALL, "C");
     CLI::App app{
         "voxelize: bake triangle meshes (OBJ, glTF 2.0) into voxel grids (.vdb, .raw+.nhdr, .ply) on the "
-        "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | --list-devices",
+        "GPU through Vulkan.\n  voxelize [options] INPUT... -o OUTPUT | info FILE | compare A B | batch MANIFEST | "
+        "--list-devices",
         "voxelize"};
     app.footer(std::string("\n") + kExamples + "\n" + kExitCodes +
                "\nGrid convention: voxel (i,j,k) is the half-open world box [o + i*s, o + (i+1)*s) on each axis; "
