@@ -195,11 +195,16 @@ const char* toString(Status s)
 {
     switch (s)
     {
-    case Status::Pending: return "pending";
-    case Status::Ok: return "ok";
-    case Status::Failed: return "failed";
-    case Status::Skipped: return "skipped";
-    case Status::Cancelled: return "cancelled";
+    case Status::Pending:
+        return "pending";
+    case Status::Ok:
+        return "ok";
+    case Status::Failed:
+        return "failed";
+    case Status::Skipped:
+        return "skipped";
+    case Status::Cancelled:
+        return "cancelled";
     }
     return "?";
 }
@@ -311,7 +316,7 @@ public:
             t.join();
         mSummary.signal = cancelRequested();
         mSummary.exitCode = mSummary.signal   ? int(ExitCode::Cancelled) + mSummary.signal
-                            : mSourceFailure ? mSourceFailure->exitCode
+                            : mSourceFailure  ? mSourceFailure->exitCode
                             : mSummary.failed ? int(ExitCode::BatchFailed)
                                               : 0;
         Json j;
@@ -443,9 +448,11 @@ private:
             ItemPtr it;
             {
                 std::unique_lock lock(mMutex);
-                mChanged.wait(lock, [&]
-                              { return mLoaded.count(seq) || (mLoadersDone == std::max(1u, mOptions.loaders) &&
-                                                              mLoaded.empty()); });
+                mChanged.wait(lock,
+                              [&] {
+                                  return mLoaded.count(seq) ||
+                                         (mLoadersDone == std::max(1u, mOptions.loaders) && mLoaded.empty());
+                              });
                 const auto found = mLoaded.find(seq);
                 if (found == mLoaded.end())
                     break;
@@ -509,10 +516,18 @@ private:
             ++mSummary.assets;
             switch (done.status)
             {
-            case Status::Ok: ++mSummary.ok; break;
-            case Status::Skipped: ++mSummary.skipped; break;
-            case Status::Cancelled: ++mSummary.cancelled; break;
-            default: ++mSummary.failed; break;
+            case Status::Ok:
+                ++mSummary.ok;
+                break;
+            case Status::Skipped:
+                ++mSummary.skipped;
+                break;
+            case Status::Cancelled:
+                ++mSummary.cancelled;
+                break;
+            default:
+                ++mSummary.failed;
+                break;
             }
             mReport(reportLine(done));
             mDone.erase(found);

@@ -34,9 +34,9 @@ using ResumeRecords = std::map<std::string, ResumeRecord>;
 
 struct BatchOptions
 {
-    unsigned queueDepth = 4;     // assets admitted and not yet reported, at most (>= 1)
-    unsigned loaders = 1;        // loader threads
-    unsigned writers = 1;        // writer threads
+    unsigned queueDepth = 4;               // assets admitted and not yet reported, at most (>= 1)
+    unsigned loaders = 1;                  // loader threads
+    unsigned writers = 1;                  // writer threads
     const ResumeRecords* resume = nullptr; // skip assets these record as made with the same options and inputs
     // Options the GPU context is made with before the first asset arrives (the batch's defaults); empty: made
     // when the first GPU asset needs it.

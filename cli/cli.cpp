@@ -457,7 +457,7 @@ Settings toSettings(Options& o)
 struct BatchArgs
 {
     CLI::App* app = nullptr;
-    Options defaults;                   // the bake options on the batch's command line
+    Options defaults;                    // the bake options on the batch's command line
     std::vector<const CLI::Option*> own; // the batch's own options (not defaults)
     std::string manifest, inputs, outDir, report = "-", shard;
     bool resume = false;
@@ -469,17 +469,23 @@ void addBatch(CLI::App& app, BatchArgs& b, Options& o)
     b.app = app.add_subcommand("batch", "Bake many assets through one device: a JSON Lines MANIFEST, or --inputs and "
                                         "--out-dir; the bake options given here are every asset's defaults");
     b.own = {
-        b.app->add_option("manifest", b.manifest, "JSON Lines: one asset a line, {\"input\", \"output\", options by long "
-                                                  "name} ('-': stdin)"),
-        b.app->add_option("--inputs", b.inputs, "Instead of a manifest: a folder (its .obj, .gltf, .glb files) or a glob")
+        b.app->add_option("manifest", b.manifest,
+                          "JSON Lines: one asset a line, {\"input\", \"output\", options by long "
+                          "name} ('-': stdin)"),
+        b.app
+            ->add_option("--inputs", b.inputs,
+                         "Instead of a manifest: a folder (its .obj, .gltf, .glb files) or a glob")
             ->type_name("DIR|GLOB"),
         b.app->add_option("--out-dir", b.outDir, "With --inputs: the folder of the outputs (NAME.vdb, or by --format)")
             ->type_name("DIR"),
-        b.app->add_option("--report", b.report, "One JSON line per asset and a summary line, flushed as assets finish "
-                                                "('-': stdout)")
+        b.app
+            ->add_option("--report", b.report,
+                         "One JSON line per asset and a summary line, flushed as assets finish "
+                         "('-': stdout)")
             ->capture_default_str(),
-        b.app->add_flag("--resume", b.resume, "Skip assets that --report FILE lists as made with the same options and "
-                                              "inputs whose output exists; the report is appended to"),
+        b.app->add_flag("--resume", b.resume,
+                        "Skip assets that --report FILE lists as made with the same options and "
+                        "inputs whose output exists; the report is appended to"),
         b.app->add_option("--shard", b.shard, "Only the assets K, K+N, K+2N, ... (0 <= K < N)")->type_name("K/N"),
         b.app->add_option("--queue-depth", b.queueDepth, "Assets in memory at once, at most (default max(8, 3 x jobs))")
             ->check(CLI::Range(1u, 1024u)),
@@ -497,8 +503,7 @@ std::vector<std::pair<std::string, bake::ManifestValue>> batchDefaults(const Bat
     std::vector<std::pair<std::string, bake::ManifestValue>> d;
     for (const CLI::Option* opt : b.app->get_options())
     {
-        if (opt->count() == 0 || opt->get_lnames().empty() ||
-            std::find(b.own.begin(), b.own.end(), opt) != b.own.end())
+        if (opt->count() == 0 || opt->get_lnames().empty() || std::find(b.own.begin(), b.own.end(), opt) != b.own.end())
             continue;
         bake::ManifestValue v;
         v.isBool = opt->get_type_size_max() == 0;
@@ -526,8 +531,9 @@ Settings lineSettings(const bake::ManifestEntry& m, const BatchArgs& b)
                       [&](const auto& d)
                       {
                           CLI::Option* other = b.app->get_option_no_throw("--" + d.first);
-                          return d.first == name || (opt && other && (opt->get_excludes().count(other) ||
-                                                                      other->get_excludes().count(opt)));
+                          return d.first == name ||
+                                 (opt && other &&
+                                  (opt->get_excludes().count(other) || other->get_excludes().count(opt)));
                       });
         merged.emplace_back(name, value);
     }
@@ -609,16 +615,20 @@ public:
     explicit BatchSource(const BatchArgs& b) : mArgs(b), mShard(parseShard(b.shard))
     {
         if (b.manifest.empty() == b.inputs.empty())
-            throw UsageError("batch: give a MANIFEST or --inputs (and --out-dir), not both; see 'voxelize batch --help'");
+            throw UsageError(
+                "batch: give a MANIFEST or --inputs (and --out-dir), not both; see 'voxelize batch --help'");
         if (!b.inputs.empty())
         {
             if (b.outDir.empty())
                 throw UsageError("batch --inputs needs --out-dir");
-            const char* ext = b.defaults.formatName == "raw" ? ".nhdr" : b.defaults.formatName == "ply" ? ".ply" : ".vdb";
+            const char* ext = b.defaults.formatName == "raw"   ? ".nhdr"
+                              : b.defaults.formatName == "ply" ? ".ply"
+                                                               : ".vdb";
             std::map<std::string, std::string> outputs;
             for (const std::string& in : expandInputs(b.inputs))
             {
-                const std::string out = (std::filesystem::path(b.outDir) / std::filesystem::path(in).stem()).string() + ext;
+                const std::string out =
+                    (std::filesystem::path(b.outDir) / std::filesystem::path(in).stem()).string() + ext;
                 if (!outputs.emplace(out, in).second)
                     throw UsageError("batch --inputs: " + outputs[out] + " and " + in + " would both write " + out);
                 mList.push_back({{in}, out, {}});
@@ -742,8 +752,8 @@ int runBatch(BatchArgs& b)
     options.resume = b.resume ? &records : nullptr;
     Options defaults = b.defaults;
     options.warmDevice = toSettings(defaults);
-    const bake::BatchSummary summary = bake::runBatch([&] { return source.next(); }, options,
-                                                      [&](const std::string& line) { sink.line(line); });
+    const bake::BatchSummary summary =
+        bake::runBatch([&] { return source.next(); }, options, [&](const std::string& line) { sink.line(line); });
     sink.check();
     spdlog::info("batch: {} assets, {} ok, {} skipped, {} failed, {} cancelled", summary.assets, summary.ok,
                  summary.skipped, summary.failed, summary.cancelled);

@@ -212,7 +212,8 @@ const Pipelines& PipelinePool::get(Context& ctx, Mode mode, uint32_t samples, ui
         return *mEntries.front().pipelines;
     }
     const PipelineSet build{true, true, need.compact};
-    mEntries.push_front({mode, samples, viewport, build, std::make_unique<Pipelines>(ctx, mode, samples, viewport, build)});
+    mEntries.push_front(
+        {mode, samples, viewport, build, std::make_unique<Pipelines>(ctx, mode, samples, viewport, build)});
     ++mBuilds;
     while (mEntries.size() > std::max<size_t>(mCapacity, 1))
         mEntries.pop_back();

@@ -65,7 +65,8 @@ def work_ms(ms):
 
 def row(name, n, wall, work, rss):
     per = 1e3 * wall / n
-    return "| %s | %d | %.2f | %.1f | %.1f | %.1f | %.1f | %.0f |" % (name, n, wall, n / wall, per, work, per - work, rss)
+    cells = (name, n, wall, n / wall, per, work, per - work, rss)
+    return "| %s | %d | %.2f | %.1f | %.1f | %.1f | %.1f | %.0f |" % cells
 
 
 def compare(args, tmp):
@@ -78,8 +79,9 @@ def compare(args, tmp):
         for i, (mesh, res) in enumerate(assets):
             f.write(json.dumps({"input": mesh, "output": os.path.join(tmp, "batch", "a%d.vdb" % i),
                                 "resolution": res}) + "\n")
-            loop.write("%s %s -r %d -q -o %s --stats json > %s\n" % (
-                args.bin, mesh, res, os.path.join(tmp, "loop", "a%d.vdb" % i), os.path.join(tmp, "stats", "%d.json" % i)))
+            out = os.path.join(tmp, "loop", "a%d.vdb" % i)
+            stats = os.path.join(tmp, "stats", "%d.json" % i)
+            loop.write("%s %s -r %d -q -o %s --stats json > %s\n" % (args.bin, mesh, res, out, stats))
     report = os.path.join(tmp, "report.jsonl")
     jobs = ["--jobs", str(args.jobs)] if args.jobs else []
     loop_wall, loop_rss, rc = timed(["bash", os.path.join(tmp, "loop.sh")])

@@ -94,9 +94,13 @@ TEST(CliBatch, OutputsAreTheBytesOfSingleRuns)
         {mesh, "a.vdb", "\"resolution\": 40", {"-r", "40"}},
         {mesh, "b.nhdr", "\"resolution\": 24, \"surface\": \"thin\"", {"-r", "24", "--surface", "thin"}},
         {box, "c.ply", "\"voxel-size\": 0.125, \"pad\": 2", {"--voxel-size", "0.125", "--pad", "2"}},
-        {mesh, "d.vdb", "\"reference\": true, \"bounds\": [-3, -4, 0, 4, 2, 4]",
+        {mesh,
+         "d.vdb",
+         "\"reference\": true, \"bounds\": [-3, -4, 0, 4, 2, 4]",
          {"--reference", "--bounds", "-3", "-4", "0", "4", "2", "4", "-r", "20"}},
-        {glb, "e.vdb", "\"attributes\": [\"color\", \"normal\"], \"resolution\": 32",
+        {glb,
+         "e.vdb",
+         "\"attributes\": [\"color\", \"normal\"], \"resolution\": 32",
          {"--attributes", "color,normal", "-r", "32"}},
         {mesh, "f.vdb", "", {"-r", "20"}}, // the batch's default -r 20
     };
@@ -142,16 +146,15 @@ TEST(CliBatch, ABadAssetFailsAloneWithItsExitCode)
     const fs::path mesh = torus(dir);
     const fs::path truncated = vox::test::writeFile(dir / "bad.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
     const fs::path manifest = writeManifest(
-        dir / "m.jsonl", {line(mesh, dir / "0.vdb"), line(dir / "missing.obj", dir / "1.vdb"),
-                          line(truncated, dir / "2.vdb"), line(mesh, dir / "3.vdb", "\"resolution\": -5"),
-                          line(mesh, dir / "4.vdb", "\"no-such-option\": 1"), "{\"input\": 3", line(mesh, dir / "6.vdb"),
-                          line(mesh, dir / "7.vdb", "\"conservative\": \"hw\"")});
+        dir / "m.jsonl",
+        {line(mesh, dir / "0.vdb"), line(dir / "missing.obj", dir / "1.vdb"), line(truncated, dir / "2.vdb"),
+         line(mesh, dir / "3.vdb", "\"resolution\": -5"), line(mesh, dir / "4.vdb", "\"no-such-option\": 1"),
+         "{\"input\": 3", line(mesh, dir / "6.vdb"), line(mesh, dir / "7.vdb", "\"conservative\": \"hw\"")});
     EXPECT_EQ(runCli({"batch", manifest.string(), "-r", "16", "-q", "--report", (dir / "r.jsonl").string()}), 6);
     const Report r = readReport(dir / "r.jsonl");
     ASSERT_EQ(r.assets.size(), 8u);
-    const std::vector<std::pair<std::string, int>> expected = {{"ok", 0},     {"failed", 2}, {"failed", 3},
-                                                               {"failed", 1}, {"failed", 1}, {"failed", 1},
-                                                               {"ok", 0},     {"failed", 5}};
+    const std::vector<std::pair<std::string, int>> expected = {
+        {"ok", 0}, {"failed", 2}, {"failed", 3}, {"failed", 1}, {"failed", 1}, {"failed", 1}, {"ok", 0}, {"failed", 5}};
     for (size_t i = 0; i < expected.size(); ++i)
     {
         EXPECT_EQ(r.assets[i]["status"], expected[i].first) << i;
@@ -274,8 +277,8 @@ TEST(CliBatch, InputsAndOutDir)
                       "ply", "-r", "8", "-q", "--report", (dir / "r.jsonl").string()}),
               0);
     EXPECT_EQ(vox::test::listDir(dir / "out"), (std::vector<std::string>{"a.ply", "b.ply"}));
-    EXPECT_EQ(runCli({"batch", "--inputs", (dir / "in" / "*.obj").string(), "--out-dir", (dir / "out2").string(),
-                      "-r", "8", "-q", "--report", (dir / "r2.jsonl").string()}),
+    EXPECT_EQ(runCli({"batch", "--inputs", (dir / "in" / "*.obj").string(), "--out-dir", (dir / "out2").string(), "-r",
+                      "8", "-q", "--report", (dir / "r2.jsonl").string()}),
               6); // the folder is missing: the asset fails (2), the batch says some failed
     EXPECT_EQ(readReport(dir / "r2.jsonl").assets.at(0)["exit_code"], 2);
     // Usage errors of the batch itself.

@@ -65,12 +65,13 @@ def main():
     report = os.path.join(work, "report.jsonl")
     killed = []
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            distributed.Client(cluster) as client:
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    with cluster, distributed.Client(cluster) as client:
         killer = threading.Thread(target=kill_a_busy_worker, args=(client, report, killed))
         killer.start()
-        code = voxelize_dask.main([os.path.join(work, "m.jsonl"), "--report", report, "--bin", voxelize, "--shards", "2",
-                                   "--", "--jobs", "1"], client=client)
+        argv = [os.path.join(work, "m.jsonl"), "--report", report, "--bin", voxelize, "--shards", "2",
+                "--", "--jobs", "1"]
+        code = voxelize_dask.main(argv, client=client)
         killer.join()
 
     lines = [json.loads(line) for line in open(report)]
