@@ -25,6 +25,7 @@ struct AttributeInput
     const std::vector<uint32_t>* source = nullptr; // record -> mesh triangle (null or empty: the identity)
     uint32_t mask = 0;                             // AttributeBits
 };
+class PipelinePool; // gpu/pipelines.h
 
 struct GpuOptions
 {
@@ -65,6 +66,9 @@ struct GpuOptions
     // Voxels one attribute pass accumulates at most (0: as many as one storage binding holds). Tests use small
     // values to run a tile's draws over several windows.
     uint64_t maxAttributeSlots = 0;
+    // Pipelines kept across calls on the same Context (a batch, bake/batch.h); null: built for this call alone.
+    // The voxels are the same either way.
+    PipelinePool* pipelinePool = nullptr;
 };
 
 struct GpuTimings
