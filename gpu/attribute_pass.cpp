@@ -3,6 +3,9 @@
 #include "core/error.h"
 #include "gpu/commands.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cstring>
 
@@ -304,27 +307,36 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
 void AttributePass::finishWindow(const shader::AttrAccum* sums, uint64_t slotBegin, uint64_t count)
 {
     const uint64_t tileBase = mTileBricks.empty() ? 0 : mTileBricks.front().offset;
-    for (uint64_t s = 0; s < count; ++s)
-    {
-        const shader::AttrAccum& a = sums[s];
-        const uint64_t flat = tileBase + slotBegin + s;
-        const auto weight = int64_t(a.weight);
-        if (weight == 0 || (a.flags & VOX_ATTR_MATERIAL_OVERFLOW))
+    const auto flagged = [](const shader::AttrAccum& a) {
+        return a.weight == 0 || (a.flags & VOX_ATTR_MATERIAL_OVERFLOW) != 0;
+    };
+    // Every voxel on its own: in parallel (the host's share of the pass, a few divisions and a square root a voxel).
+    tbb::parallel_for(tbb::blocked_range<uint64_t>(0, count, 4096), [&](const tbb::blocked_range<uint64_t>& range) {
+        for (uint64_t s = range.begin(); s != range.end(); ++s)
         {
-            // Find the voxel: its brick (running offsets ascend), then the k-th set bit.
+            const shader::AttrAccum& a = sums[s];
+            if (flagged(a))
+                continue;
+            const uint64_t flat = tileBase + slotBegin + s;
+            const auto weight = int64_t(a.weight);
+            if (mFlat.mask & kAttrColor)
+                mFlat.color[flat] = finishColor(reinterpret_cast<const int64_t*>(a.color), weight);
+            if (mFlat.mask & kAttrNormal)
+                mFlat.normal[flat] = finishNormal(a.normal);
+            if (mFlat.mask & kAttrMaterial)
+                mFlat.material[flat] = pickMaterial(a);
+        }
+    });
+    // The flagged ones in slot order, for the CPU rule in finish(): their brick (running offsets ascend).
+    for (uint64_t s = 0; s < count; ++s)
+        if (flagged(sums[s]))
+        {
+            const uint64_t flat = tileBase + slotBegin + s;
             auto it = std::upper_bound(mTileBricks.begin(), mTileBricks.end(), flat,
                                        [](uint64_t f, const BrickEntry& e) { return f < e.offset; });
             --it;
             mRecompute.push_back({it->coord, flat});
-            continue;
         }
-        if (mFlat.mask & kAttrColor)
-            mFlat.color[flat] = finishColor(reinterpret_cast<const int64_t*>(a.color), weight);
-        if (mFlat.mask & kAttrNormal)
-            mFlat.normal[flat] = finishNormal(a.normal);
-        if (mFlat.mask & kAttrMaterial)
-            mFlat.material[flat] = pickMaterial(a);
-    }
 }
 
 VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid)
@@ -358,16 +370,18 @@ VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<Tri
             canonical[e.offset + k] = at + k;
         at += e.count;
     }
-    for (size_t f = 0; f < canonical.size(); ++f)
-    {
-        const uint64_t c = canonical[f];
-        if (out.mask & kAttrColor)
-            out.color[c] = mFlat.color[f];
-        if (out.mask & kAttrNormal)
-            out.normal[c] = mFlat.normal[f];
-        if (out.mask & kAttrMaterial)
-            out.material[c] = mFlat.material[f];
-    }
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, canonical.size(), 1 << 14), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t f = r.begin(); f != r.end(); ++f)
+        {
+            const uint64_t c = canonical[f];
+            if (out.mask & kAttrColor)
+                out.color[c] = mFlat.color[f];
+            if (out.mask & kAttrNormal)
+                out.normal[c] = mFlat.normal[f];
+            if (out.mask & kAttrMaterial)
+                out.material[c] = mFlat.material[f];
+        }
+    });
     if (mRecompute.empty())
         return out;
     // The flagged voxels, by the CPU rule: a set of just them, then back to their canonical places.

@@ -32,7 +32,7 @@ constexpr uint32_t kMaxDispatchGroups = 65535u;
 constexpr uint64_t kTileBudgetBytes = uint64_t(512) << 20;
 constexpr VkDeviceSize kSlotBytes = VOX_COMPACT_SLOT_WORDS * 4;
 // Device memory the attribute pass's sums of one window may take.
-constexpr uint64_t kAttrBudgetBytes = uint64_t(512) << 20;
+constexpr uint64_t kAttrBudgetBytes = uint64_t(1) << 30;
 
 uint32_t groupsFor(uint64_t invocations)
 {
