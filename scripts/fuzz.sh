@@ -17,7 +17,8 @@
 # (reproducers in tests/fuzz/open/NAME/, not fixed yet, which fuzzing keeps finding); its regressions still must pass.
 # Environment: VOXELIZE_FUZZ_BUILD (default build-fuzz), JOBS (default 2), CMAKE_CXX_COMPILER_LAUNCHER
 # (e.g. ccache, read by CMake when it configures), FUZZ_RSS_MB (default 1024), FUZZ_TIMEOUT (seconds per input,
-# default 10), FUZZ_MAX_LEN (default 65536; seeds are at most 64 KiB).
+# default 10), FUZZ_MAX_LEN (default 65536; seeds are at most 64 KiB, except nvdb's: a NanoVDB file of voxelize's
+# holds a ~300 KB marker grid, so that target's seeds and inputs may reach 1 MiB).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -87,7 +88,7 @@ for t in "${targets[@]}"; do
     bin=$build/tests/fuzz/fuzz_$t
     log=$out/logs/$t.log
     rm -rf "$out/findings/$t"
-    mkdir -p "$out/corpus/$t" "$out/findings/$t"
+    mkdir -p "$out/corpus/$t" "$out/findings/$t" "$out/seeds/$t" # a target may have no seed that fits
     : >"$log"
 
     # Regressions first: each file once, no mutation. A failure is a finding like any other.
@@ -112,7 +113,9 @@ for t in "${targets[@]}"; do
         continue
     fi
 
-    args=("${limits[@]}" -max_total_time="$time_s" -max_len="$max_len" -print_final_stats=1
+    len=$max_len
+    [ "$t" = nvdb ] && [ "$len" -lt 1048576 ] && len=1048576
+    args=("${limits[@]}" -max_total_time="$time_s" -max_len="$len" -print_final_stats=1
           -artifact_prefix="$out/findings/$t/")
     [ -f "tests/fuzz/$t.dict" ] && args+=(-dict="tests/fuzz/$t.dict")
     [ $keep_going = 1 ] && args+=(-fork=1 -ignore_crashes=1 -ignore_ooms=1 -ignore_timeouts=1)

@@ -32,7 +32,9 @@ std::map<std::string, int> gCount;
 
 void seed(const std::string& target, const std::string& name, const std::string& bytes)
 {
-    if (bytes.size() > kMaxSeedBytes)
+    // voxelize's .nvdb files hold a ~300 KB marker grid (io/nvdb_io.cpp): that target takes seeds up to 1 MiB
+    // (scripts/fuzz.sh gives it -max_len to match).
+    if (bytes.size() > (target == "nvdb" ? size_t(1) << 20 : kMaxSeedBytes))
         return;
     const fs::path dir = gOut / target;
     fs::create_directories(dir);
