@@ -6,7 +6,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cstring>
 
 namespace vox::gpu
@@ -273,7 +276,9 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
     for (uint64_t begin = 0; begin < slots; begin += mWindowSlots)
     {
         const uint64_t count = std::min(mWindowSlots, slots - begin);
+        const auto t0 = std::chrono::steady_clock::now();
         const Buffer& accum = accumFor(ctx, count);
+        const auto t1 = std::chrono::steady_clock::now();
         const VkDeviceSize bytes = count * kAttrAccumBytes;
         const shader::AttrPushConstants apc{uint32_t(begin), uint32_t(count), mInput.mask, flags};
         ctx.submit([&](VkCommandBuffer cmd) {
@@ -297,10 +302,16 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
                           VK_ACCESS_TRANSFER_READ_BIT);
             copyToHost(cmd, accum.handle(), mAccumReadback.handle(), VkBufferCopy{0, 0, bytes});
         });
+        const auto t2 = std::chrono::steady_clock::now();
         const Buffer& host = mConfig.cpuDevice ? accum : mAccumReadback;
         host.invalidate();
         finishWindow(static_cast<const shader::AttrAccum*>(host.mapped()), begin, count);
         ++mWindows;
+        // Where a window's time goes (-vv), for tuning the pass.
+        const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+        spdlog::debug("attribute window: {} voxels; sums' buffers {:.1f} ms, device (clear, pass, copy) {:.1f} ms, "
+                      "host finish {:.1f} ms",
+                      count, ms(t0, t1), ms(t1, t2), ms(t2, std::chrono::steady_clock::now()));
     }
 }
 
