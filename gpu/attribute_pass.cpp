@@ -99,15 +99,12 @@ std::vector<shader::AttrMaterial> attrMaterials(const Mesh& mesh)
             a.baseColor[c] = m.baseColor[c];
         const TextureRef& ref = m.baseColorTexture;
         // sampleTexture reads an empty or short texture as white: so does an untextured material.
-        const bool textured = ref.texture >= 0 && size_t(ref.texture) < mesh.textures.size() &&
-                              mesh.textures[size_t(ref.texture)].width > 0 &&
-                              mesh.textures[size_t(ref.texture)].height > 0 &&
-                              mesh.textures[size_t(ref.texture)].rgba.size() >=
-                                  size_t(mesh.textures[size_t(ref.texture)].width) *
-                                      mesh.textures[size_t(ref.texture)].height * 4;
+        const Texture* t =
+            ref.texture >= 0 && size_t(ref.texture) < mesh.textures.size() ? &mesh.textures[size_t(ref.texture)] : nullptr;
+        const bool textured = t && t->width > 0 && t->height > 0 && t->rgba.size() >= size_t(t->width) * t->height * 4;
         a.texture[0] = textured ? int32_t(firstTexel[size_t(ref.texture)]) : -1;
-        a.texture[1] = textured ? int32_t(mesh.textures[size_t(ref.texture)].width) : 0;
-        a.texture[2] = textured ? int32_t(mesh.textures[size_t(ref.texture)].height) : 0;
+        a.texture[1] = textured ? int32_t(t->width) : 0;
+        a.texture[2] = textured ? int32_t(t->height) : 0;
         a.texture[3] = int32_t(ref.wrapS) | int32_t(ref.wrapT) << 8;
         for (int k = 0; k < 3; ++k)
         {
