@@ -4,6 +4,7 @@
 #include "core/attributes.h"
 #include "core/budget.h"
 #include "core/cancel.h"
+#include "core/distance.h"
 #include "core/error.h"
 #include "core/palette.h"
 #include "core/reference.h"
@@ -249,7 +250,7 @@ void addInterior(Mesh& mesh, VoxelSet& set, Result& r)
                     std::to_string(set.count() * 15 >> 20) + " MiB; a .vdb stores it sparsely");
 }
 
-// --sdf: the distance field on the CPU (core/solid.h).
+// --sdf: the distance field on the CPU (core/distance.h).
 DistanceField bakeDistance(const Settings& s, Mesh& mesh, Result& r)
 {
     const auto t0 = Clock::now();

@@ -4,7 +4,7 @@
 // batch's outputs are the bytes of single runs by construction.
 #include "bake/bake.h"
 #include "core/attributes.h"
-#include "core/solid.h"
+#include "core/distance.h"
 #include "core/voxel_set.h"
 
 #include <optional>

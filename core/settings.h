@@ -91,7 +91,7 @@ struct Settings
     // Both give the same attributes.
     AttributeDevice attributesOn = AttributeDevice::Auto;
     Fill fill = Fill::Surface;
-    // --sdf HALF_WIDTH: write a narrow-band signed distance field (core/solid.h) of this half width in voxels instead
+    // --sdf HALF_WIDTH: write a narrow-band signed distance field (core/distance.h) of this half width in voxels instead
     // of occupancy.
     std::optional<double> sdfHalfWidth;
     // With --attributes color: every voxel's colour is replaced by the nearest of at most 255 colours taken from the

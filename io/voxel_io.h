@@ -2,8 +2,8 @@
 // Voxel outputs: OpenVDB .vdb, raw 3D texture .raw + NRRD .nhdr, binary PLY point cloud; and readers for
 // all three (voxelize info / compare).
 #include "core/attributes.h"
+#include "core/distance.h"
 #include "core/settings.h"
-#include "core/solid.h"
 #include "core/voxel_set.h"
 
 #include <optional>

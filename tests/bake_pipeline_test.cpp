@@ -3,9 +3,9 @@
 #include "bake/bake.h"
 #include "core/attributes.h"
 #include "core/cancel.h"
+#include "core/distance.h"
 #include "core/draw_plan.h"
 #include "core/error.h"
-#include "core/solid.h"
 #include "io/voxel_io.h"
 #include "test_support.h"
 

@@ -1,5 +1,6 @@
 // The inside rule and the distance field of core/solid.h against independent oracles: the parity of a ray in a
 // generic direction (Moller & Trumbore 1997) for watertight meshes, and brute-force point-triangle distances.
+#include "core/distance.h"
 #include "core/solid.h"
 
 #include "test_support.h"

@@ -1,6 +1,6 @@
 // The --sdf .vdb as OpenVDB itself reads it: a level set named "surface" with the band's values and a signed
 // background, what Blender's Volume to Mesh and Houdini's readers look at.
-#include "core/solid.h"
+#include "core/distance.h"
 #include "io/voxel_io.h"
 #include "test_support.h"
 
