@@ -58,50 +58,90 @@ namespace
 {
 constexpr int kSdfTile = 16;
 
-// A triangle for the distance pass: vertices in voxel units, unit normal, and the voxel box of the centres within
-// the half width of its bounding box.
+// A triangle for the distance pass, in voxel units. Its distance is taken in an orthonormal frame of its own (Jones
+// 1995, "3D distance from a point to a triangle"; Eberly, "Distance between point and triangle in 3D"): origin
+// vertex a of the longest edge ab, axes e0 along ab, e1 in the plane towards c, n the unit normal. A point's frame
+// coordinates (s, t, h) are linear in its position, so along a column they are one multiply-add each; the squared
+// distance is h^2 plus the squared 2-D distance of (s, t) to the triangle (0, 0), (len, 0), (cx, cy), cy > 0, whose
+// three edges are counter-clockwise. A triangle too thin for a stable frame (twice its area below 1e-6 of the
+// squared longest edge: a sliver, a segment or a point) takes Ericson's closest point (pointTriangleDistance2) at
+// each candidate instead.
 struct BandTri
 {
     Vec3d p[3];
-    double n[3]{0, 0, 0}, offset = 0; // unit normal and n . p[0]
-    Vec3d boxLo, boxHi;               // bounding box
-    Vec3i lo, hi;                     // voxels whose centre lies within the half width of the box
-    Vec3i nearLo, nearHi;             // ... within one voxel (or the half width, if less): the seeds
+    Vec3i lo, hi;      // voxels whose centre lies within the half width of the bounding box, clamped to the grid
+    bool flat = false; // the frame is used
+    Vec3d a;           // frame origin
+    double axis[3][3]; // e0, e1, n
+    // Edge i in the frame: start (su, sv), unit direction (du, dv), length; outward normal (dv, -du).
+    double su[3], sv[3], du[3], dv[3], len[3];
 };
+
+void setFrame(BandTri& b)
+{
+    const auto sub = [](const Vec3d& x, const Vec3d& y) { return Vec3d{x[0] - y[0], x[1] - y[1], x[2] - y[2]}; };
+    const auto dot = [](const Vec3d& x, const Vec3d& y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+    const auto cross = [](const Vec3d& x, const Vec3d& y)
+    { return Vec3d{x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]}; };
+    int first = 0; // the longest edge (first, first + 1)
+    double longest = -1;
+    for (int i = 0; i < 3; ++i)
+    {
+        const Vec3d e = sub(b.p[(i + 1) % 3], b.p[i]);
+        if (dot(e, e) > longest)
+        {
+            longest = dot(e, e);
+            first = i;
+        }
+    }
+    const Vec3d& a = b.p[first];
+    const Vec3d ab = sub(b.p[(first + 1) % 3], a), ac = sub(b.p[(first + 2) % 3], a);
+    const Vec3d nr = cross(ab, ac);
+    const double l = std::sqrt(longest), area2 = std::sqrt(dot(nr, nr));
+    if (!(area2 > 1e-6 * longest))
+        return;
+    b.flat = true;
+    b.a = a;
+    for (int c = 0; c < 3; ++c)
+    {
+        b.axis[0][c] = ab[c] / l;
+        b.axis[2][c] = nr[c] / area2;
+    }
+    const Vec3d e0{b.axis[0][0], b.axis[0][1], b.axis[0][2]}, n{b.axis[2][0], b.axis[2][1], b.axis[2][2]};
+    const Vec3d e1 = cross(n, e0);
+    for (int c = 0; c < 3; ++c)
+        b.axis[1][c] = e1[c];
+    const double qu[3] = {0, l, dot(ac, e0)}, qv[3] = {0, 0, dot(ac, e1)};
+    for (int i = 0; i < 3; ++i)
+    {
+        const int j = (i + 1) % 3;
+        b.su[i] = qu[i];
+        b.sv[i] = qv[i];
+        b.len[i] = std::hypot(qu[j] - qu[i], qv[j] - qv[i]);
+        b.du[i] = (qu[j] - qu[i]) / b.len[i];
+        b.dv[i] = (qv[j] - qv[i]) / b.len[i];
+    }
+}
 
 std::vector<BandTri> bandTriangles(const Mesh& mesh, const GridSpec& grid, double hw)
 {
     std::vector<BandTri> out(mesh.triangles.size());
-    tbb::parallel_for(
-        size_t(0), out.size(),
-        [&](size_t t)
-        {
-            BandTri& b = out[t];
-            for (int i = 0; i < 3; ++i)
-                for (int a = 0; a < 3; ++a)
-                    b.p[i][a] = grid.toVoxel(double(mesh.positions[mesh.triangles[t][i]][a]), a);
-            const Vec3d& A = b.p[0];
-            const double e1[3] = {b.p[1][0] - A[0], b.p[1][1] - A[1], b.p[1][2] - A[2]};
-            const double e2[3] = {b.p[2][0] - A[0], b.p[2][1] - A[1], b.p[2][2] - A[2]};
-            double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
-            const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-            if (len > 0)
-                for (int a = 0; a < 3; ++a)
-                    b.n[a] = n[a] / len;
-            b.offset = b.n[0] * A[0] + b.n[1] * A[1] + b.n[2] * A[2];
-            for (int a = 0; a < 3; ++a)
-            {
-                const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
-                const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
-                const double m = std::min(hw, 1.0);
-                b.boxLo[a] = mn;
-                b.boxHi[a] = mx;
-                b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
-                b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
-                b.nearLo[a] = int(std::clamp(std::ceil(mn - m - 0.5), 0.0, double(grid.dims[a])));
-                b.nearHi[a] = int(std::clamp(std::floor(mx + m - 0.5), -1.0, double(grid.dims[a] - 1)));
-            }
-        });
+    tbb::parallel_for(size_t(0), out.size(),
+                      [&](size_t t)
+                      {
+                          BandTri& b = out[t];
+                          for (int i = 0; i < 3; ++i)
+                              for (int a = 0; a < 3; ++a)
+                                  b.p[i][a] = grid.toVoxel(double(mesh.positions[mesh.triangles[t][i]][a]), a);
+                          for (int a = 0; a < 3; ++a)
+                          {
+                              const double mn = std::min({b.p[0][a], b.p[1][a], b.p[2][a]});
+                              const double mx = std::max({b.p[0][a], b.p[1][a], b.p[2][a]});
+                              b.lo[a] = int(std::clamp(std::ceil(mn - hw - 0.5), 0.0, double(grid.dims[a])));
+                              b.hi[a] = int(std::clamp(std::floor(mx + hw - 0.5), -1.0, double(grid.dims[a] - 1)));
+                          }
+                          setFrame(b);
+                      });
     return out;
 }
 
@@ -132,14 +172,6 @@ std::vector<uint64_t> binBand(const std::vector<BandTri>& tris, const Vec3i& til
     return pairs;
 }
 
-// A tile's working arrays, x-major, z fastest: the exact squared distance to the nearest triangle tried so far, and
-// an upper bound of the distance (voxels) from the seeds, spread by the triangle inequality.
-struct BandScratch
-{
-    std::vector<double> best;
-    std::vector<float> bound;
-};
-
 // The box [lo, hi] of voxel indices clipped to the tile; false if empty.
 bool clipToTile(const Vec3i& lo, const Vec3i& hi, const Vec3i& origin, int (&l)[3], int (&h)[3])
 {
@@ -158,114 +190,88 @@ size_t tileIndex(const Vec3i& origin, int x, int y, int z)
     return (size_t(x - origin[0]) * kSdfTile + size_t(y - origin[1])) * kSdfTile + size_t(z - origin[2]);
 }
 
-// Pass 1: exact distances at the centres within one voxel of the triangle's box.
-void seedTriangle(const BandTri& b, const Vec3i& origin, BandScratch& s)
+// Squared distance from (s, t) in the triangle's plane to the triangle: 0 inside (every edge function <= 0), else
+// the nearest of the three edge segments (perpendicular part squared plus the part beyond the segment's ends).
+// Branch-free, so that the column loop vectorizes.
+inline double planarDistance2(const BandTri& b, double s, double t)
 {
-    int l[3], h[3];
-    if (!clipToTile(b.nearLo, b.nearHi, origin, l, h))
-        return;
-    for (int x = l[0]; x <= h[0]; ++x)
-        for (int y = l[1]; y <= h[1]; ++y)
-            for (int z = l[2]; z <= h[2]; ++z)
+    double nearest = HUGE_VAL, outside = -HUGE_VAL;
+    for (int i = 0; i < 3; ++i)
+    {
+        const double ps = s - b.su[i], pt = t - b.sv[i];
+        const double across = ps * b.dv[i] - pt * b.du[i];
+        const double along = ps * b.du[i] + pt * b.dv[i];
+        const double beyond = std::max(std::max(0.0, -along), along - b.len[i]);
+        outside = std::max(outside, across);
+        nearest = std::min(nearest, across * across + beyond * beyond);
+    }
+    return outside <= 0 ? 0.0 : nearest;
+}
+
+// A sliver's candidates: Ericson's closest point at every centre of its box in the tile.
+void distanceTileSliver(const BandTri& b, const int (&lo)[3], const int (&hi)[3], const Vec3i& origin, double* best)
+{
+    for (int x = lo[0]; x <= hi[0]; ++x)
+        for (int y = lo[1]; y <= hi[1]; ++y)
+            for (int z = lo[2]; z <= hi[2]; ++z)
             {
-                const size_t i = tileIndex(origin, x, y, z);
-                const double d2 = pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, b.p[0], b.p[1], b.p[2]);
-                if (d2 < s.best[i])
-                {
-                    s.best[i] = d2;
-                    s.bound[i] = float(std::sqrt(d2));
-                }
+                double& d = best[tileIndex(origin, x, y, z)];
+                d = std::min(d, pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, b.p[0], b.p[1], b.p[2]));
             }
 }
 
-// The seeds' bounds spread to the whole tile: bound(v) <= bound(v -+ e_a) + 1 (a path of unit steps is at least as
-// long as the straight line), one sweep each way along each axis.
-void spreadBounds(std::vector<float>& bound)
-{
-    const int n = kSdfTile;
-    float* b = bound.data();
-    const auto relax = [](float* dst, const float* src, int count)
-    {
-        for (int i = 0; i < count; ++i) // whole rows or planes at once: vectorized
-            dst[i] = std::min(dst[i], src[i] + 1.0f);
-    };
-    for (int x = 1; x < n; ++x) // along x: planes of n * n
-        relax(b + x * n * n, b + (x - 1) * n * n, n * n);
-    for (int x = n - 2; x >= 0; --x)
-        relax(b + x * n * n, b + (x + 1) * n * n, n * n);
-    for (int x = 0; x < n; ++x) // along y: rows of n
-    {
-        float* plane = b + x * n * n;
-        for (int y = 1; y < n; ++y)
-            relax(plane + y * n, plane + (y - 1) * n, n);
-        for (int y = n - 2; y >= 0; --y)
-            relax(plane + y * n, plane + (y + 1) * n, n);
-    }
-    for (int r = 0; r < n * n; ++r) // along z: each line in turn
-    {
-        float* line = b + r * n;
-        for (int z = 1; z < n; ++z)
-            line[z] = std::min(line[z], line[z - 1] + 1.0f);
-        for (int z = n - 2; z >= 0; --z)
-            line[z] = std::min(line[z], line[z + 1] + 1.0f);
-    }
-}
-
-// Pass 2: every centre within the half width of the triangle's plane and box, where a lower bound of its distance
-// (the plane's, the box's) does not rule it out against the nearest tried so far, the spread bound and the band.
-void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, BandScratch& s)
+// One triangle's candidates in one tile, into the running minimum `best` (squared voxels, starting at hw^2, so that
+// only the band is ever written). Columns run along the normal's dominant axis w (|n_w| >= 1/sqrt(3)); a column
+// whose centre point on the plane (h = 0) lies a planar distance g from the triangle is skipped when
+// g |n_w| / (|n_w| + sqrt(1 - n_w^2)) >= hw (along the column h grows by |n_w| and the planar distance shrinks by at
+// most sqrt(1 - n_w^2) a voxel, so that is a lower bound of every centre's distance); in a column only the depths
+// with |h| < hw are visited, and the planar part is computed only where h^2 does not already exceed the minimum.
+void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, double* best)
 {
     int lo[3], hi[3];
     if (!clipToTile(b.lo, b.hi, origin, lo, hi))
         return;
-    const double hw2 = hw * hw;
-    // The innermost loop runs along the normal's dominant axis w, over the slab |plane distance| < hw only.
-    const double an[3] = {std::abs(b.n[0]), std::abs(b.n[1]), std::abs(b.n[2])};
-    const int w = an[0] >= an[1] && an[0] >= an[2] ? 0 : (an[1] >= an[2] ? 1 : 2);
+    if (!b.flat)
+        return distanceTileSliver(b, lo, hi, origin, best);
+    const double* e0 = b.axis[0];
+    const double* e1 = b.axis[1];
+    const double* n = b.axis[2];
+    const int w = std::abs(n[0]) >= std::abs(n[1]) && std::abs(n[0]) >= std::abs(n[2])
+                      ? 0
+                      : (std::abs(n[1]) >= std::abs(n[2]) ? 1 : 2);
     int u, v;
     projectionAxes(w, u, v);
+    const double nw = std::abs(n[w]), skip = hw * (nw + std::sqrt(std::max(0.0, 1 - nw * nw))) / nw;
     const size_t stride[3] = {size_t(kSdfTile) * kSdfTile, size_t(kSdfTile), 1};
-    const auto boxGap = [&](int a, double c) { return std::max({0.0, b.boxLo[a] - c, c - b.boxHi[a]}); };
     for (int i = lo[u]; i <= hi[u]; ++i)
         for (int j = lo[v]; j <= hi[v]; ++j)
         {
-            const double cu = i + 0.5, cv = j + 0.5;
-            const double gu = boxGap(u, cu), gv = boxGap(v, cv);
-            const double guv = gu * gu + gv * gv;
-            if (guv >= hw2)
+            const double ru = i + 0.5 - b.a[u], rv = j + 0.5 - b.a[v];
+            // Frame coordinates at depth coordinate c_w = 0, then c = base + axis[w] * c_w.
+            const double bs = e0[u] * ru + e0[v] * rv - e0[w] * b.a[w];
+            const double bt = e1[u] * ru + e1[v] * rv - e1[w] * b.a[w];
+            const double bh = n[u] * ru + n[v] * rv - n[w] * b.a[w];
+            const double onPlane = -bh / n[w]; // the column's point with h = 0
+            if (planarDistance2(b, bs + e0[w] * onPlane, bt + e1[w] * onPlane) >= skip * skip)
                 continue;
-            const double base = b.n[u] * cu + b.n[v] * cv - b.offset; // plane distance at depth 0
-            int k0 = lo[w], k1 = hi[w]; // a zero normal (no plane bound): the box bound only
-            if (an[w] > 0)
+            double t0 = (-hw - bh) / n[w], t1 = (hw - bh) / n[w];
+            if (t0 > t1)
+                std::swap(t0, t1);
+            const int k0 = int(std::clamp(std::floor(t0 - 0.5), double(lo[w]), double(hi[w]) + 1));
+            const int k1 = int(std::clamp(std::ceil(t1 - 0.5), double(lo[w]) - 1, double(hi[w])));
+            // The column's distances first (a loop without branches: vectorized), then the minimum.
+            double d2[kSdfTile];
+            const int count = k1 - k0 + 1;
+            for (int k = 0; k < count; ++k)
             {
-                // |base + n_w (k + 1/2)| < hw
-                double t0 = (-hw - base) / b.n[w] - 0.5, t1 = (hw - base) / b.n[w] - 0.5;
-                if (t0 > t1)
-                    std::swap(t0, t1);
-                k0 = int(std::clamp(std::floor(t0), double(lo[w]), double(hi[w]) + 1));
-                k1 = int(std::clamp(std::ceil(t1), double(lo[w]) - 1, double(hi[w])));
+                const double c = k0 + k + 0.5;
+                const double h = bh + n[w] * c;
+                d2[k] = h * h + planarDistance2(b, bs + e0[w] * c, bt + e1[w] * c);
             }
-            const size_t rowIdx = size_t(i - origin[u]) * stride[u] + size_t(j - origin[v]) * stride[v];
-            for (int k = k0; k <= k1; ++k)
-            {
-                const double ck = k + 0.5;
-                const size_t idx = rowIdx + size_t(k - origin[w]) * stride[w];
-                const double plane = base + b.n[w] * ck;
-                const double gw = boxGap(w, ck);
-                const double lb2 = std::max(plane * plane, guv + gw * gw);
-                // The bound is a float: widened by far more than its rounding, it still rules out only triangles
-                // farther than some tried one.
-                const double ub = double(s.bound[idx]) * (1 + 1e-5) + 1e-5;
-                if (lb2 >= s.best[idx] || lb2 >= hw2 || lb2 > ub * ub)
-                    continue;
-                Vec3d c;
-                c[u] = cu;
-                c[v] = cv;
-                c[w] = ck;
-                const double d2 = pointTriangleDistance2(c, b.p[0], b.p[1], b.p[2]);
-                if (d2 < s.best[idx])
-                    s.best[idx] = d2;
-            }
+            double* col = best + size_t(i - origin[u]) * stride[u] + size_t(j - origin[v]) * stride[v] +
+                          size_t(k0 - origin[w]) * stride[w];
+            for (int k = 0; k < count; ++k)
+                col[size_t(k) * stride[w]] = std::min(col[size_t(k) * stride[w]], d2[k]);
         }
 }
 
@@ -350,7 +356,7 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
         if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
             starts.push_back(i);
     starts.push_back(pairs.size());
-    tbb::enumerable_thread_specific<BandScratch> scratch;
+    tbb::enumerable_thread_specific<std::vector<double>> scratch;
     std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
     tbb::parallel_for(size_t(0), starts.size() - 1,
                       [&](size_t g)
@@ -359,16 +365,11 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                           const uint64_t key = pairs[starts[g]] >> 32;
                           const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
                                              int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
-                          BandScratch& s = scratch.local();
-                          const size_t voxels = size_t(kSdfTile) * kSdfTile * kSdfTile;
-                          s.best.assign(voxels, HUGE_VAL);
-                          s.bound.assign(voxels, HUGE_VALF);
+                          std::vector<double>& best = scratch.local();
+                          best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
                           for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-                              seedTriangle(tris[uint32_t(pairs[i])], origin, s);
-                          spreadBounds(s.bound);
-                          for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s);
-                          bandBricks(f, origin, s.best.data(), found[g]);
+                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, best.data());
+                          bandBricks(f, origin, best.data(), found[g]);
                       });
     // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order: sort
     // (part, index) pairs by coordinate and copy each brick once.

@@ -1,0 +1,157 @@
+// The distance field of core/distance.h against a brute force over every triangle (Ericson's closest point,
+// pointTriangleDistance2) on random triangle soups with the degenerate cases the band pass treats apart (slivers,
+// segments, points, triangles larger than the grid or outside it), and its signs against the fill's inside rule.
+#include "core/distance.h"
+#include "core/solid.h"
+
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+
+namespace vox
+{
+namespace
+{
+using test::sphereMesh;
+
+// Random triangles around the grid [0, n)^3 (world = voxel units + origin), a quarter of them degenerate.
+Mesh randomSoup(uint32_t seed, int n, int count)
+{
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> pos(-2.0f, float(n) + 2.0f), small(-3.0f, 3.0f), tiny(-1e-4f, 1e-4f);
+    Mesh m;
+    for (int t = 0; t < count; ++t)
+    {
+        const Vec3f a{pos(rng), pos(rng), pos(rng)};
+        Vec3f b{a[0] + small(rng), a[1] + small(rng), a[2] + small(rng)};
+        Vec3f c{a[0] + small(rng), a[1] + small(rng), a[2] + small(rng)};
+        switch (t % 8)
+        {
+        case 0: // sliver: c just off the segment ab
+            for (int i = 0; i < 3; ++i)
+                c[i] = 0.5f * (a[i] + b[i]) + tiny(rng);
+            break;
+        case 1: // segment: c on ab exactly (its midpoint in float)
+            for (int i = 0; i < 3; ++i)
+                c[i] = 0.5f * (a[i] + b[i]);
+            break;
+        case 2: // point
+            b = a;
+            c = a;
+            break;
+        case 3: // two vertices equal
+            c = b;
+            break;
+        case 4: // large, across the grid
+            b = {pos(rng), pos(rng), pos(rng)};
+            c = {pos(rng), pos(rng), pos(rng)};
+            break;
+        default:
+            break;
+        }
+        const uint32_t base = uint32_t(m.positions.size());
+        m.positions.push_back(a);
+        m.positions.push_back(b);
+        m.positions.push_back(c);
+        m.triangles.push_back({base, base + 1, base + 2});
+    }
+    return m;
+}
+
+// Every voxel of the grid: the band's value equals the brute-force distance (within 1e-5 voxel), its sign the
+// inside rule computed on its own (insideVoxels, the fill's), and outside the band the signed background.
+void expectBruteForce(const Mesh& m, const GridSpec& g, double hw)
+{
+    const DistanceField f = signedDistance(m, g, hw);
+    const VoxelSet inside = insideVoxels(m, g);
+    std::vector<std::array<Vec3d, 3>> tris;
+    for (const auto& t : m.triangles)
+    {
+        std::array<Vec3d, 3> v;
+        for (int i = 0; i < 3; ++i)
+            for (int a = 0; a < 3; ++a)
+                v[i][a] = g.toVoxel(double(m.positions[t[i]][a]), a);
+        tris.push_back(v);
+    }
+    uint64_t band = 0;
+    for (int x = 0; x < g.dims[0]; ++x)
+        for (int y = 0; y < g.dims[1]; ++y)
+            for (int z = 0; z < g.dims[2]; ++z)
+            {
+                double best = HUGE_VAL;
+                for (const auto& v : tris)
+                    best = std::min(best, pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, v[0], v[1], v[2]));
+                const double d = std::sqrt(best);
+                const bool in = inside.contains(x, y, z);
+                const float value = f.at(x, y, z);
+                if (std::abs(d - hw) < 1e-9)
+                    continue; // on the band's edge: either is right
+                if (d < hw)
+                {
+                    ++band;
+                    ASSERT_NEAR(std::abs(value), d * g.voxelSize, 1e-5 * g.voxelSize) << x << " " << y << " " << z;
+                    if (value != 0)
+                    {
+                        ASSERT_EQ(value < 0, in) << x << " " << y << " " << z;
+                    }
+                }
+                else
+                    ASSERT_EQ(value, in ? -f.background : f.background) << x << " " << y << " " << z;
+            }
+    EXPECT_EQ(band, f.activeCount());
+}
+
+TEST(SignedDistance, RandomSoupsWithDegenerateTrianglesEqualTheBruteForce)
+{
+    // Dims not a multiple of the tiles, a non-unit voxel and an offset origin; half widths below a voxel, fractional
+    // and wide.
+    int run = 0;
+    for (const double hw : {0.4, 1.7, 3.0, 5.5})
+    {
+        GridSpec g;
+        g.voxelSize = 0.5;
+        g.origin = {-1.25, 0.5, 2};
+        g.dims = {37, 21, 30};
+        Mesh m = randomSoup(uint32_t(17 + run++), 40, 60);
+        for (auto& p : m.positions)
+            for (int a = 0; a < 3; ++a)
+                p[a] = float(g.origin[a] + p[a] * g.voxelSize);
+        expectBruteForce(m, g, hw);
+    }
+}
+
+TEST(SignedDistance, AClosedMeshIsSignedByTheFill)
+{
+    GridSpec g = test::unitGrid(40);
+    Mesh m = sphereMesh({20.3f, 19.6f, 20.1f}, 13.5f, 14);
+    sanitize(m);
+    expectBruteForce(m, g, 3);
+}
+
+// The same bytes with one thread as with several: each voxel's minimum is over a fixed set of triangles, and the
+// bricks are sorted by coordinate.
+TEST(SignedDistance, BytesDoNotDependOnTheThreadCount)
+{
+    GridSpec g = test::unitGrid(64);
+    Mesh m = sphereMesh({31.7f, 32.2f, 30.9f}, 24.0f, 24);
+    m.append(randomSoup(5, 64, 200));
+    const auto run = [&](int threads)
+    {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        return signedDistance(m, g, 3);
+    };
+    const DistanceField one = run(1), four = run(4);
+    ASSERT_EQ(one.bricks.size(), four.bricks.size());
+    ASSERT_GT(one.bricks.size(), 100u);
+    for (size_t i = 0; i < one.bricks.size(); ++i)
+        ASSERT_EQ(std::memcmp(&one.bricks[i], &four.bricks[i], sizeof(DistanceBrick)), 0) << i;
+    EXPECT_EQ(one.inside.bricks().size(), four.inside.bricks().size());
+}
+
+} // namespace
+} // namespace vox
