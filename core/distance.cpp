@@ -221,12 +221,15 @@ void distanceTileSliver(const BandTri& b, const int (&lo)[3], const int (&hi)[3]
 }
 
 // One triangle's candidates in one tile, into the running minimum `best` (squared voxels, starting at hw^2, so that
-// only the band is ever written). Columns run along the normal's dominant axis w (|n_w| >= 1/sqrt(3)); a column
-// whose centre point on the plane (h = 0) lies a planar distance g from the triangle is skipped when
-// g |n_w| / (|n_w| + sqrt(1 - n_w^2)) >= hw (along the column h grows by |n_w| and the planar distance shrinks by at
-// most sqrt(1 - n_w^2) a voxel, so that is a lower bound of every centre's distance); in a column only the depths
-// with |h| < hw are visited, and the planar part is computed only where h^2 does not already exceed the minimum.
-void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, double* best)
+// only the band is ever written). Columns run along the normal's dominant axis w (|n_w| >= 1/sqrt(3)). At offset
+// L from the column's point on the plane (h = 0, planar distance g), h = n_w L exactly and the planar distance is
+// at least g - m |L| (m = sqrt(1 - n_w^2), how fast the column moves along the plane), so the squared distance is at
+// least n_w^2 L^2 + (g - m |L|)^2 while m |L| < g: never below (g n_w)^2, so a column with g n_w >= hw is skipped,
+// and below hw^2 only for |L| < g m + sqrt(hw^2 - g^2 n_w^2) (when g >= m hw / n_w; else |L| < hw / n_w, where
+// |h| < hw). The depths in that reach are computed without branches (GCC vectorizes them; an AVX2 clone where the
+// CPU has it, the same arithmetic, as -ffp-contract=off keeps it free of fused multiply-adds).
+__attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(const BandTri& b, const Vec3i& origin,
+                                                                              double hw, double* best)
 {
     int lo[3], hi[3];
     if (!clipToTile(b.lo, b.hi, origin, lo, hi))
@@ -241,7 +244,7 @@ void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, doub
                       : (std::abs(n[1]) >= std::abs(n[2]) ? 1 : 2);
     int u, v;
     projectionAxes(w, u, v);
-    const double nw = std::abs(n[w]), skip = hw * (nw + std::sqrt(std::max(0.0, 1 - nw * nw))) / nw;
+    const double nw = std::abs(n[w]), m = std::sqrt(std::max(0.0, 1 - nw * nw));
     const size_t stride[3] = {size_t(kSdfTile) * kSdfTile, size_t(kSdfTile), 1};
     for (int i = lo[u]; i <= hi[u]; ++i)
         for (int j = lo[v]; j <= hi[v]; ++j)
@@ -252,13 +255,16 @@ void distanceTileTriangle(const BandTri& b, const Vec3i& origin, double hw, doub
             const double bt = e1[u] * ru + e1[v] * rv - e1[w] * b.a[w];
             const double bh = n[u] * ru + n[v] * rv - n[w] * b.a[w];
             const double onPlane = -bh / n[w]; // the column's point with h = 0
-            if (planarDistance2(b, bs + e0[w] * onPlane, bt + e1[w] * onPlane) >= skip * skip)
+            const double g = std::sqrt(planarDistance2(b, bs + e0[w] * onPlane, bt + e1[w] * onPlane));
+            if (g * nw >= hw)
                 continue;
-            double t0 = (-hw - bh) / n[w], t1 = (hw - bh) / n[w];
-            if (t0 > t1)
-                std::swap(t0, t1);
-            const int k0 = int(std::clamp(std::floor(t0 - 0.5), double(lo[w]), double(hi[w]) + 1));
-            const int k1 = int(std::clamp(std::ceil(t1 - 0.5), double(lo[w]) - 1, double(hi[w])));
+            const double reach =
+                g >= m * hw / nw ? g * m + std::sqrt(std::max(0.0, hw * hw - g * g * nw * nw)) : hw / nw;
+            const double t0 = onPlane - reach, t1 = onPlane + reach;
+            // Centres k + 1/2 in [t0, t1] (one rounding from the bound: a centre it drops lies within 1e-12 voxel of
+            // the band's edge, where either side is right).
+            const int k0 = int(std::clamp(std::ceil(t0 - 0.5), double(lo[w]), double(hi[w]) + 1));
+            const int k1 = int(std::clamp(std::floor(t1 - 0.5), double(lo[w]) - 1, double(hi[w])));
             // The column's distances first (a loop without branches: vectorized), then the minimum.
             double d2[kSdfTile];
             const int count = k1 - k0 + 1;
