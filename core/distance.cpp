@@ -220,16 +220,25 @@ void distanceTileSliver(const BandTri& b, const int (&lo)[3], const int (&hi)[3]
             }
 }
 
+// One row's candidates (at most a tile's columns times its depths), as structure of arrays for the vectorized loop.
+struct RowCandidates
+{
+    double s[kSdfTile * kSdfTile], t[kSdfTile * kSdfTile], h2[kSdfTile * kSdfTile], d2[kSdfTile * kSdfTile];
+    uint32_t index[kSdfTile * kSdfTile];
+};
+
 // One triangle's candidates in one tile, into the running minimum `best` (squared voxels, starting at hw^2, so that
 // only the band is ever written). Columns run along the normal's dominant axis w (|n_w| >= 1/sqrt(3)). At offset
 // L from the column's point on the plane (h = 0, planar distance g), h = n_w L exactly and the planar distance is
 // at least g - m |L| (m = sqrt(1 - n_w^2), how fast the column moves along the plane), so the squared distance is at
 // least n_w^2 L^2 + (g - m |L|)^2 while m |L| < g: never below (g n_w)^2, so a column with g n_w >= hw is skipped,
 // and below hw^2 only for |L| < g m + sqrt(hw^2 - g^2 n_w^2) (when g >= m hw / n_w; else |L| < hw / n_w, where
-// |h| < hw). The depths in that reach are computed without branches (GCC vectorizes them; an AVX2 clone where the
-// CPU has it, the same arithmetic, as -ffp-contract=off keeps it free of fused multiply-adds).
+// |h| < hw). A row of columns at a time: their g (vectorized), then the depths in each reach listed, their
+// distances (vectorized), the minimum. The loops have no branches, so GCC vectorizes them; an AVX2 clone where the
+// CPU has it runs the same arithmetic (-ffp-contract=off keeps it free of fused multiply-adds): the same bytes.
 __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(const BandTri& b, const Vec3i& origin,
-                                                                              double hw, double* best)
+                                                                              double hw, double* best,
+                                                                              RowCandidates& row)
 {
     int lo[3], hi[3];
     if (!clipToTile(b.lo, b.hi, origin, lo, hi))
@@ -244,42 +253,57 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
                       : (std::abs(n[1]) >= std::abs(n[2]) ? 1 : 2);
     int u, v;
     projectionAxes(w, u, v);
-    const double nw = std::abs(n[w]), m = std::sqrt(std::max(0.0, 1 - nw * nw));
-    const size_t stride[3] = {size_t(kSdfTile) * kSdfTile, size_t(kSdfTile), 1};
+    const double nw = std::abs(n[w]), m = std::sqrt(std::max(0.0, 1 - nw * nw)), toPlane = -1 / n[w];
+    const int stride[3] = {kSdfTile * kSdfTile, kSdfTile, 1};
+    const int columns = hi[v] - lo[v] + 1;
+    double bs[kSdfTile], bt[kSdfTile], bh[kSdfTile], g2[kSdfTile];
     for (int i = lo[u]; i <= hi[u]; ++i)
-        for (int j = lo[v]; j <= hi[v]; ++j)
+    {
+        const double ru = i + 0.5 - b.a[u];
+        // Frame coordinates at depth coordinate c_w = 0 (then c = base + axis[w] c_w) and the on-plane distance.
+        for (int j = 0; j < columns; ++j)
         {
-            const double ru = i + 0.5 - b.a[u], rv = j + 0.5 - b.a[v];
-            // Frame coordinates at depth coordinate c_w = 0, then c = base + axis[w] * c_w.
-            const double bs = e0[u] * ru + e0[v] * rv - e0[w] * b.a[w];
-            const double bt = e1[u] * ru + e1[v] * rv - e1[w] * b.a[w];
-            const double bh = n[u] * ru + n[v] * rv - n[w] * b.a[w];
-            const double onPlane = -bh / n[w]; // the column's point with h = 0
-            const double g = std::sqrt(planarDistance2(b, bs + e0[w] * onPlane, bt + e1[w] * onPlane));
-            if (g * nw >= hw)
-                continue;
-            const double reach =
-                g >= m * hw / nw ? g * m + std::sqrt(std::max(0.0, hw * hw - g * g * nw * nw)) : hw / nw;
-            const double t0 = onPlane - reach, t1 = onPlane + reach;
-            // Centres k + 1/2 in [t0, t1] (one rounding from the bound: a centre it drops lies within 1e-12 voxel of
-            // the band's edge, where either side is right).
-            const int k0 = int(std::clamp(std::ceil(t0 - 0.5), double(lo[w]), double(hi[w]) + 1));
-            const int k1 = int(std::clamp(std::floor(t1 - 0.5), double(lo[w]) - 1, double(hi[w])));
-            // The column's distances first (a loop without branches: vectorized), then the minimum.
-            double d2[kSdfTile];
-            const int count = k1 - k0 + 1;
-            for (int k = 0; k < count; ++k)
-            {
-                const double c = k0 + k + 0.5;
-                const double h = bh + n[w] * c;
-                d2[k] = h * h + planarDistance2(b, bs + e0[w] * c, bt + e1[w] * c);
-            }
-            double* col = best + size_t(i - origin[u]) * stride[u] + size_t(j - origin[v]) * stride[v] +
-                          size_t(k0 - origin[w]) * stride[w];
-            for (int k = 0; k < count; ++k)
-                col[size_t(k) * stride[w]] = std::min(col[size_t(k) * stride[w]], d2[k]);
+            const double rv = lo[v] + j + 0.5 - b.a[v];
+            bs[j] = e0[u] * ru + e0[v] * rv - e0[w] * b.a[w];
+            bt[j] = e1[u] * ru + e1[v] * rv - e1[w] * b.a[w];
+            bh[j] = n[u] * ru + n[v] * rv - n[w] * b.a[w];
+            const double onPlane = bh[j] * toPlane;
+            g2[j] = planarDistance2(b, bs[j] + e0[w] * onPlane, bt[j] + e1[w] * onPlane);
         }
+        int count = 0;
+        for (int j = 0; j < columns; ++j)
+        {
+            if (g2[j] * nw * nw >= hw * hw)
+                continue;
+            const double g = std::sqrt(g2[j]), onPlane = bh[j] * toPlane;
+            const double reach =
+                g >= m * hw / nw ? g * m + std::sqrt(std::max(0.0, hw * hw - g2[j] * nw * nw)) : hw / nw;
+            // Centres k + 1/2 within the reach (one rounding from the bound: a centre it drops lies within 1e-12
+            // voxel of the band's edge, where either side is right).
+            const int k0 = int(std::clamp(std::ceil(onPlane - reach - 0.5), double(lo[w]), double(hi[w]) + 1));
+            const int k1 = int(std::clamp(std::floor(onPlane + reach - 0.5), double(lo[w]) - 1, double(hi[w])));
+            const int base = (i - origin[u]) * stride[u] + (lo[v] + j - origin[v]) * stride[v];
+            for (int k = k0; k <= k1; ++k, ++count)
+            {
+                const double c = k + 0.5, h = bh[j] + n[w] * c;
+                row.s[count] = bs[j] + e0[w] * c;
+                row.t[count] = bt[j] + e1[w] * c;
+                row.h2[count] = h * h;
+                row.index[count] = uint32_t(base + (k - origin[w]) * stride[w]);
+            }
+        }
+        for (int q = 0; q < count; ++q)
+            row.d2[q] = row.h2[q] + planarDistance2(b, row.s[q], row.t[q]);
+        for (int q = 0; q < count; ++q)
+            best[row.index[q]] = std::min(best[row.index[q]], row.d2[q]);
+    }
 }
+
+struct TileScratch
+{
+    std::vector<double> best;
+    RowCandidates row;
+};
 
 const Brick* findBrick(const std::vector<Brick>& bricks, const Vec3i& coord)
 {
@@ -362,7 +386,7 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
         if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
             starts.push_back(i);
     starts.push_back(pairs.size());
-    tbb::enumerable_thread_specific<std::vector<double>> scratch;
+    tbb::enumerable_thread_specific<TileScratch> scratch;
     std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
     tbb::parallel_for(size_t(0), starts.size() - 1,
                       [&](size_t g)
@@ -371,11 +395,11 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                           const uint64_t key = pairs[starts[g]] >> 32;
                           const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
                                              int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
-                          std::vector<double>& best = scratch.local();
-                          best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
+                          TileScratch& s = scratch.local();
+                          s.best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
                           for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, best.data());
-                          bandBricks(f, origin, best.data(), found[g]);
+                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s.best.data(), s.row);
+                          bandBricks(f, origin, s.best.data(), found[g]);
                       });
     // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order: sort
     // (part, index) pairs by coordinate and copy each brick once.
