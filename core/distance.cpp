@@ -66,6 +66,13 @@ constexpr int kSdfTile = 16;
 // three edges are counter-clockwise. A triangle too thin for a stable frame (twice its area below 1e-6 of the
 // squared longest edge: a sliver, a segment or a point) takes Ericson's closest point (pointTriangleDistance2) at
 // each candidate instead.
+// The triangle in its frame's plane: edge i starts at (su, sv), has unit direction (du, dv) and length len; its
+// outward normal is (dv, -du) (counter-clockwise).
+struct PlanarTri
+{
+    double su[3], sv[3], du[3], dv[3], len[3];
+};
+
 struct BandTri
 {
     Vec3d p[3];
@@ -73,8 +80,7 @@ struct BandTri
     bool flat = false; // the frame is used
     Vec3d a;           // frame origin
     double axis[3][3]; // e0, e1, n
-    // Edge i in the frame: start (su, sv), unit direction (du, dv), length; outward normal (dv, -du).
-    double su[3], sv[3], du[3], dv[3], len[3];
+    PlanarTri planar;
 };
 
 void setFrame(BandTri& b)
@@ -115,11 +121,12 @@ void setFrame(BandTri& b)
     for (int i = 0; i < 3; ++i)
     {
         const int j = (i + 1) % 3;
-        b.su[i] = qu[i];
-        b.sv[i] = qv[i];
-        b.len[i] = std::hypot(qu[j] - qu[i], qv[j] - qv[i]);
-        b.du[i] = (qu[j] - qu[i]) / b.len[i];
-        b.dv[i] = (qv[j] - qv[i]) / b.len[i];
+        PlanarTri& p = b.planar;
+        p.su[i] = qu[i];
+        p.sv[i] = qv[i];
+        p.len[i] = std::hypot(qu[j] - qu[i], qv[j] - qv[i]);
+        p.du[i] = (qu[j] - qu[i]) / p.len[i];
+        p.dv[i] = (qv[j] - qv[i]) / p.len[i];
     }
 }
 
@@ -193,7 +200,7 @@ size_t tileIndex(const Vec3i& origin, int x, int y, int z)
 // Squared distance from (s, t) in the triangle's plane to the triangle: 0 inside (every edge function <= 0), else
 // the nearest of the three edge segments (perpendicular part squared plus the part beyond the segment's ends).
 // Branch-free, so that the column loop vectorizes.
-inline double planarDistance2(const BandTri& b, double s, double t)
+inline double planarDistance2(const PlanarTri& b, double s, double t)
 {
     double nearest = HUGE_VAL, outside = -HUGE_VAL;
     for (int i = 0; i < 3; ++i)
@@ -245,9 +252,16 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
         return;
     if (!b.flat)
         return distanceTileSliver(b, lo, hi, origin, best);
-    const double* e0 = b.axis[0];
-    const double* e1 = b.axis[1];
-    const double* n = b.axis[2];
+    // Local copies: the compiler keeps them in registers, as they cannot alias the rows being written.
+    const PlanarTri planar = b.planar;
+    const Vec3d a = b.a;
+    double e0[3], e1[3], n[3];
+    for (int c = 0; c < 3; ++c)
+    {
+        e0[c] = b.axis[0][c];
+        e1[c] = b.axis[1][c];
+        n[c] = b.axis[2][c];
+    }
     const int w = std::abs(n[0]) >= std::abs(n[1]) && std::abs(n[0]) >= std::abs(n[2])
                       ? 0
                       : (std::abs(n[1]) >= std::abs(n[2]) ? 1 : 2);
@@ -259,16 +273,16 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
     double bs[kSdfTile], bt[kSdfTile], bh[kSdfTile], g2[kSdfTile];
     for (int i = lo[u]; i <= hi[u]; ++i)
     {
-        const double ru = i + 0.5 - b.a[u];
+        const double ru = i + 0.5 - a[u];
         // Frame coordinates at depth coordinate c_w = 0 (then c = base + axis[w] c_w) and the on-plane distance.
         for (int j = 0; j < columns; ++j)
         {
-            const double rv = lo[v] + j + 0.5 - b.a[v];
-            bs[j] = e0[u] * ru + e0[v] * rv - e0[w] * b.a[w];
-            bt[j] = e1[u] * ru + e1[v] * rv - e1[w] * b.a[w];
-            bh[j] = n[u] * ru + n[v] * rv - n[w] * b.a[w];
+            const double rv = lo[v] + j + 0.5 - a[v];
+            bs[j] = e0[u] * ru + e0[v] * rv - e0[w] * a[w];
+            bt[j] = e1[u] * ru + e1[v] * rv - e1[w] * a[w];
+            bh[j] = n[u] * ru + n[v] * rv - n[w] * a[w];
             const double onPlane = bh[j] * toPlane;
-            g2[j] = planarDistance2(b, bs[j] + e0[w] * onPlane, bt[j] + e1[w] * onPlane);
+            g2[j] = planarDistance2(planar, bs[j] + e0[w] * onPlane, bt[j] + e1[w] * onPlane);
         }
         int count = 0;
         for (int j = 0; j < columns; ++j)
@@ -293,7 +307,7 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
             }
         }
         for (int q = 0; q < count; ++q)
-            row.d2[q] = row.h2[q] + planarDistance2(b, row.s[q], row.t[q]);
+            row.d2[q] = row.h2[q] + planarDistance2(planar, row.s[q], row.t[q]);
         for (int q = 0; q < count; ++q)
             best[row.index[q]] = std::min(best[row.index[q]], row.d2[q]);
     }
