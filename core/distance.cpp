@@ -331,35 +331,46 @@ void bandBricks(const DistanceField& f, const Vec3i& origin, const double* best,
 {
     const int n = kSdfTile, nb = n / kBrickDim;
     const double hw2 = f.halfWidth * f.halfWidth;
+    const auto at = [&](int bx, int by, int bz, int x, int y, int z)
+    { return best[(size_t(bx * kBrickDim + x) * n + size_t(by * kBrickDim + y)) * n + size_t(bz * kBrickDim + z)]; };
+    // Which bricks hold band voxels, first: one allocation a tile, each brick written in place.
+    bool banded[nb][nb][nb]{};
+    int count = 0;
     for (int bx = 0; bx < nb; ++bx)
         for (int by = 0; by < nb; ++by)
             for (int bz = 0; bz < nb; ++bz)
             {
-                DistanceBrick db;
+                for (int i = 0; i < kBrickDim * kBrickDim * kBrickDim && !banded[bx][by][bz]; ++i)
+                    banded[bx][by][bz] = at(bx, by, bz, i >> 6, (i >> 3) & 7, i & 7) < hw2;
+                count += banded[bx][by][bz];
+            }
+    out.reserve(size_t(count));
+    for (int bx = 0; bx < nb; ++bx)
+        for (int by = 0; by < nb; ++by)
+            for (int bz = 0; bz < nb; ++bz)
+            {
+                if (!banded[bx][by][bz])
+                    continue;
+                DistanceBrick& db = out.emplace_back();
                 db.coord = {(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
                             (origin[2] >> kBrickLog2) + bz};
                 const Brick* in = findBrick(f.inside.bricks(), db.coord);
-                bool any = false;
                 for (int x = 0; x < kBrickDim; ++x)
                     for (int y = 0; y < kBrickDim; ++y)
                         for (int z = 0; z < kBrickDim; ++z)
                         {
                             const uint32_t bit = brickBit(x, y, z);
                             const bool inside = in && in->test(x, y, z);
-                            const double d2 =
-                                best[(size_t(bx * 8 + x) * n + size_t(by * 8 + y)) * n + size_t(bz * 8 + z)];
+                            const double d2 = at(bx, by, bz, x, y, z);
                             if (d2 < hw2)
                             {
                                 const float d = float(std::sqrt(d2) * f.grid.voxelSize);
                                 db.value[bit] = inside && d > 0 ? -d : d;
                                 db.active[bit >> 6] |= uint64_t(1) << (bit & 63);
-                                any = true;
                             }
                             else
                                 db.value[bit] = inside ? -f.background : f.background;
                         }
-                if (any)
-                    out.push_back(db);
             }
 }
 } // namespace
@@ -425,9 +436,9 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     { return found[e.first][e.second].coord; };
     tbb::parallel_sort(order.begin(), order.end(),
                        [&](const auto& a, const auto& b) { return coordOf(a) < coordOf(b); });
-    std::vector<DistanceBrick> sorted(order.size());
-    tbb::parallel_for(size_t(0), order.size(), [&](size_t i) { sorted[i] = found[order[i].first][order[i].second]; });
-    f.bricks = std::move(sorted);
+    f.bricks.reserve(order.size()); // copied, not value-initialized first: 2 KiB a brick
+    for (const auto& [part, index] : order)
+        f.bricks.push_back(found[part][index]);
     return f;
 }
 
