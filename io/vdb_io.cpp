@@ -914,12 +914,13 @@ openvdb::FloatGrid::Ptr levelSetOf(const DistanceField& f, const Metadata& meta)
             const DistanceBrick& b = f.bricks[i];
             auto leaf = std::make_unique<FloatLeaf>(
                 openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), f.background);
-            for (openvdb::Index n = 0; n < FloatLeaf::SIZE; ++n)
-            {
-                leaf->setValueOnly(n, b.value[n]);
-                if ((b.active[n >> 6] >> (n & 63)) & 1u)
-                    leaf->setValueOn(n);
-            }
+            // The brick is in the leaf's layout (brickBit order, 64-bit mask words): copied whole.
+            static_assert(sizeof(b.value) == FloatLeaf::SIZE * sizeof(float));
+            std::memcpy(leaf->buffer().data(), b.value, sizeof(b.value));
+            FloatLeaf::NodeMaskType mask;
+            for (openvdb::Index w = 0; w < FloatLeaf::NodeMaskType::WORD_COUNT; ++w)
+                mask.getWord<uint64_t>(w) = b.active[w];
+            leaf->setValueMask(mask);
             leaves[i] = std::move(leaf);
         }
     });
@@ -940,17 +941,25 @@ ContentHash levelSetHash(const DistanceField& f, const Metadata& meta)
         hash.add(key);
         hash.add(value);
     }
-    uint64_t sum = 0;
-    for (const DistanceBrick& b : f.bricks)
-    {
-        uint64_t h = mix64((uint64_t(uint32_t(b.coord[0])) << 32) ^ uint32_t(b.coord[1]));
-        h = mix64(h ^ uint32_t(b.coord[2]));
-        for (uint64_t w : b.active)
-            h = mix64(h ^ w);
-        for (float v : b.value)
-            h = mix64(h ^ std::bit_cast<uint32_t>(v));
-        sum += h;
-    }
+    // A sum of the bricks' hashes (wrapping): the same in any order, so summed in parallel.
+    const uint64_t sum = tbb::parallel_reduce(
+        tbb::blocked_range<size_t>(0, f.bricks.size(), 256), uint64_t(0),
+        [&](const tbb::blocked_range<size_t>& r, uint64_t acc)
+        {
+            for (size_t i = r.begin(); i < r.end(); ++i)
+            {
+                const DistanceBrick& b = f.bricks[i];
+                uint64_t h = mix64((uint64_t(uint32_t(b.coord[0])) << 32) ^ uint32_t(b.coord[1]));
+                h = mix64(h ^ uint32_t(b.coord[2]));
+                for (uint64_t w : b.active)
+                    h = mix64(h ^ w);
+                for (float v : b.value)
+                    h = mix64(h ^ std::bit_cast<uint32_t>(v));
+                acc += h;
+            }
+            return acc;
+        },
+        [](uint64_t a, uint64_t b) { return a + b; });
     hash.add(sum);
     hash.add(uint64_t(f.bricks.size()));
     return hash;

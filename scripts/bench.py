@@ -181,12 +181,14 @@ def solid_section(a, meshes):
                          f"{med(solid) / med(surf):.2f}", f"{med(stage):.0f}", str(occ), where]
                 print("| " + " | ".join(cells) + " |", flush=True)
         print(f"\nSigned distance, half width {a.sdf_width} ({name}; medians of {a.reps}):\n")
-        cols = ["N", "--sdf process ms", "sdf stage ms", "band voxels", "meshToLevelSet ms", "its active",
-                "OpenVDB / ours (stage)"]
+        # Two ratios: meshToLevelSet's call against our sdf stage, and the peer's whole process (loading the mesh and
+        # the call; it writes nothing) against ours (loading, the field, writing the .vdb).
+        cols = ["N", "--sdf process ms", "sdf stage ms", "band voxels", "meshToLevelSet ms", "peer process ms",
+                "its active", "OpenVDB / ours (stage)", "OpenVDB / ours (process)"]
         print("| " + " | ".join(cols) + " |")
         print("|" + "---|" * len(cols))
         for n in a.solid_res.split():
-            proc, stage, peer, band, active = [], [], [], 0, 0
+            proc, stage, peer, peerProc, band, active = [], [], [], [], 0, 0
             for _ in range(a.reps):
                 ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--sdf", a.sdf_width, "--stats", "json"])
                 proc.append(ms)
@@ -194,13 +196,15 @@ def solid_section(a, meshes):
                 stage.append(j["ms"]["sdf"])
                 band = j["sdf"]["active"]
                 if a.sdf_peer:
-                    _, ptext = wall_ms([a.sdf_peer, mesh, "-r", n, a.sdf_width])
+                    pms, ptext = wall_ms([a.sdf_peer, mesh, "-r", n, a.sdf_width])
                     pj = json.loads(ptext[ptext.index("{"):])
                     peer.append(pj["ms"])
+                    peerProc.append(pms)
                     active = pj["active"]
             cells = [n, f"{med(proc):.0f}", f"{med(stage):.0f}", str(band),
-                     f"{med(peer):.0f}" if peer else "-", str(active) if peer else "-",
-                     f"{med(peer) / med(stage):.2f}" if peer else "-"]
+                     f"{med(peer):.0f}" if peer else "-", f"{med(peerProc):.0f}" if peer else "-",
+                     str(active) if peer else "-", f"{med(peer) / med(stage):.2f}" if peer else "-",
+                     f"{med(peerProc) / med(proc):.2f}" if peer else "-"]
             print("| " + " | ".join(cells) + " |", flush=True)
         os.remove(out) if os.path.exists(out) else None
 
