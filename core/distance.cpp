@@ -56,7 +56,7 @@ double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, co
 
 namespace
 {
-constexpr int kSdfTile = 16;
+constexpr int kSdfTile = 32;
 
 // A triangle for the distance pass, in voxel units. Its distance is taken in an orthonormal frame of its own (Jones
 // 1995, "3D distance from a point to a triangle"; Eberly, "Distance between point and triangle in 3D"): origin
