@@ -57,6 +57,7 @@ double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, co
 namespace
 {
 constexpr int kSdfTile = 32;
+static_assert(kBrickDim == 8, "DistanceBrick is an 8^3 OpenVDB leaf");
 
 // A triangle for the distance pass, in voxel units. Its distance is taken in an orthonormal frame of its own (Jones
 // 1995, "3D distance from a point to a triangle"; Eberly, "Distance between point and triangle in 3D"): origin
@@ -355,22 +356,23 @@ void bandBricks(const DistanceField& f, const Vec3i& origin, const double* best,
                 db.coord = {(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
                             (origin[2] >> kBrickLog2) + bz};
                 const Brick* in = findBrick(f.inside.bricks(), db.coord);
+                // Word x of the brick holds (y, z) at bit y * 8 + z, as the value index x * 64 + y * 8 + z (brickBit).
                 for (int x = 0; x < kBrickDim; ++x)
-                    for (int y = 0; y < kBrickDim; ++y)
-                        for (int z = 0; z < kBrickDim; ++z)
-                        {
-                            const uint32_t bit = brickBit(x, y, z);
-                            const bool inside = in && in->test(x, y, z);
-                            const double d2 = at(bx, by, bz, x, y, z);
-                            if (d2 < hw2)
-                            {
-                                const float d = float(std::sqrt(d2) * f.grid.voxelSize);
-                                db.value[bit] = inside && d > 0 ? -d : d;
-                                db.active[bit >> 6] |= uint64_t(1) << (bit & 63);
-                            }
-                            else
-                                db.value[bit] = inside ? -f.background : f.background;
-                        }
+                {
+                    const uint64_t inside = in ? in->bits[x] : 0;
+                    uint64_t active = 0;
+                    for (int yz = 0; yz < kBrickDim * kBrickDim; ++yz)
+                    {
+                        const bool neg = (inside >> yz) & 1u;
+                        const double d2 = at(bx, by, bz, x, yz >> 3, yz & 7);
+                        const float d = float(std::sqrt(d2) * f.grid.voxelSize);
+                        const bool band = d2 < hw2;
+                        active |= uint64_t(band) << yz;
+                        db.value[x * 64 + yz] =
+                            band ? (neg && d > 0 ? -d : d) : (neg ? -f.background : f.background);
+                    }
+                    db.active[x] = active;
+                }
             }
 }
 } // namespace
