@@ -529,7 +529,7 @@ constexpr int kRootShift = 27; // key >> kRootShift: the root child
 constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
 
 // compression flags and the background from it.
-void tagStream(std::ios_base& os, uint32_t compression, const float* background)
+void tagStream(std::ios_base& os, uint32_t compression, const void* background)
 {
     openvdb::io::setDataCompression(os, compression);
     openvdb::io::setGridBackgroundValuePtr(os, background);
@@ -585,10 +585,9 @@ struct LeafStats
     Vec3i lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
 };
 
-// One pass over the sorted bricks: each leaf's delayed-load entries, the statistics addStatsMetadata would record
-// (active voxel count and bounding box) and the brick sums behind the UUID.
-LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode>& codes, bool sizes,
-                    openvdb::io::DelayedLoadMetadata& delayed)
+// One pass over the bricks: the statistics addStatsMetadata would record (active voxel count and bounding box) and
+// the brick sums behind the UUID; the same for every grid of the file, as they share the active set.
+LeafStats leafStats(const std::vector<Brick>& bricks)
 {
     return tbb::parallel_reduce(
         tbb::blocked_range<size_t>(0, bricks.size(), 4096), LeafStats{},
@@ -597,11 +596,7 @@ LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode
             {
                 const Brick& b = bricks[i];
                 acc.sum.add(b);
-                const uint32_t n = b.count();
-                acc.voxels += n;
-                delayed.setMask(i, codes[n].metadata);
-                if (sizes)
-                    delayed.setCompressedSize(i, codes[n].delayedSize);
+                acc.voxels += b.count();
                 Vec3i lo, hi;
                 if (!brickExtent(b.bits, lo, hi))
                     continue;
@@ -627,32 +622,74 @@ LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode
 
 // tools::memUsage(tree) of the equivalent tree: tree, root, internal nodes (values + two masks + origin),
 // leaves with their buffers allocated.
-uint64_t treeMemBytes(size_t rootChildren, size_t midNodes, size_t leafCount)
+template <typename TreeT> uint64_t treeMemBytes(size_t rootChildren, size_t midNodes, size_t leafCount)
 {
+    using Root = typename TreeT::RootNodeType;
+    using Upper = typename Root::ChildNodeType;
+    using Lower = typename Upper::ChildNodeType;
+    using Leaf = typename TreeT::LeafNodeType;
     const auto internalBytes = [](auto* node) {
         using Node = std::remove_pointer_t<decltype(node)>;
         return uint64_t(Node::NUM_VALUES * sizeof(typename Node::UnionType) +
                         2 * typename Node::NodeMaskType().memUsage() + sizeof(openvdb::Coord));
     };
-    const uint64_t leafBytes = FloatLeaf(openvdb::Coord(0), 0.0f, false).memUsage();
-    return sizeof(openvdb::FloatTree) + sizeof(openvdb::FloatTree::RootNodeType) +
-           rootChildren * internalBytes(static_cast<Internal5*>(nullptr)) +
-           midNodes * internalBytes(static_cast<Internal4*>(nullptr)) + leafCount * leafBytes;
+    const uint64_t leafBytes = Leaf(openvdb::Coord(0), typename TreeT::ValueType(), false).memUsage();
+    return sizeof(TreeT) + sizeof(Root) + rootChildren * internalBytes(static_cast<Upper*>(nullptr)) +
+           midNodes * internalBytes(static_cast<Lower*>(nullptr)) + leafCount * leafBytes;
+}
+
+// The bricks in the order OpenVDB writes a tree's nodes, with their keys and node counts.
+struct TreeOrder
+{
+    std::vector<uint64_t> keys; // treeOrderKey of each brick
+    size_t rootChildren = 0, midNodes = 0;
+};
+
+TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks)
+{
+    tbb::parallel_sort(bricks.begin(), bricks.end(),
+                       [](const Brick& a, const Brick& b) { return treeOrderKey(a.coord) < treeOrderKey(b.coord); });
+    TreeOrder order;
+    order.keys.resize(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { order.keys[i] = treeOrderKey(bricks[i].coord); });
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        order.rootChildren += i == 0 || (order.keys[i] >> kRootShift) != (order.keys[i - 1] >> kRootShift);
+        order.midNodes += i == 0 || (order.keys[i] >> kMidShift) != (order.keys[i - 1] >> kMidShift);
+    }
+    return order;
+}
+
+// An internal node's topology (InternalNode::writeTopology): child and value masks, then its values compressed, each
+// the background where there is no child (no tiles are active) and zero under a child.
+template <typename Node, typename Value>
+void writeInternalTopology(std::ostream& os, const typename Node::NodeMaskType& childMask, const Value& background)
+{
+    const typename Node::NodeMaskType valueMask;
+    childMask.save(os);
+    valueMask.save(os);
+    std::vector<Value> values(Node::NUM_VALUES);
+    for (openvdb::Index i = 0; i < Node::NUM_VALUES; ++i)
+        values[i] = childMask.isOn(i) ? openvdb::zeroVal<Value>() : background;
+    openvdb::io::writeCompressedValues(os, values.data(), Node::NUM_VALUES, valueMask, childMask, false);
 }
 
 // Topology, as Tree::writeTopology writes it: buffer count, background, tiles and children of the root, then each
 // root child depth first (origin, child and value masks, compressed tile values), its leaves' value masks.
-void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std::vector<uint64_t>& keys,
-                   size_t rootChildren, float background)
+template <typename TreeT>
+void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const TreeOrder& order,
+                   const typename TreeT::ValueType& background)
 {
+    using Upper = typename TreeT::RootNodeType::ChildNodeType;
+    using Lower = typename Upper::ChildNodeType;
+    const std::vector<uint64_t>& keys = order.keys;
     const size_t leafCount = bricks.size();
     const int32_t bufferCount = 1;
     os.write(reinterpret_cast<const char*>(&bufferCount), sizeof bufferCount);
     os.write(reinterpret_cast<const char*>(&background), sizeof background);
-    const openvdb::Index numTiles = 0, numChildren = openvdb::Index(rootChildren);
+    const openvdb::Index numTiles = 0, numChildren = openvdb::Index(order.rootChildren);
     os.write(reinterpret_cast<const char*>(&numTiles), sizeof numTiles);
     os.write(reinterpret_cast<const char*>(&numChildren), sizeof numChildren);
-    std::vector<float> zeros(Internal5::NUM_VALUES, 0.0f);
     for (size_t r = 0; r < leafCount;)
     {
         size_t rEnd = r;
@@ -661,29 +698,176 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std
         const Vec3i& c = bricks[r].coord;
         const int32_t origin[3] = {c[0] >> 9 << 12, c[1] >> 9 << 12, c[2] >> 9 << 12};
         os.write(reinterpret_cast<const char*>(origin), sizeof origin);
-        Internal5::NodeMaskType childMask5, valueMask5;
+        typename Upper::NodeMaskType childMask5;
         for (size_t i = r; i < rEnd; ++i)
             childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
-        childMask5.save(os);
-        valueMask5.save(os);
-        openvdb::io::writeCompressedValues(os, zeros.data(), Internal5::NUM_VALUES, valueMask5, childMask5, false);
+        writeInternalTopology<Upper>(os, childMask5, background);
         for (size_t m = r; m < rEnd;)
         {
             size_t mEnd = m;
             while (mEnd < rEnd && (keys[mEnd] >> kMidShift) == (keys[m] >> kMidShift))
                 ++mEnd;
-            Internal4::NodeMaskType childMask4, valueMask4;
+            typename Lower::NodeMaskType childMask4;
             for (size_t i = m; i < mEnd; ++i)
                 childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
-            childMask4.save(os);
-            valueMask4.save(os);
-            openvdb::io::writeCompressedValues(os, zeros.data(), Internal4::NUM_VALUES, valueMask4, childMask4, false);
+            writeInternalTopology<Lower>(os, childMask4, background);
             for (size_t i = m; i < mEnd; ++i)
                 os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
             m = mEnd;
         }
         r = rEnd;
     }
+}
+
+// What io::Archive's writeGrid would write for one grid of this file, without the tree: the grid's leaves are the
+// sorted bricks and `code(i)` what writeCompressedValues writes after leaf i's value mask (with its delayed-load
+// entries). Descriptor (with offsets patched once known), compression flags, metadata with the statistics
+// addStatsMetadata records, transform, topology, leaf buffers. `compression` is the grid's (setGridCompression).
+template <typename TreeT, typename Code>
+void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vector<Brick>& bricks,
+                     const TreeOrder& order, const LeafStats& stats, uint32_t compression,
+                     const typename TreeT::ValueType& background, Code&& code)
+{
+    const size_t leafCount = bricks.size();
+    const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    auto delayed = std::make_shared<openvdb::io::DelayedLoadMetadata>(); // empty for an empty tree, as there
+    if (leafCount != 0)
+    {
+        delayed->resizeMask(leafCount);
+        if (sizes)
+            delayed->resizeCompressedSize(leafCount);
+    }
+    tbb::parallel_for(size_t(0), leafCount, [&](size_t i) {
+        const LeafCode& c = code(i);
+        delayed->setMask(i, c.metadata);
+        if (sizes)
+            delayed->setCompressedSize(i, c.delayedSize);
+    });
+    openvdb::CoordBBox bbox; // empty (min INT_MAX, max INT_MIN): what io::Archive records for an empty tree
+    if (leafCount != 0)
+        bbox = openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
+                                  openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
+    const uint64_t memBytes = treeMemBytes<TreeT>(order.rootChildren, order.midNodes, leafCount);
+    grid.insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(bbox.min().asVec3i()));
+    grid.insertMeta(openvdb::GridBase::META_FILE_BBOX_MAX, openvdb::Vec3IMetadata(bbox.max().asVec3i()));
+    grid.insertMeta(openvdb::GridBase::META_FILE_MEM_BYTES, openvdb::Int64Metadata(int64_t(memBytes)));
+    grid.insertMeta(openvdb::GridBase::META_FILE_VOXEL_COUNT, openvdb::Int64Metadata(int64_t(stats.voxels)));
+    grid.insertMeta(openvdb::GridBase::META_FILE_DELAYED_LOAD, *delayed);
+    grid.insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
+                    openvdb::StringMetadata(openvdb::io::compressionToString(compression)));
+
+    tagStream(os, compression, &background);
+    openvdb::io::GridDescriptor gd(grid.getName(), grid.type(), /*saveFloatAsHalf=*/false);
+    gd.writeHeader(os);
+    const std::streamoff offsetPos = os.tellp();
+    gd.writeStreamPos(os);
+    gd.setGridPos(os.tellp());
+    os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
+    grid.writeMeta(os);
+    grid.writeTransform(os);
+    writeTopology<TreeT>(os, bricks, order, background);
+    gd.setBlockPos(os.tellp());
+    // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
+    for (size_t i = 0; i < leafCount; ++i)
+    {
+        os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+        const std::string& bytes = code(i).bytes;
+        os.write(bytes.data(), std::streamsize(bytes.size()));
+    }
+    gd.setEndPos(os.tellp());
+    os.seekp(offsetPos);
+    gd.writeStreamPos(os);
+    os.seekp(0, std::ios::end);
+}
+
+// An attribute grid's leaves, each encoded as LeafNode::writeBuffers encodes it (after the value mask) and with its
+// delayed-load entries: voxel k of the canonical order holds value(k), inactive voxels the background. `first[i]` is
+// the canonical position of sorted brick i's first voxel. In parallel; the bytes are the leaves' compressed values
+// (at most 3 words a voxel), far less than the tree io::Archive would need (~6 KiB a Vec3s leaf).
+template <typename Value, typename F>
+std::vector<LeafCode> attributeLeafCodes(const std::vector<Brick>& bricks, const std::vector<uint64_t>& first,
+                                         uint32_t compression, bool sizes, const Value& background, F&& value)
+{
+    using Mask = openvdb::util::NodeMask<kBrickLog2>;
+    constexpr openvdb::Index kSize = Mask::SIZE;
+    std::vector<LeafCode> codes(bricks.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        std::vector<Value> values(kSize);
+        std::ostringstream blob;
+        for (size_t i = r.begin(); i < r.end(); ++i)
+        {
+            const Brick& b = bricks[i];
+            Mask mask;
+            std::fill(values.begin(), values.end(), background);
+            uint64_t k = first[i];
+            for (int w = 0; w < 8; ++w)
+                for (uint64_t bits = b.bits[w]; bits; bits &= bits - 1)
+                {
+                    const auto bit = openvdb::Index(w * 64 + std::countr_zero(bits));
+                    mask.setOn(bit);
+                    values[bit] = value(k++);
+                }
+            const openvdb::io::MaskCompress<Value, Mask> mc(mask, Mask(), values.data(), background);
+            LeafCode& code = codes[i];
+            code.metadata = mc.metadata;
+            if (sizes)
+                code.delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(
+                                       values.data(), kSize, mask, uint8_t(mc.metadata), false, compression)) +
+                                   8;
+            blob.str(std::string());
+            tagStream(blob, compression, &background);
+            openvdb::io::writeCompressedValues(blob, values.data(), kSize, mask, Mask(), false);
+            code.bytes = blob.str();
+        }
+    });
+    return codes;
+}
+
+// One attribute grid of `attrs` (`bit` in its mask), written as writeGridRecord writes the density: the shell that
+// attributeGrid would build (name, transform, vector type), the leaves encoded from the values. io::Archive writes
+// grids of unknown class with the archive's compression as it is.
+void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vector<Brick>& bricks,
+                          const TreeOrder& order, const LeafStats& stats, const std::vector<uint64_t>& first,
+                          const VoxelAttributes& attrs, uint32_t bit, uint32_t compression)
+{
+    const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    const auto vectorRecord = [&](const auto& source, const char* name, openvdb::VecType type) {
+        const openvdb::Vec3s background(0.0f);
+        auto grid = openvdb::Vec3SGrid::create(background);
+        grid->setName(name);
+        grid->setTransform(transformOf(spec));
+        grid->setVectorType(type);
+        const auto codes = attributeLeafCodes(bricks, first, compression, sizes, background, [&](uint64_t k) {
+            return openvdb::Vec3s(source[k][0], source[k][1], source[k][2]);
+        });
+        writeGridRecord<openvdb::Vec3STree>(os, *grid, bricks, order, stats, compression, background,
+                                            [&](size_t i) -> const LeafCode& { return codes[i]; });
+    };
+    if (bit == kAttrColor)
+        return vectorRecord(attrs.color, kColorGridName, openvdb::VEC_INVARIANT);
+    if (bit == kAttrNormal)
+        return vectorRecord(attrs.normal, kNormalGridName, openvdb::VEC_COVARIANT_NORMALIZE);
+    const int32_t background = -1;
+    auto grid = openvdb::Int32Grid::create(background);
+    grid->setName(kMaterialGridName);
+    grid->setTransform(transformOf(spec));
+    const auto codes = attributeLeafCodes(bricks, first, compression, sizes, background,
+                                          [&](uint64_t k) { return attrs.material[k]; });
+    writeGridRecord<openvdb::Int32Tree>(os, *grid, bricks, order, stats, compression, background,
+                                        [&](size_t i) -> const LeafCode& { return codes[i]; });
+}
+
+// The canonical position of each sorted brick's first voxel: its attributes' index.
+std::vector<uint64_t> canonicalFirsts(const std::vector<Brick>& canonical, const std::vector<Brick>& sorted)
+{
+    const std::vector<uint64_t> starts = brickStarts(canonical);
+    std::vector<uint64_t> first(sorted.size());
+    tbb::parallel_for(size_t(0), sorted.size(), [&](size_t i) {
+        const auto it = std::lower_bound(canonical.begin(), canonical.end(), sorted[i].coord,
+                                         [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+        first[i] = starts[size_t(it - canonical.begin())];
+    });
+    return first;
 }
 
 #endif // VOXELIZE_VDB_FAST_WRITER
@@ -735,66 +919,35 @@ void writeVdbTree(const std::string& path, const GridSpec& spec, std::span<const
 static_assert(OPENVDB_LIBRARY_MAJOR_VERSION_NUMBER == 10,
               "writeVdbBricks mirrors OpenVDB 10's io::Archive: configure with -DVOXELIZE_VDB_FAST_WRITER=OFF");
 //
-// Attribute grids, where there are any, follow the density grid through Archive::writeGrid, as io::Archive::write
-// would write them: their trees are built (from the bricks in canonical order, before they are sorted here), as
-// the values of a Vec3s or Int32 leaf differ from leaf to leaf and cannot be shared like the density's 1.0s.
+// Attribute grids, where there are any, follow the density grid as io::Archive::write would write them, from the
+// same sorted bricks; their leaves' values differ from leaf to leaf, so each leaf is encoded on its own (in
+// parallel), where the density's leaves share the bytes of their count.
 void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<Brick>& bricks, const Metadata& meta,
                     const VoxelAttributes& attrs)
 {
     initOpenVdb();
-    // The attribute grids' values follow the canonical order, which the sort below gives up: they are built from a copy
-    // (72 bytes a brick), one tree at a time after the density, so at most one attribute tree (~6 KiB a leaf for a
-    // Vec3s grid) is in memory.
-    const std::vector<Brick> canonical = attrs.empty() ? std::vector<Brick>() : bricks;
+    // The attribute values follow the canonical order, which the sort gives up: where each sorted brick's values
+    // start, from a copy of the canonical bricks (72 bytes a brick) dropped once known.
+    std::vector<Brick> canonical = attrs.empty() ? std::vector<Brick>() : bricks;
+    const TreeOrder order = sortIntoTreeOrder(bricks);
+    std::vector<uint64_t> first;
+    if (!attrs.empty())
+        first = canonicalFirsts(canonical, bricks);
+    canonical = std::vector<Brick>();
 
-    std::vector<uint64_t> keys; // tree-order key of each brick, after sorting
-    tbb::parallel_sort(bricks.begin(), bricks.end(),
-                       [](const Brick& a, const Brick& b) { return treeOrderKey(a.coord) < treeOrderKey(b.coord); });
-    keys.resize(bricks.size());
-    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { keys[i] = treeOrderKey(bricks[i].coord); });
-
-    // Statistics OpenVDB's addStatsMetadata would record, and the fingerprint behind the UUID.
-    const size_t leafCount = bricks.size();
-    size_t rootChildren = 0, midNodes = 0;
-    for (size_t i = 0; i < leafCount; ++i)
-    {
-        rootChildren += i == 0 || (keys[i] >> kRootShift) != (keys[i - 1] >> kRootShift);
-        midNodes += i == 0 || (keys[i] >> kMidShift) != (keys[i - 1] >> kMidShift);
-    }
     StreamArchive archive; // default compression: Blosc where built in, else zlib, with active-mask compression
     // A fog volume is never zip-compressed (io::Archive::setGridCompression).
     const uint32_t compression = archive.compression() & ~uint32_t(openvdb::io::COMPRESS_ZIP);
     const float background = 0.0f;
-    // io::Archive's delayed-load metadata: each leaf's mask-compression code and compressed buffer size.
-    auto delayed = std::make_shared<openvdb::io::DelayedLoadMetadata>();
     const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
-    if (!bricks.empty())
-    {
-        delayed->resizeMask(bricks.size());
-        if (sizes)
-            delayed->resizeCompressedSize(bricks.size());
-    }
     const std::vector<LeafCode> codes = leafCodes(bricks, compression, sizes, background);
-    const LeafStats stats = leafStats(bricks, codes, sizes, *delayed);
-    const uint64_t memBytes = treeMemBytes(rootChildren, midNodes, leafCount);
-    const ContentHash hash = contentHash(stats.sum, leafCount, spec, meta, attrs);
+    const LeafStats stats = leafStats(bricks);
+    const ContentHash hash = contentHash(stats.sum, bricks.size(), spec, meta, attrs);
 
     AtomicFile out(path);
     std::string tag;
     translateOpenVdbErrors(path, out, [&] {
         const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
-        openvdb::CoordBBox bbox; // empty (min INT_MAX, max INT_MIN): what io::Archive records for an empty tree
-        if (leafCount != 0)
-            bbox = openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
-                                      openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
-        grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(bbox.min().asVec3i()));
-        grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MAX, openvdb::Vec3IMetadata(bbox.max().asVec3i()));
-        grid->insertMeta(openvdb::GridBase::META_FILE_MEM_BYTES, openvdb::Int64Metadata(int64_t(memBytes)));
-        grid->insertMeta(openvdb::GridBase::META_FILE_VOXEL_COUNT, openvdb::Int64Metadata(int64_t(stats.voxels)));
-        grid->insertMeta(openvdb::GridBase::META_FILE_DELAYED_LOAD, *delayed); // empty for an empty tree, as there
-        grid->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
-                         openvdb::StringMetadata(openvdb::io::compressionToString(compression)));
-
         std::vector<char> buffer;
         std::ofstream os;
         openOutput(os, buffer, path, out);
@@ -806,31 +959,11 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         openvdb::MetaMap().writeMeta(os); // file-level metadata: none
         const auto gridCount = int32_t(1 + std::popcount(attrs.mask));
         os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
-        openvdb::io::GridDescriptor gd(kGridName, grid->type(), /*saveFloatAsHalf=*/false);
-        gd.writeHeader(os);
-        const std::streamoff offsetPos = os.tellp();
-        gd.writeStreamPos(os);
-        gd.setGridPos(os.tellp());
-        os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
-        grid->writeMeta(os);
-        grid->writeTransform(os);
-        writeTopology(os, bricks, keys, rootChildren, background);
-        gd.setBlockPos(os.tellp());
-
-        // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
-        for (const Brick& b : bricks)
-        {
-            os.write(reinterpret_cast<const char*>(b.bits), sizeof b.bits);
-            const std::string& code = codes[b.count()].bytes;
-            os.write(code.data(), std::streamsize(code.size()));
-        }
-        gd.setEndPos(os.tellp());
-        os.seekp(offsetPos);
-        gd.writeStreamPos(os);
-        os.seekp(0, std::ios::end);
+        writeGridRecord<openvdb::FloatTree>(os, *grid, bricks, order, stats, compression, background,
+                                            [&](size_t i) -> const LeafCode& { return codes[bricks[i].count()]; });
         for (const auto& [bit, name] : kAttributeNames)
             if (attrs.mask & bit)
-                archive.appendGridTo(os, attributeGrid(spec, canonical, attrs, bit));
+                writeAttributeRecord(os, spec, bricks, order, stats, first, attrs, bit, archive.compression());
         closeOutput(os, path, out);
         tag = archive.getUniqueTag();
     });
