@@ -70,8 +70,8 @@ struct TriangleNormal
 TriangleNormal triangleNormal(const TriSetup& t);
 
 // A voxel's final colour and normal from its fixed-point sums (summed weight x colour in 1/65535, summed weight x
-// normal in 1/32767, `weight` the summed part areas), as computeAttributes finishes every voxel. Shared with the GPU
-// pass, whose sums are the same integers.
+// normal in 1/32767, `weight` the summed part areas), as computeAttributes finishes every voxel. The GPU pass's
+// shaders/attributes_finish.comp computes the same expressions on the same integers.
 std::array<float, 4> finishColor(const int64_t color[4], int64_t weight);
 std::array<float, 3> finishNormal(const int64_t normal[3]);
 

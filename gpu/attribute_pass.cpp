@@ -130,26 +130,6 @@ std::vector<uint32_t> packTexels(const Mesh& mesh)
     return out;
 }
 
-int32_t pickMaterial(const shader::AttrAccum& a)
-{
-    int32_t best = -1;
-    uint64_t bestWeight = 0;
-    bool found = false;
-    for (int j = 0; j < VOX_ATTR_MATERIAL_SLOTS; ++j)
-    {
-        if (a.matKey[j] == 0)
-            continue;
-        const int32_t m = int32_t(a.matKey[j]) - 2;
-        const uint64_t w = a.matWeight[j];
-        if (!found || w > bestWeight || (w == bestWeight && m < best))
-        {
-            best = m;
-            bestWeight = w;
-            found = true;
-        }
-    }
-    return best;
-}
 } // namespace
 
 std::string attributePassObstacle(const DeviceInfo& info, const AttributeInput& input,
@@ -175,7 +155,8 @@ std::string attributePassObstacle(const DeviceInfo& info, const AttributeInput& 
 AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const PassConfig& config,
                              const AttributeInput& input, const std::vector<TriSetup>& tris, uint64_t windowSlots)
     : mConfig(config), mInput(input), mWindowSlots(std::max<uint64_t>(windowSlots, 1)),
-      mSetLayout(pipelines.attrSetLayout())
+      mSetLayout(pipelines.attrSetLayout()), mFinishPipeline(pipelines.attributesFinish()),
+      mLayout(pipelines.attrLayout())
 {
     const Mesh& mesh = *input.mesh;
     const bool direct = config.cpuDevice;
@@ -211,7 +192,8 @@ AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const Pas
     mFlat.mask = input.mask;
 }
 
-// The device sums for `slots` voxels (grown on demand; the descriptor set follows).
+// The device sums and finished values for `slots` voxels (grown on demand; the descriptor set follows). Only the
+// finished values have a host-visible copy: the sums never leave the device.
 const Buffer& AttributePass::accumFor(Context& ctx, uint64_t slots)
 {
     const VkDeviceSize bytes = slots * kAttrAccumBytes;
@@ -219,15 +201,31 @@ const Buffer& AttributePass::accumFor(Context& ctx, uint64_t slots)
         return mAccum;
     const VkDeviceSize size = std::max<VkDeviceSize>(bytes, mAccum.size() * 2);
     const VkDeviceSize capped = std::min<VkDeviceSize>(size, mWindowSlots * kAttrAccumBytes);
-    mAccum = Buffer(ctx, std::max(capped, bytes), kStorage,
-                    mConfig.cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+    const VkDeviceSize accumBytes = std::max(capped, bytes);
+    const VkDeviceSize finishedBytes = accumBytes / kAttrAccumBytes * kAttrFinishedBytes;
+    mAccum = Buffer(ctx, accumBytes, kStorage, MemoryIntent::DeviceLocal);
+    mFinished = Buffer(ctx, finishedBytes, kStorage,
+                       mConfig.cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
     if (!mConfig.cpuDevice)
-        mAccumReadback = Buffer(ctx, mAccum.size(), VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+        mFinishedReadback = Buffer(ctx, finishedBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
     const auto info = [](const Buffer& b) { return VkDescriptorBufferInfo{b.handle(), 0, VK_WHOLE_SIZE}; };
     writeSet(ctx.device(), mSet, kAttrBindings,
              {info(mSlots), info(mTris), info(mMaterials), info(mLut), info(mTexels), info(mUv), info(mColors),
-              info(mAccum)});
+              info(mAccum), info(mFinished)});
     return mAccum;
+}
+
+// attributes_finish.comp over the window's slots: a 2-D grid of workgroups, as a window can need more than the
+// 65535 of one dimension every device offers.
+void AttributePass::recordFinish(VkCommandBuffer cmd, const shader::AttrPushConstants& apc) const
+{
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mFinishPipeline);
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mLayout, 1, 1, &mSet, 0, nullptr);
+    vkCmdPushConstants(cmd, mLayout, VK_SHADER_STAGE_COMPUTE_BIT, sizeof(shader::TilePushConstants), sizeof apc,
+                       &apc);
+    const uint32_t groups = (apc.slotCount + VOX_WORKGROUP_SIZE - 1) / VOX_WORKGROUP_SIZE;
+    const uint32_t x = std::min<uint32_t>(groups, 65535);
+    vkCmdDispatch(cmd, x, (groups + x - 1) / x, 1);
 }
 
 void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::iterator first,
@@ -289,20 +287,24 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
                           VK_PIPELINE_STAGE_FRAGMENT_SHADER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
                           VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
             draw(cmd, apc, mSet);
+            memoryBarrier(cmd, kWriters, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                          VK_ACCESS_SHADER_READ_BIT);
+            recordFinish(cmd, apc);
             if (mConfig.cpuDevice)
             {
-                memoryBarrier(cmd, kWriters, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_HOST_BIT,
-                              VK_ACCESS_HOST_READ_BIT);
+                memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                              VK_PIPELINE_STAGE_HOST_BIT, VK_ACCESS_HOST_READ_BIT);
                 return;
             }
-            memoryBarrier(cmd, kWriters, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT,
-                          VK_ACCESS_TRANSFER_READ_BIT);
-            copyToHost(cmd, accum.handle(), mAccumReadback.handle(), VkBufferCopy{0, 0, bytes});
+            memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                          VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_READ_BIT);
+            copyToHost(cmd, mFinished.handle(), mFinishedReadback.handle(),
+                       VkBufferCopy{0, 0, count * kAttrFinishedBytes});
         });
         const auto t2 = std::chrono::steady_clock::now();
-        const Buffer& host = mConfig.cpuDevice ? accum : mAccumReadback;
+        const Buffer& host = mConfig.cpuDevice ? mFinished : mFinishedReadback;
         host.invalidate();
-        finishWindow(static_cast<const shader::AttrAccum*>(host.mapped()), begin, count);
+        finishWindow(static_cast<const shader::AttrFinished*>(host.mapped()), begin, count);
         ++mWindows;
         // Where a window's time goes (-vv), for tuning the pass.
         const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
@@ -312,32 +314,28 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
     }
 }
 
-void AttributePass::finishWindow(const shader::AttrAccum* sums, uint64_t slotBegin, uint64_t count)
+void AttributePass::finishWindow(const shader::AttrFinished* done, uint64_t slotBegin, uint64_t count)
 {
     const uint64_t tileBase = mTileBricks.empty() ? 0 : mTileBricks.front().offset;
-    const auto flagged = [](const shader::AttrAccum& a) {
-        return a.weight == 0 || (a.flags & VOX_ATTR_MATERIAL_OVERFLOW) != 0;
-    };
-    // Every voxel on its own: in parallel (the host's share of the pass, a few divisions and a square root a voxel).
-    tbb::parallel_for(tbb::blocked_range<uint64_t>(0, count, 4096), [&](const tbb::blocked_range<uint64_t>& range) {
+    const auto flagged = [](const shader::AttrFinished& f) { return f.material == VOX_ATTR_FLAGGED; };
+    tbb::parallel_for(tbb::blocked_range<uint64_t>(0, count, 1 << 14), [&](const tbb::blocked_range<uint64_t>& range) {
         for (uint64_t s = range.begin(); s != range.end(); ++s)
         {
-            const shader::AttrAccum& a = sums[s];
-            if (flagged(a))
+            const shader::AttrFinished& f = done[s];
+            if (flagged(f))
                 continue;
             const uint64_t flat = tileBase + slotBegin + s;
-            const auto weight = int64_t(a.weight);
             if (mFlat.mask & kAttrColor)
-                mFlat.color[flat] = finishColor(reinterpret_cast<const int64_t*>(a.color), weight);
+                mFlat.color[flat] = {f.color[0], f.color[1], f.color[2], f.color[3]};
             if (mFlat.mask & kAttrNormal)
-                mFlat.normal[flat] = finishNormal(a.normal);
+                mFlat.normal[flat] = {f.normalX, f.normalY, f.normalZ};
             if (mFlat.mask & kAttrMaterial)
-                mFlat.material[flat] = pickMaterial(a);
+                mFlat.material[flat] = f.material;
         }
     });
     // The flagged ones in slot order, for the CPU rule in finish(): their brick (running offsets ascend).
     for (uint64_t s = 0; s < count; ++s)
-        if (flagged(sums[s]))
+        if (flagged(done[s]))
         {
             const uint64_t flat = tileBase + slotBegin + s;
             auto it = std::upper_bound(mTileBricks.begin(), mTileBricks.end(), flat,

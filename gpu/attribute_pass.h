@@ -3,9 +3,10 @@
 // voxels (a slot per voxel, in the set's canonical order within the tile), and the tile's draws run again through
 // the attribute variants of the same stages (shaders/attributes.glsl): the rasterizer and the compute pass visit
 // exactly the (triangle, voxel) pairs that made the voxels, and add each triangle's part to its voxel's fixed-point
-// sums with 64-bit integer atomics. The host turns the sums into values as the CPU reference does
-// (core/attributes.h), so both give the same attributes; voxels the GPU flags (only touched, more materials than a
-// voxel's sums hold) are recomputed by the CPU rule.
+// sums with 64-bit integer atomics. A second compute pass (attributes_finish.comp) turns the sums into values by the
+// CPU reference's own expressions (core/attributes.h), so both give the same attributes, and only those values come
+// back to the host (32 bytes a voxel instead of the 128 of its sums); voxels the GPU flags (only touched, more
+// materials than a voxel's sums hold) are recomputed by the CPU rule.
 #include "core/attributes.h"
 #include "core/mesh.h"
 #include "core/tiling.h"
@@ -21,8 +22,9 @@
 namespace vox::gpu
 {
 
-// Bytes of one voxel's sums on the device.
+// Bytes of one voxel's sums on the device, and of its finished values.
 inline constexpr uint64_t kAttrAccumBytes = sizeof(shader::AttrAccum);
+inline constexpr uint64_t kAttrFinishedBytes = sizeof(shader::AttrFinished);
 
 // Why the attribute pass cannot run for `input` on `info` ("" when it can): a missing device feature,
 // or data over one storage binding.
@@ -50,7 +52,8 @@ public:
     uint64_t windows() const { return mWindows; }
 
 private:
-    void finishWindow(const shader::AttrAccum* sums, uint64_t slotBegin, uint64_t count);
+    void finishWindow(const shader::AttrFinished* done, uint64_t slotBegin, uint64_t count);
+    void recordFinish(VkCommandBuffer cmd, const shader::AttrPushConstants& apc) const;
     const Buffer& accumFor(Context& ctx, uint64_t slots);
 
     struct BrickEntry
@@ -65,10 +68,12 @@ private:
     uint64_t mWindows = 0;
     Buffer mTris, mMaterials, mLut, mTexels, mUv, mColors;
     Buffer mSlots, mSlotStaging;
-    Buffer mAccum, mAccumReadback;
+    Buffer mAccum, mFinished, mFinishedReadback;
     DescriptorPool mPool;
     VkDescriptorSet mSet = VK_NULL_HANDLE; // freed with the pool
     VkDescriptorSetLayout mSetLayout = VK_NULL_HANDLE;
+    VkPipeline mFinishPipeline = VK_NULL_HANDLE;
+    VkPipelineLayout mLayout = VK_NULL_HANDLE;
     // Finished voxels in tile order; the current tile's bricks with their running slot numbers.
     std::vector<BrickEntry> mEntries;
     std::vector<BrickEntry> mTileBricks;

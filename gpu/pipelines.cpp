@@ -4,6 +4,7 @@
 
 #include "spirv/compact_comp.h"
 #include "spirv/attributes_comp.h"
+#include "spirv/attributes_finish_comp.h"
 #include "spirv/voxelize_frag.h"
 #include "spirv/voxelize_geom.h"
 #include "spirv/voxelize_small_comp.h"
@@ -121,6 +122,7 @@ Pipelines::Pipelines(Context& ctx, Mode mode, uint32_t samples, uint32_t viewpor
     mSmall = Pipeline({dev});
     mCompact = Pipeline({dev});
     mAttributes = Pipeline({dev});
+    mAttrFinish = Pipeline({dev});
     // The attribute pass's workgroup: one SIMD row of a CPU device (lavapipe runs 8 invocations at once), so a
     // triangle of a few pixels does not step through idle invocations; 64 on a GPU.
     mAttrGroupSize = ctx.info().type == "cpu" ? 8 : 64;
@@ -134,6 +136,10 @@ Pipelines::Pipelines(Context& ctx, Mode mode, uint32_t samples, uint32_t viewpor
     if (build.attributes)
         builds.push_back(std::async(std::launch::async, [&] {
             createCompute(dev, cache.handle(), k_attributes_comp, mAttrLayout.get(), mAttributes, &attrInfo);
+        }));
+    if (build.attributes)
+        builds.push_back(std::async(std::launch::async, [&] {
+            createCompute(dev, cache.handle(), k_attributes_finish_comp, mAttrLayout.get(), mAttrFinish);
         }));
     if (build.small)
         builds.push_back(std::async(std::launch::async, [&] {

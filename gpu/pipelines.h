@@ -25,7 +25,7 @@ inline constexpr VkDescriptorType kCompactBindings[2] = {VK_DESCRIPTOR_TYPE_STOR
 inline constexpr VkDescriptorType kAttrBindings[VOX_ATTR_BINDINGS] = {
     VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
     VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
-    VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
+    VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER};
 // Stages that see the voxelization stages' push constants (shader::TilePushConstants).
 inline constexpr VkShaderStageFlags kTileStages =
     VK_SHADER_STAGE_GEOMETRY_BIT | VK_SHADER_STAGE_FRAGMENT_BIT | VK_SHADER_STAGE_COMPUTE_BIT;
@@ -59,6 +59,7 @@ public:
     VkDescriptorSetLayout attrSetLayout() const { return mAttrSetLayout.get(); }
     VkPipelineLayout attrLayout() const { return mAttrLayout.get(); } // sets 0 (tile) and 1 (attributes)
     VkPipeline attributes() const { return mAttributes.get(); }
+    VkPipeline attributesFinish() const { return mAttrFinish.get(); } // attributes_finish.comp, same layout
     uint32_t attrGroupSize() const { return mAttrGroupSize; }
     uint32_t viewport() const { return mViewport; }
     double buildMs() const { return mBuildMs; } // pipeline creation alone (from the cache when warm)
@@ -82,6 +83,7 @@ private:
     Pipeline mSmall;
     Pipeline mCompact;
     Pipeline mAttributes;
+    Pipeline mAttrFinish;
     uint32_t mAttrGroupSize = 64;
 };
 

@@ -33,11 +33,14 @@
 #define VOX_BINDING_ATTR_UV 5        // per mesh triangle: 3 corners x (u, v) floats
 #define VOX_BINDING_ATTR_COLORS 6    // per mesh triangle: 3 corners x linear RGBA floats
 #define VOX_BINDING_ATTR_ACCUM 7     // AttrAccum of the pass's slot window
-#define VOX_ATTR_BINDINGS 8
+#define VOX_BINDING_ATTR_FINISHED 8  // AttrFinished of the window's slots (attributes_finish.comp)
+#define VOX_ATTR_BINDINGS 9
 #define VOX_NO_SLOT 0xffffffffu
 // AttrAccum::flags: the voxel had more materials than AttrAccum holds; the host recomputes it.
 #define VOX_ATTR_MATERIAL_OVERFLOW 1u
 #define VOX_ATTR_MATERIAL_SLOTS 4
+// AttrFinished::material of a voxel the host recomputes (only touched, or AttrAccum::flags set).
+#define VOX_ATTR_FLAGGED (-2)
 
 // Invocations per workgroup of both compute passes (one per small triangle, one per brick).
 #define VOX_WORKGROUP_SIZE 64
@@ -170,7 +173,19 @@ struct AttrAccum
     uint pad0;
     uint pad1;
 };
+// One voxel's finished attributes, as vox::finishColor, vox::finishNormal and the material rule of
+// vox::computeAttributes make them from its AttrAccum (attributes_finish.comp): what the host reads back.
+struct AttrFinished
+{
+    vec4 color; // linear RGBA
+    float normalX;
+    float normalY;
+    float normalZ;
+    int material; // -1: none; VOX_ATTR_FLAGGED: recomputed by the host
+};
 #ifdef __cplusplus
+static_assert(sizeof(AttrFinished) == 32);
+static_assert(offsetof(AttrFinished, material) == 28);
 static_assert(sizeof(AttrAccum) == 128);
 static_assert(offsetof(AttrAccum, matKey) == 96);
 } // namespace vox::shader
