@@ -10,10 +10,12 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cmath>
 #include <cstring>
 #include <numeric>
+#include <tuple>
 
 namespace vox
 {
@@ -209,20 +211,44 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
                                     });
                 }
             });
-        size_t total = 0;
-        for (const auto& part : local)
-            total += part.size();
-        out.axis[a].reserve(total);
-        for (auto& part : local)
-            out.axis[a].insert(out.axis[a].end(), part.begin(), part.end());
-        tbb::parallel_sort(out.axis[a].begin(), out.axis[a].end());
+        // A counting sort by row (u) into place, then each row sorted on its own (a few thousand entries, in
+        // cache), instead of one sort of all: the rows' starts are the counts' prefix sums. The values alone decide
+        // the order, so which thread found a crossing does not matter.
         const int ua = (a + 1) % 3;
+        const auto rowOf = [&](uint64_t c) { return size_t(crossingColumn(c) / uint64_t(grid.dims[va])); };
+        std::vector<std::vector<uint64_t>*> parts;
+        for (auto& part : local)
+            parts.push_back(&part);
+        const size_t rowCount = size_t(grid.dims[ua]);
+        std::vector<std::vector<size_t>> at(parts.size(), std::vector<size_t>(rowCount + 1, 0));
+        tbb::parallel_for(size_t(0), parts.size(), [&](size_t p) {
+            for (const uint64_t c : *parts[p])
+                ++at[p][rowOf(c) + 1];
+        });
         auto& rows = out.rowStart[a];
-        rows.assign(size_t(grid.dims[ua]) + 1, out.axis[a].size());
-        for (size_t i = out.axis[a].size(); i-- > 0;)
-            rows[crossingColumn(out.axis[a][i]) / uint64_t(grid.dims[va])] = i;
-        for (size_t r = rows.size() - 1; r-- > 0;) // empty rows start where the next begins
-            rows[r] = std::min(rows[r], rows[r + 1]);
+        rows.assign(rowCount + 1, 0);
+        for (size_t r = 0; r < rowCount; ++r)
+        {
+            size_t start = rows[r];
+            for (auto& counts : at) // each part's first slot in the row
+            {
+                const size_t n = counts[r + 1];
+                counts[r] = start;
+                start += n;
+            }
+            rows[r + 1] = start;
+        }
+        out.axis[a].resize(rows[rowCount]);
+        tbb::parallel_for(size_t(0), parts.size(), [&](size_t p) {
+            for (const uint64_t c : *parts[p])
+                out.axis[a][at[p][rowOf(c)]++] = c;
+            std::vector<uint64_t>().swap(*parts[p]);
+        });
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, rowCount, 16), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t row = r.begin(); row < r.end(); ++row)
+                std::sort(out.axis[a].begin() + std::ptrdiff_t(rows[row]),
+                          out.axis[a].begin() + std::ptrdiff_t(rows[row + 1]));
+        });
         throwIfCancelled();
     }
     return out;
@@ -251,10 +277,10 @@ bool meshVoxelBox(const std::vector<SolidTri>& tris, const GridSpec& grid, doubl
     return true;
 }
 
-// Tiles of `side` voxels (a multiple of 8) covering the box [lo, hi], in x-major order.
-std::vector<Tile> boxTiles(const Vec3i& lo, const Vec3i& hi, int side)
+// Tiles of `side` voxels (a multiple of 8) covering the box [lo, hi], in x-major order; `count` tiles per axis.
+std::vector<Tile> boxTiles(const Vec3i& lo, const Vec3i& hi, int side, Vec3i& count)
 {
-    Vec3i first, count;
+    Vec3i first;
     for (int a = 0; a < 3; ++a)
     {
         first[a] = lo[a] / side * side;
@@ -270,58 +296,190 @@ std::vector<Tile> boxTiles(const Vec3i& lo, const Vec3i& hi, int side)
 }
 
 constexpr int kSolidTile = 64;
+constexpr int kTileBricks = kSolidTile / kBrickDim;
+
+// A column's two ray votes at voxel k (the down ray meets the crossings at or before the centre, reversed; the up
+// ray the rest), from `below`, the signed crossings at or before k, and `total`, all of them.
+inline int columnVote(int below, int total)
+{
+    return clampVote(-below) + clampVote(total - below);
+}
+
+// A column's code in a VoteSummary where its vote changes inside the tile (votes are in [-2, 2]).
+constexpr int8_t kVoteChanges = 64;
+
+// One column's summary (VoteSummary) over `tiles` tiles of kSolidTile voxels from voxel k0 along an axis of `dim`
+// voxels, from its sorted crossings [b, e).
+void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, int dim, int8_t* out)
+{
+    int total = 0;
+    for (const uint64_t* c = b; c != e; ++c)
+        total += crossingSign(*c);
+    int below = 0;
+    const uint64_t* next = b;
+    for (int t = 0; t < tiles; ++t)
+    {
+        const int first = k0 + t * kSolidTile, end = std::min(first + kSolidTile, dim);
+        while (next != e && crossingDepth(*next) <= first)
+            below += crossingSign(*next++);
+        const int start = columnVote(below, total);
+        int inside = below;
+        bool changes = false;
+        for (const uint64_t* c = next; c != e && crossingDepth(*c) < end && !changes;)
+        {
+            const int k = crossingDepth(*c);
+            while (c != e && crossingDepth(*c) == k)
+                inside += crossingSign(*c++);
+            changes = columnVote(inside, total) != start;
+        }
+        out[t] = changes ? kVoteChanges : int8_t(start);
+    }
+}
+
+// Per axis, per column of the tiles' box and per tile along the axis: the column's vote at the tile's first voxel,
+// or kVoteChanges where it changes inside the tile. One pass over each column's crossings; a tile then learns
+// whether an axis adds the same vote to all its voxels from n^2 bytes instead of its columns' crossings.
+
+struct VoteSummary
+{
+    Vec3i first;        // the tiles' first voxel
+    Vec3i count;        // tiles per axis
+    int uEnd[3], vEnd[3]; // the columns: u in [first[ua], uEnd), v in [first[va], vEnd) (clipped to the grid)
+    std::vector<int8_t> code[3]; // [u][v][tile along a]
+
+    // The codes of column (u, v) along axis a from the tile holding voxel k on; the next column's follow count[a] on.
+    const int8_t* column(int a, int u, int v, int k) const
+    {
+        const int ua = (a + 1) % 3, va = (a + 2) % 3;
+        return code[a].data() +
+               (size_t(u - first[ua]) * size_t(vEnd[a] - first[va]) + size_t(v - first[va])) * size_t(count[a]) +
+               size_t((k - first[a]) / kSolidTile);
+    }
+};
+
+VoteSummary summarizeVotes(const Crossings& cx, const GridSpec& grid, const Vec3i& first, const Vec3i& count)
+{
+    VoteSummary s;
+    s.first = first;
+    s.count = count;
+    const int n = kSolidTile;
+    for (int a = 0; a < 3; ++a)
+    {
+        const int ua = (a + 1) % 3, va = (a + 2) % 3;
+        s.uEnd[a] = std::min(first[ua] + count[ua] * n, grid.dims[ua]);
+        s.vEnd[a] = std::min(first[va] + count[va] * n, grid.dims[va]);
+        const size_t rowBytes = size_t(s.vEnd[a] - first[va]) * size_t(count[a]);
+        s.code[a].resize(size_t(s.uEnd[a] - first[ua]) * rowBytes);
+        const std::vector<uint64_t>& all = cx.axis[a];
+        tbb::parallel_for(first[ua], s.uEnd[a],
+                          [&](int u)
+                          {
+                              int8_t* out = s.code[a].data() + size_t(u - first[ua]) * rowBytes;
+                              const uint64_t rowKey = uint64_t(u) * uint64_t(grid.dims[va]);
+                              const uint64_t* cursor = std::lower_bound(
+                                  all.data() + cx.rowStart[a][size_t(u)], all.data() + cx.rowStart[a][size_t(u) + 1],
+                                  (rowKey + uint64_t(first[va])) << (kDepthBits + 1));
+                              const uint64_t* const end = all.data() + cx.rowStart[a][size_t(u) + 1];
+                              for (int v = first[va]; v < s.vEnd[a]; ++v, out += count[a])
+                              {
+                                  const uint64_t* b = cursor;
+                                  while (cursor != end && crossingColumn(*cursor) == rowKey + uint64_t(v))
+                                      ++cursor;
+                                  summarizeColumn(b, cursor, first[a], count[a], grid.dims[a], out);
+                              }
+                          });
+        throwIfCancelled();
+    }
+    return s;
+}
+
+// Whether every column of the tile along axis a has one and the same vote at every voxel of the tile inside the
+// grid, and that vote: then the axis adds a constant to the whole tile.
+bool uniformAxisVote(const VoteSummary& s, const GridSpec& grid, const Tile& tile, int a, int& vote)
+{
+    const int ua = (a + 1) % 3, va = (a + 2) % 3;
+    const int uEnd = std::min(tile.origin[ua] + kSolidTile, grid.dims[ua]);
+    const int vEnd = std::min(tile.origin[va] + kSolidTile, grid.dims[va]);
+    const int8_t want = *s.column(a, tile.origin[ua], tile.origin[va], tile.origin[a]);
+    if (want == kVoteChanges)
+        return false;
+    const size_t stride = size_t(s.count[a]);
+    for (int u = tile.origin[ua]; u < uEnd; ++u)
+    {
+        const int8_t* c = s.column(a, u, tile.origin[va], tile.origin[a]);
+        for (int v = tile.origin[va]; v < vEnd; ++v, c += stride)
+            if (*c != want)
+                return false;
+    }
+    vote = want;
+    return true;
+}
 
 // Each column's clamped two-ray vote along axis a, as its changes: deltas[k] holds the vote at the tile's first
 // voxel and then the change at each crossing's voxel (and back to 0 past the grid), so that a prefix sum along a
-// gives the votes (the vote is constant between crossings). Returns whether any vote is non-zero.
-bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile, int a, int8_t* deltas)
+// gives the votes (the vote is constant between crossings). Along z (contiguous) the votes themselves, run by run.
+// `deltas` starts zeroed. Only the columns whose vote changes inside the tile (the summary says which) look at
+// their crossings; the others hold their one vote.
+void axisVoteDeltas(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, int a,
+                    int8_t* deltas)
 {
     const int ua = (a + 1) % 3, va = (a + 2) % 3;
     const int n = kSolidTile;
     const int stride[3] = {n * n, n, 1};
     const int k0 = tile.origin[a], kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
+    const bool runs = stride[a] == 1;
     const int uEnd = std::min(tile.origin[ua] + n, grid.dims[ua]);
     const int vEnd = std::min(tile.origin[va] + n, grid.dims[va]);
     const std::vector<uint64_t>& all = cx.axis[a];
-    const uint64_t* const end = all.data() + all.size();
-    bool any = false;
     for (int i = tile.origin[ua]; i < uEnd; ++i)
     {
-        // One search a row of columns; the row's columns follow each other in the sorted crossings.
+        const int8_t* codes = summary.column(a, i, tile.origin[va], tile.origin[a]);
+        const size_t codeStride = size_t(summary.count[a]);
+        const uint64_t* cursor = nullptr; // the row's crossings, found at its first changing column
+        const uint64_t* const end = all.data() + cx.rowStart[a][size_t(i) + 1];
         const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
-        const uint64_t* cursor = std::lower_bound(all.data() + cx.rowStart[a][size_t(i)],
-                                                  all.data() + cx.rowStart[a][size_t(i) + 1],
-                                                  (rowKey + uint64_t(tile.origin[va])) << (kDepthBits + 1));
-        for (int j = tile.origin[va]; j < vEnd; ++j)
+        for (int j = tile.origin[va]; j < vEnd; ++j, codes += codeStride)
         {
+            int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
+            if (*codes != kVoteChanges)
+            {
+                if (*codes == 0)
+                    continue;
+                if (runs)
+                    std::fill(col, col + (kEnd - k0), *codes);
+                else
+                {
+                    col[0] = *codes;
+                    if (kEnd - k0 < n)
+                        col[(kEnd - k0) * stride[a]] = int8_t(-*codes);
+                }
+                continue;
+            }
             const uint64_t key = rowKey + uint64_t(j);
+            if (!cursor)
+                cursor = std::lower_bound(all.data() + cx.rowStart[a][size_t(i)], end, key << (kDepthBits + 1));
+            while (cursor != end && crossingColumn(*cursor) < key)
+                ++cursor;
             const uint64_t* b = cursor;
             while (cursor != end && crossingColumn(*cursor) == key)
                 ++cursor;
             const uint64_t* e = cursor;
-            if (b == e)
-                continue;
             int total = 0, below = 0;
             for (const uint64_t* c = b; c != e; ++c)
                 total += crossingSign(*c);
             const uint64_t* next = b;
             while (next != e && crossingDepth(*next) <= k0)
                 below += crossingSign(*next++);
-            int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
-            // Down ray: -below (it meets the crossings at or before the centre, reversed); up ray: the rest.
-            int vote = clampVote(-below) + clampVote(total - below);
-            // Along z (contiguous) the votes themselves, run by run; across, their changes.
-            const bool runs = stride[a] == 1;
+            int vote = columnVote(below, total);
             int runStart = 0;
             if (!runs)
                 col[0] = int8_t(vote);
-            any |= vote != 0;
             while (next != e && crossingDepth(*next) < kEnd)
             {
                 const int k = crossingDepth(*next);
                 while (next != e && crossingDepth(*next) == k)
                     below += crossingSign(*next++);
-                const int now = clampVote(-below) + clampVote(total - below);
+                const int now = columnVote(below, total);
                 if (runs)
                 {
                     std::fill(col + runStart, col + (k - k0), int8_t(vote));
@@ -329,7 +487,6 @@ bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile,
                 }
                 else
                     col[(k - k0) * stride[a]] += int8_t(now - vote);
-                any |= now != 0;
                 vote = now;
             }
             if (runs)
@@ -338,12 +495,12 @@ bool axisVoteDeltas(const Crossings& cx, const GridSpec& grid, const Tile& tile,
                 col[(kEnd - k0) * stride[a]] += int8_t(-vote);
         }
     }
-    return any;
 }
 
 // In-place prefix sums of a tile's deltas along x (a = 0) or y (a = 1) (x-major, z fastest): rows of the faster axes
-// at once.
-void prefixAlong(int a, int8_t* d)
+// at once. This, the threshold below and the packing are a surface tile's voxel work, in byte-wide loops GCC
+// vectorizes; the AVX2 clone, where the CPU has it, does twice the bytes an instruction (integers: the same result).
+__attribute__((target_clones("avx2", "default"))) void prefixAlong(int a, int8_t* d)
 {
     const int n = kSolidTile;
     if (a == 0)
@@ -361,36 +518,74 @@ void prefixAlong(int a, int8_t* d)
     }
 }
 
+// vx[i] = whether |vx[i] + vy[i] + vz[i]| >= 3, the inside rule on a tile's three axis votes.
+__attribute__((target_clones("avx2", "default"))) void thresholdVotes(int8_t* vx, const int8_t* vy, const int8_t* vz,
+                                                                     size_t count)
+{
+    for (size_t v = 0; v < count; ++v)
+    {
+        const int sum = vx[v] + vy[v] + vz[v];
+        vx[v] = int8_t(sum >= 3 || sum <= -3);
+    }
+}
+
 struct SolidScratch
 {
     std::vector<int8_t> axis[3];
     std::vector<uint64_t> words;
 };
 
-void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, SolidScratch& scratch,
-                std::vector<Brick>& out)
+// The tile's voxels inside the grid as whole bricks (bits past the grid's end left clear), in appendBricks' order.
+void appendWholeTile(const GridSpec& grid, const Tile& tile, std::vector<Brick>& out)
 {
+    const auto ones = [](int from, int dim) { return std::min(dim - from, kBrickDim); }; // voxels of a brick in grid
+    for (int i = 0; i < kTileBricks; ++i)
+        for (int j = 0; j < kTileBricks; ++j)
+            for (int k = 0; k < kTileBricks; ++k)
+            {
+                const Vec3i at{tile.origin[0] + i * kBrickDim, tile.origin[1] + j * kBrickDim,
+                               tile.origin[2] + k * kBrickDim};
+                if (at[0] >= grid.dims[0] || at[1] >= grid.dims[1] || at[2] >= grid.dims[2])
+                    continue;
+                const int nx = ones(at[0], grid.dims[0]), ny = ones(at[1], grid.dims[1]);
+                const uint64_t zBits = 0xffull >> (kBrickDim - ones(at[2], grid.dims[2]));
+                uint64_t word = 0;
+                for (int y = 0; y < ny; ++y)
+                    word |= zBits << (8 * y);
+                Brick& b = out.emplace_back();
+                b.coord = {at[0] / kBrickDim, at[1] / kBrickDim, at[2] / kBrickDim};
+                for (int x = 0; x < nx; ++x)
+                    b.bits[x] = word;
+            }
+}
+
+void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile,
+                SolidScratch& scratch, std::vector<Brick>& out)
+{
+    // Most tiles of the box hold no crossing whose vote changes within them (deep inside, or outside beside the
+    // mesh): every voxel then has the same three votes, and the tile is whole or empty without a voxel's work.
+    int votes[3];
+    if (uniformAxisVote(summary, grid, tile, 0, votes[0]) && uniformAxisVote(summary, grid, tile, 1, votes[1]) &&
+        uniformAxisVote(summary, grid, tile, 2, votes[2]))
+    {
+        const int sum = votes[0] + votes[1] + votes[2];
+        if (sum >= 3 || sum <= -3)
+            appendWholeTile(grid, tile, out);
+        return;
+    }
     const int n = kSolidTile;
-    bool any = false;
     for (int a = 0; a < 3; ++a)
     {
         scratch.axis[a].assign(size_t(n) * n * n, 0);
-        any |= axisVoteDeltas(cx, grid, tile, a, scratch.axis[a].data());
+        axisVoteDeltas(cx, summary, grid, tile, a, scratch.axis[a].data());
     }
-    if (!any) // every ray of every centre meets no crossing: all outside
-        return;
     prefixAlong(0, scratch.axis[0].data()); // z holds the votes already
     prefixAlong(1, scratch.axis[1].data());
     const Vec3i bd = tile.brickDims();
     scratch.words.assign(tile.brickCount() * 8, 0);
     // Inside (0 or 1 a byte) for the whole tile, vectorized; then 8 bytes along z become one byte of a brick word.
     int8_t* vx = scratch.axis[0].data();
-    const int8_t *vy = scratch.axis[1].data(), *vz = scratch.axis[2].data();
-    for (size_t v = 0; v < size_t(n) * n * n; ++v)
-    {
-        const int sum = vx[v] + vy[v] + vz[v];
-        vx[v] = int8_t(sum >= 3 || sum <= -3);
-    }
+    thresholdVotes(vx, scratch.axis[1].data(), scratch.axis[2].data(), size_t(n) * n * n);
     for (int x = 0; x < n; ++x)
         for (int y = 0; y < n; ++y)
             for (int bz = 0; bz < n / kBrickDim; ++bz)
@@ -404,6 +599,74 @@ void insideTile(const Crossings& cx, const GridSpec& grid, const Tile& tile, Sol
                 scratch.words[brick * 8 + size_t(x & 7)] |= byte << ((y & 7) * 8);
             }
     appendBricks(scratch.words.data(), tile, out);
+}
+
+// The tiles' bricks (each tile's in appendBricks' x-major order) placed in canonical order without a sort: the
+// tiles are boxTiles' x-major lattice of `count` tiles, so brick (x, y, z) comes from tile row (x, y) of tile
+// (x / 8, y / 8, z / 8), and the rows follow each other x, then y, then tile z.
+std::vector<Brick> canonicalBricks(const Vec3i& count, std::vector<std::vector<Brick>>& found)
+{
+    constexpr int kRows = kTileBricks * kTileBricks;
+    std::vector<std::array<size_t, kRows + 1>> rows(found.size()); // each tile's row starts in its bricks
+    tbb::parallel_for(size_t(0), found.size(),
+                      [&](size_t t)
+                      {
+                          std::array<size_t, kRows + 1>& r = rows[t];
+                          r.fill(0);
+                          for (const Brick& b : found[t])
+                              ++r[size_t((b.coord[0] % kTileBricks) * kTileBricks + b.coord[1] % kTileBricks) + 1];
+                          for (int i = 0; i < kRows; ++i)
+                              r[size_t(i) + 1] += r[size_t(i)];
+                      });
+    std::vector<std::array<size_t, kRows>> dest(found.size()); // where each tile's rows go
+    size_t at = 0;
+    const auto tileIndex = [&](int i, int j, int k) { return (size_t(i) * size_t(count[1]) + size_t(j)) * count[2] + k; };
+    for (int i = 0; i < count[0]; ++i)
+        for (int bx = 0; bx < kTileBricks; ++bx)
+            for (int j = 0; j < count[1]; ++j)
+                for (int by = 0; by < kTileBricks; ++by)
+                    for (int k = 0; k < count[2]; ++k)
+                    {
+                        const size_t t = tileIndex(i, j, k), r = size_t(bx * kTileBricks + by);
+                        dest[t][r] = at;
+                        at += rows[t][r + 1] - rows[t][r];
+                    }
+    std::vector<Brick> out(at);
+    tbb::parallel_for(size_t(0), found.size(),
+                      [&](size_t t)
+                      {
+                          for (int r = 0; r < kRows; ++r)
+                              std::copy(found[t].begin() + std::ptrdiff_t(rows[t][size_t(r)]),
+                                        found[t].begin() + std::ptrdiff_t(rows[t][size_t(r) + 1]),
+                                        out.begin() + std::ptrdiff_t(dest[t][size_t(r)]));
+                          std::vector<Brick>().swap(found[t]);
+                      });
+    return out;
+}
+
+// The union of two canonical brick lists, canonical: one merge, OR where both hold a brick.
+std::vector<Brick> uniteCanonical(const std::vector<Brick>& a, const std::vector<Brick>& b)
+{
+    std::vector<Brick> out;
+    out.reserve(a.size() + b.size());
+    const auto less = [](const Brick& p, const Brick& q)
+    { return std::tie(p.coord[0], p.coord[1], p.coord[2]) < std::tie(q.coord[0], q.coord[1], q.coord[2]); };
+    size_t i = 0, j = 0;
+    while (i < a.size() || j < b.size())
+    {
+        if (j == b.size() || (i < a.size() && less(a[i], b[j])))
+            out.push_back(a[i++]);
+        else if (i == a.size() || less(b[j], a[i]))
+            out.push_back(b[j++]);
+        else
+        {
+            Brick& m = out.emplace_back(a[i++]);
+            for (int w = 0; w < 8; ++w)
+                m.bits[w] |= b[j].bits[w];
+            ++j;
+        }
+    }
+    return out;
 }
 
 // One point's vote by brute force over every triangle (the tests' oracle of the column machinery).
@@ -437,28 +700,30 @@ VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid)
     if (tris.empty() || !meshVoxelBox(tris, grid, 0.0, lo, hi))
         return set;
     const Crossings cx = findCrossings(tris, grid);
-    const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile);
+    Vec3i count;
+    const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile, count);
+    const VoteSummary summary = summarizeVotes(cx, grid, tiles.front().origin, count);
     tbb::enumerable_thread_specific<SolidScratch> scratch;
     std::vector<std::vector<Brick>> found(tiles.size());
     tbb::parallel_for(size_t(0), tiles.size(),
                       [&](size_t i)
                       {
                           throwIfCancelled();
-                          insideTile(cx, grid, tiles[i], scratch.local(), found[i]);
+                          insideTile(cx, summary, grid, tiles[i], scratch.local(), found[i]);
                       });
-    auto& bricks = set.mutableBricks();
-    for (auto& part : found)
-        bricks.insert(bricks.end(), part.begin(), part.end());
-    set.canonicalize();
+    set.mutableBricks() = canonicalBricks(count, found); // no brick is empty, none repeats
     return set;
 }
 
 VoxelSet fillSolid(const Mesh& mesh, const VoxelSet& surface)
 {
-    VoxelSet set = insideVoxels(mesh, surface.grid());
-    auto& bricks = set.mutableBricks();
-    bricks.insert(bricks.end(), surface.bricks().begin(), surface.bricks().end());
-    set.canonicalize(); // merges a brick of both by OR
+    return fillSolid(insideVoxels(mesh, surface.grid()), surface);
+}
+
+VoxelSet fillSolid(const VoxelSet& inside, const VoxelSet& surface)
+{
+    VoxelSet set(surface.grid());
+    set.mutableBricks() = uniteCanonical(inside.bricks(), surface.bricks());
     return set;
 }
 

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <tuple>
 
 namespace vox
 {
@@ -218,6 +219,58 @@ TEST(SolidFill, TiledColumnsEqualTheBruteForceVote)
             }
 }
 
+TEST(SolidFill, WholeAndEmptyTilesEqualTheVoxelRule)
+{
+    // Several 64^3 tiles on every axis, the last ones cut by the grid: tiles deep inside the box (whole, from their
+    // columns' votes alone), tiles beside it with votes but outside (empty), tiles the surfaces pass through (voxel by
+    // voxel), and a sphere overlapping the box's corner and the outside. The box's interior is known exactly, the
+    // rest is checked against the brute-force vote; the bricks come out canonical (sorted, none empty).
+    GridSpec g = unitGrid(20);
+    g.dims = {200, 140, 133};
+    const Vec3f lo{3.3f, 4.1f, 5.7f}, hi{176.7f, 135.2f, 120.9f};
+    Mesh m = boxMesh(lo, hi);
+    m.append(sanitized(sphereMesh({170.2f, 20.3f, 118.1f}, 17.9f, 12)));
+    const VoxelSet s = insideVoxels(m, g);
+    const auto& bricks = s.bricks();
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        ASSERT_FALSE(bricks[i].empty());
+        if (i > 0)
+        {
+            ASSERT_LT(std::tie(bricks[i - 1].coord[0], bricks[i - 1].coord[1], bricks[i - 1].coord[2]),
+                      std::tie(bricks[i].coord[0], bricks[i].coord[1], bricks[i].coord[2]));
+        }
+    }
+    const auto inBox = [&](int x, int y, int z) {
+        const int v[3] = {x, y, z};
+        for (int a = 0; a < 3; ++a)
+            if (!(v[a] + 0.5 > lo[a] && v[a] + 0.5 < hi[a]))
+                return false;
+        return true;
+    };
+    const auto nearSphere = [](int x, int y, int z) {
+        const double dx = x + 0.5 - 170.2, dy = y + 0.5 - 20.3, dz = z + 0.5 - 118.1;
+        return dx * dx + dy * dy + dz * dz < 19.0 * 19.0;
+    };
+    uint64_t checked = 0;
+    for (int x = 0; x < g.dims[0]; ++x)
+        for (int y = 0; y < g.dims[1]; ++y)
+            for (int z = 0; z < g.dims[2]; ++z)
+            {
+                if (!nearSphere(x, y, z))
+                {
+                    ASSERT_EQ(s.contains(x, y, z), inBox(x, y, z)) << x << " " << y << " " << z;
+                    continue;
+                }
+                if ((x + y + z) % 3 != 0)
+                    continue;
+                const int v = insideVote(m, g, {x, y, z});
+                ASSERT_EQ(s.contains(x, y, z), v >= 3 || v <= -3) << x << " " << y << " " << z << " vote " << v;
+                ++checked;
+            }
+    EXPECT_GT(checked, 5000u);
+}
+
 TEST(SolidFill, FillIsTheSurfaceAndTheInside)
 {
     const GridSpec g = unitGrid(16);
@@ -226,6 +279,7 @@ TEST(SolidFill, FillIsTheSurfaceAndTheInside)
     const VoxelSet inside = insideVoxels(m, g), fill = fillSolid(m, surface);
     EXPECT_EQ(fill.count(), inside.count() + 2); // (5,5,5) is inside already
     EXPECT_TRUE(fill.contains(0, 0, 0) && fill.contains(15, 15, 15) && fill.contains(5, 5, 5));
+    EXPECT_EQ(voxelHash(fillSolid(inside, surface)), voxelHash(fill)); // the bake's way: inside first, then the union
 }
 
 TEST(PointTriangleDistance, VoronoiRegions)
