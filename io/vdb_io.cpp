@@ -54,6 +54,11 @@ using FloatLeaf = openvdb::FloatTree::LeafNodeType;
 static_assert(FloatLeaf::LOG2DIM == kBrickLog2, "a brick must be exactly one OpenVDB leaf");
 static_assert(FloatLeaf::NodeMaskType::WORD_COUNT == 8, "leaf value mask must be 8 words, like Brick::bits");
 
+// Active tiles may add this many voxels a byte of the file, and 2^24 in any file: a fog volume from a level set
+// (its interior as tiles) holds a few tens a byte; the digest and the set then stay proportionate to the file.
+constexpr uint64_t kTileVoxelsPerByte = 256;
+constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
+
 constexpr const char* kGridName = "density";
 // The attribute grids' names: what Blender's Principled Volume takes as its Color Attribute ("color", the name
 // its own smoke simulations give that grid) and Houdini shows as the primitives' names.
@@ -284,6 +289,96 @@ openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
 }
 
 
+// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
+// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
+// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
+static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
+uint64_t treeOrderKey(const Vec3i& c)
+{
+    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
+    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
+    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
+    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
+    return root << 27 | mid << 12 | leaf;
+}
+constexpr int kRootShift = 27; // key >> kRootShift: the root child
+constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
+constexpr size_t kMidBricks = size_t(1) << kMidShift;
+
+// The metadata that makes a solid (bake/bake.cpp), whose .vdb stores whole regions as active tiles.
+constexpr std::string_view kFillKey = "voxelize:fill";
+constexpr std::string_view kFillSolid = "solid";
+
+// How a brick is stored: a leaf, an active tile of its 128^3 node (a whole brick, 512 voxels), or part of an active
+// tile of its 4096^3 node (a 128^3 node all 4096 of whose bricks are whole). This is what tools::prune makes of a
+// tree of leaves, short of root tiles (a whole 4096^3 node stays a node of 128^3 tiles), so OpenVDB and every
+// reader take it; a solid's interior then costs a bit and a value of an internal node instead of a leaf's 128 bytes
+// of masks and its compressed values.
+enum class Stored : uint8_t
+{
+    Leaf,
+    LeafTile,
+    MidTile,
+};
+
+struct TilePlan
+{
+    std::vector<Stored> stored; // per brick, in the order given; empty: every brick a leaf
+    size_t leaves = 0;          // bricks stored as leaves
+    size_t midTiles = 0;        // 128^3 nodes stored as tiles
+    Stored at(size_t i) const { return stored.empty() ? Stored::Leaf : stored[i]; }
+};
+
+bool wholeBrick(const Brick& b)
+{
+    return std::all_of(std::begin(b.bits), std::end(b.bits), [](uint64_t w) { return w == ~uint64_t(0); });
+}
+
+// Tiles only for a solid (metadata voxelize:fill = solid): a surface's file keeps a leaf a brick, byte for byte as
+// before. None either where the tiles would hold more voxels than our reader expands for a file of this size
+// (kTileVoxelsPerByte, counting each leaf at its two 64-byte masks only): the file then reads back everywhere.
+TilePlan tilePlan(std::span<const Brick> bricks, const Metadata& meta)
+{
+    TilePlan plan;
+    plan.leaves = bricks.size();
+    const std::string* fill = meta.find(std::string(kFillKey));
+    if (!fill || *fill != kFillSolid)
+        return plan;
+    std::vector<uint64_t> wholeMids; // 128^3 node of each whole brick, then those with all 4096 whole
+    for (const Brick& b : bricks)
+        if (wholeBrick(b))
+            wholeMids.push_back(treeOrderKey(b.coord) >> kMidShift);
+    if (wholeMids.empty())
+        return plan;
+    const size_t leaves = bricks.size() - wholeMids.size();
+    const uint64_t budget = std::max(kTileVoxelsFloor, kTileVoxelsPerByte * 2 * sizeof(Brick::bits) * leaves);
+    if (uint64_t(wholeMids.size()) * FloatLeaf::SIZE > budget)
+        return plan;
+    tbb::parallel_sort(wholeMids.begin(), wholeMids.end());
+    size_t kept = 0;
+    for (size_t i = 0; i < wholeMids.size();)
+    {
+        size_t e = i;
+        while (e < wholeMids.size() && wholeMids[e] == wholeMids[i])
+            ++e;
+        if (e - i == kMidBricks)
+            wholeMids[kept++] = wholeMids[i];
+        i = e;
+    }
+    wholeMids.resize(kept);
+    plan.stored.resize(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) {
+        plan.stored[i] = !wholeBrick(bricks[i]) ? Stored::Leaf
+                         : std::binary_search(wholeMids.begin(), wholeMids.end(),
+                                              treeOrderKey(bricks[i].coord) >> kMidShift)
+                             ? Stored::MidTile
+                             : Stored::LeafTile;
+    });
+    plan.leaves = leaves;
+    plan.midTiles = kept;
+    return plan;
+}
+
 // The fingerprint behind the UUID, the same for both writers: the order-independent brick sums, the leaf count,
 // the library version, the grid and the metadata.
 ContentHash contentHash(const BrickSum& sum, size_t leafCount, const GridSpec& spec, const Metadata& meta,
@@ -484,10 +579,13 @@ void writeGridsAtomically(const std::string& path, const ContentHash& hash, Make
 openvdb::FloatGrid::Ptr gridOf(const GridSpec& spec, std::span<const Brick> bricks, const Metadata& meta)
 {
     const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
+    const TilePlan plan = tilePlan(bricks, meta);
     std::vector<std::unique_ptr<FloatLeaf>> leaves(bricks.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i)
         {
+            if (plan.at(i) != Stored::Leaf)
+                continue;
             const Brick& b = bricks[i];
             auto leaf = std::make_unique<FloatLeaf>(
                 openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), 0.0f, false);
@@ -499,10 +597,19 @@ openvdb::FloatGrid::Ptr gridOf(const GridSpec& spec, std::span<const Brick> bric
         }
     });
     openvdb::FloatTree& tree = grid->tree();
-    for (auto& leaf : leaves)
+    for (size_t i = 0; i < bricks.size(); ++i)
     {
-        tree.addLeaf(leaf.get()); // the tree owns it once added; until then a throw leaves it to the unique_ptr
-        leaf.release();
+        const openvdb::Coord origin(bricks[i].coord[0] * kBrickDim, bricks[i].coord[1] * kBrickDim,
+                                    bricks[i].coord[2] * kBrickDim);
+        if (plan.at(i) == Stored::LeafTile)
+            tree.addTile(1, origin, 1.0f, true); // level 1: a tile of a 128^3 node, one leaf's extent
+        else if (plan.at(i) == Stored::MidTile)
+            tree.addTile(2, origin, 1.0f, true); // level 2: a tile of a 4096^3 node (once per brick: the same tile)
+        else
+        {
+            tree.addLeaf(leaves[i].get()); // the tree owns it once added; until then a throw leaves it to the unique_ptr
+            leaves[i].release();
+        }
     }
     return grid;
 }
@@ -512,21 +619,6 @@ openvdb::FloatGrid::Ptr gridOf(const GridSpec& spec, std::span<const Brick> bric
 using Internal4 = openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType; // 128^3 voxels, 16^3 leaves
 using Internal5 = openvdb::FloatTree::RootNodeType::ChildNodeType;                // 4096^3 voxels, 32^3 children
 static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writer assumes a 5-4-3 FloatTree");
-
-// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
-// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
-// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
-static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
-uint64_t treeOrderKey(const Vec3i& c)
-{
-    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
-    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
-    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
-    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
-    return root << 27 | mid << 12 | leaf;
-}
-constexpr int kRootShift = 27; // key >> kRootShift: the root child
-constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
 
 // compression flags and the background from it.
 void tagStream(std::ios_base& os, uint32_t compression, const float* background)
@@ -585,10 +677,26 @@ struct LeafStats
     Vec3i lo{INT32_MAX, INT32_MAX, INT32_MAX}, hi{INT32_MIN, INT32_MIN, INT32_MIN};
 };
 
-// One pass over the sorted bricks: each leaf's delayed-load entries, the statistics addStatsMetadata would record
-// (active voxel count and bounding box) and the brick sums behind the UUID.
-LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode>& codes, bool sizes,
-                    openvdb::io::DelayedLoadMetadata& delayed)
+// Each leaf's delayed-load entries (tiles have none), in tree order.
+void delayedEntries(const std::vector<Brick>& bricks, const TilePlan& plan, const std::vector<LeafCode>& codes,
+                    bool sizes, openvdb::io::DelayedLoadMetadata& delayed)
+{
+    size_t leaf = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        if (plan.at(i) != Stored::Leaf)
+            continue;
+        const LeafCode& code = codes[bricks[i].count()];
+        delayed.setMask(leaf, code.metadata);
+        if (sizes)
+            delayed.setCompressedSize(leaf, code.delayedSize);
+        ++leaf;
+    }
+}
+
+// One pass over the sorted bricks: the statistics addStatsMetadata would record (active voxel count and bounding
+// box, tiles included) and the brick sums behind the UUID.
+LeafStats leafStats(const std::vector<Brick>& bricks)
 {
     return tbb::parallel_reduce(
         tbb::blocked_range<size_t>(0, bricks.size(), 4096), LeafStats{},
@@ -597,11 +705,7 @@ LeafStats leafStats(const std::vector<Brick>& bricks, const std::vector<LeafCode
             {
                 const Brick& b = bricks[i];
                 acc.sum.add(b);
-                const uint32_t n = b.count();
-                acc.voxels += n;
-                delayed.setMask(i, codes[n].metadata);
-                if (sizes)
-                    delayed.setCompressedSize(i, codes[n].delayedSize);
+                acc.voxels += b.count();
                 Vec3i lo, hi;
                 if (!brickExtent(b.bits, lo, hi))
                     continue;
@@ -640,10 +744,28 @@ uint64_t treeMemBytes(size_t rootChildren, size_t midNodes, size_t leafCount)
            midNodes * internalBytes(static_cast<Internal4*>(nullptr)) + leafCount * leafBytes;
 }
 
+// Sorts the bricks into tree order and returns their keys: the (key, index) pairs sorted, then the bricks moved once
+// (sorting the 72-byte bricks themselves by a key computed at each comparison cost several times more).
+std::vector<uint64_t> sortTreeOrder(std::vector<Brick>& bricks)
+{
+    std::vector<std::pair<uint64_t, size_t>> order(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { order[i] = {treeOrderKey(bricks[i].coord), i}; });
+    tbb::parallel_sort(order.begin(), order.end());
+    std::vector<uint64_t> keys(bricks.size());
+    std::vector<Brick> sorted(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) {
+        sorted[i] = bricks[order[i].second];
+        keys[i] = order[i].first;
+    });
+    bricks.swap(sorted);
+    return keys;
+}
+
 // Topology, as Tree::writeTopology writes it: buffer count, background, tiles and children of the root, then each
-// root child depth first (origin, child and value masks, compressed tile values), its leaves' value masks.
+// root child depth first (origin, child and value masks, compressed tile values: 1.0 on an active tile, else 0),
+// its leaves' value masks.
 void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std::vector<uint64_t>& keys,
-                   size_t rootChildren, float background)
+                   const TilePlan& plan, size_t rootChildren, float background)
 {
     const size_t leafCount = bricks.size();
     const int32_t bufferCount = 1;
@@ -652,7 +774,18 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std
     const openvdb::Index numTiles = 0, numChildren = openvdb::Index(rootChildren);
     os.write(reinterpret_cast<const char*>(&numTiles), sizeof numTiles);
     os.write(reinterpret_cast<const char*>(&numChildren), sizeof numChildren);
-    std::vector<float> zeros(Internal5::NUM_VALUES, 0.0f);
+    std::vector<float> values(Internal5::NUM_VALUES, 0.0f);
+    // One internal node: its masks and values (the active tiles' slots hold 1.0 while they are written).
+    const auto writeNode = [&](const auto& childMask, const auto& valueMask, openvdb::Index numValues)
+    {
+        childMask.save(os);
+        valueMask.save(os);
+        for (auto on = valueMask.beginOn(); on; ++on)
+            values[on.pos()] = 1.0f;
+        openvdb::io::writeCompressedValues(os, values.data(), numValues, valueMask, childMask, false);
+        for (auto on = valueMask.beginOn(); on; ++on)
+            values[on.pos()] = 0.0f;
+    };
     for (size_t r = 0; r < leafCount;)
     {
         size_t rEnd = r;
@@ -663,23 +796,23 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const std
         os.write(reinterpret_cast<const char*>(origin), sizeof origin);
         Internal5::NodeMaskType childMask5, valueMask5;
         for (size_t i = r; i < rEnd; ++i)
-            childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
-        childMask5.save(os);
-        valueMask5.save(os);
-        openvdb::io::writeCompressedValues(os, zeros.data(), Internal5::NUM_VALUES, valueMask5, childMask5, false);
+            (plan.at(i) == Stored::MidTile ? valueMask5 : childMask5).setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
+        writeNode(childMask5, valueMask5, Internal5::NUM_VALUES);
         for (size_t m = r; m < rEnd;)
         {
             size_t mEnd = m;
             while (mEnd < rEnd && (keys[mEnd] >> kMidShift) == (keys[m] >> kMidShift))
                 ++mEnd;
-            Internal4::NodeMaskType childMask4, valueMask4;
-            for (size_t i = m; i < mEnd; ++i)
-                childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
-            childMask4.save(os);
-            valueMask4.save(os);
-            openvdb::io::writeCompressedValues(os, zeros.data(), Internal4::NUM_VALUES, valueMask4, childMask4, false);
-            for (size_t i = m; i < mEnd; ++i)
-                os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+            if (plan.at(m) != Stored::MidTile)
+            {
+                Internal4::NodeMaskType childMask4, valueMask4;
+                for (size_t i = m; i < mEnd; ++i)
+                    (plan.at(i) == Stored::LeafTile ? valueMask4 : childMask4).setOn(openvdb::Index(keys[i] & 0xfff));
+                writeNode(childMask4, valueMask4, Internal4::NUM_VALUES);
+                for (size_t i = m; i < mEnd; ++i)
+                    if (plan.at(i) == Stored::Leaf)
+                        os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+            }
             m = mEnd;
         }
         r = rEnd;
@@ -747,16 +880,14 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     // Vec3s grid) is in memory.
     const std::vector<Brick> canonical = attrs.empty() ? std::vector<Brick>() : bricks;
 
-    std::vector<uint64_t> keys; // tree-order key of each brick, after sorting
-    tbb::parallel_sort(bricks.begin(), bricks.end(),
-                       [](const Brick& a, const Brick& b) { return treeOrderKey(a.coord) < treeOrderKey(b.coord); });
-    keys.resize(bricks.size());
-    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { keys[i] = treeOrderKey(bricks[i].coord); });
+    const std::vector<uint64_t> keys = sortTreeOrder(bricks); // tree-order key of each brick, after sorting
+
+    const TilePlan plan = tilePlan(bricks, meta);
 
     // Statistics OpenVDB's addStatsMetadata would record, and the fingerprint behind the UUID.
-    const size_t leafCount = bricks.size();
+    const size_t brickCount = bricks.size(), leafCount = plan.leaves;
     size_t rootChildren = 0, midNodes = 0;
-    for (size_t i = 0; i < leafCount; ++i)
+    for (size_t i = 0; i < brickCount; ++i)
     {
         rootChildren += i == 0 || (keys[i] >> kRootShift) != (keys[i - 1] >> kRootShift);
         midNodes += i == 0 || (keys[i] >> kMidShift) != (keys[i - 1] >> kMidShift);
@@ -768,23 +899,24 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     // io::Archive's delayed-load metadata: each leaf's mask-compression code and compressed buffer size.
     auto delayed = std::make_shared<openvdb::io::DelayedLoadMetadata>();
     const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
-    if (!bricks.empty())
+    if (leafCount != 0)
     {
-        delayed->resizeMask(bricks.size());
+        delayed->resizeMask(leafCount);
         if (sizes)
-            delayed->resizeCompressedSize(bricks.size());
+            delayed->resizeCompressedSize(leafCount);
     }
     const std::vector<LeafCode> codes = leafCodes(bricks, compression, sizes, background);
-    const LeafStats stats = leafStats(bricks, codes, sizes, *delayed);
-    const uint64_t memBytes = treeMemBytes(rootChildren, midNodes, leafCount);
-    const ContentHash hash = contentHash(stats.sum, leafCount, spec, meta, attrs);
+    delayedEntries(bricks, plan, codes, sizes, *delayed);
+    const LeafStats stats = leafStats(bricks);
+    const uint64_t memBytes = treeMemBytes(rootChildren, midNodes - plan.midTiles, leafCount);
+    const ContentHash hash = contentHash(stats.sum, brickCount, spec, meta, attrs);
 
     AtomicFile out(path);
     std::string tag;
     translateOpenVdbErrors(path, out, [&] {
         const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
         openvdb::CoordBBox bbox; // empty (min INT_MAX, max INT_MIN): what io::Archive records for an empty tree
-        if (leafCount != 0)
+        if (brickCount != 0)
             bbox = openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
                                       openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
         grid->insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(bbox.min().asVec3i()));
@@ -814,12 +946,15 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
         grid->writeMeta(os);
         grid->writeTransform(os);
-        writeTopology(os, bricks, keys, rootChildren, background);
+        writeTopology(os, bricks, keys, plan, rootChildren, background);
         gd.setBlockPos(os.tellp());
 
         // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
-        for (const Brick& b : bricks)
+        for (size_t i = 0; i < brickCount; ++i)
         {
+            if (plan.at(i) != Stored::Leaf)
+                continue;
+            const Brick& b = bricks[i];
             os.write(reinterpret_cast<const char*>(b.bits), sizeof b.bits);
             const std::string& code = codes[b.count()].bytes;
             os.write(code.data(), std::streamsize(code.size()));
@@ -1011,10 +1146,6 @@ constexpr std::string_view kHalfFloatSuffix = "_HalfFloat"; // GridDescriptor: t
 constexpr char kUniqueNameSeparator = '\x1e';               // GridDescriptor: "name\x1e1" for a second "name"
 constexpr int kRootChildLog2 = 12;                          // a root child spans 4096 voxels a side
 constexpr size_t kBloscHeaderBytes = 16;                    // c-blosc 1.x BLOSC_MAX_OVERHEAD
-// Active tiles may add this many voxels a byte of the file, and 2^24 in any file: a fog volume from a level set
-// (its interior as tiles) holds a few tens a byte; the digest and the set then stay proportionate to the file.
-constexpr uint64_t kTileVoxelsPerByte = 256;
-constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
 // An attribute grid's values kept (32-bit words), and the attribute values given to the set's voxels, at most this
 // many a byte of the file and 2^24 in any file. voxelize's own files store well under one voxel's attributes a byte
 // (every grid has a leaf per brick), so this leaves them room while a file of tiles cannot make a colour for each of

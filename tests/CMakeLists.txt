@@ -34,6 +34,11 @@ add_test(NAME clients_nrrd_vtk
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/clients/nrrd_vtk.py $<TARGET_FILE:voxelize>
                  ${CMAKE_CURRENT_BINARY_DIR}/clients_nrrd_vtk)
 set_tests_properties(clients_nrrd_vtk PROPERTIES LABELS clients SKIP_RETURN_CODE 77)
+# A --fill solid .vdb (its interior as active tiles) through pyopenvdb, against voxelize info and the .nhdr of the bake.
+add_test(NAME clients_solid_pyopenvdb
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/clients/solid_pyopenvdb.py $<TARGET_FILE:voxelize>
+                 ${CMAKE_CURRENT_BINARY_DIR}/clients_solid_pyopenvdb)
+set_tests_properties(clients_solid_pyopenvdb PROPERTIES LABELS clients SKIP_RETURN_CODE 77)
 
 # The Dask driver (scripts/voxelize_dask.py) on a LocalCluster of 2 workers, one of them killed mid-shard. Debian's
 # python3 with python3-distributed (scripts/install-deps.sh): /usr/bin first, ahead of any other python3 on PATH.

@@ -10,6 +10,7 @@
 #include <openvdb/io/File.h>
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
+#include <openvdb/tools/Prune.h>
 
 #include <algorithm>
 #include <atomic>
@@ -465,12 +466,12 @@ TEST(VdbIoTest, UuidIsDerivedFromContent)
 // node order). For the tree-less writer that is what makes it trustworthy, and what io/CMakeLists.txt's list of
 // verified OpenVDB versions rests on; for the portable one it checks that writing through io::Archive on our own
 // stream is io::File's write.
-void expectMatchesIoFile(const VoxelSet& set, const std::string& name)
+void expectMatchesIoFile(const VoxelSet& set, const std::string& name, const Metadata& meta = testMeta())
 {
     const auto dir = test::scratchDir();
     const std::string ours = (dir / (name + "-ours.vdb")).string();
     const std::string theirs = (dir / (name + "-theirs.vdb")).string();
-    io::writeVoxels(ours, Format::Vdb, set, testMeta());
+    io::writeVoxels(ours, Format::Vdb, set, meta);
     openvdb::initialize();
     openvdb::io::File in(ours);
     in.open(false);
@@ -510,6 +511,38 @@ VoxelSet manyNodesSet()
     return VoxelSet::fromVoxels(g, voxels);
 }
 
+// A solid as --fill solid leaves it: whole bricks filling [0, 136)^3, so one whole 128^3 node and whole bricks in
+// the next, a whole brick in another root child, partial bricks (single voxels, a brick short of one voxel).
+VoxelSet solidSet()
+{
+    GridSpec g;
+    g.dims = {4200, 150, 140};
+    g.voxelSize = 0.25;
+    VoxelSet set = VoxelSet::fromVoxels(g, {{140, 3, 4}, {4199, 149, 139}, {1, 145, 2}});
+    std::vector<Brick>& bricks = set.mutableBricks();
+    const auto whole = [&](int x, int y, int z) {
+        Brick& b = bricks.emplace_back();
+        b.coord = {x, y, z};
+        std::fill(std::begin(b.bits), std::end(b.bits), ~uint64_t(0));
+        return &b;
+    };
+    for (int x = 0; x < 17; ++x)
+        for (int y = 0; y < 17; ++y)
+            for (int z = 0; z < 17; ++z)
+                whole(x, y, z);
+    whole(4096 / 8, 2, 3);
+    whole(20, 1, 1)->bits[3] &= ~uint64_t(16); // all but one voxel: a leaf
+    set.canonicalize();
+    return set;
+}
+
+Metadata solidMeta()
+{
+    Metadata m = testMeta();
+    m.set("voxelize:fill", "solid");
+    return m;
+}
+
 TEST(VdbIoTest, MatchesIoFileExceptUuid)
 {
     expectMatchesIoFile(testSet(), "small");
@@ -519,6 +552,53 @@ TEST(VdbIoTest, MatchesIoFileAcrossNodesAndEmpty)
 {
     expectMatchesIoFile(manyNodesSet(), "nodes");
     expectMatchesIoFile(VoxelSet(manyNodesSet().grid()), "empty");
+}
+
+TEST(VdbIoTest, MatchesIoFileWithSolidTiles)
+{
+    expectMatchesIoFile(solidSet(), "solid", solidMeta());
+}
+
+TEST(VdbIoTest, SolidTilesAreWhatPruneMakesOfTheLeaves)
+{
+    // A solid's file (voxelize:fill = solid) against plain OpenVDB: the same set written a leaf a brick (as any
+    // other file), read, pruned by tools::prune and written by io::File, gives our bytes but for the UUID; and both
+    // read back (our reader, OpenVDB) as the same voxels.
+    const auto dir = test::scratchDir();
+    const VoxelSet set = solidSet();
+    const std::string ours = (dir / "tiles-ours.vdb").string(), leaves = (dir / "tiles-leaves.vdb").string();
+    const std::string theirs = (dir / "tiles-theirs.vdb").string();
+    io::writeVoxels(ours, Format::Vdb, set, solidMeta());
+    io::writeVoxels(leaves, Format::Vdb, set, testMeta());
+    openvdb::initialize();
+    openvdb::io::File in(leaves);
+    in.open(false);
+    const openvdb::GridPtrVecPtr grids = in.getGrids();
+    in.close();
+    const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>((*grids)[0]);
+    ASSERT_TRUE(grid);
+    EXPECT_EQ(grid->tree().leafCount(), set.bricks().size());
+    openvdb::tools::prune(grid->tree());
+    grid->insertMeta("voxelize:fill", openvdb::StringMetadata("solid"));
+    openvdb::io::File out(theirs);
+    out.write(*grids);
+    out.close();
+    const std::string a = readBytes(ours), b = readBytes(theirs);
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_TRUE(a.substr(57) == b.substr(57)) << "first difference at byte "
+                                              << std::mismatch(a.begin(), a.end(), b.begin()).first - a.begin();
+    EXPECT_LT(a.size() * 20, readBytes(leaves).size()) << "the tiles make the file far smaller";
+
+    openvdb::io::File check(ours);
+    check.open(false);
+    const auto tiled = openvdb::gridPtrCast<openvdb::FloatGrid>((*check.getGrids())[0]);
+    check.close();
+    EXPECT_EQ(tiled->activeVoxelCount(), set.count());
+    EXPECT_EQ(tiled->tree().leafCount(), 4u); // the partial bricks
+    EXPECT_EQ(tiled->tree().activeTileCount(), 1u + (17 * 17 * 17 - 16 * 16 * 16) + 1u);
+    expectSameSet(set, io::readVoxels(ours).set);
+    const auto acc = tiled->getConstAccessor();
+    set.forEach([&](int x, int y, int z) { ASSERT_TRUE(acc.isValueOn(openvdb::Coord(x, y, z))); });
 }
 
 // What 'voxelize info' prints (cli.cpp digestJson): format, grid, occupied count, bounding box, voxel hash and
@@ -557,6 +637,7 @@ std::vector<WriterCase> writerCases()
     cases.push_back({"small", testSet(), testMeta()});
     cases.push_back({"empty", VoxelSet(testGrid()), testMeta()});
     cases.push_back({"nometa", VoxelSet::fromVoxels(testGrid(), {{0, 0, 0}, {36, 20, 12}}), Metadata()});
+    cases.push_back({"solid", solidSet(), solidMeta()});
     return cases;
 }
 

@@ -11,6 +11,9 @@ import shutil
 import subprocess
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from client_meshes import box_obj  # noqa: E402
+
 try:
     from vtkmodules.vtkIOImage import vtkNrrdReader
     from vtkmodules.util.numpy_support import vtk_to_numpy
@@ -19,19 +22,6 @@ except ImportError:
     sys.exit(77)
 
 MODELS = "/usr/share/assimp/models"
-
-
-def box_obj(path, size):
-    """An axis-aligned box [0,size) as 12 triangles."""
-    sx, sy, sz = size
-    v = [(x, y, z) for z in (0, sz) for y in (0, sy) for x in (0, sx)]
-    faces = [(1, 3, 4), (1, 4, 2), (5, 6, 8), (5, 8, 7), (1, 2, 6), (1, 6, 5),
-             (2, 4, 8), (2, 8, 6), (4, 3, 7), (4, 7, 8), (3, 1, 5), (3, 5, 7)]
-    with open(path, "w") as f:
-        for p in v:
-            f.write("v %g %g %g\n" % p)
-        for t in faces:
-            f.write("f %d %d %d\n" % t)
 
 
 def run(cmd):
