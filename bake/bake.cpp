@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <future>
 #include <memory>
+#include <optional>
 #include <thread>
 
 #include <sched.h>
@@ -235,19 +236,51 @@ void validateSolid(const Settings& s)
 // Above this many voxels a solid .ply (15 bytes a point) warns: a .vdb stores an interior as tiles.
 constexpr uint64_t kSolidPlyWarnVoxels = uint64_t(1) << 24;
 
-// --fill solid: the interior, on the CPU after the surface from any mode (the GPU pass of issue 10 is not built yet;
-// "fill_on" in --stats json says so). Frees the mesh.
-void addInterior(Mesh& mesh, VoxelSet& set, Result& r)
+// --fill solid: the interior on the CPU (the GPU pass of issue 10 is not built yet; "fill_on" in --stats json says
+// so). It needs only the mesh and the grid, so it starts beside the surface bake, on its own thread (TBB's workers
+// for its tiles) while the device, or lavapipe's threads, voxelize, and joins the surface after: "fill" in --stats is
+// what it adds there (the wait and the union), "fill_inside" its own time, overlapped.
+class InteriorTask
 {
-    const auto t0 = Clock::now();
-    set = fillSolid(mesh, set);
-    mesh = Mesh();
-    r.ms.emplace_back("fill", msSince(t0));
-    r.fillOn = "cpu";
-    if (r.format == Format::Ply && set.count() > kSolidPlyWarnVoxels)
-        warn(r, "a solid grid of " + std::to_string(set.count()) + " voxels makes a .ply of " +
-                    std::to_string(set.count() * 15 >> 20) + " MiB; a .vdb stores it sparsely");
-}
+public:
+    InteriorTask(const Mesh& mesh, const GridSpec& grid)
+        : mFuture(std::async(std::launch::async, [&mesh, &grid, this] {
+              const auto t0 = Clock::now();
+              VoxelSet inside = insideVoxels(mesh, grid);
+              mMs = msSince(t0);
+              return inside;
+          }))
+    {
+    }
+    // Where the bake throws before joining, the future's destructor waits for the thread (a cancellation stops it
+    // at its next tile); the mesh outlives it.
+    ~InteriorTask()
+    {
+        if (mFuture.valid())
+            mFuture.wait();
+    }
+    InteriorTask(const InteriorTask&) = delete;
+    InteriorTask& operator=(const InteriorTask&) = delete;
+
+    // The surface set becomes the solid one. Frees the mesh.
+    void join(Mesh& mesh, VoxelSet& set, Result& r)
+    {
+        const auto t0 = Clock::now();
+        const VoxelSet inside = mFuture.get();
+        set = fillSolid(inside, set);
+        mesh = Mesh();
+        r.ms.emplace_back("fill", msSince(t0));
+        r.ms.emplace_back("fill_inside", mMs);
+        r.fillOn = "cpu";
+        if (r.format == Format::Ply && set.count() > kSolidPlyWarnVoxels)
+            warn(r, "a solid grid of " + std::to_string(set.count()) + " voxels makes a .ply of " +
+                        std::to_string(set.count() * 15 >> 20) + " MiB; a .vdb stores it sparsely");
+    }
+
+private:
+    double mMs = 0; // written by the thread before the future is ready
+    std::future<VoxelSet> mFuture;
+};
 
 // --sdf: the distance field on the CPU (core/solid.h).
 DistanceField bakeDistance(const Settings& s, Mesh& mesh, Result& r)
@@ -389,6 +422,9 @@ Voxels voxelize(const Settings& s, const Hooks& hooks, Mesh&& mesh, Device* devi
         return v;
     }
 
+    std::optional<InteriorTask> interior;
+    if (s.fill == Fill::Solid)
+        interior.emplace(mesh, grid);
     auto t0 = Clock::now();
     SetupResult setup = setupTriangles(mesh, grid, s.surface);
     r.outsideBounds = setup.outside;
@@ -429,8 +465,8 @@ Voxels voxelize(const Settings& s, const Hooks& hooks, Mesh&& mesh, Device* devi
     if (s.attributes)
         mesh = Mesh();
     setup = SetupResult();
-    if (s.fill == Fill::Solid)
-        addInterior(mesh, v.set, r);
+    if (interior)
+        interior->join(mesh, v.set, r);
     throwIfCancelled();
     spdlog::info("{} occupied voxels ({}{})", v.set.count(), r.mode,
                  r.mode == "msaa" ? ", " + std::to_string(r.samples) + " samples" : "");

@@ -162,13 +162,16 @@ def solid_section(a, meshes):
     for mesh in meshes:
         name = os.path.basename(mesh)
         print(f"\nSolid fill ({name}; medians of {a.reps}):\n")
-        cols = ["N", "mode", "surface ms", "solid ms", "ratio", "fill stage ms", "occupied", "on"]
+        # "fill ms": what the fill adds after the surface (waiting for the inside, the union); "inside ms": the inside
+        # rule's own time, overlapped with the surface bake (bake.cpp InteriorTask).
+        cols = ["N", "mode", "surface ms", "solid ms", "ratio", "fill ms", "inside ms", "solid write ms", "occupied",
+                "on"]
         print("| " + " | ".join(cols) + " |")
         print("|" + "---|" * len(cols))
         out = os.path.join(tempfile.gettempdir(), f"voxbench-solid-{os.getpid()}.vdb")
         for n in a.solid_res.split():
             for mode in (["--reference"], []):
-                surf, solid, stage, occ, where = [], [], [], 0, ""
+                surf, solid, stage, inside, writes, occ, where = [], [], [], [], [], 0, ""
                 for _ in range(a.reps):
                     surf.append(wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out] + mode)[0])
                     ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--fill", "solid", "--stats", "json"]
@@ -176,10 +179,15 @@ def solid_section(a, meshes):
                     solid.append(ms)
                     j = json.loads(text[text.index("{"):])
                     stage.append(j["ms"].get("fill", float("nan")))
+                    inside.append(j["ms"].get("fill_inside", float("nan")))
+                    writes.append(j["ms"].get("write", float("nan")))
                     occ, where = j["occupied"], j.get("fill_on", "")
                 cells = [n, "reference" if mode else "auto", f"{med(surf):.0f}", f"{med(solid):.0f}",
-                         f"{med(solid) / med(surf):.2f}", f"{med(stage):.0f}", str(occ), where]
+                         f"{med(solid) / med(surf):.2f}", f"{med(stage):.0f}", f"{med(inside):.0f}",
+                         f"{med(writes):.0f}", str(occ), where]
                 print("| " + " | ".join(cells) + " |", flush=True)
+        if a.no_sdf:
+            continue
         print(f"\nSigned distance, half width {a.sdf_width} ({name}; medians of {a.reps}):\n")
         cols = ["N", "--sdf process ms", "sdf stage ms", "band voxels", "meshToLevelSet ms", "its active",
                 "OpenVDB / ours (stage)"]
@@ -293,6 +301,7 @@ def main():
     ap.add_argument("--solid", action="store_true", help="only the --fill solid and --sdf section (issue 10)")
     ap.add_argument("--solid-res", default="256 512 1024", help="resolutions of the solid section")
     ap.add_argument("--sdf-width", default="3", help="--sdf half width (voxels) of the solid section")
+    ap.add_argument("--no-sdf", action="store_true", help="the solid section without its --sdf table")
     ap.add_argument("--sdf-peer", help="the meshToLevelSet peer (scripts/peers/vdb_sdf)")
     ap.add_argument("meshes", nargs="*")
     a = ap.parse_args()

@@ -5,7 +5,7 @@
 #   scripts/bench.sh [--build DIR] [--res "256 512 1024"] [--modes "auto"] [--reps 3] [--no-peers]
 #                    [--process | --no-process] [--baseline OTHER_VOXELIZE] [--cuda-voxelizer PATH] [MESH...]
 #   scripts/bench.sh --attributes [--attr-res "512 1024"] [--reps 3]   (the cost of --attributes color, issue 9)
-#   scripts/bench.sh --solid [--solid-res "256 512 1024"] [--sdf-width 3] [--reps 3] [MESH]
+#   scripts/bench.sh --solid [--solid-res "256 512 1024"] [--sdf-width 3] [--no-sdf] [--reps 3] [MESH]
 #     (--fill solid against the surface bake, --sdf against OpenVDB meshToLevelSet in the same run, issue 10)
 #   scripts/bench.sh --batch [--assets 200] [--long 10000] [--jobs N] [MESH...]   (batch against a loop, issue 11:
 #                    scripts/bench_batch.py)
