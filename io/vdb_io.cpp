@@ -54,6 +54,11 @@ using FloatLeaf = openvdb::FloatTree::LeafNodeType;
 static_assert(FloatLeaf::LOG2DIM == kBrickLog2, "a brick must be exactly one OpenVDB leaf");
 static_assert(FloatLeaf::NodeMaskType::WORD_COUNT == 8, "leaf value mask must be 8 words, like Brick::bits");
 
+// Active tiles may add this many voxels a byte of the file, and 2^24 in any file: a fog volume from a level set
+// (its interior as tiles) holds a few tens a byte; the digest and the set then stay proportionate to the file.
+constexpr uint64_t kTileVoxelsPerByte = 256;
+constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
+
 constexpr const char* kGridName = "density";
 // The attribute grids' names: what Blender's Principled Volume takes as its Color Attribute ("color", the name
 // its own smoke simulations give that grid) and Houdini shows as the primitives' names.
@@ -283,6 +288,95 @@ openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
     return grid;
 }
 
+// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
+// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
+// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
+static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
+uint64_t treeOrderKey(const Vec3i& c)
+{
+    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
+    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
+    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
+    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
+    return root << 27 | mid << 12 | leaf;
+}
+constexpr int kRootShift = 27; // key >> kRootShift: the root child
+constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
+constexpr size_t kMidBricks = size_t(1) << kMidShift;
+
+// The metadata that makes a solid (bake/bake.cpp), whose .vdb stores whole regions as active tiles.
+constexpr std::string_view kFillKey = "voxelize:fill";
+constexpr std::string_view kFillSolid = "solid";
+
+// How a brick is stored: a leaf, an active tile of its 128^3 node (a whole brick, 512 voxels), or part of an active
+// tile of its 4096^3 node (a 128^3 node all 4096 of whose bricks are whole). This is what tools::prune makes of a
+// tree of leaves, short of root tiles (a whole 4096^3 node stays a node of 128^3 tiles), so OpenVDB and every
+// reader take it; a solid's interior then costs a bit and a value of an internal node instead of a leaf's 128 bytes
+// of masks and its compressed values.
+enum class Stored : uint8_t
+{
+    Leaf,
+    LeafTile,
+    MidTile,
+};
+
+struct TilePlan
+{
+    std::vector<Stored> stored; // per brick, in the order given; empty: every brick a leaf
+    size_t leaves = 0;          // bricks stored as leaves
+    size_t midTiles = 0;        // 128^3 nodes stored as tiles
+    Stored at(size_t i) const { return stored.empty() ? Stored::Leaf : stored[i]; }
+};
+
+bool wholeBrick(const Brick& b)
+{
+    return std::all_of(std::begin(b.bits), std::end(b.bits), [](uint64_t w) { return w == ~uint64_t(0); });
+}
+
+// Tiles only for a solid (metadata voxelize:fill = solid): a surface's file keeps a leaf a brick, byte for byte as
+// before. None either where the tiles would hold more voxels than our reader expands for a file of this size
+// (kTileVoxelsPerByte, counting each leaf at its two 64-byte masks only): the file then reads back everywhere.
+TilePlan tilePlan(std::span<const Brick> bricks, const Metadata& meta)
+{
+    TilePlan plan;
+    plan.leaves = bricks.size();
+    const std::string* fill = meta.find(std::string(kFillKey));
+    if (!fill || *fill != kFillSolid)
+        return plan;
+    std::vector<uint64_t> wholeMids; // 128^3 node of each whole brick, then those with all 4096 whole
+    for (const Brick& b : bricks)
+        if (wholeBrick(b))
+            wholeMids.push_back(treeOrderKey(b.coord) >> kMidShift);
+    if (wholeMids.empty())
+        return plan;
+    const size_t leaves = bricks.size() - wholeMids.size();
+    const uint64_t budget = std::max(kTileVoxelsFloor, kTileVoxelsPerByte * 2 * sizeof(Brick::bits) * leaves);
+    if (uint64_t(wholeMids.size()) * FloatLeaf::SIZE > budget)
+        return plan;
+    tbb::parallel_sort(wholeMids.begin(), wholeMids.end());
+    size_t kept = 0;
+    for (size_t i = 0; i < wholeMids.size();)
+    {
+        size_t e = i;
+        while (e < wholeMids.size() && wholeMids[e] == wholeMids[i])
+            ++e;
+        if (e - i == kMidBricks)
+            wholeMids[kept++] = wholeMids[i];
+        i = e;
+    }
+    wholeMids.resize(kept);
+    plan.stored.resize(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) {
+        plan.stored[i] = !wholeBrick(bricks[i]) ? Stored::Leaf
+                         : std::binary_search(wholeMids.begin(), wholeMids.end(),
+                                              treeOrderKey(bricks[i].coord) >> kMidShift)
+                             ? Stored::MidTile
+                             : Stored::LeafTile;
+    });
+    plan.leaves = leaves;
+    plan.midTiles = kept;
+    return plan;
+}
 
 // The fingerprint behind the UUID, the same for both writers: the order-independent brick sums, the leaf count,
 // the library version, the grid and the metadata.
@@ -484,10 +578,13 @@ void writeGridsAtomically(const std::string& path, const ContentHash& hash, Make
 openvdb::FloatGrid::Ptr gridOf(const GridSpec& spec, std::span<const Brick> bricks, const Metadata& meta)
 {
     const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
+    const TilePlan plan = tilePlan(bricks, meta);
     std::vector<std::unique_ptr<FloatLeaf>> leaves(bricks.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 1024), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i)
         {
+            if (plan.at(i) != Stored::Leaf)
+                continue;
             const Brick& b = bricks[i];
             auto leaf = std::make_unique<FloatLeaf>(
                 openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), 0.0f, false);
@@ -499,10 +596,19 @@ openvdb::FloatGrid::Ptr gridOf(const GridSpec& spec, std::span<const Brick> bric
         }
     });
     openvdb::FloatTree& tree = grid->tree();
-    for (auto& leaf : leaves)
+    for (size_t i = 0; i < bricks.size(); ++i)
     {
-        tree.addLeaf(leaf.get()); // the tree owns it once added; until then a throw leaves it to the unique_ptr
-        leaf.release();
+        const openvdb::Coord origin(bricks[i].coord[0] * kBrickDim, bricks[i].coord[1] * kBrickDim,
+                                    bricks[i].coord[2] * kBrickDim);
+        if (plan.at(i) == Stored::LeafTile)
+            tree.addTile(1, origin, 1.0f, true); // level 1: a tile of a 128^3 node, one leaf's extent
+        else if (plan.at(i) == Stored::MidTile)
+            tree.addTile(2, origin, 1.0f, true); // level 2: a tile of a 4096^3 node (once per brick: the same tile)
+        else
+        {
+            tree.addLeaf(leaves[i].get()); // the tree owns it once added; until then a throw leaves it to the unique_ptr
+            leaves[i].release();
+        }
     }
     return grid;
 }
@@ -513,20 +619,6 @@ using Internal4 = openvdb::FloatTree::RootNodeType::ChildNodeType::ChildNodeType
 using Internal5 = openvdb::FloatTree::RootNodeType::ChildNodeType;                // 4096^3 voxels, 32^3 children
 static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writer assumes a 5-4-3 FloatTree");
 
-// A brick's place in the order OpenVDB writes nodes: root children by origin (x, then y, then z; our
-// coordinates are never negative), then depth first, the children of an internal node by offset (x-major).
-// In brick units: a root child spans 512 bricks per axis, a 128^3 node 16.
-static_assert(kMaxGridDim <= 1 << 21, "treeOrderKey packs 9 bits a root-child index: voxel coordinates < 2^21");
-uint64_t treeOrderKey(const Vec3i& c)
-{
-    const auto x = uint64_t(uint32_t(c[0])), y = uint64_t(uint32_t(c[1])), z = uint64_t(uint32_t(c[2]));
-    const uint64_t root = (x >> 9) << 18 | (y >> 9) << 9 | (z >> 9);
-    const uint64_t mid = ((x >> 4) & 31) << 10 | ((y >> 4) & 31) << 5 | ((z >> 4) & 31);
-    const uint64_t leaf = (x & 15) << 8 | (y & 15) << 4 | (z & 15);
-    return root << 27 | mid << 12 | leaf;
-}
-constexpr int kRootShift = 27; // key >> kRootShift: the root child
-constexpr int kMidShift = 12;  // key >> kMidShift: the 128^3 node
 
 // compression flags and the background from it.
 void tagStream(std::ios_base& os, uint32_t compression, const void* background)
@@ -645,13 +737,21 @@ struct TreeOrder
     size_t rootChildren = 0, midNodes = 0;
 };
 
+// The (key, index) pairs sorted, then the bricks moved once (sorting the 72-byte bricks themselves by a key computed
+// at each comparison costs several times more).
 TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks)
 {
-    tbb::parallel_sort(bricks.begin(), bricks.end(),
-                       [](const Brick& a, const Brick& b) { return treeOrderKey(a.coord) < treeOrderKey(b.coord); });
+    std::vector<std::pair<uint64_t, size_t>> pairs(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { pairs[i] = {treeOrderKey(bricks[i].coord), i}; });
+    tbb::parallel_sort(pairs.begin(), pairs.end());
     TreeOrder order;
     order.keys.resize(bricks.size());
-    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { order.keys[i] = treeOrderKey(bricks[i].coord); });
+    std::vector<Brick> sorted(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) {
+        sorted[i] = bricks[pairs[i].second];
+        order.keys[i] = pairs[i].first;
+    });
+    bricks.swap(sorted);
     for (size_t i = 0; i < bricks.size(); ++i)
     {
         order.rootChildren += i == 0 || (order.keys[i] >> kRootShift) != (order.keys[i - 1] >> kRootShift);
@@ -660,25 +760,26 @@ TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks)
     return order;
 }
 
-// An internal node's topology (InternalNode::writeTopology): child and value masks, then its values compressed, each
-// the background where there is no child (no tiles are active) and zero under a child.
+// An internal node's topology (InternalNode::writeTopology): child and value masks, then its values compressed: zero
+// under a child, `tileValue` on an active tile (TilePlan), the background elsewhere.
 template <typename Node, typename Value>
-void writeInternalTopology(std::ostream& os, const typename Node::NodeMaskType& childMask, const Value& background)
+void writeInternalTopology(std::ostream& os, const typename Node::NodeMaskType& childMask,
+                           const typename Node::NodeMaskType& valueMask, const Value& background, const Value& tileValue)
 {
-    const typename Node::NodeMaskType valueMask;
     childMask.save(os);
     valueMask.save(os);
     std::vector<Value> values(Node::NUM_VALUES);
     for (openvdb::Index i = 0; i < Node::NUM_VALUES; ++i)
-        values[i] = childMask.isOn(i) ? openvdb::zeroVal<Value>() : background;
+        values[i] = childMask.isOn(i) ? openvdb::zeroVal<Value>() : valueMask.isOn(i) ? tileValue : background;
     openvdb::io::writeCompressedValues(os, values.data(), Node::NUM_VALUES, valueMask, childMask, false);
 }
 
 // Topology, as Tree::writeTopology writes it: buffer count, background, tiles and children of the root, then each
-// root child depth first (origin, child and value masks, compressed tile values), its leaves' value masks.
+// root child depth first (origin, child and value masks, compressed tile values: `tileValue` on an active tile),
+// its leaves' value masks.
 template <typename TreeT>
-void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const TreeOrder& order,
-                   const typename TreeT::ValueType& background)
+void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const TreeOrder& order, const TilePlan& plan,
+                   const typename TreeT::ValueType& background, const typename TreeT::ValueType& tileValue)
 {
     using Upper = typename TreeT::RootNodeType::ChildNodeType;
     using Lower = typename Upper::ChildNodeType;
@@ -698,37 +799,64 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const Tre
         const Vec3i& c = bricks[r].coord;
         const int32_t origin[3] = {c[0] >> 9 << 12, c[1] >> 9 << 12, c[2] >> 9 << 12};
         os.write(reinterpret_cast<const char*>(origin), sizeof origin);
-        typename Upper::NodeMaskType childMask5;
+        typename Upper::NodeMaskType childMask5, valueMask5;
         for (size_t i = r; i < rEnd; ++i)
-            childMask5.setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
-        writeInternalTopology<Upper>(os, childMask5, background);
+            (plan.at(i) == Stored::MidTile ? valueMask5 : childMask5).setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
+        writeInternalTopology<Upper>(os, childMask5, valueMask5, background, tileValue);
         for (size_t m = r; m < rEnd;)
         {
             size_t mEnd = m;
             while (mEnd < rEnd && (keys[mEnd] >> kMidShift) == (keys[m] >> kMidShift))
                 ++mEnd;
-            typename Lower::NodeMaskType childMask4;
-            for (size_t i = m; i < mEnd; ++i)
-                childMask4.setOn(openvdb::Index(keys[i] & 0xfff));
-            writeInternalTopology<Lower>(os, childMask4, background);
-            for (size_t i = m; i < mEnd; ++i)
-                os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+            if (plan.at(m) != Stored::MidTile)
+            {
+                typename Lower::NodeMaskType childMask4, valueMask4;
+                for (size_t i = m; i < mEnd; ++i)
+                    (plan.at(i) == Stored::LeafTile ? valueMask4 : childMask4).setOn(openvdb::Index(keys[i] & 0xfff));
+                writeInternalTopology<Lower>(os, childMask4, valueMask4, background, tileValue);
+                for (size_t i = m; i < mEnd; ++i)
+                    if (plan.at(i) == Stored::Leaf)
+                        os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
+            }
             m = mEnd;
         }
         r = rEnd;
     }
 }
 
+// Each leaf's delayed-load entries (tiles have none), in tree order.
+template <typename Code>
+void delayedEntries(const std::vector<Brick>& bricks, const TilePlan& plan, bool sizes, Code&& code,
+                    openvdb::io::DelayedLoadMetadata& delayed)
+{
+    const auto set = [&](size_t leaf, size_t i) {
+        const LeafCode& c = code(i);
+        delayed.setMask(leaf, c.metadata);
+        if (sizes)
+            delayed.setCompressedSize(leaf, c.delayedSize);
+    };
+    if (plan.stored.empty()) // every brick a leaf
+    {
+        tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { set(i, i); });
+        return;
+    }
+    for (size_t i = 0, leaf = 0; i < bricks.size(); ++i)
+        if (plan.at(i) == Stored::Leaf)
+            set(leaf++, i);
+}
+
 // What io::Archive's writeGrid would write for one grid of this file, without the tree: the grid's leaves are the
-// sorted bricks and `code(i)` what writeCompressedValues writes after leaf i's value mask (with its delayed-load
-// entries). Descriptor (with offsets patched once known), compression flags, metadata with the statistics
-// addStatsMetadata records, transform, topology, leaf buffers. `compression` is the grid's (setGridCompression).
+// sorted bricks `plan` stores as leaves and `code(i)` what writeCompressedValues writes after leaf i's value mask
+// (with its delayed-load entries); the others are active tiles holding `tileValue`. Descriptor (with offsets patched
+// once known), compression flags, metadata with the statistics addStatsMetadata records, transform, topology, leaf
+// buffers. `compression` is the grid's (setGridCompression).
 template <typename TreeT, typename Code>
 void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vector<Brick>& bricks,
-                     const TreeOrder& order, const LeafStats& stats, uint32_t compression,
-                     const typename TreeT::ValueType& background, Code&& code)
+                     const TreeOrder& order, const TilePlan& plan, const LeafStats& stats, uint32_t compression,
+                     const typename TreeT::ValueType& background, const typename TreeT::ValueType& tileValue,
+                     Code&& code)
 {
-    const size_t leafCount = bricks.size();
+    const size_t leafCount = plan.leaves;
     const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
     auto delayed = std::make_shared<openvdb::io::DelayedLoadMetadata>(); // empty for an empty tree, as there
     if (leafCount != 0)
@@ -737,17 +865,12 @@ void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vecto
         if (sizes)
             delayed->resizeCompressedSize(leafCount);
     }
-    tbb::parallel_for(size_t(0), leafCount, [&](size_t i) {
-        const LeafCode& c = code(i);
-        delayed->setMask(i, c.metadata);
-        if (sizes)
-            delayed->setCompressedSize(i, c.delayedSize);
-    });
+    delayedEntries(bricks, plan, sizes, code, *delayed);
     openvdb::CoordBBox bbox; // empty (min INT_MAX, max INT_MIN): what io::Archive records for an empty tree
-    if (leafCount != 0)
+    if (!bricks.empty())
         bbox = openvdb::CoordBBox(openvdb::Coord(stats.lo[0], stats.lo[1], stats.lo[2]),
                                   openvdb::Coord(stats.hi[0], stats.hi[1], stats.hi[2]));
-    const uint64_t memBytes = treeMemBytes<TreeT>(order.rootChildren, order.midNodes, leafCount);
+    const uint64_t memBytes = treeMemBytes<TreeT>(order.rootChildren, order.midNodes - plan.midTiles, leafCount);
     grid.insertMeta(openvdb::GridBase::META_FILE_BBOX_MIN, openvdb::Vec3IMetadata(bbox.min().asVec3i()));
     grid.insertMeta(openvdb::GridBase::META_FILE_BBOX_MAX, openvdb::Vec3IMetadata(bbox.max().asVec3i()));
     grid.insertMeta(openvdb::GridBase::META_FILE_MEM_BYTES, openvdb::Int64Metadata(int64_t(memBytes)));
@@ -765,11 +888,13 @@ void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vecto
     os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
     grid.writeMeta(os);
     grid.writeTransform(os);
-    writeTopology<TreeT>(os, bricks, order, background);
+    writeTopology<TreeT>(os, bricks, order, plan, background, tileValue);
     gd.setBlockPos(os.tellp());
     // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
-    for (size_t i = 0; i < leafCount; ++i)
+    for (size_t i = 0; i < bricks.size(); ++i)
     {
+        if (plan.at(i) != Stored::Leaf)
+            continue;
         os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
         const std::string& bytes = code(i).bytes;
         os.write(bytes.data(), std::streamsize(bytes.size()));
@@ -831,6 +956,8 @@ void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vec
                           const VoxelAttributes& attrs, uint32_t bit, uint32_t compression)
 {
     const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    TilePlan plan; // every brick a leaf: attribute grids have no tiles (a solid has no attributes)
+    plan.leaves = bricks.size();
     const auto vectorRecord = [&](const auto& source, const char* name, openvdb::VecType type) {
         const openvdb::Vec3s background(0.0f);
         auto grid = openvdb::Vec3SGrid::create(background);
@@ -840,8 +967,8 @@ void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vec
         const auto codes = attributeLeafCodes(bricks, first, compression, sizes, background, [&](uint64_t k) {
             return openvdb::Vec3s(source[k][0], source[k][1], source[k][2]);
         });
-        writeGridRecord<openvdb::Vec3STree>(os, *grid, bricks, order, stats, compression, background,
-                                            [&](size_t i) -> const LeafCode& { return codes[i]; });
+        writeGridRecord<openvdb::Vec3STree>(os, *grid, bricks, order, plan, stats, compression, background,
+                                            background, [&](size_t i) -> const LeafCode& { return codes[i]; });
     };
     if (bit == kAttrColor)
         return vectorRecord(attrs.color, kColorGridName, openvdb::VEC_INVARIANT);
@@ -853,7 +980,7 @@ void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vec
     grid->setTransform(transformOf(spec));
     const auto codes = attributeLeafCodes(bricks, first, compression, sizes, background,
                                           [&](uint64_t k) { return attrs.material[k]; });
-    writeGridRecord<openvdb::Int32Tree>(os, *grid, bricks, order, stats, compression, background,
+    writeGridRecord<openvdb::Int32Tree>(os, *grid, bricks, order, plan, stats, compression, background, background,
                                         [&](size_t i) -> const LeafCode& { return codes[i]; });
 }
 
@@ -930,6 +1057,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     // start, from a copy of the canonical bricks (72 bytes a brick) dropped once known.
     std::vector<Brick> canonical = attrs.empty() ? std::vector<Brick>() : bricks;
     const TreeOrder order = sortIntoTreeOrder(bricks);
+    const TilePlan plan = tilePlan(bricks, meta);
     std::vector<uint64_t> first;
     if (!attrs.empty())
         first = canonicalFirsts(canonical, bricks);
@@ -959,7 +1087,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
         openvdb::MetaMap().writeMeta(os); // file-level metadata: none
         const auto gridCount = int32_t(1 + std::popcount(attrs.mask));
         os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
-        writeGridRecord<openvdb::FloatTree>(os, *grid, bricks, order, stats, compression, background,
+        writeGridRecord<openvdb::FloatTree>(os, *grid, bricks, order, plan, stats, compression, background, 1.0f,
                                             [&](size_t i) -> const LeafCode& { return codes[bricks[i].count()]; });
         for (const auto& [bit, name] : kAttributeNames)
             if (attrs.mask & bit)
@@ -1153,10 +1281,6 @@ constexpr std::string_view kHalfFloatSuffix = "_HalfFloat"; // GridDescriptor: t
 constexpr char kUniqueNameSeparator = '\x1e';               // GridDescriptor: "name\x1e1" for a second "name"
 constexpr int kRootChildLog2 = 12;                          // a root child spans 4096 voxels a side
 constexpr size_t kBloscHeaderBytes = 16;                    // c-blosc 1.x BLOSC_MAX_OVERHEAD
-// Active tiles may add this many voxels a byte of the file, and 2^24 in any file: a fog volume from a level set
-// (its interior as tiles) holds a few tens a byte; the digest and the set then stay proportionate to the file.
-constexpr uint64_t kTileVoxelsPerByte = 256;
-constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
 // An attribute grid's values kept (32-bit words), and the attribute values given to the set's voxels, at most this
 // many a byte of the file and 2^24 in any file. voxelize's own files store well under one voxel's attributes a byte
 // (every grid has a leaf per brick), so this leaves them room while a file of tiles cannot make a colour for each of
