@@ -1,5 +1,5 @@
 #pragma once
-// Mesh loading: OBJ (tinyobjloader), glTF 2.0 .gltf/.glb (tinygltf), STL, PLY and OFF (readers of our own).
+// Mesh loading: OBJ (io/obj_parser.cpp), glTF 2.0 .gltf/.glb (tinygltf), STL, PLY and OFF (readers of our own).
 #include "core/budget.h"
 #include "core/mesh.h"
 
@@ -33,6 +33,10 @@ struct LoadOptions
     // With attributes: a texture that cannot be decoded is dropped with a warning (its material keeps its
     // factor) instead of an UnsupportedError (exit 5).
     bool ignoreBadTextures = false;
+    // OBJ through tinyobjloader (the loader before issue 12) instead of io/obj_parser.cpp: the same mesh, warnings
+    // and errors, 4-6x slower. The oracle of tests/io_obj_parser_test.cpp and the peer of scripts/bench.sh --load;
+    // no CLI option.
+    bool tinyobjloader = false;
 };
 
 // Loads one file into world space (glTF node transforms applied). The format comes from the extension

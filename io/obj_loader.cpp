@@ -1,4 +1,7 @@
-// Wavefront OBJ. tinyobjloader (Debian's 2.0rc10) parses; this file validates every index and triangulates.
+// Wavefront OBJ. io/obj_parser.cpp parses (one pass over the bytes, issue 12); this file validates every index,
+// triangulates and reads the materials. tinyobjloader (Debian's 2.0rc10) defined what the parser reads: its path, the
+// rewrites below and then tinyobjloader's LoadObj, stays as LoadOptions::tinyobjloader, the tests' oracle, and takes
+// the rare text the parser leaves to it (NUL bytes, see loadObj). tinyobjloader's LoadMtl still reads the materials.
 //
 // tinyobjloader's own triangulation is not used: in rc10 it drops quads with a bad index (only a warning says so),
 // passes bad triangle indices through unchecked, and its ear clipping for 5+ corners tests convexity against the
@@ -28,15 +31,18 @@
 #include "core/error.h"
 #include "core/printable.h"
 #include "io/loaders_internal.h"
+#include "io/obj_parser.h"
 
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <istream>
 #include <limits>
 #include <map>
+#include <set>
 #include <streambuf>
 
 namespace vox::io::detail
@@ -295,9 +301,10 @@ size_t normalizeElement(std::string& text, size_t begin, size_t end, bool keepTe
 // - in f, l and p lines only the vertex index of each reference is kept ("3/4/5" becomes "3");
 // - a face of two corners becomes a line and one of one corner a point, skipped and counted like other lines and
 //   points (tinyobjloader dropped them with a warning).
-// With `keepTexcoords` (attributes), f lines keep their usable texture-coordinate indices.
+// With `keepTexcoords` (attributes), f lines keep their usable texture-coordinate indices. Without `elements` only
+// the continuations are joined (what io/obj_parser.cpp needs; it reads the elements as rewritten).
 // Lines end as tinyobjloader ends them: "\n", "\r\n" or a lone "\r".
-void normalizeObjText(std::string& text, bool keepTexcoords)
+void normalizeObjText(std::string& text, bool keepTexcoords, bool elements)
 {
     const size_t n = text.size();
     size_t r = 0; // read cursor
@@ -339,7 +346,8 @@ void normalizeObjText(std::string& text, bool keepTexcoords)
             r = end + breakBytes;
             if (continues && r < n)
                 continue;
-            w = normalizeElement(text, lineStart, w, keepTexcoords);
+            if (elements)
+                w = normalizeElement(text, lineStart, w, keepTexcoords);
             if (breaks == 1 && !continues)
                 copy(end, end + breakBytes); // a plain line keeps its own line ending (still unread at `end`)
             else
@@ -462,75 +470,73 @@ ObjScan scanElements(const std::string& text)
 
 // The linear RGBA colour of every vertex, from the "v x y z r g b" extension (see the file comment); empty when not
 // every vertex has one.
-std::vector<std::array<float, 4>> vertexColors(const tinyobj::attrib_t& attrib, Warnings& warnings)
+std::vector<std::array<float, 4>> vertexColors(const ObjData& data, size_t vertexCount, Warnings& warnings)
 {
     std::vector<std::array<float, 4>> out;
-    if (attrib.colors.empty() || attrib.colors.size() != attrib.vertices.size())
+    if (data.colors.empty() || data.colors.size() != 3 * vertexCount)
         return out;
     double largest = 0;
-    for (const tinyobj::real_t c : attrib.colors)
+    for (const float c : data.colors)
         largest = std::max(largest, double(c));
     const double scale = largest > 1.0 ? 1.0 / 255.0 : 1.0;
     if (largest > 1.0)
         warnings.add("vertex colours go up to " + std::to_string(largest) +
                      ", past 1: read as 0..255 values rather than 0..1");
-    out.resize(attrib.colors.size() / 3);
+    out.resize(data.colors.size() / 3);
     for (size_t i = 0; i < out.size(); ++i)
         for (size_t c = 0; c < 3; ++c)
-            out[i][c] = srgbToLinear(float(std::clamp(double(attrib.colors[3 * i + c]) * scale, 0.0, 1.0)));
+            out[i][c] = srgbToLinear(float(std::clamp(double(data.colors[3 * i + c]) * scale, 0.0, 1.0)));
     for (auto& color : out)
         color[3] = 1;
     return out;
 }
 
-// tinyobjloader's faces into the mesh: every index checked against the file, polygons triangulated, and with
+// The parsed faces into the mesh: every index checked against the file, polygons triangulated, and with
 // attributes each triangle's material and its corners' UVs and colours.
 class ObjFaces
 {
 public:
-    ObjFaces(const std::string& path, const ObjScan& scan, const tinyobj::attrib_t& attrib,
-             const std::vector<tinyobj::material_t>& materials, bool attributes, Warnings& warnings, Mesh& mesh)
-        : mPath(path), mScan(scan), mAttrib(attrib), mMaterials(materials), mMesh(mesh)
+    ObjFaces(const std::string& path, const ObjData& data, const std::vector<tinyobj::material_t>& materials,
+             bool attributes, Warnings& warnings, Mesh& mesh)
+        : mPath(path), mData(data), mMaterials(materials), mMesh(mesh)
     {
-        mMesh.triangles.reserve(size_t(mScan.triangles));
+        mMesh.triangles.reserve(size_t(mData.triangles));
         // One triangulation allowance for the whole file, proportional to its polygons' corners.
-        for (const uint32_t size : mScan.faceSizes)
+        for (const uint32_t size : mData.faceSizes)
             mWork += size > 3 ? kTriangulationWorkPerCorner * size : 0;
         if (!attributes)
             return;
-        mColors = vertexColors(attrib, warnings);
+        mColors = vertexColors(data, mesh.positions.size(), warnings);
         // UVs only matter to a material with a texture (glTF reads them only for one, too).
-        mUvs = !attrib.texcoords.empty() &&
+        mUvs = !data.texcoords.empty() &&
                std::any_of(materials.begin(), materials.end(),
                            [](const tinyobj::material_t& m) { return !m.diffuse_texname.empty(); });
         mTriangleMaterials = !materials.empty();
         if (mUvs)
-            mMesh.cornerUv.reserve(3 * size_t(mScan.triangles));
+            mMesh.cornerUv.reserve(3 * size_t(mData.triangles));
         if (!mColors.empty())
-            mMesh.cornerColor.reserve(3 * size_t(mScan.triangles));
+            mMesh.cornerColor.reserve(3 * size_t(mData.triangles));
         if (mTriangleMaterials)
-            mMesh.triangleMaterial.reserve(size_t(mScan.triangles));
+            mMesh.triangleMaterial.reserve(size_t(mData.triangles));
     }
 
-    void addShape(const tinyobj::shape_t& shape);
-    // Checks that every face of the file was seen, and warns about polygons that were fanned and textured corners
-    // without a usable texture coordinate.
+    // Every face, in file order.
+    void addFaces();
+    // Warns about polygons that were fanned and textured corners without a usable texture coordinate.
     void finish(Warnings& warnings) const;
 
 private:
-    void checkCorners(const tinyobj::index_t* corner, uint32_t size) const;
-    // Local corner numbers `k` of the face whose corners start at `corner`.
-    void addTriangle(const tinyobj::index_t* corner, const std::array<uint32_t, 3>& k, int material);
+    void checkCorners(size_t face, const int32_t* vertex, uint32_t size) const;
+    // Local corner numbers `k` of the face whose corners start at `first`.
+    void addTriangle(size_t first, const std::array<uint32_t, 3>& k, int material);
 
     const std::string& mPath;
-    const ObjScan& mScan;
-    const tinyobj::attrib_t& mAttrib;
+    const ObjData& mData;
     const std::vector<tinyobj::material_t>& mMaterials;
     Mesh& mMesh;
     std::vector<std::array<float, 4>> mColors; // per vertex, linear; empty: no cornerColor
     bool mUvs = false;                         // fill cornerUv
     bool mTriangleMaterials = false;           // fill triangleMaterial
-    size_t mFace = 0;                          // faces seen, in file order
     uint64_t mTangled = 0;
     uint64_t mCornersWithoutUv = 0; // of faces whose material has a map_Kd
     uint64_t mWork = kTriangulationWorkBase;
@@ -538,41 +544,41 @@ private:
     std::vector<std::array<uint32_t, 3>> mLocal;
 };
 
-void ObjFaces::checkCorners(const tinyobj::index_t* corner, uint32_t size) const
+void ObjFaces::checkCorners(size_t face, const int32_t* vertex, uint32_t size) const
 {
     const size_t vertexCount = mMesh.positions.size();
     for (uint32_t k = 0; k < size; ++k)
     {
-        // tinyobjloader has already resolved relative (negative) references against the vertices above the face,
-        // so a negative result points before the first vertex and one past the end can only come from a positive
-        // reference.
-        const int index = corner[k].vertex_index;
+        // Relative (negative) references are already resolved against the vertices above the face, so a negative
+        // result points before the first vertex and one past the end can only come from a positive reference.
+        const int index = vertex[k];
         if (index < 0)
-            throwInput(mPath, "line " + std::to_string(mScan.faceLines[mFace]) +
+            throwInput(mPath, "line " + std::to_string(mData.faceLines[face]) +
                                   ": a relative vertex reference points before the first vertex");
         if (size_t(index) >= vertexCount)
-            throwInput(mPath, "line " + std::to_string(mScan.faceLines[mFace]) + ": face refers to vertex " +
+            throwInput(mPath, "line " + std::to_string(mData.faceLines[face]) + ": face refers to vertex " +
                                   std::to_string(int64_t(index) + 1) + ", but the file defines only " +
                                   std::to_string(vertexCount) + " vertices");
     }
 }
 
-void ObjFaces::addTriangle(const tinyobj::index_t* corner, const std::array<uint32_t, 3>& k, int material)
+void ObjFaces::addTriangle(size_t first, const std::array<uint32_t, 3>& k, int material)
 {
-    mMesh.triangles.push_back({uint32_t(corner[k[0]].vertex_index), uint32_t(corner[k[1]].vertex_index),
-                               uint32_t(corner[k[2]].vertex_index)});
+    const int32_t* vertex = mData.cornerVertex.data() + first;
+    mMesh.triangles.push_back({uint32_t(vertex[k[0]]), uint32_t(vertex[k[1]]), uint32_t(vertex[k[2]])});
     const bool known = material >= 0 && size_t(material) < mMaterials.size();
     if (mTriangleMaterials)
         mMesh.triangleMaterial.push_back(known ? int32_t(material) : -1);
     const bool textured = known && !mMaterials[size_t(material)].diffuse_texname.empty();
+    const std::vector<float>& texcoords = mData.texcoords;
     for (const uint32_t j : k)
     {
         if (mUvs)
         {
-            const int t = corner[j].texcoord_index;
-            if (t >= 0 && size_t(t) < mAttrib.texcoords.size() / 2)
-                mMesh.cornerUv.push_back({float(mAttrib.texcoords[2 * size_t(t)]),
-                                          float(1.0 - double(mAttrib.texcoords[2 * size_t(t) + 1]))});
+            const int t = first + j < mData.cornerTexcoord.size() ? mData.cornerTexcoord[first + j] : -1;
+            if (t >= 0 && size_t(t) < texcoords.size() / 2)
+                mMesh.cornerUv.push_back(
+                    {float(texcoords[2 * size_t(t)]), float(1.0 - double(texcoords[2 * size_t(t) + 1]))});
             else
             {
                 mMesh.cornerUv.push_back({0, 0});
@@ -580,57 +586,74 @@ void ObjFaces::addTriangle(const tinyobj::index_t* corner, const std::array<uint
             }
         }
         if (!mColors.empty())
-            mMesh.cornerColor.push_back(mColors[size_t(corner[j].vertex_index)]);
+            mMesh.cornerColor.push_back(mColors[size_t(vertex[j])]);
     }
 }
 
-void ObjFaces::addShape(const tinyobj::shape_t& shape)
+void ObjFaces::addFaces()
 {
-    const std::vector<tinyobj::index_t>& indices = shape.mesh.indices;
-    const std::vector<int>& materialIds = shape.mesh.material_ids;
-    size_t offset = 0;
-    for (size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f)
+    size_t first = 0;
+    for (size_t f = 0; f < mData.faceSizes.size(); ++f)
     {
-        const unsigned char storedSize = shape.mesh.num_face_vertices[f];
-        if (mFace >= mScan.faceSizes.size() || uint8_t(mScan.faceSizes[mFace]) != storedSize)
-            throwMismatch(mPath);
-        const uint32_t size = mScan.faceSizes[mFace];
-        if (size > indices.size() - offset)
-            throwMismatch(mPath);
-        const tinyobj::index_t* corner = indices.data() + offset;
-        checkCorners(corner, size);
-        const int material = f < materialIds.size() ? materialIds[f] : -1;
+        const uint32_t size = mData.faceSizes[f];
+        const int32_t* vertex = mData.cornerVertex.data() + first;
+        checkCorners(f, vertex, size);
+        const int material = f < mData.faceMaterial.size() ? mData.faceMaterial[f] : -1;
         if (size == 3)
-            addTriangle(corner, {0, 1, 2}, material);
+            addTriangle(first, {0, 1, 2}, material);
         else
         {
             mCorners.resize(size);
             for (uint32_t k = 0; k < size; ++k)
-                mCorners[k] = mMesh.positions[size_t(corner[k].vertex_index)];
+                mCorners[k] = mMesh.positions[size_t(vertex[k])];
             mLocal.clear();
             const Triangulation result = triangulatePolygon(mCorners.data(), size, mLocal, &mWork);
             if (result == Triangulation::TooComplex)
-                throwTooComplex(mPath, "line " + std::to_string(mScan.faceLines[mFace]), size);
+                throwTooComplex(mPath, "line " + std::to_string(mData.faceLines[f]), size);
             mTangled += result == Triangulation::Tangled;
             for (const auto& t : mLocal)
-                addTriangle(corner, t, material);
+                addTriangle(first, t, material);
         }
-        offset += size;
-        ++mFace;
+        first += size;
     }
-    if (offset != indices.size())
-        throwMismatch(mPath);
 }
 
 void ObjFaces::finish(Warnings& warnings) const
 {
-    if (mFace != mScan.faceSizes.size())
-        throwMismatch(mPath);
     noteTangled(warnings, mTangled);
     if (mCornersWithoutUv != 0)
         warnings.add(std::to_string(mCornersWithoutUv) +
                      " corners of textured faces have no usable texture coordinate (none given, zero, not a number "
                      "or out of range); they get (0, 0)");
+}
+
+// tinyobjloader's shapes, flattened into what the parser gives: their faces must be the file's 'f' lines, in order.
+void addTinyobjShape(const std::string& path, const ObjScan& scan, const tinyobj::shape_t& shape, bool texcoords,
+                     ObjData& data)
+{
+    const std::vector<tinyobj::index_t>& indices = shape.mesh.indices;
+    size_t offset = 0;
+    for (size_t f = 0; f < shape.mesh.num_face_vertices.size(); ++f)
+    {
+        const size_t face = data.faceSizes.size();
+        if (face >= scan.faceSizes.size() || uint8_t(scan.faceSizes[face]) != shape.mesh.num_face_vertices[f])
+            throwMismatch(path);
+        const uint32_t size = scan.faceSizes[face];
+        if (size > indices.size() - offset)
+            throwMismatch(path);
+        data.faceSizes.push_back(size);
+        data.faceLines.push_back(scan.faceLines[face]);
+        data.faceMaterial.push_back(f < shape.mesh.material_ids.size() ? shape.mesh.material_ids[f] : -1);
+        for (uint32_t k = 0; k < size; ++k)
+        {
+            data.cornerVertex.push_back(indices[offset + k].vertex_index);
+            if (texcoords)
+                data.cornerTexcoord.push_back(indices[offset + k].texcoord_index);
+        }
+        offset += size;
+    }
+    if (offset != indices.size())
+        throwMismatch(path);
 }
 
 // The TextureRef of a map_Kd line: "-clamp on" clamps, and "-o" and "-s" (u, v), which offset and scale OBJ's texture
@@ -702,14 +725,114 @@ void readObjMaterials(const std::string& path, const std::vector<tinyobj::materi
     }
 }
 
-} // namespace
-
-Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
+// tinyobjloader's SplitString: an "mtllib" line's names, split at ' ' with '\' escaping the next character; the
+// last (possibly empty) name is always kept.
+std::vector<std::string> splitNames(const std::string& text)
 {
-    Warnings warnings(path);
+    std::vector<std::string> out;
+    std::string name;
+    bool escaping = false;
+    for (const char c : text)
+    {
+        if (escaping)
+            escaping = false;
+        else if (c == '\\')
+        {
+            escaping = true;
+            continue;
+        }
+        else if (c == ' ')
+        {
+            if (!name.empty())
+                out.push_back(name);
+            name.clear();
+            continue;
+        }
+        name += c;
+    }
+    out.push_back(name);
+    return out;
+}
+
+// What tinyobjloader's LoadObj does with "mtllib", "usemtl" and empty "g" lines, replayed over the parser's events
+// in file order: the same libraries read (the first of a line's names that can be), the same material of each
+// face, the same warnings in `warn`.
+void replayMaterials(ObjData& data, FolderMaterialReader& reader, std::vector<tinyobj::material_t>& materials,
+                     std::string& warn)
+{
+    std::set<std::string> libraries;
+    std::map<std::string, int> materialMap;
+    int material = -1;
+    data.faceMaterial.reserve(data.faceSizes.size());
+    for (const ObjEvent& event : data.events)
+    {
+        if (event.kind == ObjEvent::Kind::EmptyGroup)
+            warn += "Empty group name. line: " + std::to_string(event.line) + "\n";
+        else if (event.kind == ObjEvent::Kind::Usemtl)
+        {
+            const auto it = materialMap.find(event.text);
+            if (it == materialMap.end())
+                warn += "material [ '" + event.text + "' ] not found in .mtl\n";
+            data.faceMaterial.resize(event.faces, material);
+            material = it == materialMap.end() ? -1 : it->second;
+        }
+        else
+        {
+            bool found = false;
+            for (const std::string& name : splitNames(event.text))
+            {
+                if (libraries.count(name) > 0)
+                {
+                    found = true;
+                    continue;
+                }
+                std::string warnMtl;
+                std::string errMtl; // LoadMtl writes none
+                if (reader(name, &materials, &materialMap, &warnMtl, &errMtl))
+                {
+                    warn += warnMtl;
+                    found = true;
+                    libraries.insert(name);
+                    break;
+                }
+                warn += warnMtl;
+            }
+            if (!found)
+                warn += "Failed to load material file(s). Use default material.\n";
+        }
+    }
+    data.faceMaterial.resize(data.faceSizes.size(), material);
+    // tinyobjloader also warns about vertex (and normal) indices out of bounds, but such a face is an error below
+    // and the rewrite leaves no normal index.
+    if (data.greatestTexcoord >= 0 && uint64_t(data.greatestTexcoord) >= data.texcoords.size() / 2)
+        warn += "Vertex texcoord indices out of bounds (line " + std::to_string(data.lines) + ".)\n\n";
+}
+
+// The mesh from the parsed elements and materials: indices checked, polygons triangulated, attributes filled.
+Mesh buildObjMesh(const std::string& path, ObjData& data, const std::vector<tinyobj::material_t>& materials,
+                  const FolderMaterialReader& reader, LoadContext& context, Warnings& warnings,
+                  uint64_t points, uint64_t segments)
+{
+    if (data.vertices.size() > std::numeric_limits<uint32_t>::max())
+        throwInput(path, "more than 4294967295 vertices");
+    Mesh mesh;
+    mesh.positions = std::move(data.vertices);
+    ObjFaces faces(path, data, materials, context.options.attributes, warnings, mesh);
+    faces.addFaces();
+    faces.finish(warnings);
+    // Textures last: every geometry error is found before any image is read.
+    if (context.options.attributes)
+        readObjMaterials(path, materials, reader, context, warnings, mesh);
+    noteSkipped(mesh, warnings, points, segments);
+    return mesh;
+}
+
+// The tinyobjloader path (LoadOptions::tinyobjloader, and text the parser leaves to it): the rewrites above, the
+// scan, then tinyobjloader's LoadObj.
+Mesh loadThroughTinyobj(const std::string& path, std::string& text, LoadContext& context, Warnings& warnings)
+{
     const bool attributes = context.options.attributes;
-    normalizeEncoding(text);
-    normalizeObjText(text, attributes);
+    normalizeObjText(text, attributes, /*elements=*/true);
     const ObjScan scan = scanElements(text);
     // Before tinyobjloader allocates ~100 bytes per face: text of ~8 bytes a triangle could otherwise ask for
     // gigabytes.
@@ -732,29 +855,61 @@ Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
         throwInput(path, err.empty() ? std::string("tinyobjloader failed without a message") : err);
     warnings.addLines(err); // material library errors, with the geometry loaded
 
-    const size_t vertexCount = attrib.vertices.size() / 3;
-    if (vertexCount > std::numeric_limits<uint32_t>::max())
-        throwInput(path, "more than 4294967295 vertices");
-    Mesh mesh;
-    mesh.positions.resize(vertexCount);
-    for (size_t i = 0; i < vertexCount; ++i)
-        mesh.positions[i] = {float(attrib.vertices[3 * i]), float(attrib.vertices[3 * i + 1]),
-                             float(attrib.vertices[3 * i + 2])};
+    ObjData data;
+    data.vertices.resize(attrib.vertices.size() / 3);
+    for (size_t i = 0; i < data.vertices.size(); ++i)
+        data.vertices[i] = {attrib.vertices[3 * i], attrib.vertices[3 * i + 1], attrib.vertices[3 * i + 2]};
+    data.colors = std::move(attrib.colors);
+    data.texcoords = std::move(attrib.texcoords);
     for (const auto& [index, mask] : scan.nonFinite)
-        if (index < vertexCount)
-            for (int c = 0; c < 3; ++c)
-                if (mask & (1u << c))
-                    mesh.positions[index][c] = std::numeric_limits<float>::quiet_NaN();
-
-    ObjFaces faces(path, scan, attrib, materials, attributes, warnings, mesh);
+        for (size_t c = 0; c < 3; ++c)
+            if ((mask & (1u << c)) && index < data.vertices.size())
+                data.vertices[index][c] = std::numeric_limits<float>::quiet_NaN();
+    data.triangles = scan.triangles;
     for (const tinyobj::shape_t& shape : shapes)
-        faces.addShape(shape);
-    faces.finish(warnings);
-    // Textures last: every geometry error is found before any image is read.
-    if (attributes)
-        readObjMaterials(path, materials, materialReader, context, warnings, mesh);
-    noteSkipped(mesh, warnings, scan.points, scan.segments);
-    return mesh;
+        addTinyobjShape(path, scan, shape, attributes, data);
+    if (data.faceSizes.size() != scan.faceSizes.size())
+        throwMismatch(path);
+    return buildObjMesh(path, data, materials, materialReader, context, warnings, scan.points, scan.segments);
+}
+
+} // namespace
+
+Mesh loadObj(const std::string& path, std::string text, LoadContext& context)
+{
+    Warnings warnings(path);
+    const LoadOptions& options = context.options;
+    normalizeEncoding(text);
+    // A NUL byte ends a line's content for tinyobjloader but not for the rewrite that runs before it, which gives
+    // that path errors of its own; the parser leaves such text (never seen outside fuzzing) to it.
+    if (options.tinyobjloader || std::memchr(text.data(), '\0', text.size()))
+        return loadThroughTinyobj(path, text, context, warnings);
+    const std::string original = text.find('\\') == std::string::npos ? std::string() : text;
+    if (!original.empty())
+        normalizeObjText(text, options.attributes, /*elements=*/false); // line continuations only
+    const uint64_t maxVertices = options.maxTriangles > UINT64_MAX / 3 ? UINT64_MAX : options.maxTriangles * 3;
+    ObjData data = parseObj(text, options.attributes, options.maxTriangles, maxVertices);
+    if (data.unusual)
+    {
+        if (!original.empty())
+            text = original;
+        return loadThroughTinyobj(path, text, context, warnings);
+    }
+    // In tinyobjloader's order: the declared size, short vertices, then its parse error.
+    checkDeclaredSize(path, options, data.triangles, data.vertexCount, "");
+    if (data.shortVertexLine)
+        throwInput(path, "line " + std::to_string(data.shortVertexLine) + ": vertex has fewer than 3 coordinates");
+    if (data.zeroIndexLine)
+        throwInput(path, std::string("Failed parse `") + data.zeroIndexKeyword + "' line(e.g. zero value for " +
+                             (data.zeroIndexKeyword == 'f' ? "face" : "vertex") +
+                             " index. line " + std::to_string(data.zeroIndexLine) + ".)\n");
+
+    std::vector<tinyobj::material_t> materials;
+    std::string warn;
+    FolderMaterialReader materialReader(path, context);
+    replayMaterials(data, materialReader, materials, warn);
+    warnings.addLines(warn);
+    return buildObjMesh(path, data, materials, materialReader, context, warnings, data.points, data.segments);
 }
 
 } // namespace vox::io::detail

@@ -218,6 +218,30 @@ def wall_ms(cmd, cwd=None):
 T2V_STAGES = ("setup", "startup", "bin", "upload", "voxelize", "readback")
 
 
+def load_section(a, meshes):
+    """OBJ load time alone (issue 12): io/obj_parser.cpp against the tinyobjloader path it replaced, alternately in
+    one process (scripts/peers/obj_load), pinned to one core."""
+    objs = [m for m in meshes if m.lower().endswith(".obj") and not m.endswith("huge-triangles.obj")]
+    pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
+    out = run(pin + [a.load_peer, "--reps", str(a.reps)] + objs)
+    rows = {}
+    for line in out.splitlines():
+        parser, size, tris, cpu, wall, path = line.split(" ", 5)
+        rows.setdefault(path, {})[parser] = (int(size), int(tris), float(cpu), float(wall))
+    print("OBJ load, one core: loadMesh (read, parse, check, triangulate), median of %d; CPU time of the loading "
+          "thread (wall time in brackets)\n" % a.reps)
+    cols = ["mesh", "MB", "triangles", "parser ms", "parser MB/s", "tinyobjloader ms", "tinyobjloader MB/s",
+            "speed-up"]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for path, r in rows.items():
+        size, tris, ours, ours_wall = r["parser"]
+        theirs, theirs_wall = r["tinyobjloader"][2:]
+        mb = size / 1e6
+        print(f"| {os.path.basename(path)} | {mb:.1f} | {tris} | {ours:.1f} ({ours_wall:.0f}) | {mb / ours * 1e3:.0f} | "
+              f"{theirs:.1f} ({theirs_wall:.0f}) | {mb / theirs * 1e3:.0f} | {theirs / ours:.1f}x |")
+
+
 def process_section(a, meshes, tmp):
     """Whole processes, timed from outside and alternated rep by rep: ours, the --baseline build if given, and
     cuda_voxelizer (its README: -s N along the longest axis, a copy of the mesh in a scratch folder), on its CPU
@@ -294,6 +318,8 @@ def main():
     ap.add_argument("--solid-res", default="256 512 1024", help="resolutions of the solid section")
     ap.add_argument("--sdf-width", default="3", help="--sdf half width (voxels) of the solid section")
     ap.add_argument("--sdf-peer", help="the meshToLevelSet peer (scripts/peers/vdb_sdf)")
+    ap.add_argument("--load", action="store_true", help="only the OBJ load section (issue 12)")
+    ap.add_argument("--load-peer", help="the OBJ load bench (scripts/peers/obj_load)")
     ap.add_argument("meshes", nargs="*")
     a = ap.parse_args()
 
@@ -321,6 +347,9 @@ def main():
         if os.path.exists(engine):
             meshes.append(engine)
 
+    if a.load:
+        load_section(a, [m for m in meshes if m.lower().endswith(".obj")])
+        return
     dev = subprocess.run([a.bin, "--list-devices"], stdout=subprocess.PIPE, text=True).stdout.splitlines()
     print(f"device: {dev[0] if dev else 'none'}; cores: {os.cpu_count()}; reps: {a.reps} (median)\n")
     if a.attributes:

@@ -7,6 +7,7 @@
 #   scripts/bench.sh --attributes [--attr-res "512 1024"] [--reps 3]   (the cost of --attributes color, issue 9)
 #   scripts/bench.sh --solid [--solid-res "256 512 1024"] [--sdf-width 3] [--reps 3] [MESH]
 #     (--fill solid against the surface bake, --sdf against OpenVDB meshToLevelSet in the same run, issue 10)
+#   scripts/bench.sh --load [--reps 5] [MESH...]   (OBJ load time: our parser against tinyobjloader, issue 12)
 #   scripts/bench.sh --batch [--assets 200] [--long 10000] [--jobs N] [MESH...]   (batch against a loop, issue 11:
 #                    scripts/bench_batch.py)
 # First a whole-process table: voxelize, the --baseline build and cuda_voxelizer's CPU path (from
@@ -19,16 +20,23 @@ set -euo pipefail
 build=build
 args=()
 batch=0
+load=0
 while [ $# -gt 0 ]; do
     case "$1" in
     --build) build=$2; shift 2 ;;
     --batch) batch=1; shift ;;
+    --load) load=1; shift ;;
     *) args+=("$1"); shift ;;
     esac
 done
 if [ $batch = 1 ]; then
     cmake --build "$build" --target voxelize >/dev/null
     exec python3 "$(dirname "$0")/bench_batch.py" --bin "$build/cli/voxelize" "${args[@]+"${args[@]}"}"
+fi
+if [ $load = 1 ]; then
+    cmake --build "$build" --target obj_load >/dev/null
+    exec python3 "$(dirname "$0")/bench.py" --bin "$build/cli/voxelize" --peer "" --load \
+        --load-peer "$build/scripts/peers/obj_load" "${args[@]+"${args[@]}"}"
 fi
 cmake --build "$build" --target voxelize vdb_udf vdb_sdf >/dev/null
 exec python3 "$(dirname "$0")/bench.py" --bin "$build/cli/voxelize" --peer "$build/scripts/peers/vdb_udf" \

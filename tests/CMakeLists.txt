@@ -9,7 +9,8 @@ function(voxelize_test_suite name libs)
     add_executable(${name}_tests ${sources} test_support.cpp)
     target_include_directories(${name}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_link_libraries(${name}_tests PRIVATE ${libs} GTest::gtest GTest::gtest_main)
-    target_compile_definitions(${name}_tests PRIVATE VOXELIZE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp")
+    target_compile_definitions(${name}_tests PRIVATE VOXELIZE_TEST_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp"
+                                                      VOXELIZE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     gtest_discover_tests(${name}_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${name})
 endfunction()
 
