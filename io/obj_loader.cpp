@@ -501,6 +501,7 @@ public:
         : mPath(path), mData(data), mMaterials(materials), mMesh(mesh)
     {
         mMesh.triangles.reserve(size_t(mData.triangles));
+        adviseHugePages(mMesh.triangles.data(), mMesh.triangles.capacity() * sizeof(mMesh.triangles[0]));
         // One triangulation allowance for the whole file, proportional to its polygons' corners.
         for (const uint32_t size : mData.faceSizes)
             mWork += size > 3 ? kTriangulationWorkPerCorner * size : 0;

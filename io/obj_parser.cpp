@@ -9,6 +9,8 @@
 #include <cstring>
 #include <limits>
 
+#include <sys/mman.h>
+
 namespace vox::io::detail
 {
 
@@ -48,6 +50,9 @@ int atoiLike(const char* p, const char* end)
     if (p < end && (*p == '+' || *p == '-'))
         negative = *p++ == '-';
     uint64_t value = 0;
+    const char* const fast = p + std::min<std::ptrdiff_t>(end - p, 18); // 18 digits cannot overflow
+    for (; p < fast && isDigit(*p); ++p)
+        value = value * 10 + uint64_t(*p - '0');
     constexpr uint64_t kLongMax = uint64_t(std::numeric_limits<int64_t>::max());
     const uint64_t limit = negative ? kLongMax + 1 : kLongMax;
     for (; p < end && isDigit(*p); ++p)
@@ -111,10 +116,7 @@ private:
     void vertex(const char* p, const char* end, uint64_t number);
     void texcoord(const char* p, const char* end);
     void element(char keyword, const char* p, const char* end, uint64_t number);
-    void face(const char* p, const char* end, uint64_t number, uint32_t corners);
-    // The vertex index of the reference at [p, refEnd), as tinyobjloader's parseTriple reads it after the loader's
-    // rewrite; false when it is zero or unreadable.
-    bool vertexIndex(const char* p, const char* refEnd, int32_t& out);
+    void face(uint64_t number, bool zero);
     void zeroIndex(char keyword, uint64_t number);
     void checkLimits();
     template <typename V> void ensure(V& v, size_t extra, size_t& first);
@@ -125,6 +127,8 @@ private:
     ObjData& mOut;
     uint64_t mTexcoordCount = 0;
     bool mAllColors = true;
+    std::vector<int32_t> mRefVertex; // the references of the element being read
+    std::vector<int32_t> mRefTexcoord;
     const char* mBegin = nullptr;
     const char* mLine = nullptr; // the line being read
     size_t mSize = 0;
@@ -146,6 +150,7 @@ template <typename V> void Parser::ensure(V& v, size_t extra, size_t& first)
     const double rate = double(v.size()) / double(here - first + 1);
     const size_t estimate = size_t(rate * double(mSize - first) * 1.05);
     v.reserve(std::max({estimate, 2 * v.size(), v.size() + extra}) + 1024);
+    adviseHugePages(v.data(), v.capacity() * sizeof(v[0]));
 }
 
 void Parser::checkLimits()
@@ -214,13 +219,6 @@ void Parser::texcoord(const char* p, const char* end)
     mOut.texcoords.insert(mOut.texcoords.end(), uv, uv + 2);
 }
 
-bool Parser::vertexIndex(const char* p, const char* refEnd, int32_t& out)
-{
-    const char* slash = static_cast<const char*>(std::memchr(p, '/', size_t(refEnd - p)));
-    const char* vEnd = slash ? slash : refEnd;
-    return fixIndex(atoiLike(p, vEnd), mOut.vertexCount, out);
-}
-
 void Parser::zeroIndex(char keyword, uint64_t number)
 {
     if (!mOut.zeroIndexLine)
@@ -230,82 +228,76 @@ void Parser::zeroIndex(char keyword, uint64_t number)
     }
 }
 
-// An f line of three or more corners: tinyobjloader's parseTriple over the loader's rewrite, which keeps the
-// vertex index and (with texcoords) a usable texture-coordinate index of each reference.
-void Parser::face(const char* p, const char* end, uint64_t number, uint32_t corners)
-{
-    mOut.triangles += corners - 2;
-    checkLimits();
-    const bool store = !mOut.overLimit;
-    if (store)
-    {
-        ensure(mOut.faceSizes, 1, mFaceStart);
-        ensure(mOut.faceLines, 1, mFaceStart);
-        ensure(mOut.cornerVertex, corners, mFaceStart);
-        if (mTexcoords)
-            ensure(mOut.cornerTexcoord, corners, mFaceStart);
-        mOut.faceSizes.push_back(corners);
-        mOut.faceLines.push_back(number);
-    }
-    for (uint32_t k = 0; k < corners; ++k)
-    {
-        p = skipBlanks(p, end);
-        const char* e = tokenEnd(p, end);
-        int32_t v = -1;
-        if (!vertexIndex(p, e, v))
-            zeroIndex('f', number);
-        int32_t t = -1;
-        if (mTexcoords)
-        {
-            const char* slash = static_cast<const char*>(std::memchr(p, '/', size_t(e - p)));
-            if (slash)
-            {
-                const char* tEnd = static_cast<const char*>(std::memchr(slash + 1, '/', size_t(e - slash - 1)));
-                tEnd = tEnd ? tEnd : e;
-                if (usableIndex(slash + 1, tEnd))
-                {
-                    fixIndex(atoiLike(slash + 1, tEnd), mTexcoordCount, t);
-                    mOut.greatestTexcoord = std::max<int64_t>(mOut.greatestTexcoord, t);
-                }
-            }
-        }
-        if (store)
-        {
-            mOut.cornerVertex.push_back(v);
-            if (mTexcoords)
-                mOut.cornerTexcoord.push_back(t);
-        }
-        p = e;
-    }
-}
-
-// f, l and p lines. The loader's rewrite makes a face of two corners a line and one of one corner a point, so
-// their bad indices get tinyobjloader's "l" and "p" messages.
+// f, l and p lines, in one pass: tinyobjloader's parseTriple over the loader's rewrite, which keeps the vertex index
+// and (with texcoords, in f lines) a usable texture-coordinate index of each reference, and makes a face of two
+// corners a line and one of one corner a point, so that their bad indices get tinyobjloader's "l" and "p" messages.
 void Parser::element(char keyword, const char* p, const char* end, uint64_t number)
 {
-    uint32_t references = 0;
-    for (const char* q = skipBlanks(p, end); q < end; q = skipBlanks(tokenEnd(q, end), end))
+    mRefVertex.clear();
+    mRefTexcoord.clear();
+    bool zero = false;
+    const bool texcoords = mTexcoords && keyword == 'f';
+    for (const char* q = skipBlanks(p, end); q < end; q = skipBlanks(q, end))
     {
         // atoi skips white space, and so would cross into the next reference: left to tinyobjloader.
-        if (*q == '\v' || *q == '\f')
-            mOut.unusual = true;
-        references += references != std::numeric_limits<uint32_t>::max();
+        mOut.unusual |= *q == '\v' || *q == '\f';
+        const char* e = q;
+        while (e < end && !isBlank(*e) && *e != '/')
+            ++e;
+        int32_t v = -1;
+        zero |= !fixIndex(atoiLike(q, e), mOut.vertexCount, v);
+        int32_t t = -1;
+        if (e < end && *e == '/')
+        {
+            const char* first = ++e;
+            while (e < end && !isBlank(*e) && *e != '/')
+                ++e;
+            if (texcoords && usableIndex(first, e))
+                fixIndex(atoiLike(first, e), mTexcoordCount, t);
+            e = tokenEnd(e, end); // the normal index, dropped by the rewrite
+        }
+        mRefVertex.push_back(v);
+        mRefTexcoord.push_back(t);
+        q = e;
     }
+    const size_t references = mRefVertex.size();
     if (keyword == 'f' && references >= 3)
-        return face(p, end, number, references);
+        return face(number, zero);
     if (keyword == 'f')
         keyword = references == 2 ? 'l' : 'p';
+    if (zero)
+        zeroIndex(keyword, number);
     if (keyword == 'p')
         mOut.points += references;
     else if (references >= 2)
         mOut.segments += references - 1;
-    for (const char* q = skipBlanks(p, end); q < end; q = skipBlanks(q, end))
+}
+
+// A face of the references element() read.
+void Parser::face(uint64_t number, bool zero)
+{
+    const size_t corners = mRefVertex.size();
+    if (zero)
+        zeroIndex('f', number);
+    mOut.triangles += corners - 2;
+    if (mTexcoords)
+        for (const int32_t t : mRefTexcoord)
+            mOut.greatestTexcoord = std::max<int64_t>(mOut.greatestTexcoord, t);
+    checkLimits();
+    if (mOut.overLimit)
+        return;
+    ensure(mOut.faceSizes, 1, mFaceStart);
+    ensure(mOut.faceLines, 1, mFaceStart);
+    ensure(mOut.cornerVertex, corners, mFaceStart);
+    mOut.faceSizes.push_back(uint32_t(std::min<size_t>(corners, std::numeric_limits<uint32_t>::max())));
+    mOut.faceLines.push_back(number);
+    for (const int32_t v : mRefVertex)
+        mOut.cornerVertex.push_back(v);
+    if (mTexcoords)
     {
-        const char* e = tokenEnd(q, end);
-        int32_t v;
-        if (!vertexIndex(q, e, v))
-            zeroIndex(keyword, number);
-        q = e;
+        ensure(mOut.cornerTexcoord, corners, mFaceStart);
+        for (const int32_t t : mRefTexcoord)
+            mOut.cornerTexcoord.push_back(t);
     }
 }
 
@@ -351,6 +343,17 @@ void Parser::line(const char* p, const char* end, uint64_t number)
 }
 
 } // namespace
+
+void adviseHugePages(const void* data, size_t bytes)
+{
+    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+    if (bytes < 4 * kHuge)
+        return;
+    const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+    const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
+    if (end > begin)
+        madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+}
 
 bool tinyobjReal(const char* s, const char* end, float& out)
 {
@@ -460,13 +463,15 @@ ObjData parseObj(std::string_view text, bool texcoords, uint64_t maxTriangles, u
     const char* p = text.data();
     const char* const end = p + text.size();
     uint64_t number = 0;
-    // Lines end as tinyobjloader's safeGetline ends them: "\n", "\r\n" or a lone "\r".
+    // Lines end as tinyobjloader's safeGetline ends them: "\n", "\r\n" or a lone "\r" (looked for in each line only
+    // when the text has one).
+    const bool returns = std::memchr(p, '\r', text.size()) != nullptr;
     while (p < end)
     {
         const char* nl = static_cast<const char*>(std::memchr(p, '\n', size_t(end - p)));
         const char* lineEnd = nl ? nl : end;
         const char* next = nl ? nl + 1 : end;
-        if (const char* cr = static_cast<const char*>(std::memchr(p, '\r', size_t(lineEnd - p))))
+        if (const char* cr = returns ? static_cast<const char*>(std::memchr(p, '\r', size_t(lineEnd - p))) : nullptr)
         {
             lineEnd = cr;
             next = cr + 1 + (cr + 1 < end && cr[1] == '\n');

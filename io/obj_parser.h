@@ -11,6 +11,7 @@
 // exponent past +-300, a value outside float's range) are read by a port of tryParseDouble, so that odd spellings
 // ("1e", "-.", "0e400", "1e99999999999") give exactly what tinyobjloader gives (0, -0, NaN, 0).
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <string_view>
@@ -70,6 +71,11 @@ struct ObjData
 // `maxVertices` vertices have been seen, elements are only counted (overLimit). Never throws on bad input: the
 // first problems are recorded for the loader to report in tinyobjloader's order.
 ObjData parseObj(std::string_view text, bool texcoords, uint64_t maxTriangles, uint64_t maxVertices);
+
+// Asks for transparent huge pages under a large array about to be written (Linux's default THP mode is "madvise"):
+// first touches of 4 KiB pages took 40% of the parse time of a 1M-triangle sphere in a VM, where each fault is
+// costly. Only the 2 MiB-aligned interior of `bytes` from `data` is advised; a failure changes nothing but speed.
+void adviseHugePages(const void* data, size_t bytes);
 
 // One coordinate token as tinyobjloader's parseReal reads it (see the file comment): false, leaving `out` alone,
 // where tryParseDouble fails. Exposed for tests.
