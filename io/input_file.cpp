@@ -11,6 +11,7 @@
 #include <memory>
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -79,6 +80,17 @@ void InFile::read(void* data, size_t size)
         throw InputError(printable(mPath) + ": unexpected end of file (truncated?)");
 }
 
+void adviseHugePages(const void* data, size_t bytes)
+{
+    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+    if (bytes < 4 * kHuge)
+        return;
+    const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+    const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
+    if (end > begin)
+        madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+}
+
 std::string readWholeFile(const std::string& path, uint64_t maxBytes, std::string_view limitOption)
 {
     InFile in(path);
@@ -87,7 +99,10 @@ std::string readWholeFile(const std::string& path, uint64_t maxBytes, std::strin
                                std::to_string(maxBytes) + " bytes" +
                                (limitOption.empty() ? std::string() : "; raise it with " + std::string(limitOption)));
     // Sized from fstat, so the read allocates once; a file that shrank meanwhile is just shorter.
-    std::string bytes(size_t(in.size()), '\0');
+    std::string bytes;
+    bytes.reserve(size_t(in.size()));
+    adviseHugePages(bytes.data(), bytes.capacity());
+    bytes.resize(size_t(in.size()));
     const size_t n = in.readSome(bytes.data(), bytes.size());
     bytes.resize(n);
     return bytes;

@@ -1,6 +1,7 @@
 #pragma once
 // Internal to io/: the one way io opens a file to read it, for meshes and voxel files alike. Only regular files are
 // read: a FIFO would block forever, a device such as /dev/zero never ends, and a folder reads as garbage.
+#include <cstddef>
 #include <cstdint>
 #include <cstdio>
 #include <limits>
@@ -41,6 +42,11 @@ private:
 // A file that grows while it is read is cut at the size it had when opened.
 std::string readWholeFile(const std::string& path, uint64_t maxBytes = std::numeric_limits<uint64_t>::max(),
                           std::string_view limitOption = {});
+
+// Asks for transparent huge pages under a large array about to be written (Linux's default THP mode is "madvise"):
+// first touches of 4 KiB pages took 40% of the OBJ parse time of a 1M-triangle sphere in a VM, where each fault is
+// costly. Only the 2 MiB-aligned interior of `bytes` from `data` is advised; a failure changes nothing but speed.
+void adviseHugePages(const void* data, size_t bytes);
 
 // A file that a mesh names (an OBJ material library, a glTF buffer), checked before anything opens it. The rule
 // (README, "Inputs"): with every symbolic link resolved, it lies inside `folder`, the folder of the file that names

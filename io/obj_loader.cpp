@@ -30,6 +30,7 @@
 #include "core/attributes.h"
 #include "core/error.h"
 #include "core/printable.h"
+#include "io/input_file.h"
 #include "io/loaders_internal.h"
 #include "io/obj_parser.h"
 
@@ -222,16 +223,10 @@ void normalizeEncoding(std::string& text)
     text.swap(out);
 }
 
-// A texture-coordinate reference tinyobjloader reads as an index: an optional sign and at most 9 digits (so that its
-// atoi stays inside int), not zero (which it rejects, failing the whole file).
+// io/obj_parser.h's objUsableIndex.
 bool usableIndex(std::string_view token)
 {
-    if (!token.empty() && (token[0] == '-' || token[0] == '+'))
-        token.remove_prefix(1);
-    while (!token.empty() && token[0] == '0')
-        token.remove_prefix(1);
-    return !token.empty() && token.size() <= 9 &&
-           std::all_of(token.begin(), token.end(), [](char c) { return c >= '0' && c <= '9'; });
+    return objUsableIndex(token.data(), token.data() + token.size());
 }
 
 // In an f, l or p line (the element text from `begin` to `end`), keeps only the vertex index of each reference (with
@@ -381,16 +376,10 @@ struct ObjScan
     uint64_t triangles = 0; // what the faces split into, corners - 2 each
 };
 
-// A coordinate token that strtod would read as NaN or infinity.
+// io/obj_parser.h's objNonFiniteToken.
 bool nonFiniteToken(std::string_view t)
 {
-    if (!t.empty() && (t[0] == '+' || t[0] == '-'))
-        t.remove_prefix(1);
-    if (t.size() < 3)
-        return false;
-    const auto lower = [](char c) { return char(c | 0x20); };
-    const std::string head{lower(t[0]), lower(t[1]), lower(t[2])};
-    return head == "nan" || head == "inf";
+    return objNonFiniteToken(t.data(), t.data() + t.size());
 }
 
 ObjScan scanElements(const std::string& text)

@@ -2,14 +2,14 @@
 // io/obj_loader.cpp rewrite) whose reading it repeats; tests/io_obj_parser_test.cpp holds them to it.
 #include "io/obj_parser.h"
 
+#include "io/input_file.h"
+
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstddef>
 #include <cstring>
 #include <limits>
-
-#include <sys/mman.h>
 
 namespace vox::io::detail
 {
@@ -69,35 +69,6 @@ bool fixIndex(int index, uint64_t count, int32_t& out)
     else if (index < 0)
         out = int32_t(int(count) + index);
     return index != 0;
-}
-
-// io/obj_loader.cpp's usableIndex: a texture-coordinate reference tinyobjloader reads as an index (optional sign,
-// at most 9 digits after leading zeros, not zero); others are dropped before tinyobjloader sees them.
-bool usableIndex(const char* p, const char* end)
-{
-    if (p < end && (*p == '-' || *p == '+'))
-        ++p;
-    while (p < end && *p == '0')
-        ++p;
-    if (p == end || end - p > 9)
-        return false;
-    for (; p < end; ++p)
-        if (!isDigit(*p))
-            return false;
-    return true;
-}
-
-// io/obj_loader.cpp's nonFiniteToken: a coordinate strtod would read as NaN or infinity.
-bool nonFiniteToken(const char* p, const char* end)
-{
-    if (p < end && (*p == '+' || *p == '-'))
-        ++p;
-    if (end - p < 3)
-        return false;
-    const char a = char(p[0] | 0x20);
-    const char b = char(p[1] | 0x20);
-    const char c = char(p[2] | 0x20);
-    return (a == 'n' && b == 'a' && c == 'n') || (a == 'i' && b == 'n' && c == 'f');
 }
 
 class Parser
@@ -170,7 +141,7 @@ void Parser::vertex(const char* p, const char* end, uint64_t number)
         const char* e = tokenEnd(p, end);
         if (p == e && !mOut.shortVertexLine)
             mOut.shortVertexLine = number;
-        if (nonFiniteToken(p, e))
+        if (objNonFiniteToken(p, e))
             c = std::numeric_limits<float>::quiet_NaN();
         else
             parseObjReal(p, e, c);
@@ -252,7 +223,7 @@ void Parser::element(char keyword, const char* p, const char* end, uint64_t numb
             const char* first = ++e;
             while (e < end && !isBlank(*e) && *e != '/')
                 ++e;
-            if (texcoords && usableIndex(first, e))
+            if (texcoords && objUsableIndex(first, e))
                 fixIndex(atoiLike(first, e), mTexcoordCount, t);
             e = tokenEnd(e, end); // the normal index, dropped by the rewrite
         }
@@ -344,15 +315,30 @@ void Parser::line(const char* p, const char* end, uint64_t number)
 
 } // namespace
 
-void adviseHugePages(const void* data, size_t bytes)
+bool objUsableIndex(const char* p, const char* end)
 {
-    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
-    if (bytes < 4 * kHuge)
-        return;
-    const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
-    const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
-    if (end > begin)
-        madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+    if (p < end && (*p == '-' || *p == '+'))
+        ++p;
+    while (p < end && *p == '0')
+        ++p;
+    if (p == end || end - p > 9)
+        return false;
+    for (; p < end; ++p)
+        if (!isDigit(*p))
+            return false;
+    return true;
+}
+
+bool objNonFiniteToken(const char* p, const char* end)
+{
+    if (p < end && (*p == '+' || *p == '-'))
+        ++p;
+    if (end - p < 3)
+        return false;
+    const char a = char(p[0] | 0x20);
+    const char b = char(p[1] | 0x20);
+    const char c = char(p[2] | 0x20);
+    return (a == 'n' && b == 'a' && c == 'n') || (a == 'i' && b == 'n' && c == 'f');
 }
 
 bool tinyobjReal(const char* s, const char* end, float& out)

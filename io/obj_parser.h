@@ -72,10 +72,14 @@ struct ObjData
 // first problems are recorded for the loader to report in tinyobjloader's order.
 ObjData parseObj(std::string_view text, bool texcoords, uint64_t maxTriangles, uint64_t maxVertices);
 
-// Asks for transparent huge pages under a large array about to be written (Linux's default THP mode is "madvise"):
-// first touches of 4 KiB pages took 40% of the parse time of a 1M-triangle sphere in a VM, where each fault is
-// costly. Only the 2 MiB-aligned interior of `bytes` from `data` is advised; a failure changes nothing but speed.
-void adviseHugePages(const void* data, size_t bytes);
+// A texture-coordinate reference tinyobjloader reads as an index: an optional sign and at most 9 digits after
+// leading zeros (so that its atoi stays inside int), not zero (which it rejects, failing the whole file). The
+// loader's rewrite drops the others.
+bool objUsableIndex(const char* begin, const char* end);
+
+// A coordinate token that strtod would read as NaN or infinity ("nan", "-Inf", "INFINITY"...): tinyobjloader reads
+// those as 0, the loader as NaN.
+bool objNonFiniteToken(const char* begin, const char* end);
 
 // One coordinate token as tinyobjloader's parseReal reads it (see the file comment): false, leaving `out` alone,
 // where tryParseDouble fails. Exposed for tests.
