@@ -34,7 +34,7 @@ struct LoadOptions
     // factor) instead of an UnsupportedError (exit 5).
     bool ignoreBadTextures = false;
     // OBJ through tinyobjloader (the loader before issue 12) instead of io/obj_parser.cpp: the same mesh, warnings
-    // and errors, 4-6x slower. The oracle of tests/io_obj_parser_test.cpp and the peer of scripts/bench.sh --load;
+    // and errors, 5-10x slower. The oracle of tests/io_obj_parser_test.cpp and the peer of scripts/bench.sh --load;
     // no CLI option.
     bool tinyobjloader = false;
 };

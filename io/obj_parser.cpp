@@ -162,9 +162,10 @@ void Parser::vertex(const char* p, const char* end, uint64_t number)
     ensure(mOut.vertices, 1, mVertexStart);
     mOut.vertices.push_back({xyz[0], xyz[1], xyz[2]});
     if (found)
+    {
         ensure(mOut.colors, 3, mVertexStart);
-    if (found)
         mOut.colors.insert(mOut.colors.end(), rgb, rgb + 3);
+    }
     else if (mAllColors)
     {
         mAllColors = false;
