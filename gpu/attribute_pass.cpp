@@ -309,7 +309,7 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
         // Where a window's time goes (-vv), for tuning the pass.
         const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
         spdlog::debug("attribute window: {} voxels; sums' buffers {:.1f} ms, device (clear, pass, copy) {:.1f} ms, "
-                      "host finish {:.1f} ms",
+                      "host copy {:.1f} ms",
                       count, ms(t0, t1), ms(t1, t2), ms(t2, std::chrono::steady_clock::now()));
     }
 }

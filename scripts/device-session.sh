@@ -105,6 +105,10 @@ if has attributes; then
     echo "== attributes: --attributes color against the occupancy-only bake (textured sphere, 2048^2 texture)"
     timeout 240 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --attributes --attr-res "${ATTR_RES:-512 1024}" \
         --reps 3 2>&1 | tee "$out/attributes.md"
+    echo "== attributes: where the pass's time goes (-vv: each window's buffers, device work, host copy), 1024^3"
+    python3 -c "import sys; sys.path.insert(0, 'scripts'); import bench; bench.gen_textured('/tmp/ts.gltf', 102400, 2048)"
+    $V /tmp/ts.gltf -r 1024 -o /tmp/ts.vdb --attributes color --attributes-on gpu -vv 2>&1 | grep -E "attribute window" |
+        head -4 | tee -a "$out/attributes.md"
     echo "== attributes: the GPU attribute pass against --reference (compare at tolerance 0: the bound's evidence)"
     for m in examples/torus_knot.obj "$models"/*; do
         [ -f "$m" ] || continue
