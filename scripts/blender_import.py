@@ -5,7 +5,8 @@
 
 or open it in Blender's Text Editor, set MESH_PATH and VDB_PATH below and press Run Script.
 Written against the Blender 3.4 Python API (bpy.ops.wm.obj_import, bpy.ops.import_scene.gltf, bpy.data.volumes);
-not run in voxelize's CI, which has no Blender.
+not run in voxelize's CI, which has no Blender: scripts/check_clients.sh runs it in Blender 3.4.1 and measures the
+alignment (README "Blender").
 
 Two things misalign a bake with its mesh in Blender (README, "Blender"), and this script undoes both on the volume:
   1. Blender's OBJ and glTF importers convert the file's y-up coordinates to Blender's z-up: a file point (x, y, z)
@@ -15,7 +16,9 @@ Two things misalign a bake with its mesh in Blender (README, "Blender"), and thi
      stores that transform), while Blender's volume renderers (Cycles, Eevee) and vdb_render sample the grid as if
      index (i, j, k) were the voxel's low corner, so the volume is drawn half a voxel towards +x +y +z. The volume
      object is moved back by half a voxel along each file axis, before the rotation. (Blender's own Mesh to Volume
-     modifier subtracts the same half voxel.)
+     modifier subtracts the same half voxel.) Blender's Volume to Mesh modifier adds its half voxel along its own
+     object's axes instead, after the rotation: a mesh made from the volume with it lands one voxel off on Blender's
+     Y (README "Blender").
 """
 import math
 import os
@@ -42,6 +45,15 @@ def arguments():
     raise SystemExit("usage: blender -b --python scripts/blender_import.py -- MESH BAKE.vdb [--save OUT.blend]")
 
 
+def numpy_bool_alias():
+    """Blender 3.4's glTF importer (io_scene_gltf2 3.4, gltf2_blender_mesh.py) uses `np.bool`, an alias NumPy 1.24
+    removed: with Debian 12's python3-numpy 1.24.2 every glTF import fails with AttributeError. `np.bool` was the
+    builtin bool, so restoring the alias is exact; newer importers use `bool` and never need it."""
+    import numpy
+    if "bool" not in numpy.__dict__:
+        numpy.bool = bool
+
+
 def import_mesh(path):
     """Imports with the importers' defaults (y-up file to z-up Blender); returns the new objects."""
     before = set(bpy.data.objects)
@@ -53,6 +65,7 @@ def import_mesh(path):
         else:  # the Python importer of Blender < 3.2, same conversion
             bpy.ops.import_scene.obj(filepath=path, axis_forward='-Z', axis_up='Y')
     elif ext in (".gltf", ".glb"):
+        numpy_bool_alias()
         bpy.ops.import_scene.gltf(filepath=path)  # glTF is y-up by definition; always converted
     else:
         raise SystemExit(f"blender_import.py: {path}: only .obj, .gltf and .glb meshes are imported")
@@ -65,7 +78,9 @@ def import_volume(path):
     volume = bpy.data.volumes.new(name)
     volume.filepath = path
     volume.grids.load()
-    grid = volume.grids.get("density") or volume.grids.active
+    grids = volume.grids
+    # density for fog volumes, else the first grid (surface for an --sdf level set)
+    grid = grids.get("density") or (grids[grids.active_index] if len(grids) else None)
     if grid is None:
         raise SystemExit(f"blender_import.py: {path}: no grid Blender can read")
     # The index-to-object matrix of the grid (OpenVDB's transform): its scale is the voxel size.

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Installs every build, run and test dependency of voxelize from Debian 12 packages.
+# 'install-deps.sh --clients' adds the client programs of scripts/check_clients.sh.
 # Idempotent: apt-get skips what is already installed. Run as root (or through sudo).
 set -euo pipefail
 
@@ -33,6 +34,11 @@ packages=(
     # which --no-install-recommends skips; llvm-symbolizer (llvm-14) for readable sanitizer stack traces
     clang libclang-rt-14-dev llvm-14
 )
+# --clients: the programs scripts/check_clients.sh opens outputs in (hundreds of MB, so not for CI): Blender 3.4,
+# Open3D 0.16, MeshLab 2020.09 (meshlabserver) and the X server it needs for an OpenGL context
+if [ "${1:-}" = "--clients" ]; then
+    packages+=(blender python3-open3d meshlab xvfb xauth)
+fi
 
 missing=()
 for p in "${packages[@]}"; do
