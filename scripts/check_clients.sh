@@ -3,6 +3,7 @@
 # (issues 9, 10, 12; README "Which programs open each output"). Not a ctest: Blender is hundreds of MB.
 #
 #   scripts/check_clients.sh [VOXELIZE]        (default build/cli/voxelize; CLIENTS_KEEP=1 keeps the folder)
+#   CLIENTS_DOCS_PNG=docs/attributes_blender.png scripts/check_clients.sh     (also renders the README's picture)
 #
 # Needs Debian 12's blender (3.4), python3-open3d (0.16), meshlab (2020.09, meshlabserver) and xvfb (meshlabserver
 # needs an OpenGL context even to convert: GLEW fails without a display, also with QT_QPA_PLATFORM=offscreen).
@@ -39,10 +40,10 @@ bake box_attrs.ply "$WORK/BoxTextured.glb" -r 64 --attributes color,normal,mater
 if command -v blender > /dev/null; then
     version=$(blender --version 2> /dev/null | head -1)
     echo "check_clients: $version" >&2
-    blender -b --factory-startup --python-exit-code 1 --python "$ROOT/scripts/clients/blender_check.py" -- "$WORK" \
+    CLIENTS_DOCS_PNG=${CLIENTS_DOCS_PNG:+$(realpath "$CLIENTS_DOCS_PNG")} \
+        blender -b --factory-startup --python-exit-code 1 --python "$ROOT/scripts/clients/blender_check.py" -- "$WORK" \
         > "$WORK/blender.log" 2>&1 || fail_row blender - "blender_check.py ran" "exit $? (log: $WORK/blender.log)"
     grep '^ROW' "$WORK/blender.log" >> "$ROWS" || true
-    cp "$WORK/box_color_cycles.png" "${CLIENTS_PNG:-/dev/null}" 2> /dev/null || true
 else
     fail_row blender - "blender installed" "not found"
 fi

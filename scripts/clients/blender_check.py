@@ -293,6 +293,30 @@ def check_attr(work, mesh, vdb, png):
         % (RENDER_SIZE[0], RENDER_SIZE[1], len(fg)),
         "%s %s vs %s %s; %.0f%% px chroma>0.1" % (fmt(lin), fmt(norm(lin)), fmt(want), fmt(norm(want)),
                                                  100 * coloured), ok)
+    if os.environ.get("CLIENTS_DOCS_PNG"):
+        render_docs_picture(volume, os.environ["CLIENTS_DOCS_PNG"])
+
+
+def render_docs_picture(volume, path):
+    """The README's picture (CLIENTS_DOCS_PNG): the coloured volume of check_attr from an oblique camera, lit by a
+    sun, 320 x 240, 32 samples."""
+    scene = bpy.context.scene
+    verts, _ = volume_to_mesh(volume, "density", 0.5)
+    lo, hi = bounds(verts)
+    center = Vector((lo + hi) / 2)
+    cam = scene.camera
+    cam.data.type = 'PERSP'
+    cam.data.lens = 50
+    cam.location = center + Vector((1.6, -2.2, 1.5)) * float(max(hi - lo))
+    cam.rotation_euler = (center - cam.location).to_track_quat('-Z', 'Y').to_euler()
+    sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", 'SUN'))
+    sun.data.energy = 3.0
+    sun.rotation_euler = (math.radians(40), math.radians(10), math.radians(30))
+    scene.collection.objects.link(sun)
+    scene.render.resolution_x, scene.render.resolution_y = 320, 240
+    scene.cycles.samples = 32
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
 
 
 def check_closed(mesh, vdb, grid, threshold, label, grow=None):
