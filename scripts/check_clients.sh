@@ -8,7 +8,8 @@
 # Needs Debian 12's blender (3.4), python3-open3d (0.16), meshlab (2020.09, meshlabserver) and xvfb (meshlabserver
 # needs an OpenGL context even to convert: GLEW fails without a display, also with QT_QPA_PLATFORM=offscreen).
 # A missing program is a FAIL row, not a skip. Bakes small cases into a temporary folder, prints a table
-# (client, file, what was checked, result) and exits 1 when any check fails. Renders are 160x120, 8 samples.
+# (client, file, what was checked, result; PASS, FAIL, or info for a figure shown for comparison) and exits 1 when
+# any check fails. Renders are 160x120, 8 samples.
 set -euo pipefail
 
 VOXELIZE=$(realpath "${1:-build/cli/voxelize}")
@@ -65,6 +66,6 @@ echo "| client | file | checked | result | |"
 echo "|---|---|---|---|---|"
 cut -f2- "$ROWS" | awk -F'\t' '{ printf "| %s | %s | %s | %s | %s |\n", $1, $2, $3, $4, $5 }'
 failed=$(grep -c 'FAIL$' "$ROWS" || true)
-total=$(wc -l < "$ROWS")
-echo "check_clients: $((total - failed)) of $total checks passed"
+total=$(grep -c -v 'info$' "$ROWS" || true)
+echo "check_clients: $((total - failed)) of $total checks passed (rows marked info are figures for comparison)"
 [ "$failed" -eq 0 ]

@@ -31,8 +31,9 @@ RENDER_SIZE = (160, 120)
 
 
 def row(client, path, what, result, ok):
-    print("ROW\t%s\t%s\t%s\t%s\t%s" % (client, os.path.basename(path), what, result, "PASS" if ok else "FAIL"),
-          flush=True)
+    """ok None: a figure reported for comparison, not checked."""
+    verdict = "info" if ok is None else "PASS" if ok else "FAIL"
+    print("ROW\t%s\t%s\t%s\t%s\t%s" % (client, os.path.basename(path), what, result, verdict), flush=True)
 
 
 def fmt(v):
@@ -207,7 +208,7 @@ def check_align(work, mesh, vdb, render):
         lo, hi = offsets(bounds(corners), mesh_box, s)
         worst = max(np.abs(lo).max(), np.abs(hi).max())
         row("blender", vdb, "%s: drawn voxel box - mesh bounds (voxels)" % name,
-            "min %s max %s, worst %.2f" % (fmt(lo), fmt(hi), worst), worst <= 1.0 or m is not script_matrix)
+            "min %s max %s, worst %.2f" % (fmt(lo), fmt(hi), worst), worst <= 1.0 if m is script_matrix else None)
     # What the Volume to Mesh modifier itself gives under the script's matrix: it adds its +s/2 along its own
     # object's axes, so on an object at identity it no longer cancels the script's -s/2 on Blender's Y (file z); on
     # an object rotated as the importers rotate the mesh it does, exactly.
@@ -216,7 +217,7 @@ def check_align(work, mesh, vdb, render):
         lo, hi = offsets(bounds(volume_to_mesh(volume, "density", 0.5, m)[0]), mesh_box, s)
         worst = max(np.abs(lo).max(), np.abs(hi).max())
         row("blender", vdb, "script: Volume to Mesh on a mesh object at %s - mesh bounds (voxels)" % where,
-            "min %s max %s, worst %.2f" % (fmt(lo), fmt(hi), worst), worst <= 1.0 or m is None)
+            "min %s max %s, worst %.2f" % (fmt(lo), fmt(hi), worst), None if m is None else worst <= 1.0)
     if not render:
         return
     # The half voxel is a renderer's: Cycles' silhouette centre against the centre of the mesh's voxel box, whose
@@ -237,7 +238,7 @@ def check_align(work, mesh, vdb, render):
         px = render_png(os.path.join(work, "render_%s_%s.png" % (os.path.basename(vdb), name.split()[0])))
         c, pix = silhouette_center(px, truth, scale)
         d = (c - truth[:2]) / s
-        ok = np.abs(d).max() <= 0.25 if m is script_matrix else True
+        ok = np.abs(d).max() <= 0.25 if m is script_matrix else None
         row("blender", vdb, "%s: Cycles silhouette centre - voxel box centre, X Y (voxels; pixel %.2f voxel)"
             % (name, pix / s), fmt(d), ok)
 
@@ -276,7 +277,7 @@ def check_attr(work, mesh, vdb, png):
     pv.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     px = render_png(png)
     row("blender", png, "coverage (alpha > 0.5) at Density 1 and at Density 4 / voxel",
-        "%.1f%% and %.1f%% of the picture" % (100 * alpha1, 100 * float((px[:, :, 3] > 0.5).mean())), True)
+        "%.1f%% and %.1f%% of the picture" % (100 * alpha1, 100 * float((px[:, :, 3] > 0.5).mean())), None)
     white = px[px[:, :, 3] > 0.5][:, :3].mean(axis=0)
     row("blender", png, "mean sRGB of the volume's pixels, node Color grey 0.5 (default) vs white",
         "%s vs %s" % (fmt(grey), fmt(white)), bool(np.all(white > grey)))
