@@ -63,49 +63,6 @@ Mesh randomSoup(uint32_t seed, int n, int count)
     return m;
 }
 
-// Every voxel of the grid: the band's value equals the brute-force distance (within 1e-5 voxel), its sign the
-// inside rule computed on its own (insideVoxels, the fill's), and outside the band the signed background.
-void expectBruteForce(const Mesh& m, const GridSpec& g, double hw)
-{
-    const DistanceField f = signedDistance(m, g, hw);
-    const VoxelSet inside = insideVoxels(m, g);
-    std::vector<std::array<Vec3d, 3>> tris;
-    for (const auto& t : m.triangles)
-    {
-        std::array<Vec3d, 3> v;
-        for (int i = 0; i < 3; ++i)
-            for (int a = 0; a < 3; ++a)
-                v[i][a] = g.toVoxel(double(m.positions[t[i]][a]), a);
-        tris.push_back(v);
-    }
-    uint64_t band = 0;
-    for (int x = 0; x < g.dims[0]; ++x)
-        for (int y = 0; y < g.dims[1]; ++y)
-            for (int z = 0; z < g.dims[2]; ++z)
-            {
-                double best = HUGE_VAL;
-                for (const auto& v : tris)
-                    best = std::min(best, pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, v[0], v[1], v[2]));
-                const double d = std::sqrt(best);
-                const bool in = inside.contains(x, y, z);
-                const float value = f.at(x, y, z);
-                if (std::abs(d - hw) < 1e-9)
-                    continue; // on the band's edge: either is right
-                if (d < hw)
-                {
-                    ++band;
-                    ASSERT_NEAR(std::abs(value), d * g.voxelSize, 1e-5 * g.voxelSize) << x << " " << y << " " << z;
-                    if (value != 0)
-                    {
-                        ASSERT_EQ(value < 0, in) << x << " " << y << " " << z;
-                    }
-                }
-                else
-                    ASSERT_EQ(value, in ? -f.background : f.background) << x << " " << y << " " << z;
-            }
-    EXPECT_EQ(band, f.activeCount());
-}
-
 TEST(SignedDistance, RandomSoupsWithDegenerateTrianglesEqualTheBruteForce)
 {
     // Dims not a multiple of the tiles, a non-unit voxel and an offset origin; half widths below a voxel, fractional
@@ -121,7 +78,7 @@ TEST(SignedDistance, RandomSoupsWithDegenerateTrianglesEqualTheBruteForce)
         for (auto& p : m.positions)
             for (int a = 0; a < 3; ++a)
                 p[a] = float(g.origin[a] + p[a] * g.voxelSize);
-        expectBruteForce(m, g, hw);
+        test::expectDistanceBruteForce(m, g, hw);
     }
 }
 
@@ -130,7 +87,7 @@ TEST(SignedDistance, AClosedMeshIsSignedByTheFill)
     GridSpec g = test::unitGrid(40);
     Mesh m = sphereMesh({20.3f, 19.6f, 20.1f}, 13.5f, 14);
     sanitize(m);
-    expectBruteForce(m, g, 3);
+    test::expectDistanceBruteForce(m, g, 3);
 }
 
 // The same bytes with one thread as with several: each voxel's minimum is over a fixed set of triangles, and the

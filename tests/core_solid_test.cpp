@@ -303,41 +303,10 @@ TEST(SignedDistance, BandEqualsBruteForceAndSignsEqualTheFill)
     m.append(withoutTopFace(boxMesh({-1.1f, -0.6f, -0.8f}, {2.9f, 0.9f, 0.3f}), 0.3f));
     const DistanceField f = signedDistance(m, g, hw);
     EXPECT_FLOAT_EQ(f.background, 0.75f);
-    uint64_t band = 0;
-    for (int x = 0; x < g.dims[0]; ++x)
-        for (int y = 0; y < g.dims[1]; ++y)
-            for (int z = 0; z < g.dims[2]; ++z)
-            {
-                const Vec3d p{x + 0.5, y + 0.5, z + 0.5};
-                double best = HUGE_VAL;
-                for (const auto& t : m.triangles)
-                {
-                    Vec3d v[3];
-                    for (int i = 0; i < 3; ++i)
-                        for (int a = 0; a < 3; ++a)
-                            v[i][a] = g.toVoxel(double(m.positions[t[i]][a]), a);
-                    best = std::min(best, pointTriangleDistance2(p, v[0], v[1], v[2]));
-                }
-                const double d = std::sqrt(best);
-                const bool inside = f.inside.contains(x, y, z);
-                const float value = f.at(x, y, z);
-                if (std::abs(d - hw) < 1e-9)
-                    continue; // on the band's edge: either is right
-                if (d < hw)
-                {
-                    ++band;
-                    ASSERT_NEAR(std::abs(value), d * g.voxelSize, 1e-5 * g.voxelSize) << x << " " << y << " " << z;
-                    if (d > 0)
-                    {
-                        ASSERT_EQ(value < 0, inside) << x << " " << y << " " << z;
-                    }
-                }
-                else
-                    ASSERT_EQ(value, inside ? -f.background : f.background) << x << " " << y << " " << z;
-            }
-    EXPECT_EQ(band, f.activeCount());
-    EXPECT_GT(band, 1000u);
     EXPECT_GT(f.inside.count(), 0u);
+    uint64_t band = 0;
+    test::expectDistanceBruteForce(m, g, hw, &band);
+    EXPECT_GT(band, 1000u);
 }
 
 } // namespace

@@ -1,6 +1,8 @@
 #include "test_support.h"
 
+#include "core/distance.h"
 #include "core/grid.h"
+#include "core/solid.h"
 #include "core/reference.h"
 #include "core/triangle_setup.h"
 #include "core/voxel_set.h"
@@ -171,5 +173,51 @@ std::pair<uint64_t, uint64_t> exactVoxels(Mesh mesh, const Aabb& box, int resolu
     const VoxelSet set = voxelizeReference(setup.tris, grid);
     return {set.count(), voxelHash(set)};
 }
+
+// Every voxel of the grid: the band's value equals the brute-force distance (within 1e-5 voxel), its sign the
+// inside rule computed on its own (insideVoxels, the fill's), and outside the band the signed background.
+void expectDistanceBruteForce(const Mesh& m, const GridSpec& g, double hw, uint64_t* bandVoxels)
+{
+    const DistanceField f = signedDistance(m, g, hw);
+    const VoxelSet inside = insideVoxels(m, g);
+    std::vector<std::array<Vec3d, 3>> tris;
+    for (const auto& t : m.triangles)
+    {
+        std::array<Vec3d, 3> v;
+        for (int i = 0; i < 3; ++i)
+            for (int a = 0; a < 3; ++a)
+                v[i][a] = g.toVoxel(double(m.positions[t[i]][a]), a);
+        tris.push_back(v);
+    }
+    uint64_t band = 0;
+    for (int x = 0; x < g.dims[0]; ++x)
+        for (int y = 0; y < g.dims[1]; ++y)
+            for (int z = 0; z < g.dims[2]; ++z)
+            {
+                double best = HUGE_VAL;
+                for (const auto& v : tris)
+                    best = std::min(best, pointTriangleDistance2({x + 0.5, y + 0.5, z + 0.5}, v[0], v[1], v[2]));
+                const double d = std::sqrt(best);
+                const bool in = inside.contains(x, y, z);
+                const float value = f.at(x, y, z);
+                if (std::abs(d - hw) < 1e-9)
+                    continue; // on the band's edge: either is right
+                if (d < hw)
+                {
+                    ++band;
+                    ASSERT_NEAR(std::abs(value), d * g.voxelSize, 1e-5 * g.voxelSize) << x << " " << y << " " << z;
+                    if (value != 0)
+                    {
+                        ASSERT_EQ(value < 0, in) << x << " " << y << " " << z;
+                    }
+                }
+                else
+                    ASSERT_EQ(value, in ? -f.background : f.background) << x << " " << y << " " << z;
+            }
+    EXPECT_EQ(band, f.activeCount());
+    if (bandVoxels)
+        *bandVoxels = band;
+}
+
 
 } // namespace vox::test

@@ -40,6 +40,11 @@ Mesh boxMesh(const Vec3f& lo, const Vec3f& hi);
 // A UV sphere with `rings` latitude bands and 2*rings longitude segments.
 Mesh sphereMesh(const Vec3f& centre, float radius, int rings);
 
+// Every voxel of the grid: signedDistance's band value equals the brute-force distance to the nearest triangle
+// (within 1e-5 voxel), its sign the inside rule computed on its own (insideVoxels, the fill's), and outside the band
+// the signed background; the band's size goes to `bandVoxels` when given.
+void expectDistanceBruteForce(const Mesh& m, const GridSpec& g, double hw, uint64_t* bandVoxels = nullptr);
+
 // A torus around the z axis.
 Mesh torusMesh(const Vec3f& centre, float major, float minor, int segments);
 
