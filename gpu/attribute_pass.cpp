@@ -345,33 +345,24 @@ void AttributePass::finishWindow(const shader::AttrFinished* done, uint64_t slot
         }
 }
 
-VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid)
+// The flat arrays (tiles in the order they ran) into `out` in the set's canonical order; returns the map from flat
+// index to canonical index.
+std::vector<uint64_t> AttributePass::reorder(const std::vector<Brick>& bricks, VoxelAttributes& out) const
 {
-    std::sort(mEntries.begin(), mEntries.end(),
-              [](const BrickEntry& a, const BrickEntry& b) { return a.coord < b.coord; });
-    const auto& bricks = set.bricks();
-    if (mEntries.size() != bricks.size())
-        throw RuntimeError("attribute pass: " + std::to_string(mEntries.size()) + " bricks numbered, the set has " +
-                           std::to_string(bricks.size()));
-    VoxelAttributes out;
-    out.mask = mFlat.mask;
-    const uint64_t total = set.count();
+    uint64_t total = 0;
+    for (const BrickEntry& e : mEntries)
+        total += e.count;
     if (out.mask & kAttrColor)
         out.color.resize(total);
     if (out.mask & kAttrNormal)
         out.normal.resize(total);
     if (out.mask & kAttrMaterial)
         out.material.resize(total);
-    // flat index -> canonical index, brick by brick.
-    std::vector<uint64_t> canonical(mFlat.mask & kAttrColor ? mFlat.color.size()
-                                    : mFlat.mask & kAttrNormal ? mFlat.normal.size()
-                                                               : mFlat.material.size());
+    std::vector<uint64_t> canonical(total);
     uint64_t at = 0;
     for (size_t i = 0; i < bricks.size(); ++i)
     {
         const BrickEntry& e = mEntries[i];
-        if (e.coord != bricks[i].coord || e.count != bricks[i].count())
-            throw RuntimeError("attribute pass: the numbered bricks differ from the set's");
         for (uint32_t k = 0; k < e.count; ++k)
             canonical[e.offset + k] = at + k;
         at += e.count;
@@ -388,6 +379,41 @@ VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<Tri
                 out.material[c] = mFlat.material[f];
         }
     });
+    return canonical;
+}
+
+VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid)
+{
+    std::sort(mEntries.begin(), mEntries.end(),
+              [](const BrickEntry& a, const BrickEntry& b) { return a.coord < b.coord; });
+    const auto& bricks = set.bricks();
+    if (mEntries.size() != bricks.size())
+        throw RuntimeError("attribute pass: " + std::to_string(mEntries.size()) + " bricks numbered, the set has " +
+                           std::to_string(bricks.size()));
+    // Where each tile's voxels went in the flat arrays against their canonical place. With one tile (or tiles in
+    // canonical order) they are the same, and the flat arrays become the result as they are.
+    bool identity = true;
+    uint64_t at = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        const BrickEntry& e = mEntries[i];
+        if (e.coord != bricks[i].coord || e.count != bricks[i].count())
+            throw RuntimeError("attribute pass: the numbered bricks differ from the set's");
+        identity = identity && e.offset == at;
+        at += e.count;
+    }
+    VoxelAttributes out;
+    out.mask = mFlat.mask;
+    std::vector<uint64_t> canonical; // flat index -> canonical index, when they differ
+    if (identity)
+    {
+        out.color = std::move(mFlat.color);
+        out.normal = std::move(mFlat.normal);
+        out.material = std::move(mFlat.material);
+    }
+    else
+        canonical = reorder(bricks, out);
+    const auto canonicalOf = [&](uint64_t flat) { return identity ? flat : canonical[flat]; };
     if (mRecompute.empty())
         return out;
     // The flagged voxels, by the CPU rule: a set of just them, then back to their canonical places.
@@ -411,7 +437,7 @@ VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<Tri
                 }
             }
         flagged.mutableBricks().push_back(b);
-        targets.push_back(canonical[flat]);
+        targets.push_back(canonicalOf(flat));
     }
     flagged.canonicalize();
     std::sort(targets.begin(), targets.end()); // the flagged set's canonical order is the global one restricted
