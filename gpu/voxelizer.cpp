@@ -464,6 +464,7 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
         const uint64_t window = options.maxAttributeSlots > 0 ? options.maxAttributeSlots : attributeWindowSlots(info);
         attrPass.emplace(ctx, pipelines, config, attrIn, tris, window);
         result.timings.attributesMs += msSince(tAttr);
+        spdlog::debug("attribute pass: set-up (uploads) {:.1f} ms", msSince(tAttr));
     }
 
     result.set = VoxelSet(grid);
@@ -478,6 +479,8 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
         result.attributeRecomputed = attrPass->recomputed();
         result.attributeWindows = attrPass->windows();
         result.timings.attributesMs += msSince(tAttr);
+        spdlog::debug("attribute pass: finish (canonical order, {} voxels recomputed) {:.1f} ms",
+                      result.attributeRecomputed, msSince(tAttr));
     }
     result.validationErrors = ctx.validationErrors();
     return result;

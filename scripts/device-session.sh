@@ -107,8 +107,8 @@ if has attributes; then
         --reps 3 2>&1 | tee "$out/attributes.md"
     echo "== attributes: where the pass's time goes (-vv: each window's buffers, device work, host copy), 1024^3"
     python3 -c "import sys; sys.path.insert(0, 'scripts'); import bench; bench.gen_textured('/tmp/ts.gltf', 102400, 2048)"
-    $V /tmp/ts.gltf -r 1024 -o /tmp/ts.vdb --attributes color --attributes-on gpu -vv 2>&1 | grep -E "attribute window" |
-        head -4 | tee -a "$out/attributes.md"
+    $V /tmp/ts.gltf -r 1024 -o /tmp/ts.vdb --attributes color --attributes-on gpu -vv 2>&1 | grep -E "attribute (window|pass)" |
+        head -6 | tee -a "$out/attributes.md"
     echo "== attributes: the GPU attribute pass against --reference (compare at tolerance 0: the bound's evidence)"
     for m in examples/torus_knot.obj "$models"/*; do
         [ -f "$m" ] || continue
