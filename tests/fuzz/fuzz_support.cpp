@@ -343,7 +343,16 @@ void checkVoxelFile(const io::VoxelFile& file)
     {
         finding(std::string("written back, the file does not read again: ") + e.what());
     }
-    if (after != before)
+    // The one change a writer makes on purpose: binvox pads a non-cubic grid with empty voxels to a cube of its
+    // longest side (io/binvox_io.cpp), its readers assuming one scale for a cube; the voxels and the origin stay.
+    std::string expected = before;
+    if (file.format == Format::Binvox)
+    {
+        const int n = std::max({g.dims[0], g.dims[1], g.dims[2]});
+        expected = "dims " + std::to_string(n) + " " + std::to_string(n) + " " + std::to_string(n) +
+                   before.substr(before.find(';'));
+    }
+    if (after != expected)
         finding("written back and read again, the digest changed:\n  read:  " + before + "\n  again: " + after);
 }
 
