@@ -52,7 +52,6 @@ namespace
 
 static_assert(std::endian::native == std::endian::little, "GLB headers and buffers are read as little-endian");
 
-constexpr uint32_t kGlbMagic = 0x46546C67; // "glTF"
 constexpr uint32_t kChunkJson = 0x4E4F534A;
 constexpr uint32_t kMaxVertices = std::numeric_limits<uint32_t>::max();
 // tinygltf converts JSON values (extras, extensions) to tinygltf::Value recursively, some 400-800 bytes of stack per

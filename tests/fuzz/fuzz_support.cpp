@@ -131,6 +131,12 @@ const char* extensionOf(Format f)
         return ".nhdr";
     case Format::Ply:
         return ".ply";
+    case Format::Binvox:
+        return ".binvox";
+    case Format::Vox:
+        return ".vox";
+    case Format::Nvdb:
+        return ".nvdb";
     }
     return "";
 }
