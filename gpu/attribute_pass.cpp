@@ -347,7 +347,7 @@ void AttributePass::finishWindow(const shader::AttrFinished* done, uint64_t slot
 
 // The flat arrays (tiles in the order they ran) into `out` in the set's canonical order; returns the map from flat
 // index to canonical index.
-std::vector<uint64_t> AttributePass::reorder(const std::vector<Brick>& bricks, VoxelAttributes& out) const
+std::vector<uint64_t> AttributePass::reorder(VoxelAttributes& out) const
 {
     uint64_t total = 0;
     for (const BrickEntry& e : mEntries)
@@ -360,9 +360,8 @@ std::vector<uint64_t> AttributePass::reorder(const std::vector<Brick>& bricks, V
         out.material.resize(total);
     std::vector<uint64_t> canonical(total);
     uint64_t at = 0;
-    for (size_t i = 0; i < bricks.size(); ++i)
+    for (const BrickEntry& e : mEntries) // sorted into the set's brick order
     {
-        const BrickEntry& e = mEntries[i];
         for (uint32_t k = 0; k < e.count; ++k)
             canonical[e.offset + k] = at + k;
         at += e.count;
@@ -412,7 +411,7 @@ VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<Tri
         out.material = std::move(mFlat.material);
     }
     else
-        canonical = reorder(bricks, out);
+        canonical = reorder(out);
     const auto canonicalOf = [&](uint64_t flat) { return identity ? flat : canonical[flat]; };
     if (mRecompute.empty())
         return out;

@@ -55,7 +55,7 @@ private:
     void finishWindow(const shader::AttrFinished* done, uint64_t slotBegin, uint64_t count);
     void recordFinish(VkCommandBuffer cmd, const shader::AttrPushConstants& apc) const;
     const Buffer& accumFor(Context& ctx, uint64_t slots);
-    std::vector<uint64_t> reorder(const std::vector<Brick>& bricks, VoxelAttributes& out) const;
+    std::vector<uint64_t> reorder(VoxelAttributes& out) const;
 
     struct BrickEntry
     {
