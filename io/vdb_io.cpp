@@ -620,6 +620,13 @@ using Internal5 = openvdb::FloatTree::RootNodeType::ChildNodeType;              
 static_assert(Internal4::LOG2DIM == 4 && Internal5::LOG2DIM == 5, "the .vdb writer assumes a 5-4-3 FloatTree");
 
 
+// Whether io::Archive's delayed-load metadata records each leaf's compressed size: only where the values are
+// compressed (Blosc or zlib).
+bool recordsCompressedSizes(uint32_t compression)
+{
+    return compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+}
+
 // compression flags and the background from it.
 void tagStream(std::ios_base& os, uint32_t compression, const void* background)
 {
@@ -857,7 +864,7 @@ void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vecto
                      Code&& code)
 {
     const size_t leafCount = plan.leaves;
-    const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    const bool sizes = recordsCompressedSizes(compression);
     auto delayed = std::make_shared<openvdb::io::DelayedLoadMetadata>(); // empty for an empty tree, as there
     if (leafCount != 0)
     {
@@ -955,7 +962,7 @@ void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vec
                           const TreeOrder& order, const LeafStats& stats, const std::vector<uint64_t>& first,
                           const VoxelAttributes& attrs, uint32_t bit, uint32_t compression)
 {
-    const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    const bool sizes = recordsCompressedSizes(compression);
     TilePlan plan; // every brick a leaf: attribute grids have no tiles (a solid has no attributes)
     plan.leaves = bricks.size();
     const auto vectorRecord = [&](const auto& source, const char* name, openvdb::VecType type) {
@@ -1067,7 +1074,7 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     // A fog volume is never zip-compressed (io::Archive::setGridCompression).
     const uint32_t compression = archive.compression() & ~uint32_t(openvdb::io::COMPRESS_ZIP);
     const float background = 0.0f;
-    const bool sizes = compression & (openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ZIP);
+    const bool sizes = recordsCompressedSizes(compression);
     const std::vector<LeafCode> codes = leafCodes(bricks, compression, sizes, background);
     const LeafStats stats = leafStats(bricks);
     const ContentHash hash = contentHash(stats.sum, bricks.size(), spec, meta, attrs);
