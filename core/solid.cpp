@@ -167,10 +167,45 @@ template <typename Visit> void forEachCrossing(const Projected& p, const Vec3i& 
     int64_t i0, i1, j0, j1;
     range(p.u, dims[ua], i0, i1);
     range(p.v, dims[va], j0, j1);
+    if (i0 > i1 || j0 > j1)
+        return;
+    // The same edge functions in 64 bits, stepped along a row, where they cannot overflow: the centres tested lie
+    // in the projection's bounding box, so with both its sides below 2^31 (2048 voxels) every factor of an edge
+    // function, taken from the edge's first vertex, is below 2^31 in magnitude and each product below 2^62. Exact
+    // integers either way: the same crossings as covers().
+    const int64_t extentU = std::max({p.u[0], p.u[1], p.u[2]}) - std::min({p.u[0], p.u[1], p.u[2]});
+    const int64_t extentV = std::max({p.v[0], p.v[1], p.v[2]}) - std::min({p.v[0], p.v[1], p.v[2]});
+    if (extentU >= (int64_t(1) << 31) || extentV >= (int64_t(1) << 31))
+    {
+        for (int64_t i = i0; i <= i1; ++i)
+            for (int64_t j = j0; j <= j1; ++j)
+                if (covers(p, i, j))
+                    visit(i, j, firstVoxelAtOrBeyond(planeDepth(p, i, j), dims[a]));
+        return;
+    }
+    int64_t eu[3], ev[3], bias[3];
+    for (int e = 0; e < 3; ++e)
+    {
+        const int f = (e + 1) % 3;
+        eu[e] = p.u[f] - p.u[e];
+        ev[e] = p.v[f] - p.v[e];
+        bias[e] = (ev[e] < 0 || (ev[e] == 0 && eu[e] > 0)) ? 0 : 1; // the top-left rule: side 0 counts, or needs 1
+    }
+    const int64_t half = int64_t(1) << (kFixedBits - 1), step = int64_t(1) << kFixedBits;
     for (int64_t i = i0; i <= i1; ++i)
+    {
+        const int64_t cu = (i << kFixedBits) + half, cv0 = (j0 << kFixedBits) + half;
+        int64_t side[3];
+        for (int e = 0; e < 3; ++e)
+            side[e] = eu[e] * (cv0 - p.v[e]) - ev[e] * (cu - p.u[e]) - bias[e];
         for (int64_t j = j0; j <= j1; ++j)
-            if (covers(p, i, j))
+        {
+            if (side[0] >= 0 && side[1] >= 0 && side[2] >= 0)
                 visit(i, j, firstVoxelAtOrBeyond(planeDepth(p, i, j), dims[a]));
+            for (int e = 0; e < 3; ++e)
+                side[e] += eu[e] * step;
+        }
+    }
 }
 
 inline int clampVote(int c)
@@ -186,6 +221,49 @@ struct Crossings
     // without searching the whole array (which missed the cache at every step).
     std::vector<size_t> rowStart[3];
 };
+
+struct RowSortScratch
+{
+    std::vector<uint32_t> starts;
+    std::vector<uint64_t> sorted;
+};
+
+// Sorts one row's crossings [b, e) (columns rowKey + v, v < columns): a counting sort by column, then each column's
+// few crossings by depth and facing with an insertion sort. The values alone decide the order: that of std::sort,
+// at a fraction of its comparisons (a row holds ~1000 crossings, a column two to four).
+void sortRow(uint64_t* b, uint64_t* e, uint64_t rowKey, size_t columns, RowSortScratch& s)
+{
+    const size_t n = size_t(e - b);
+    if (n < 2)
+        return;
+    s.starts.assign(columns + 1, 0);
+    for (const uint64_t* c = b; c != e; ++c)
+        ++s.starts[size_t(crossingColumn(*c) - rowKey) + 1];
+    for (size_t v = 0; v < columns; ++v)
+        s.starts[v + 1] += s.starts[v];
+    s.sorted.resize(n);
+    for (const uint64_t* c = b; c != e; ++c)
+        s.sorted[s.starts[size_t(crossingColumn(*c) - rowKey)]++] = *c;
+    // starts[v] is now the end of column v (the start of column v + 1).
+    size_t begin = 0;
+    for (size_t v = 0; v < columns && begin < n; ++v)
+    {
+        const size_t end = s.starts[v];
+        if (end - begin > 32) // many stacked sheets: no quadratic insertion sort
+            std::sort(s.sorted.begin() + std::ptrdiff_t(begin), s.sorted.begin() + std::ptrdiff_t(end));
+        else
+            for (size_t i = begin + 1; i < end; ++i)
+            {
+                const uint64_t x = s.sorted[i];
+                size_t j = i;
+                for (; j > begin && s.sorted[j - 1] > x; --j)
+                    s.sorted[j] = s.sorted[j - 1];
+                s.sorted[j] = x;
+            }
+        begin = end;
+    }
+    std::copy(s.sorted.begin(), s.sorted.end(), b);
+}
 
 Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
 {
@@ -244,10 +322,12 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
                 out.axis[a][at[p][rowOf(c)]++] = c;
             std::vector<uint64_t>().swap(*parts[p]);
         });
+        tbb::enumerable_thread_specific<RowSortScratch> sortScratch;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, rowCount, 16), [&](const tbb::blocked_range<size_t>& r) {
+            RowSortScratch& s = sortScratch.local();
             for (size_t row = r.begin(); row < r.end(); ++row)
-                std::sort(out.axis[a].begin() + std::ptrdiff_t(rows[row]),
-                          out.axis[a].begin() + std::ptrdiff_t(rows[row + 1]));
+                sortRow(out.axis[a].data() + rows[row], out.axis[a].data() + rows[row + 1],
+                        uint64_t(row) * uint64_t(grid.dims[va]), size_t(grid.dims[va]), s);
         });
         throwIfCancelled();
     }
@@ -309,8 +389,8 @@ inline int columnVote(int below, int total)
 constexpr int8_t kVoteChanges = 64;
 
 // One column's summary (VoteSummary) over `tiles` tiles of kSolidTile voxels from voxel k0 along an axis of `dim`
-// voxels, from its sorted crossings [b, e).
-void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, int dim, int8_t* out)
+// voxels, from its sorted crossings [b, e): tile t's code at out[t * slab].
+void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, int dim, int8_t* out, size_t slab)
 {
     int total = 0;
     for (const uint64_t* c = b; c != e; ++c)
@@ -332,28 +412,30 @@ void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, in
                 inside += crossingSign(*c++);
             changes = columnVote(inside, total) != start;
         }
-        out[t] = changes ? kVoteChanges : int8_t(start);
+        out[size_t(t) * slab] = changes ? kVoteChanges : int8_t(start);
     }
 }
 
 // Per axis, per column of the tiles' box and per tile along the axis: the column's vote at the tile's first voxel,
 // or kVoteChanges where it changes inside the tile. One pass over each column's crossings; a tile then learns
-// whether an axis adds the same vote to all its voxels from n^2 bytes instead of its columns' crossings.
+// whether an axis adds the same vote to all its voxels from n^2 bytes instead of its columns' crossings. Stored a
+// slab of tiles at a time, (u, v) with v fastest, so that a tile reads its n^2 codes as n runs of n bytes.
 
 struct VoteSummary
 {
     Vec3i first;        // the tiles' first voxel
     Vec3i count;        // tiles per axis
     int uEnd[3], vEnd[3]; // the columns: u in [first[ua], uEnd), v in [first[va], vEnd) (clipped to the grid)
-    std::vector<int8_t> code[3]; // [u][v][tile along a]
+    std::vector<int8_t> code[3]; // [tile along a][u][v]
+    size_t slab[3];              // codes a slab: columns per axis
 
-    // The codes of column (u, v) along axis a from the tile holding voxel k on; the next column's follow count[a] on.
+    // The code of column (u, v) along axis a in the tile holding voxel k; column (u, v + 1) follows it, (u + 1, v)
+    // comes vEnd - first[va] codes on.
     const int8_t* column(int a, int u, int v, int k) const
     {
         const int ua = (a + 1) % 3, va = (a + 2) % 3;
-        return code[a].data() +
-               (size_t(u - first[ua]) * size_t(vEnd[a] - first[va]) + size_t(v - first[va])) * size_t(count[a]) +
-               size_t((k - first[a]) / kSolidTile);
+        return code[a].data() + size_t((k - first[a]) / kSolidTile) * slab[a] +
+               size_t(u - first[ua]) * size_t(vEnd[a] - first[va]) + size_t(v - first[va]);
     }
 };
 
@@ -368,8 +450,9 @@ VoteSummary summarizeVotes(const Crossings& cx, const GridSpec& grid, const Vec3
         const int ua = (a + 1) % 3, va = (a + 2) % 3;
         s.uEnd[a] = std::min(first[ua] + count[ua] * n, grid.dims[ua]);
         s.vEnd[a] = std::min(first[va] + count[va] * n, grid.dims[va]);
-        const size_t rowBytes = size_t(s.vEnd[a] - first[va]) * size_t(count[a]);
-        s.code[a].resize(size_t(s.uEnd[a] - first[ua]) * rowBytes);
+        const size_t rowBytes = size_t(s.vEnd[a] - first[va]);
+        s.slab[a] = size_t(s.uEnd[a] - first[ua]) * rowBytes;
+        s.code[a].resize(s.slab[a] * size_t(count[a]));
         const std::vector<uint64_t>& all = cx.axis[a];
         tbb::parallel_for(first[ua], s.uEnd[a],
                           [&](int u)
@@ -380,12 +463,13 @@ VoteSummary summarizeVotes(const Crossings& cx, const GridSpec& grid, const Vec3
                                   all.data() + cx.rowStart[a][size_t(u)], all.data() + cx.rowStart[a][size_t(u) + 1],
                                   (rowKey + uint64_t(first[va])) << (kDepthBits + 1));
                               const uint64_t* const end = all.data() + cx.rowStart[a][size_t(u) + 1];
-                              for (int v = first[va]; v < s.vEnd[a]; ++v, out += count[a])
+                              for (int v = first[va]; v < s.vEnd[a]; ++v, ++out)
                               {
                                   const uint64_t* b = cursor;
                                   while (cursor != end && crossingColumn(*cursor) == rowKey + uint64_t(v))
                                       ++cursor;
-                                  summarizeColumn(b, cursor, first[a], count[a], grid.dims[a], out);
+                                  if (b != cursor) // a column without crossings keeps its zeros
+                                      summarizeColumn(b, cursor, first[a], count[a], grid.dims[a], out, s.slab[a]);
                               }
                           });
         throwIfCancelled();
@@ -403,13 +487,15 @@ bool uniformAxisVote(const VoteSummary& s, const GridSpec& grid, const Tile& til
     const int8_t want = *s.column(a, tile.origin[ua], tile.origin[va], tile.origin[a]);
     if (want == kVoteChanges)
         return false;
-    const size_t stride = size_t(s.count[a]);
+    const int vCount = vEnd - tile.origin[va];
     for (int u = tile.origin[ua]; u < uEnd; ++u)
     {
         const int8_t* c = s.column(a, u, tile.origin[va], tile.origin[a]);
-        for (int v = tile.origin[va]; v < vEnd; ++v, c += stride)
-            if (*c != want)
-                return false;
+        bool same = true;
+        for (int v = 0; v < vCount; ++v) // no early exit: a loop GCC vectorizes
+            same &= c[v] == want;
+        if (!same)
+            return false;
     }
     vote = want;
     return true;
@@ -434,11 +520,10 @@ void axisVoteDeltas(const Crossings& cx, const VoteSummary& summary, const GridS
     for (int i = tile.origin[ua]; i < uEnd; ++i)
     {
         const int8_t* codes = summary.column(a, i, tile.origin[va], tile.origin[a]);
-        const size_t codeStride = size_t(summary.count[a]);
         const uint64_t* cursor = nullptr; // the row's crossings, found at its first changing column
         const uint64_t* const end = all.data() + cx.rowStart[a][size_t(i) + 1];
         const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
-        for (int j = tile.origin[va]; j < vEnd; ++j, codes += codeStride)
+        for (int j = tile.origin[va]; j < vEnd; ++j, ++codes)
         {
             int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
             if (*codes != kVoteChanges)
