@@ -220,6 +220,31 @@ TEST(SolidFill, TiledColumnsEqualTheBruteForceVote)
             }
 }
 
+TEST(SolidFill, HugeTrianglesAndManyStackedSheetsEqualTheBruteForceVote)
+{
+    // Triangles wider than 2048 voxels take the 128-bit edge functions, the rest 64 bits; 40 stacked sheets (80
+    // crossings a column, more than the row sort's insertion sort takes) and a box through them.
+    GridSpec g = unitGrid(24);
+    g.dims = {24, 20, 22};
+    Mesh m = sanitized(boxMesh({-3000.5f, 3.25f, 4.75f}, {3100.25f, 15.5f, 17.125f}));
+    for (int i = 0; i < 40; ++i)
+    {
+        const float z = 1.0f + 0.5f * float(i);
+        m.append(boxMesh({2.3f, 2.1f, z}, {21.7f, 17.9f, z + 0.125f}));
+    }
+    const VoxelSet s = insideVoxels(m, g);
+    uint64_t inside = 0;
+    for (int x = 0; x < g.dims[0]; ++x)
+        for (int y = 0; y < g.dims[1]; ++y)
+            for (int z = 0; z < g.dims[2]; ++z)
+            {
+                const int v = insideVote(m, g, {x, y, z});
+                inside += s.contains(x, y, z);
+                ASSERT_EQ(s.contains(x, y, z), v >= 3 || v <= -3) << x << " " << y << " " << z << " vote " << v;
+            }
+    EXPECT_GT(inside, 1000u);
+}
+
 TEST(SolidFill, WholeAndEmptyTilesEqualTheVoxelRule)
 {
     // Several 64^3 tiles on every axis, the last ones cut by the grid: tiles deep inside the box (whole, from their
