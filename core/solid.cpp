@@ -729,28 +729,65 @@ std::vector<Brick> canonicalBricks(const Vec3i& count, std::vector<std::vector<B
     return out;
 }
 
-// The union of two canonical brick lists, canonical: one merge, OR where both hold a brick.
+// The union of two canonical brick lists, canonical, OR where both hold a brick: merged in parallel, a slab of
+// brick x coordinates a part (each part's merged size counted first, so that the parts write in place).
 std::vector<Brick> uniteCanonical(const std::vector<Brick>& a, const std::vector<Brick>& b)
 {
-    std::vector<Brick> out;
-    out.reserve(a.size() + b.size());
-    const auto less = [](const Brick& p, const Brick& q)
-    { return std::tie(p.coord[0], p.coord[1], p.coord[2]) < std::tie(q.coord[0], q.coord[1], q.coord[2]); };
-    size_t i = 0, j = 0;
-    while (i < a.size() || j < b.size())
+    const auto less = [](const Brick& p, const Brick& q) { return p.coord < q.coord; };
+    // Merges a[i, iEnd) and b[j, jEnd), calling emit(brick) (or counting only).
+    const auto merge = [&](size_t i, size_t iEnd, size_t j, size_t jEnd, auto&& emit)
     {
-        if (j == b.size() || (i < a.size() && less(a[i], b[j])))
-            out.push_back(a[i++]);
-        else if (i == a.size() || less(b[j], a[i]))
-            out.push_back(b[j++]);
-        else
+        while (i < iEnd || j < jEnd)
         {
-            Brick& m = out.emplace_back(a[i++]);
-            for (int w = 0; w < 8; ++w)
-                m.bits[w] |= b[j].bits[w];
-            ++j;
+            if (j == jEnd || (i < iEnd && less(a[i], b[j])))
+                emit(a[i++]);
+            else if (i == iEnd || less(b[j], a[i]))
+                emit(b[j++]);
+            else
+            {
+                Brick m = a[i++];
+                for (int w = 0; w < 8; ++w)
+                    m.bits[w] |= b[j].bits[w];
+                ++j;
+                emit(m);
+            }
         }
+    };
+    int lo = INT32_MAX, hi = INT32_MIN;
+    for (const std::vector<Brick>* list : {&a, &b})
+        if (!list->empty())
+        {
+            lo = std::min(lo, list->front().coord[0]);
+            hi = std::max(hi, list->back().coord[0]);
+        }
+    if (lo > hi)
+        return {};
+    const int parts = std::min(64, hi - lo + 1);
+    const auto startOf = [&](const std::vector<Brick>& list, int p) // first brick of part p's x slab
+    {
+        const int x = lo + int(int64_t(hi - lo + 1) * p / parts);
+        return size_t(std::lower_bound(list.begin(), list.end(), x,
+                                       [](const Brick& k, int v) { return k.coord[0] < v; }) -
+                      list.begin());
+    };
+    std::vector<size_t> ia(size_t(parts) + 1), ib(size_t(parts) + 1), at(size_t(parts) + 1, 0);
+    for (int p = 0; p <= parts; ++p)
+    {
+        ia[size_t(p)] = p == parts ? a.size() : startOf(a, p);
+        ib[size_t(p)] = p == parts ? b.size() : startOf(b, p);
     }
+    tbb::parallel_for(0, parts, [&](int p) {
+        size_t n = 0;
+        merge(ia[size_t(p)], ia[size_t(p) + 1], ib[size_t(p)], ib[size_t(p) + 1], [&](const Brick&) { ++n; });
+        at[size_t(p) + 1] = n;
+    });
+    for (int p = 0; p < parts; ++p)
+        at[size_t(p) + 1] += at[size_t(p)];
+    std::vector<Brick> out(at[size_t(parts)]);
+    tbb::parallel_for(0, parts, [&](int p) {
+        Brick* dst = out.data() + at[size_t(p)];
+        merge(ia[size_t(p)], ia[size_t(p) + 1], ib[size_t(p)], ib[size_t(p) + 1], [&](const Brick& k) { *dst++ = k; });
+    });
     return out;
 }
 
