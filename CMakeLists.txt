@@ -15,6 +15,17 @@ option(VOXELIZE_BUILD_TESTS "Build the GoogleTest suites" ON)
 # multiply-add contraction on the CPU side (the shaders mark the same expressions 'precise').
 add_compile_options(-Wall -Wextra -Wno-missing-field-initializers -ffp-contract=off)
 
+# x86-64: std::popcount as the POPCNT instruction (every x86-64 CPU since 2008) instead of the libgcc call the
+# baseline ISA makes of it; brick counts run over every brick of a bake and of a .vdb write.
+option(VOXELIZE_POPCNT "x86-64: use the POPCNT instruction" ON)
+if(VOXELIZE_POPCNT AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+    include(CheckCXXCompilerFlag)
+    check_cxx_compiler_flag(-mpopcnt VOXELIZE_HAS_MPOPCNT)
+    if(VOXELIZE_HAS_MPOPCNT)
+        add_compile_options(-mpopcnt)
+    endif()
+endif()
+
 # OpenVDB on any architecture, or an OpenVDB of the user's own, in this order:
 # - a FindOpenVDB.cmake already on the user's CMAKE_MODULE_PATH;
 # - a config package (OpenVDBConfig.cmake: vcpkg, some source builds) through OpenVDB_DIR or CMAKE_PREFIX_PATH;
