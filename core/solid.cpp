@@ -17,6 +17,10 @@
 #include <numeric>
 #include <tuple>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
 namespace vox
 {
 
@@ -614,9 +618,60 @@ __attribute__((target_clones("avx2", "default"))) void thresholdVotes(int8_t* vx
     }
 }
 
+static_assert(kSolidTile == 64, "a tile row of z is one 64-bit mask");
+
+#if defined(__x86_64__)
+// The inside rule of a tile's rows (x, y) as 64-bit masks (bit z): compare and movemask, 32 voxels an instruction,
+// without storing the flags. Integers: the same masks as the portable path.
+__attribute__((target("avx2"))) void insideRowMasksAvx2(const int8_t* vx, const int8_t* vy, const int8_t* vz,
+                                                         uint64_t* masks, size_t rows)
+{
+    const __m256i two = _mm256_set1_epi8(2);
+    for (size_t r = 0; r < rows; ++r)
+    {
+        uint64_t m = 0;
+        for (size_t h = 0; h < 2; ++h)
+        {
+            const size_t o = r * kSolidTile + h * 32;
+            const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vx + o));
+            const __m256i y = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vy + o));
+            const __m256i z = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vz + o));
+            const __m256i sum = _mm256_add_epi8(_mm256_add_epi8(x, y), z);
+            const __m256i inside = _mm256_cmpgt_epi8(_mm256_abs_epi8(sum), two); // votes sum to [-6, 6]: no overflow
+            m |= uint64_t(uint32_t(_mm256_movemask_epi8(inside))) << (32 * h);
+        }
+        masks[r] = m;
+    }
+}
+#endif
+
+// masks[r] = the inside rule along row r (bit z) of a tile's votes; vx is overwritten.
+void insideRowMasks(int8_t* vx, const int8_t* vy, const int8_t* vz, uint64_t* masks, size_t rows)
+{
+#if defined(__x86_64__)
+    if (__builtin_cpu_supports("avx2"))
+        return insideRowMasksAvx2(vx, vy, vz, masks, rows);
+#endif
+    thresholdVotes(vx, vy, vz, rows * kSolidTile);
+    for (size_t r = 0; r < rows; ++r)
+    {
+        uint64_t m = 0;
+        for (int bz = 0; bz < kSolidTile / kBrickDim; ++bz)
+        {
+            uint64_t flags;
+            std::memcpy(&flags, vx + r * kSolidTile + size_t(bz) * kBrickDim, 8);
+            static_assert(std::endian::native == std::endian::little, "byte z of the load is byte z in memory");
+            // Byte i (0 or 1) to bit i: every product lands on its own bit, so nothing carries into the top byte.
+            m |= ((flags * 0x0102040810204080ull) >> 56) << (bz * kBrickDim);
+        }
+        masks[r] = m;
+    }
+}
+
 struct SolidScratch
 {
     std::vector<int8_t> axis[3];
+    std::vector<uint64_t> masks; // a tile's rows (x, y): bit z inside
     std::vector<uint64_t> words;
 };
 
@@ -668,21 +723,22 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
     prefixAlong(1, scratch.axis[1].data());
     const Vec3i bd = tile.brickDims();
     scratch.words.assign(tile.brickCount() * 8, 0);
-    // Inside (0 or 1 a byte) for the whole tile, vectorized; then 8 bytes along z become one byte of a brick word.
-    int8_t* vx = scratch.axis[0].data();
-    thresholdVotes(vx, scratch.axis[1].data(), scratch.axis[2].data(), size_t(n) * n * n);
+    // The inside rule, a row's 64 voxels at a time, then each row's 8 bytes (8 voxels of z each) into their bricks.
+    scratch.masks.resize(size_t(n) * n);
+    insideRowMasks(scratch.axis[0].data(), scratch.axis[1].data(), scratch.axis[2].data(), scratch.masks.data(),
+                   size_t(n) * n);
     for (int x = 0; x < n; ++x)
         for (int y = 0; y < n; ++y)
+        {
+            const uint64_t m = scratch.masks[size_t(x) * n + size_t(y)];
+            if (m == 0)
+                continue;
             for (int bz = 0; bz < n / kBrickDim; ++bz)
             {
-                uint64_t flags;
-                std::memcpy(&flags, vx + (size_t(x) * n + y) * n + size_t(bz) * kBrickDim, 8);
-                static_assert(std::endian::native == std::endian::little, "byte z of the load is byte z in memory");
-                // Byte i (0 or 1) to bit i: every product lands on its own bit, so nothing carries into the top byte.
-                const uint64_t byte = (flags * 0x0102040810204080ull) >> 56;
                 const size_t brick = (size_t(x >> 3) * bd[1] + (y >> 3)) * bd[2] + size_t(bz);
-                scratch.words[brick * 8 + size_t(x & 7)] |= byte << ((y & 7) * 8);
+                scratch.words[brick * 8 + size_t(x & 7)] |= ((m >> (bz * kBrickDim)) & 0xff) << ((y & 7) * 8);
             }
+        }
     appendBricks(scratch.words.data(), tile, out);
 }
 
