@@ -381,6 +381,43 @@ std::vector<uint64_t> AttributePass::reorder(VoxelAttributes& out) const
     return canonical;
 }
 
+// The records whose box meets a brick of `set` (in their order) and the mesh triangle of each: all that can touch
+// one of its voxels, so the CPU rule over them equals the rule over every record (its sums are integers, in any
+// order) at the cost of the few hundred flagged voxels instead of a pass over the whole mesh.
+void AttributePass::recordsNear(const VoxelSet& set, const std::vector<TriSetup>& tris, std::vector<TriSetup>& near,
+                                std::vector<uint32_t>& nearSource) const
+{
+    const auto& bricks = set.bricks(); // canonical: sorted by coordinate
+    const auto meets = [&](const TriSetup& t)
+    {
+        Vec3i lo, hi;
+        for (int a = 0; a < 3; ++a)
+        {
+            lo[a] = t.lo[a] >> kBrickLog2;
+            hi[a] = t.hi[a] >> kBrickLog2;
+            if (t.lo[a] > t.hi[a])
+                return false;
+        }
+        const auto first = std::lower_bound(bricks.begin(), bricks.end(), lo,
+                                            [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+        for (auto it = first; it != bricks.end() && it->coord[0] <= hi[0]; ++it)
+            if (it->coord[1] >= lo[1] && it->coord[1] <= hi[1] && it->coord[2] >= lo[2] && it->coord[2] <= hi[2])
+                return true;
+        return false;
+    };
+    std::vector<char> keep(tris.size(), 0);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tris.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i != r.end(); ++i)
+            keep[i] = meets(tris[i]);
+    });
+    for (size_t i = 0; i < tris.size(); ++i)
+        if (keep[i])
+        {
+            near.push_back(tris[i]);
+            nearSource.push_back(mInput.source && !mInput.source->empty() ? (*mInput.source)[i] : uint32_t(i));
+        }
+}
+
 VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid)
 {
     std::sort(mEntries.begin(), mEntries.end(),
@@ -440,8 +477,10 @@ VoxelAttributes AttributePass::finish(const VoxelSet& set, const std::vector<Tri
     }
     flagged.canonicalize();
     std::sort(targets.begin(), targets.end()); // the flagged set's canonical order is the global one restricted
-    const VoxelAttributes fixed = computeAttributes(*mInput.mesh, tris, mInput.source ? *mInput.source : std::vector<uint32_t>{},
-                                                    grid, flagged, out.mask);
+    std::vector<TriSetup> near;
+    std::vector<uint32_t> nearSource;
+    recordsNear(flagged, tris, near, nearSource);
+    const VoxelAttributes fixed = computeAttributes(*mInput.mesh, near, nearSource, grid, flagged, out.mask);
     for (size_t i = 0; i < targets.size(); ++i)
     {
         if (out.mask & kAttrColor)

@@ -56,6 +56,8 @@ private:
     void recordFinish(VkCommandBuffer cmd, const shader::AttrPushConstants& apc) const;
     const Buffer& accumFor(Context& ctx, uint64_t slots);
     std::vector<uint64_t> reorder(VoxelAttributes& out) const;
+    void recordsNear(const VoxelSet& set, const std::vector<TriSetup>& tris, std::vector<TriSetup>& near,
+                     std::vector<uint32_t>& nearSource) const;
 
     struct BrickEntry
     {
