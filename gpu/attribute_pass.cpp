@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <functional>
 
 namespace vox::gpu
 {
@@ -28,41 +29,60 @@ uint64_t texelCount(const Mesh& mesh)
     return n;
 }
 
-// A read-only storage buffer holding `bytes` (at least 16) of `data`: written in place on a CPU device, else
-// through a staging buffer into device-local memory.
-Buffer uploadStatic(Context& ctx, const void* data, size_t bytes, bool direct)
+// Read-only storage buffers, each `bytes` long (at least 16) and written by `fill`: in place on a CPU device, else
+// through one staging buffer into device-local memory with one submit for all of them. The fills run in parallel.
+struct Upload
 {
-    const VkDeviceSize size = std::max<VkDeviceSize>(16, (bytes + 15) / 16 * 16);
-    Buffer buffer(ctx, size, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
-    if (bytes == 0)
-        return buffer;
-    if (direct)
+    Buffer* target;
+    size_t bytes;
+    std::function<void(void*)> fill;
+};
+
+void uploadAll(Context& ctx, bool direct, std::vector<Upload>& uploads)
+{
+    std::vector<VkDeviceSize> offset(uploads.size());
+    VkDeviceSize total = 0;
+    for (size_t i = 0; i < uploads.size(); ++i)
     {
-        std::memcpy(buffer.mapped(), data, bytes);
-        buffer.flush();
-        return buffer;
+        const VkDeviceSize size = std::max<VkDeviceSize>(16, (uploads[i].bytes + 15) / 16 * 16);
+        *uploads[i].target = Buffer(ctx, size, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+        offset[i] = total;
+        total += size;
     }
-    Buffer staging(ctx, size, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
-    std::memcpy(staging.mapped(), data, bytes);
+    Buffer staging;
+    if (!direct)
+        staging = Buffer(ctx, std::max<VkDeviceSize>(total, 16), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+    tbb::parallel_for(size_t(0), uploads.size(), [&](size_t i) {
+        if (uploads[i].bytes == 0)
+            return;
+        uploads[i].fill(direct ? uploads[i].target->mapped() : static_cast<char*>(staging.mapped()) + offset[i]);
+        if (direct)
+            uploads[i].target->flush();
+    });
+    if (direct)
+        return;
     staging.flush();
     ctx.submit([&](VkCommandBuffer cmd) {
-        const VkBufferCopy copy{0, 0, bytes};
-        vkCmdCopyBuffer(cmd, staging.handle(), buffer.handle(), 1, &copy);
+        for (size_t i = 0; i < uploads.size(); ++i)
+            if (uploads[i].bytes != 0)
+            {
+                const VkBufferCopy copy{offset[i], 0, uploads[i].bytes};
+                vkCmdCopyBuffer(cmd, staging.handle(), uploads[i].target->handle(), 1, &copy);
+            }
     });
-    return buffer;
 }
 
-template <class T> Buffer uploadVector(Context& ctx, const std::vector<T>& v, bool direct)
+// An upload of `bytes` from `data` as they are.
+Upload copyOf(Buffer& target, const void* data, size_t bytes)
 {
-    return uploadStatic(ctx, v.data(), v.size() * sizeof(T), direct);
+    return {&target, bytes, [data, bytes](void* to) { std::memcpy(to, data, bytes); }};
 }
 
-std::vector<shader::AttrTri> attrTris(const Mesh& mesh, const std::vector<TriSetup>& tris,
-                                      const std::vector<uint32_t>* source)
+// The per-record data into `out` (one AttrTri a record), in parallel.
+void attrTris(const Mesh& mesh, const std::vector<TriSetup>& tris, const std::vector<uint32_t>* source,
+              shader::AttrTri* out)
 {
-    std::vector<shader::AttrTri> out(tris.size());
-    for (size_t r = 0; r < tris.size(); ++r)
-    {
+    tbb::parallel_for(size_t(0), tris.size(), [&](size_t r) {
         const TriangleNormal n = triangleNormal(tris[r]);
         const size_t tri = source && !source->empty() ? (*source)[r] : r;
         shader::AttrTri& a = out[r];
@@ -77,8 +97,7 @@ std::vector<shader::AttrTri> attrTris(const Mesh& mesh, const std::vector<TriSet
         a.extra[1] = int32_t(words[5]);
         a.extra[2] = int32_t(tri);
         a.extra[3] = 0;
-    }
-    return out;
+    });
 }
 
 std::vector<shader::AttrMaterial> attrMaterials(const Mesh& mesh)
@@ -116,18 +135,19 @@ std::vector<shader::AttrMaterial> attrMaterials(const Mesh& mesh)
     return out;
 }
 
-std::vector<uint32_t> packTexels(const Mesh& mesh)
+// Every texture's RGBA bytes one after another (R in the low byte of a texel's word), into `out`.
+void packTexels(const Mesh& mesh, void* out)
 {
-    std::vector<uint32_t> out(texelCount(mesh));
     size_t at = 0;
     for (const Texture& t : mesh.textures)
     {
-        const size_t n = size_t(t.width) * t.height;
-        if (t.rgba.size() >= n * 4)
-            std::memcpy(out.data() + at, t.rgba.data(), n * 4); // RGBA bytes: R lands in the low byte
+        const size_t n = size_t(t.width) * t.height * 4;
+        if (t.rgba.size() >= n)
+            std::memcpy(static_cast<char*>(out) + at, t.rgba.data(), n);
+        else
+            std::memset(static_cast<char*>(out) + at, 0, n);
         at += n;
     }
-    return out;
 }
 
 } // namespace
@@ -160,16 +180,20 @@ AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const Pas
 {
     const Mesh& mesh = *input.mesh;
     const bool direct = config.cpuDevice;
-    mTris = uploadVector(ctx, attrTris(mesh, tris, input.source), direct);
-    mMaterials = uploadVector(ctx, attrMaterials(mesh), direct);
+    const std::vector<shader::AttrMaterial> materials = attrMaterials(mesh);
     std::vector<float> lut(256);
     for (int i = 0; i < 256; ++i)
         lut[size_t(i)] = srgbToLinear(float(i) / 255.0f);
-    mLut = uploadVector(ctx, lut, direct);
-    mTexels = (input.mask & kAttrColor) ? uploadVector(ctx, packTexels(mesh), direct) : uploadStatic(ctx, nullptr, 0, direct);
-    mUv = uploadStatic(ctx, mesh.cornerUv.data(), (input.mask & kAttrColor) ? mesh.cornerUv.size() * 8 : 0, direct);
-    mColors =
-        uploadStatic(ctx, mesh.cornerColor.data(), (input.mask & kAttrColor) ? mesh.cornerColor.size() * 16 : 0, direct);
+    const bool color = input.mask & kAttrColor;
+    std::vector<Upload> uploads{
+        {&mTris, tris.size() * sizeof(shader::AttrTri),
+         [&](void* to) { attrTris(mesh, tris, input.source, static_cast<shader::AttrTri*>(to)); }},
+        copyOf(mMaterials, materials.data(), materials.size() * sizeof(shader::AttrMaterial)),
+        copyOf(mLut, lut.data(), lut.size() * sizeof(float)),
+        {&mTexels, color ? size_t(texelCount(mesh)) * 4 : 0, [&](void* to) { packTexels(mesh, to); }},
+        copyOf(mUv, mesh.cornerUv.data(), color ? mesh.cornerUv.size() * 8 : 0),
+        copyOf(mColors, mesh.cornerColor.data(), color ? mesh.cornerColor.size() * 16 : 0)};
+    uploadAll(ctx, direct, uploads);
     const VkDeviceSize slotBytes = std::max<VkDeviceSize>(16, config.tileBytes / 64 * 4); // a word per brick
     mSlots = Buffer(ctx, slotBytes, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
     if (!direct)
