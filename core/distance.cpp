@@ -7,7 +7,9 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <bit>
@@ -314,66 +316,93 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
     }
 }
 
+// A tile's 4^3 bricks as the bits of one word: bit (bx * 4 + by) * 4 + bz, brick (bx, by, bz) of the tile.
+constexpr int kTileBricks = kSdfTile / kBrickDim;
+static_assert(kTileBricks * kTileBricks * kTileBricks == 64, "a tile's bricks are the bits of one word");
+
+// The bricks of the tile that the voxel box [lo, hi] (inside the tile) meets.
+uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
+{
+    int l[3], h[3];
+    for (int a = 0; a < 3; ++a)
+    {
+        l[a] = (lo[a] - origin[a]) >> kBrickLog2;
+        h[a] = (hi[a] - origin[a]) >> kBrickLog2;
+    }
+    const uint64_t zRun = ((uint64_t(1) << (h[2] - l[2] + 1)) - 1) << l[2];
+    uint64_t mask = 0;
+    for (int bx = l[0]; bx <= h[0]; ++bx)
+        for (int by = l[1]; by <= h[1]; ++by)
+            mask |= zRun << ((bx * kTileBricks + by) * kTileBricks);
+    return mask;
+}
+
+// A brick's values: where d2 < hw2 (the band) the distance in world units, negative where `inside` says inside
+// except a distance of zero (+0 on the surface), else the background, negative inside; false if no voxel is in the
+// band. `at` points at the brick's first voxel in a tile's `best` (x-major, kSdfTile^3), `inside` at the inside
+// set's 8 words of the brick (or zeros). Branch-free, so that the loops vectorize: every clone gives the same bytes
+// (sqrt, the multiply and the conversion are exact IEEE operations).
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) bool brickValues(const double* at,
+                                                                                     const uint64_t* inside,
+                                                                                     double hw2, double voxelSize,
+                                                                                     float background,
+                                                                                     DistanceBrick& out)
+{
+    int band = 0;
+    for (int x = 0; x < kBrickDim; ++x)
+    {
+        uint64_t active = 0;
+        for (int yz = 0; yz < kBrickDim * kBrickDim; ++yz)
+        {
+            const double d2 = at[(x * kSdfTile + (yz >> 3)) * kSdfTile + (yz & 7)];
+            const bool in = d2 < hw2, neg = (inside[x] >> yz) & 1u;
+            const float d = float(std::sqrt(d2) * voxelSize);
+            active |= uint64_t(in) << yz;
+            out.value[x * 64 + yz] = in ? (neg && d > 0 ? -d : d) : (neg ? -background : background);
+        }
+        out.active[x] = active;
+        band |= active != 0;
+    }
+    return band != 0;
+}
+
+// Per thread: the running minimum of a tile (hw^2 between tiles: only touched bricks are reset), the row scratch
+// and the thread's unsigned bricks of two slabs of tiles, one being computed while the other is appended (reused
+// from slab to slab: fresh pages cost more than the copy on the machines this runs on).
 struct TileScratch
 {
     std::vector<double> best;
     RowCandidates row;
+    std::vector<DistanceBrick> bricks[2];
 };
 
-const Brick* findBrick(const std::vector<Brick>& bricks, const Vec3i& coord)
+// The tile's band bricks (brickValues), appended to `out`; resets the touched bricks of `best` to hw^2. The touched
+// bits run in canonical order, so the inside set is searched from the last brick found on.
+void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, double* best,
+                std::vector<DistanceBrick>& out)
 {
-    const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
-                                     [](const Brick& b, const Vec3i& c) { return b.coord < c; });
-    return it != bricks.end() && it->coord == coord ? &*it : nullptr;
-}
-
-// The tile's bricks of the band: active where best < hw^2, signed by the inside set.
-void bandBricks(const DistanceField& f, const Vec3i& origin, const double* best, std::vector<DistanceBrick>& out)
-{
-    const int n = kSdfTile, nb = n / kBrickDim;
     const double hw2 = f.halfWidth * f.halfWidth;
-    const auto at = [&](int bx, int by, int bz, int x, int y, int z)
-    { return best[(size_t(bx * kBrickDim + x) * n + size_t(by * kBrickDim + y)) * n + size_t(bz * kBrickDim + z)]; };
-    // Which bricks hold band voxels, first: one allocation a tile, each brick written in place.
-    bool banded[nb][nb][nb]{};
-    int count = 0;
-    for (int bx = 0; bx < nb; ++bx)
-        for (int by = 0; by < nb; ++by)
-            for (int bz = 0; bz < nb; ++bz)
-            {
-                for (int i = 0; i < kBrickDim * kBrickDim * kBrickDim && !banded[bx][by][bz]; ++i)
-                    banded[bx][by][bz] = at(bx, by, bz, i >> 6, (i >> 3) & 7, i & 7) < hw2;
-                count += banded[bx][by][bz];
-            }
-    out.reserve(size_t(count));
-    for (int bx = 0; bx < nb; ++bx)
-        for (int by = 0; by < nb; ++by)
-            for (int bz = 0; bz < nb; ++bz)
-            {
-                if (!banded[bx][by][bz])
-                    continue;
-                DistanceBrick& db = out.emplace_back();
-                db.coord = {(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
-                            (origin[2] >> kBrickLog2) + bz};
-                const Brick* in = findBrick(f.inside.bricks(), db.coord);
-                // Word x of the brick holds (y, z) at bit y * 8 + z, as the value index x * 64 + y * 8 + z (brickBit).
-                for (int x = 0; x < kBrickDim; ++x)
-                {
-                    const uint64_t inside = in ? in->bits[x] : 0;
-                    uint64_t active = 0;
-                    for (int yz = 0; yz < kBrickDim * kBrickDim; ++yz)
-                    {
-                        const bool neg = (inside >> yz) & 1u;
-                        const double d2 = at(bx, by, bz, x, yz >> 3, yz & 7);
-                        const float d = float(std::sqrt(d2) * f.grid.voxelSize);
-                        const bool band = d2 < hw2;
-                        active |= uint64_t(band) << yz;
-                        db.value[x * 64 + yz] =
-                            band ? (neg && d > 0 ? -d : d) : (neg ? -f.background : f.background);
-                    }
-                    db.active[x] = active;
-                }
-            }
+    static constexpr uint64_t kOutside[kBrickDim]{};
+    auto cursor = f.inside.bricks().begin();
+    const auto end = f.inside.bricks().end();
+    for (; touched; touched &= touched - 1)
+    {
+        const int bit = std::countr_zero(touched);
+        const int bx = bit >> 4, by = (bit >> 2) & 3, bz = bit & 3;
+        const Vec3i coord{(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
+                          (origin[2] >> kBrickLog2) + bz};
+        cursor = std::lower_bound(cursor, end, coord, [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+        double* at = best + tileIndex({0, 0, 0}, bx * kBrickDim, by * kBrickDim, bz * kBrickDim);
+        DistanceBrick& db = out.emplace_back();
+        if (brickValues(at, cursor != end && cursor->coord == coord ? cursor->bits : kOutside, hw2, f.grid.voxelSize,
+                        f.background, db))
+            db.coord = coord;
+        else
+            out.pop_back();
+        for (int x = 0; x < kBrickDim; ++x)
+            for (int y = 0; y < kBrickDim; ++y)
+                std::fill_n(at + (x * kSdfTile + y) * kSdfTile, kBrickDim, hw2);
+    }
 }
 } // namespace
 
@@ -396,6 +425,56 @@ float DistanceField::at(int x, int y, int z) const
     return inside.contains(x, y, z) ? -background : background;
 }
 
+namespace
+{
+// The tiles of a band, in key order (x-major): where each tile's pairs begin, its origin and the bricks its
+// triangles' boxes meet.
+struct BandTiles
+{
+    std::vector<size_t> starts; // tile g's pairs are [starts[g], starts[g + 1])
+    std::vector<Vec3i> origin;
+    std::vector<uint64_t> touched;
+};
+
+BandTiles bandTiles(const std::vector<BandTri>& tris, const std::vector<uint64_t>& pairs, const Vec3i& tiles)
+{
+    BandTiles t;
+    for (size_t i = 0; i < pairs.size(); ++i)
+        if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
+        {
+            const uint64_t key = pairs[i] >> 32;
+            t.starts.push_back(i);
+            t.origin.push_back({int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
+                                int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile});
+        }
+    t.starts.push_back(pairs.size());
+    t.touched.resize(t.origin.size());
+    tbb::parallel_for(size_t(0), t.origin.size(),
+                      [&](size_t g)
+                      {
+                          uint64_t mask = 0;
+                          int lo[3], hi[3];
+                          for (size_t i = t.starts[g]; i < t.starts[g + 1]; ++i)
+                          {
+                              const BandTri& b = tris[uint32_t(pairs[i])];
+                              if (clipToTile(b.lo, b.hi, t.origin[g], lo, hi))
+                                  mask |= brickMask(lo, hi, t.origin[g]);
+                          }
+                          t.touched[g] = mask;
+                      });
+    return t;
+}
+
+// Appends a slab's bricks (in any order) to f.bricks in canonical order.
+void appendSlab(DistanceField& f, std::vector<const DistanceBrick*>& order)
+{
+    std::sort(order.begin(), order.end(),
+              [](const DistanceBrick* a, const DistanceBrick* b) { return a->coord < b->coord; });
+    for (const DistanceBrick* b : order)
+        f.bricks.push_back(*b);
+}
+} // namespace
+
 DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth)
 {
     DistanceField f;
@@ -408,39 +487,57 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                       (grid.dims[2] + kSdfTile - 1) / kSdfTile};
     const std::vector<uint64_t> pairs = binBand(tris, tiles);
     throwIfCancelled();
-    std::vector<size_t> starts; // where each tile's pairs begin
-    for (size_t i = 0; i < pairs.size(); ++i)
-        if (i == 0 || (pairs[i] >> 32) != (pairs[i - 1] >> 32))
-            starts.push_back(i);
-    starts.push_back(pairs.size());
+    const BandTiles t = bandTiles(tris, pairs, tiles);
+    // Every band brick is a touched one: room for them all at once, so that f.bricks is written once, in place (a
+    // reservation touches no page).
+    size_t bound = 0;
+    for (uint64_t m : t.touched)
+        bound += size_t(std::popcount(m));
+    f.bricks.reserve(bound);
+    // A slab of tiles (whole tile rows in x) holds the bricks of whole brick rows in x, a contiguous part of canonical
+    // order: its tiles run in parallel, then its bricks are sorted and appended, while the next slab's tiles run. A
+    // slab has enough tiles to keep every thread busy; the output does not depend on where slabs end.
+    const size_t minTiles = 16 * size_t(tbb::this_task_arena::max_concurrency());
+    std::vector<size_t> slabs{0}; // slab i's tiles are [slabs[i], slabs[i + 1])
+    for (size_t g = 1; g <= t.origin.size(); ++g)
+        if (g == t.origin.size() || (t.origin[g][0] != t.origin[g - 1][0] && g - slabs.back() >= minTiles))
+            slabs.push_back(g);
     tbb::enumerable_thread_specific<TileScratch> scratch;
-    std::vector<std::vector<DistanceBrick>> found(starts.size() - 1);
-    tbb::parallel_for(size_t(0), starts.size() - 1,
-                      [&](size_t g)
-                      {
-                          throwIfCancelled();
-                          const uint64_t key = pairs[starts[g]] >> 32;
-                          const Vec3i origin{int(key / (uint64_t(tiles[1]) * tiles[2])) * kSdfTile,
-                                             int(key / tiles[2] % tiles[1]) * kSdfTile, int(key % tiles[2]) * kSdfTile};
-                          TileScratch& s = scratch.local();
-                          s.best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
-                          for (size_t i = starts[g]; i < starts[g + 1]; ++i)
-                              distanceTileTriangle(tris[uint32_t(pairs[i])], origin, halfWidth, s.best.data(), s.row);
-                          bandBricks(f, origin, s.best.data(), found[g]);
-                      });
-    // Tiles run in x-major order, but a tile's bricks interleave with its neighbours' in canonical order: sort
-    // (part, index) pairs by coordinate and copy each brick once.
-    std::vector<std::pair<uint32_t, uint32_t>> order;
-    for (size_t g = 0; g < found.size(); ++g)
-        for (size_t i = 0; i < found[g].size(); ++i)
-            order.emplace_back(uint32_t(g), uint32_t(i));
-    const auto coordOf = [&](const std::pair<uint32_t, uint32_t>& e) -> const Vec3i&
-    { return found[e.first][e.second].coord; };
-    tbb::parallel_sort(order.begin(), order.end(),
-                       [&](const auto& a, const auto& b) { return coordOf(a) < coordOf(b); });
-    f.bricks.reserve(order.size()); // copied, not value-initialized first: 2 KiB a brick
-    for (const auto& [part, index] : order)
-        f.bricks.push_back(found[part][index]);
+    const auto computeSlab = [&](size_t i)
+    {
+        tbb::parallel_for(slabs[i], slabs[i + 1],
+                          [&](size_t g)
+                          {
+                              throwIfCancelled();
+                              TileScratch& s = scratch.local();
+                              if (s.best.empty())
+                                  s.best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
+                              for (size_t p = t.starts[g]; p < t.starts[g + 1]; ++p)
+                                  distanceTileTriangle(tris[uint32_t(pairs[p])], t.origin[g], halfWidth, s.best.data(),
+                                                       s.row);
+                              bandBricks(f, t.origin[g], t.touched[g], s.best.data(), s.bricks[i & 1]);
+                          });
+    };
+    std::vector<const DistanceBrick*> order;
+    for (size_t i = 0; i < slabs.size(); ++i)
+    {
+        // Slab i - 1 is computed, slab i - 2 appended: gather the one, clear the other.
+        order.clear();
+        for (TileScratch& s : scratch)
+        {
+            s.bricks[i & 1].clear();
+            if (i > 0)
+                for (const DistanceBrick& b : s.bricks[(i - 1) & 1])
+                    order.push_back(&b);
+        }
+        tbb::parallel_invoke(
+            [&]
+            {
+                if (i + 1 < slabs.size())
+                    computeSlab(i);
+            },
+            [&] { appendSlab(f, order); });
+    }
     return f;
 }
 
