@@ -4,3 +4,6 @@ add_library(voxcore STATIC ${CORE_SOURCES})
 target_include_directories(voxcore PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(voxcore PUBLIC TBB::tbb)
 target_compile_definitions(voxcore PUBLIC VOXELIZE_VERSION="${PROJECT_VERSION}")
+# The distance band's sqrt loops vectorize only where sqrt need not set errno (it never sees a negative there: squared
+# distances); the values are the same.
+set_source_files_properties(distance.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

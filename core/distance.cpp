@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 
 namespace vox
 {
@@ -340,30 +341,47 @@ uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
 // A brick's values: where d2 < hw2 (the band) the distance in world units, negative where `inside` says inside
 // except a distance of zero (+0 on the surface), else the background, negative inside; false if no voxel is in the
 // band. `at` points at the brick's first voxel in a tile's `best` (x-major, kSdfTile^3), `inside` at the inside
-// set's 8 words of the brick (or zeros). Branch-free, so that the loops vectorize: every clone gives the same bytes
-// (sqrt, the multiply and the conversion are exact IEEE operations).
+// set's 8 words of the brick (or zeros). Flat loops over the brick's 512 voxels in brickBit order, without branches,
+// so that they vectorize (sqrt needs -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes
+// (sqrt, the multiply and the conversion are exact IEEE operations, the sign a bit flip).
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) bool brickValues(const double* at,
                                                                                      const uint64_t* inside,
                                                                                      double hw2, double voxelSize,
                                                                                      float background,
                                                                                      DistanceBrick& out)
 {
-    int band = 0;
+    constexpr int kVoxels = kBrickDim * kBrickDim * kBrickDim;
+    alignas(64) double d2[kVoxels];
+    alignas(64) uint32_t negative[kVoxels]; // the float sign bit where inside
+    alignas(64) uint8_t band[kVoxels];
+    for (int row = 0; row < kBrickDim * kBrickDim; ++row) // (x, y): kBrickDim contiguous z each
+        std::memcpy(d2 + row * kBrickDim, at + ((row >> kBrickLog2) * kSdfTile + (row & 7)) * kSdfTile,
+                    kBrickDim * sizeof(double));
+    for (int i = 0; i < kVoxels; ++i)
+        negative[i] = uint32_t((inside[i >> 6] >> (i & 63)) & 1u) << 31;
+    for (int i = 0; i < kVoxels; ++i)
+    {
+        // Non-short-circuit | and a select: no control flow in the loop.
+        band[i] = d2[i] < hw2;
+        const float d = float(std::sqrt(d2[i]) * voxelSize), magnitude = band[i] ? d : background;
+        out.value[i] = std::bit_cast<float>(std::bit_cast<uint32_t>(magnitude) ^
+                                            (negative[i] & ((!band[i] | (d > 0)) ? ~0u : 0u)));
+    }
+    // Eight flags (bytes 0 or 1) to eight bits: the multiply adds each byte's bit into the top byte.
+    uint64_t any = 0;
     for (int x = 0; x < kBrickDim; ++x)
     {
         uint64_t active = 0;
-        for (int yz = 0; yz < kBrickDim * kBrickDim; ++yz)
+        for (int y = 0; y < kBrickDim; ++y)
         {
-            const double d2 = at[(x * kSdfTile + (yz >> 3)) * kSdfTile + (yz & 7)];
-            const bool in = d2 < hw2, neg = (inside[x] >> yz) & 1u;
-            const float d = float(std::sqrt(d2) * voxelSize);
-            active |= uint64_t(in) << yz;
-            out.value[x * 64 + yz] = in ? (neg && d > 0 ? -d : d) : (neg ? -background : background);
+            uint64_t flags;
+            std::memcpy(&flags, band + (x * kBrickDim + y) * kBrickDim, sizeof(flags));
+            active |= ((flags * 0x0102040810204080ull) >> 56) << (y * kBrickDim);
         }
         out.active[x] = active;
-        band |= active != 0;
+        any |= active;
     }
-    return band != 0;
+    return any != 0;
 }
 
 // Per thread: the running minimum of a tile (hw^2 between tiles: only touched bricks are reset), the row scratch
