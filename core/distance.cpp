@@ -274,11 +274,12 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
     const double nw = std::abs(n[w]), m = std::sqrt(std::max(0.0, 1 - nw * nw)), toPlane = -1 / n[w];
     const int stride[3] = {kSdfTile * kSdfTile, kSdfTile, 1};
     const int columns = hi[v] - lo[v] + 1;
-    double bs[kSdfTile], bt[kSdfTile], bh[kSdfTile], g2[kSdfTile];
+    double bs[kSdfTile], bt[kSdfTile], bh[kSdfTile], first[kSdfTile], last[kSdfTile];
     for (int i = lo[u]; i <= hi[u]; ++i)
     {
         const double ru = i + 0.5 - a[u];
-        // Frame coordinates at depth coordinate c_w = 0 (then c = base + axis[w] c_w) and the on-plane distance.
+        // Frame coordinates at depth coordinate c_w = 0 (then c = base + axis[w] c_w), the on-plane distance and the
+        // depths within the reach (vectorized; a skipped column gets first > last).
         for (int j = 0; j < columns; ++j)
         {
             const double rv = lo[v] + j + 0.5 - a[v];
@@ -286,29 +287,31 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
             bt[j] = e1[u] * ru + e1[v] * rv - e1[w] * a[w];
             bh[j] = n[u] * ru + n[v] * rv - n[w] * a[w];
             const double onPlane = bh[j] * toPlane;
-            g2[j] = planarDistance2(planar, bs[j] + e0[w] * onPlane, bt[j] + e1[w] * onPlane);
+            const double g2 = planarDistance2(planar, bs[j] + e0[w] * onPlane, bt[j] + e1[w] * onPlane);
+            const double g = std::sqrt(g2), slanted = g * m + std::sqrt(std::max(0.0, hw * hw - g2 * nw * nw));
+            const double reach = g >= m * hw / nw ? slanted : hw / nw;
+            // Centres k + 1/2 within the reach (one rounding from the bound: a centre it drops lies within 1e-12
+            // voxel of the band's edge, where either side is right). min(max()) is std::clamp without branches.
+            const double k0 = std::min(std::max(std::ceil(onPlane - reach - 0.5), double(lo[w])), double(hi[w]) + 1);
+            const double k1 = std::min(std::max(std::floor(onPlane + reach - 0.5), double(lo[w]) - 1), double(hi[w]));
+            first[j] = k0;
+            last[j] = g2 * nw * nw >= hw * hw ? k0 - 1 : k1;
         }
         int count = 0;
         for (int j = 0; j < columns; ++j)
         {
-            if (g2[j] * nw * nw >= hw * hw)
-                continue;
-            const double g = std::sqrt(g2[j]), onPlane = bh[j] * toPlane;
-            const double reach =
-                g >= m * hw / nw ? g * m + std::sqrt(std::max(0.0, hw * hw - g2[j] * nw * nw)) : hw / nw;
-            // Centres k + 1/2 within the reach (one rounding from the bound: a centre it drops lies within 1e-12
-            // voxel of the band's edge, where either side is right).
-            const int k0 = int(std::clamp(std::ceil(onPlane - reach - 0.5), double(lo[w]), double(hi[w]) + 1));
-            const int k1 = int(std::clamp(std::floor(onPlane + reach - 0.5), double(lo[w]) - 1, double(hi[w])));
-            const int base = (i - origin[u]) * stride[u] + (lo[v] + j - origin[v]) * stride[v];
-            for (int k = k0; k <= k1; ++k, ++count)
+            const int k0 = int(first[j]), depths = int(last[j]) - k0 + 1;
+            const int base = (i - origin[u]) * stride[u] + (lo[v] + j - origin[v]) * stride[v] +
+                             (k0 - origin[w]) * stride[w];
+            for (int q = 0; q < depths; ++q)
             {
-                const double c = k + 0.5, h = bh[j] + n[w] * c;
-                row.s[count] = bs[j] + e0[w] * c;
-                row.t[count] = bt[j] + e1[w] * c;
-                row.h2[count] = h * h;
-                row.index[count] = uint32_t(base + (k - origin[w]) * stride[w]);
+                const double c = (k0 + q) + 0.5, h = bh[j] + n[w] * c;
+                row.s[count + q] = bs[j] + e0[w] * c;
+                row.t[count + q] = bt[j] + e1[w] * c;
+                row.h2[count + q] = h * h;
+                row.index[count + q] = uint32_t(base + q * stride[w]);
             }
+            count += std::max(depths, 0);
         }
         for (int q = 0; q < count; ++q)
             row.d2[q] = row.h2[q] + planarDistance2(planar, row.s[q], row.t[q]);
