@@ -24,6 +24,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <array>
@@ -60,6 +61,7 @@ constexpr uint64_t kTileVoxelsPerByte = 256;
 constexpr uint64_t kTileVoxelsFloor = uint64_t(1) << 24;
 
 constexpr const char* kGridName = "density";
+constexpr const char* kLevelSetName = "surface"; // the --sdf grid
 // The attribute grids' names: what Blender's Principled Volume takes as its Color Attribute ("color", the name
 // its own smoke simulations give that grid) and Houdini shows as the primitives' names.
 constexpr const char* kColorGridName = "color";
@@ -274,11 +276,13 @@ openvdb::math::Transform::Ptr transformOf(const GridSpec& g)
     return xform;
 }
 
-openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta)
+// The density by default; the level set (levelSetOf) with its name, class and background.
+openvdb::FloatGrid::Ptr gridShell(const GridSpec& g, const Metadata& meta, const char* name = kGridName,
+                                  openvdb::GridClass gridClass = openvdb::GRID_FOG_VOLUME, float background = 0.0f)
 {
-    auto grid = openvdb::FloatGrid::create(0.0f);
-    grid->setName(kGridName);
-    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    auto grid = openvdb::FloatGrid::create(background);
+    grid->setName(name);
+    grid->setGridClass(gridClass);
     grid->setTransform(transformOf(g));
     for (const auto& [key, value] : meta.entries)
         grid->insertMeta(key, openvdb::StringMetadata(value));
@@ -645,6 +649,62 @@ struct LeafCode
     std::string bytes; // everything writeCompressedValues writes for such a leaf
 };
 
+// The size io::Archive's delayed-load metadata records for a leaf (writeCompressedValuesSize + 8), read from what
+// writeCompressedValues wrote for it (`bytes`) instead of compressing the values a second time: with Blosc, those
+// bytes end with the Blosc block, an int64 byte count n and |n| bytes (compressed, or where n < 0 the values as they
+// are: io::bloscToStream), and the size is 8 + |n| (bloscToStreamSize compresses the same way). In front of the block:
+// the mask-compression code, the inactive values it names, the selection mask. -1 where `bytes` are not laid out so
+// (another compression), for the caller to ask writeCompressedValuesSize.
+template <typename Value, typename Mask> int64_t bloscBlockSize(const std::string& bytes, uint32_t compression)
+{
+    namespace io = openvdb::io;
+    if (!(compression & io::COMPRESS_BLOSC) || bytes.empty())
+        return -1;
+    const auto code = int8_t(bytes[0]);
+    size_t head = 1;
+    if (compression & io::COMPRESS_ACTIVE_MASK)
+    {
+        if (code == io::NO_MASK_AND_ONE_INACTIVE_VAL || code == io::MASK_AND_ONE_INACTIVE_VAL)
+            head += sizeof(Value);
+        else if (code == io::MASK_AND_TWO_INACTIVE_VALS)
+            head += 2 * sizeof(Value);
+        if (code == io::MASK_AND_NO_INACTIVE_VALS || code == io::MASK_AND_ONE_INACTIVE_VAL ||
+            code == io::MASK_AND_TWO_INACTIVE_VALS)
+            head += Mask::SIZE / 8;
+    }
+    int64_t n = 0;
+    if (bytes.size() < head + sizeof n)
+        return -1;
+    std::memcpy(&n, bytes.data() + head, sizeof n);
+    const uint64_t length = n < 0 ? uint64_t(-n) : uint64_t(n);
+    return head + sizeof n + length == bytes.size() ? int64_t(sizeof n + length) : -1;
+}
+
+// What LeafNode::writeBuffers writes after a leaf's value mask (the MaskCompress code, then io::writeCompressedValues)
+// for `values` under `mask`, and the delayed-load entries io::Archive records for it (the size where `sizes`).
+// `blob` is scratch, reused between leaves.
+template <typename Value, typename Mask>
+void encodeLeaf(Value* values, const Mask& mask, uint32_t compression, bool sizes, const Value& background,
+                std::ostringstream& blob, LeafCode& code)
+{
+    blob.str(std::string());
+    tagStream(blob, compression, &background);
+    openvdb::io::writeCompressedValues(blob, values, Mask::SIZE, mask, Mask(), false);
+    code.bytes = std::move(blob).str();
+    // With active-mask compression writeCompressedValues starts with the code MaskCompress gives for this background.
+    if (compression & openvdb::io::COMPRESS_ACTIVE_MASK)
+        code.metadata = int8_t(code.bytes[0]);
+    else
+        code.metadata = openvdb::io::MaskCompress<Value, Mask>(mask, Mask(), values, background).metadata;
+    if (!sizes)
+        return;
+    code.delayedSize = bloscBlockSize<Value, Mask>(code.bytes, compression);
+    if (code.delayedSize < 0)
+        code.delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(values, Mask::SIZE, mask,
+                                                                          uint8_t(code.metadata), false, compression)) +
+                           8;
+}
+
 // codes[n] for each count n of active voxels some brick has; `sizes`: the delayed-load sizes are recorded.
 std::vector<LeafCode> leafCodes(const std::vector<Brick>& bricks, uint32_t compression, bool sizes, float background)
 {
@@ -662,17 +722,8 @@ std::vector<LeafCode> leafCodes(const std::vector<Brick>& bricks, uint32_t compr
             mask.set(v, v < n);
             values[v] = v < n ? 1.0f : 0.0f;
         }
-        const openvdb::io::MaskCompress<float, FloatLeaf::NodeMaskType> mc(mask, FloatLeaf::NodeMaskType(), values,
-                                                                          background);
-        codes[n].metadata = mc.metadata;
-        if (sizes)
-            codes[n].delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(
-                                       values, FloatLeaf::SIZE, mask, uint8_t(mc.metadata), false, compression)) +
-                                   8;
         std::ostringstream blob;
-        tagStream(blob, compression, &background);
-        openvdb::io::writeCompressedValues(blob, values, FloatLeaf::SIZE, mask, FloatLeaf::NodeMaskType(), false);
-        codes[n].bytes = std::move(blob).str();
+        encodeLeaf(values, mask, compression, sizes, background, blob, codes[n]);
     });
     return codes;
 }
@@ -745,8 +796,8 @@ struct TreeOrder
 };
 
 // The (key, index) pairs sorted, then the bricks moved once (sorting the 72-byte bricks themselves by a key computed
-// at each comparison costs several times more).
-TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks)
+// at each comparison costs several times more). `source`, where given, receives each sorted brick's former index.
+TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks, std::vector<size_t>* source = nullptr)
 {
     std::vector<std::pair<uint64_t, size_t>> pairs(bricks.size());
     tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { pairs[i] = {treeOrderKey(bricks[i].coord), i}; });
@@ -759,6 +810,11 @@ TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks)
         order.keys[i] = pairs[i].first;
     });
     bricks.swap(sorted);
+    if (source)
+    {
+        source->resize(bricks.size());
+        tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { (*source)[i] = pairs[i].second; });
+    }
     for (size_t i = 0; i < bricks.size(); ++i)
     {
         order.rootChildren += i == 0 || (order.keys[i] >> kRootShift) != (order.keys[i - 1] >> kRootShift);
@@ -767,27 +823,54 @@ TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks)
     return order;
 }
 
+// A tile of the root node (RootNode::writeTopology writes them, in origin order, before the children).
+template <typename Value> struct RootTile
+{
+    openvdb::Coord origin;
+    Value value;
+    bool active = false;
+};
+
+// The tiles' values for writeTopology, of a grid without a flood fill: `active` on an active tile (TilePlan), the
+// background on every other one; no root tiles. fill<Node>(begin, end, childMask, valueMask, values) sets the values
+// of the tiles (not the children) of the node holding sorted bricks [begin, end); LevelSetTiles is the other kind.
+template <typename Value> struct ConstantTiles
+{
+    Value background;
+    Value active;
+    std::vector<RootTile<Value>> rootTiles;
+    template <typename Node>
+    void fill(size_t, size_t, const typename Node::NodeMaskType&, const typename Node::NodeMaskType& valueMask,
+              std::vector<Value>& values) const
+    {
+        for (openvdb::Index i = 0; i < Node::NUM_VALUES; ++i)
+            values[i] = valueMask.isOn(i) ? active : background;
+    }
+};
+
 // An internal node's topology (InternalNode::writeTopology): child and value masks, then its values compressed: zero
-// under a child, `tileValue` on an active tile (TilePlan), the background elsewhere.
-template <typename Node, typename Value>
-void writeInternalTopology(std::ostream& os, const typename Node::NodeMaskType& childMask,
-                           const typename Node::NodeMaskType& valueMask, const Value& background, const Value& tileValue)
+// under a child, `tiles`' value on a tile.
+template <typename Node, typename Value, typename Tiles>
+void writeInternalTopology(std::ostream& os, size_t begin, size_t end, const typename Node::NodeMaskType& childMask,
+                           const typename Node::NodeMaskType& valueMask, const Tiles& tiles)
 {
     childMask.save(os);
     valueMask.save(os);
     std::vector<Value> values(Node::NUM_VALUES);
-    for (openvdb::Index i = 0; i < Node::NUM_VALUES; ++i)
-        values[i] = childMask.isOn(i) ? openvdb::zeroVal<Value>() : valueMask.isOn(i) ? tileValue : background;
+    tiles.template fill<Node>(begin, end, childMask, valueMask, values);
+    for (auto it = childMask.beginOn(); it; ++it)
+        values[it.pos()] = openvdb::zeroVal<Value>();
     openvdb::io::writeCompressedValues(os, values.data(), Node::NUM_VALUES, valueMask, childMask, false);
 }
 
 // Topology, as Tree::writeTopology writes it: buffer count, background, tiles and children of the root, then each
-// root child depth first (origin, child and value masks, compressed tile values: `tileValue` on an active tile),
-// its leaves' value masks.
-template <typename TreeT>
+// root child depth first (origin, child and value masks, compressed tile values from `tiles`), its leaves' value
+// masks.
+template <typename TreeT, typename Tiles>
 void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const TreeOrder& order, const TilePlan& plan,
-                   const typename TreeT::ValueType& background, const typename TreeT::ValueType& tileValue)
+                   const typename TreeT::ValueType& background, const Tiles& tiles)
 {
+    using Value = typename TreeT::ValueType;
     using Upper = typename TreeT::RootNodeType::ChildNodeType;
     using Lower = typename Upper::ChildNodeType;
     const std::vector<uint64_t>& keys = order.keys;
@@ -795,9 +878,15 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const Tre
     const int32_t bufferCount = 1;
     os.write(reinterpret_cast<const char*>(&bufferCount), sizeof bufferCount);
     os.write(reinterpret_cast<const char*>(&background), sizeof background);
-    const openvdb::Index numTiles = 0, numChildren = openvdb::Index(order.rootChildren);
+    const auto numTiles = openvdb::Index(tiles.rootTiles.size()), numChildren = openvdb::Index(order.rootChildren);
     os.write(reinterpret_cast<const char*>(&numTiles), sizeof numTiles);
     os.write(reinterpret_cast<const char*>(&numChildren), sizeof numChildren);
+    for (const RootTile<Value>& t : tiles.rootTiles)
+    {
+        os.write(reinterpret_cast<const char*>(t.origin.asPointer()), 3 * sizeof(int32_t));
+        os.write(reinterpret_cast<const char*>(&t.value), sizeof t.value);
+        os.write(reinterpret_cast<const char*>(&t.active), sizeof t.active);
+    }
     for (size_t r = 0; r < leafCount;)
     {
         size_t rEnd = r;
@@ -809,7 +898,7 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const Tre
         typename Upper::NodeMaskType childMask5, valueMask5;
         for (size_t i = r; i < rEnd; ++i)
             (plan.at(i) == Stored::MidTile ? valueMask5 : childMask5).setOn(openvdb::Index((keys[i] >> kMidShift) & 0x7fff));
-        writeInternalTopology<Upper>(os, childMask5, valueMask5, background, tileValue);
+        writeInternalTopology<Upper, Value>(os, r, rEnd, childMask5, valueMask5, tiles);
         for (size_t m = r; m < rEnd;)
         {
             size_t mEnd = m;
@@ -820,7 +909,7 @@ void writeTopology(std::ostream& os, const std::vector<Brick>& bricks, const Tre
                 typename Lower::NodeMaskType childMask4, valueMask4;
                 for (size_t i = m; i < mEnd; ++i)
                     (plan.at(i) == Stored::LeafTile ? valueMask4 : childMask4).setOn(openvdb::Index(keys[i] & 0xfff));
-                writeInternalTopology<Lower>(os, childMask4, valueMask4, background, tileValue);
+                writeInternalTopology<Lower, Value>(os, m, mEnd, childMask4, valueMask4, tiles);
                 for (size_t i = m; i < mEnd; ++i)
                     if (plan.at(i) == Stored::Leaf)
                         os.write(reinterpret_cast<const char*>(bricks[i].bits), sizeof bricks[i].bits);
@@ -854,14 +943,14 @@ void delayedEntries(const std::vector<Brick>& bricks, const TilePlan& plan, bool
 
 // What io::Archive's writeGrid would write for one grid of this file, without the tree: the grid's leaves are the
 // sorted bricks `plan` stores as leaves and `code(i)` what writeCompressedValues writes after leaf i's value mask
-// (with its delayed-load entries); the others are active tiles holding `tileValue`. Descriptor (with offsets patched
-// once known), compression flags, metadata with the statistics addStatsMetadata records, transform, topology, leaf
-// buffers. `compression` is the grid's (setGridCompression).
-template <typename TreeT, typename Code>
+// (with its delayed-load entries); the others are active tiles, their values and those of the inactive tiles from
+// `tiles` (ConstantTiles, LevelSetTiles). Descriptor (with offsets patched once known), compression flags, metadata
+// with the statistics addStatsMetadata records, transform, topology, leaf buffers. `compression` is the grid's
+// (setGridCompression).
+template <typename TreeT, typename Tiles, typename Code>
 void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vector<Brick>& bricks,
                      const TreeOrder& order, const TilePlan& plan, const LeafStats& stats, uint32_t compression,
-                     const typename TreeT::ValueType& background, const typename TreeT::ValueType& tileValue,
-                     Code&& code)
+                     const typename TreeT::ValueType& background, const Tiles& tiles, Code&& code)
 {
     const size_t leafCount = plan.leaves;
     const bool sizes = recordsCompressedSizes(compression);
@@ -895,7 +984,7 @@ void writeGridRecord(std::ostream& os, openvdb::GridBase& grid, const std::vecto
     os.write(reinterpret_cast<const char*>(&compression), sizeof compression);
     grid.writeMeta(os);
     grid.writeTransform(os);
-    writeTopology<TreeT>(os, bricks, order, plan, background, tileValue);
+    writeTopology<TreeT>(os, bricks, order, plan, background, tiles);
     gd.setBlockPos(os.tellp());
     // Leaf buffers in the same order: the value mask (LeafNode::writeBuffers saves it again), then the values.
     for (size_t i = 0; i < bricks.size(); ++i)
@@ -939,17 +1028,7 @@ std::vector<LeafCode> attributeLeafCodes(const std::vector<Brick>& bricks, const
                     mask.setOn(bit);
                     values[bit] = value(k++);
                 }
-            const openvdb::io::MaskCompress<Value, Mask> mc(mask, Mask(), values.data(), background);
-            LeafCode& code = codes[i];
-            code.metadata = mc.metadata;
-            if (sizes)
-                code.delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(
-                                       values.data(), kSize, mask, uint8_t(mc.metadata), false, compression)) +
-                                   8;
-            blob.str(std::string());
-            tagStream(blob, compression, &background);
-            openvdb::io::writeCompressedValues(blob, values.data(), kSize, mask, Mask(), false);
-            code.bytes = blob.str();
+            encodeLeaf(values.data(), mask, compression, sizes, background, blob, codes[i]);
         }
     });
     return codes;
@@ -975,7 +1054,8 @@ void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vec
             return openvdb::Vec3s(source[k][0], source[k][1], source[k][2]);
         });
         writeGridRecord<openvdb::Vec3STree>(os, *grid, bricks, order, plan, stats, compression, background,
-                                            background, [&](size_t i) -> const LeafCode& { return codes[i]; });
+                                            ConstantTiles<openvdb::Vec3s>{background, background, {}},
+                                            [&](size_t i) -> const LeafCode& { return codes[i]; });
     };
     if (bit == kAttrColor)
         return vectorRecord(attrs.color, kColorGridName, openvdb::VEC_INVARIANT);
@@ -987,7 +1067,8 @@ void writeAttributeRecord(std::ostream& os, const GridSpec& spec, const std::vec
     grid->setTransform(transformOf(spec));
     const auto codes = attributeLeafCodes(bricks, first, compression, sizes, background,
                                           [&](uint64_t k) { return attrs.material[k]; });
-    writeGridRecord<openvdb::Int32Tree>(os, *grid, bricks, order, plan, stats, compression, background, background,
+    writeGridRecord<openvdb::Int32Tree>(os, *grid, bricks, order, plan, stats, compression, background,
+                                        ConstantTiles<int32_t>{background, background, {}},
                                         [&](size_t i) -> const LeafCode& { return codes[i]; });
 }
 
@@ -1002,6 +1083,35 @@ std::vector<uint64_t> canonicalFirsts(const std::vector<Brick>& canonical, const
         first[i] = starts[size_t(it - canonical.begin())];
     });
     return first;
+}
+
+// The file io::File would write for `gridCount` grids, through a temporary renamed into place: the archive's header,
+// no file metadata, the grid count, then what records(os) writes (each grid as writeGridRecord does), on a stream
+// tagged as io::Archive::write tags it (`compression`, `background` for the first grid); the UUID from the hash that
+// hash() returns once the file is written (a writer may compute it meanwhile).
+template <typename Hash, typename Records>
+void writeRecordsAtomically(const std::string& path, Hash&& hash, const StreamArchive& archive, int32_t gridCount,
+                            uint32_t compression, float background, Records&& records)
+{
+    AtomicFile out(path);
+    std::string tag;
+    translateOpenVdbErrors(path, out, [&] {
+        std::vector<char> buffer;
+        std::ofstream os;
+        openOutput(os, buffer, path, out);
+        auto streamMeta = std::make_shared<openvdb::io::StreamMetadata>();
+        openvdb::io::setStreamMetadataPtr(os, streamMeta, /*transfer=*/false);
+        tagStream(os, compression, &background);
+
+        archive.writeHeaderTo(os);
+        openvdb::MetaMap().writeMeta(os); // file-level metadata: none
+        os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
+        records(os);
+        closeOutput(os, path, out);
+        tag = archive.getUniqueTag();
+    });
+    replaceUuid(path, out, tag, hash());
+    out.commit();
 }
 
 #endif // VOXELIZE_VDB_FAST_WRITER
@@ -1079,31 +1189,17 @@ void writeVdbBricks(const std::string& path, const GridSpec& spec, std::vector<B
     const LeafStats stats = leafStats(bricks);
     const ContentHash hash = contentHash(stats.sum, bricks.size(), spec, meta, attrs);
 
-    AtomicFile out(path);
-    std::string tag;
-    translateOpenVdbErrors(path, out, [&] {
+    const auto gridCount = int32_t(1 + std::popcount(attrs.mask));
+    const auto hashed = [&] { return hash; };
+    writeRecordsAtomically(path, hashed, archive, gridCount, compression, background, [&](std::ostream& os) {
         const openvdb::FloatGrid::Ptr grid = gridShell(spec, meta);
-        std::vector<char> buffer;
-        std::ofstream os;
-        openOutput(os, buffer, path, out);
-        auto streamMeta = std::make_shared<openvdb::io::StreamMetadata>();
-        openvdb::io::setStreamMetadataPtr(os, streamMeta, /*transfer=*/false);
-        tagStream(os, compression, &background);
-
-        archive.writeHeaderTo(os);
-        openvdb::MetaMap().writeMeta(os); // file-level metadata: none
-        const auto gridCount = int32_t(1 + std::popcount(attrs.mask));
-        os.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
-        writeGridRecord<openvdb::FloatTree>(os, *grid, bricks, order, plan, stats, compression, background, 1.0f,
+        writeGridRecord<openvdb::FloatTree>(os, *grid, bricks, order, plan, stats, compression, background,
+                                            ConstantTiles<float>{background, 1.0f, {}},
                                             [&](size_t i) -> const LeafCode& { return codes[bricks[i].count()]; });
         for (const auto& [bit, name] : kAttributeNames)
             if (attrs.mask & bit)
                 writeAttributeRecord(os, spec, bricks, order, stats, first, attrs, bit, archive.compression());
-        closeOutput(os, path, out);
-        tag = archive.getUniqueTag();
     });
-    replaceUuid(path, out, tag, hash);
-    out.commit();
 }
 #endif // VOXELIZE_VDB_FAST_WRITER
 
@@ -1159,22 +1255,12 @@ void writeVdbPortable(const std::string& path, const VoxelSet& set, const Metada
 
 namespace
 {
-constexpr const char* kLevelSetName = "surface";
-
 // The level set's tree: one leaf a band brick (values and active mask as they are), then the internal nodes' and
 // the root's inactive tiles signed by openvdb::tools::signedFloodFill from the leaves' boundary values (minLevel 1:
 // the leaves keep the inside rule's signs, which the flood fill would only repeat where the band is closed).
 openvdb::FloatGrid::Ptr levelSetOf(const DistanceField& f, const Metadata& meta)
 {
-    auto grid = openvdb::FloatGrid::create(f.background);
-    grid->setName(kLevelSetName);
-    grid->setGridClass(openvdb::GRID_LEVEL_SET);
-    grid->setTransform(transformOf(f.grid));
-    for (const auto& [key, value] : meta.entries)
-        grid->insertMeta(key, openvdb::StringMetadata(value));
-    grid->insertMeta(std::string(kGridOriginKey), openvdb::StringMetadata(gridOriginText(f.grid)));
-    grid->insertMeta(std::string(kGridVoxelSizeKey), openvdb::StringMetadata(gridVoxelSizeText(f.grid)));
-    grid->insertMeta(std::string(kGridDimsKey), openvdb::StringMetadata(gridDimsText(f.grid)));
+    auto grid = gridShell(f.grid, meta, kLevelSetName, openvdb::GRID_LEVEL_SET, f.background);
     std::vector<std::unique_ptr<FloatLeaf>> leaves(f.bricks.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, f.bricks.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i)
@@ -1232,9 +1318,209 @@ ContentHash levelSetHash(const DistanceField& f, const Metadata& meta)
     hash.add(uint64_t(f.bricks.size()));
     return hash;
 }
+
+#if VOXELIZE_VDB_FAST_WRITER
+// SignedFloodFillOp::operator()(NodeT&) of OpenVDB 10 (tools/SignedFloodFill.h) on an internal node with children:
+// the inside flag carried along the x, y and z scanlines, started by the first child's first value and then set by
+// each child's last value where the scan meets the child (at (x, 0, 0), at (x, y, 0), along z), each tile set to
+// `inside` or `outside` by it. `ends(j)`: the first and last values of the node's j-th child in offset order. Writes
+// the tiles' values into `values` where given; returns the node's first and last values after the fill
+// (InternalNode::getFirstValue, getLastValue).
+template <typename Node, typename Ends>
+std::array<float, 2> floodFillNode(const typename Node::NodeMaskType& childMask, float inside, float outside,
+                                   Ends&& ends, std::vector<float>* values)
+{
+    constexpr openvdb::Index kDim = 1 << Node::LOG2DIM;
+    constexpr openvdb::Index kLast = Node::NUM_VALUES - 1;
+    std::array<float, 2> result{};
+    size_t child = 0; // the next child's ordinal: every offset before the scan's position has been visited
+    bool xInside = ends(0)[0] < 0;
+    for (openvdb::Index x = 0; x != kDim; ++x)
+    {
+        const openvdb::Index x00 = x << (2 * Node::LOG2DIM);
+        if (childMask.isOn(x00))
+            xInside = ends(child)[1] < 0;
+        bool yInside = xInside;
+        for (openvdb::Index y = 0; y != kDim; ++y)
+        {
+            const openvdb::Index xy0 = x00 + (y << Node::LOG2DIM);
+            if (childMask.isOn(xy0))
+                yInside = ends(child)[1] < 0;
+            bool zInside = yInside;
+            for (openvdb::Index xyz = xy0; xyz != xy0 + kDim; ++xyz)
+            {
+                if (childMask.isOn(xyz))
+                {
+                    const std::array<float, 2> e = ends(child++);
+                    zInside = e[1] < 0;
+                    if (xyz == 0)
+                        result[0] = e[0];
+                    if (xyz == kLast)
+                        result[1] = e[1];
+                    continue;
+                }
+                const float v = zInside ? inside : outside;
+                if (values)
+                    (*values)[xyz] = v;
+                if (xyz == 0)
+                    result[0] = v;
+                if (xyz == kLast)
+                    result[1] = v;
+            }
+        }
+    }
+    return result;
+}
+
+// The level set's tiles as signedFloodFill(tree, threaded, grain 1, minLevel 1) leaves them (levelSetOf): each
+// internal node's tiles flood filled from its children (floodFillNode; nodes here always have children), bottom up,
+// and between two root children of one z column, where the first's last value and the second's first value are both
+// inside, inactive root tiles holding the inside value (SignedFloodFillOp::operator()(RootT&)).
+struct LevelSetTiles
+{
+    float inside = 0, outside = 0;
+    std::vector<RootTile<float>> rootTiles;
+    std::span<const std::array<float, 2>> leafEnds; // per sorted brick: value[0] and value[511]
+    std::vector<size_t> midStarts;                  // the first sorted brick of each 128^3 node
+    std::vector<std::array<float, 2>> midEnds;      // each 128^3 node's first and last values after the fill
+
+    template <typename Node>
+    void fill(size_t begin, size_t, const typename Node::NodeMaskType& childMask, const typename Node::NodeMaskType&,
+              std::vector<float>& values) const
+    {
+        if constexpr (Node::LEVEL == 1)
+            floodFillNode<Node>(childMask, inside, outside, [&](size_t j) { return leafEnds[begin + j]; }, &values);
+        else
+            floodFillNode<Node>(childMask, inside, outside, [&, m = midOf(begin)](size_t j) { return midEnds[m + j]; },
+                                &values);
+    }
+    size_t midOf(size_t brick) const
+    {
+        return size_t(std::lower_bound(midStarts.begin(), midStarts.end(), brick) - midStarts.begin());
+    }
+};
+
+// The flood fill's values for the sorted bricks (`ends`: each one's first and last value), `background` the level
+// set's (positive).
+LevelSetTiles levelSetTiles(const std::vector<Brick>& bricks, const TreeOrder& order,
+                            std::span<const std::array<float, 2>> ends, float background)
+{
+    LevelSetTiles t;
+    t.outside = std::abs(background);
+    t.inside = -t.outside;
+    t.leafEnds = ends;
+    const std::vector<uint64_t>& keys = order.keys;
+    for (size_t i = 0; i < keys.size(); ++i)
+        if (i == 0 || (keys[i] >> kMidShift) != (keys[i - 1] >> kMidShift))
+            t.midStarts.push_back(i);
+    t.midStarts.push_back(keys.size());
+    t.midEnds.resize(t.midStarts.size() - 1);
+    tbb::parallel_for(size_t(0), t.midEnds.size(), [&](size_t m) {
+        Internal4::NodeMaskType mask;
+        for (size_t i = t.midStarts[m]; i < t.midStarts[m + 1]; ++i)
+            mask.setOn(openvdb::Index(keys[i] & 0xfff));
+        t.midEnds[m] = floodFillNode<Internal4>(mask, t.inside, t.outside,
+                                                [&](size_t j) { return ends[t.midStarts[m] + j]; }, nullptr);
+    });
+    // The root children in origin order with their first and last values, then the tiles between z neighbours.
+    std::vector<std::pair<openvdb::Coord, std::array<float, 2>>> roots;
+    for (size_t m = 0; m + 1 < t.midStarts.size();)
+    {
+        const uint64_t root = keys[t.midStarts[m]] >> kRootShift;
+        const size_t m0 = m;
+        Internal5::NodeMaskType mask;
+        for (; m + 1 < t.midStarts.size() && (keys[t.midStarts[m]] >> kRootShift) == root; ++m)
+            mask.setOn(openvdb::Index((keys[t.midStarts[m]] >> kMidShift) & 0x7fff));
+        const Vec3i& c = bricks[t.midStarts[m0]].coord;
+        roots.emplace_back(openvdb::Coord(c[0] >> 9 << 12, c[1] >> 9 << 12, c[2] >> 9 << 12),
+                           floodFillNode<Internal5>(mask, t.inside, t.outside,
+                                                    [&](size_t j) { return t.midEnds[m0 + j]; }, nullptr));
+    }
+    constexpr int kDim = int(Internal5::DIM);
+    for (size_t r = 1; r < roots.size(); ++r)
+    {
+        const auto& [a, aEnds] = roots[r - 1];
+        const auto& [b, bEnds] = roots[r];
+        if (a[0] != b[0] || a[1] != b[1] || b[2] - a[2] == kDim || !(aEnds[1] < 0) || !(bEnds[0] < 0))
+            continue;
+        for (int z = a[2] + kDim; z != b[2]; z += kDim)
+            t.rootTiles.push_back({openvdb::Coord(a[0], a[1], z), t.inside, false});
+    }
+    return t;
+}
+
+// The file writeVdbLevelSetTree writes (levelSetOf through io::Archive), byte for byte, without the tree: the bricks'
+// masks sorted into tree order as writeVdbBricks sorts the density's, each leaf's values encoded in parallel by
+// OpenVDB's routines straight from its DistanceBrick (already in the leaf's layout), the tiles from LevelSetTiles.
+// Memory: the leaves' compressed bytes and 72 bytes a brick, against a FloatLeaf's ~2.1 KiB.
+void writeVdbLevelSetBricks(const std::string& path, const DistanceField& f, const Metadata& meta)
+{
+    std::vector<Brick> bricks(f.bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) {
+        bricks[i].coord = f.bricks[i].coord;
+        std::copy(std::begin(f.bricks[i].active), std::end(f.bricks[i].active), bricks[i].bits);
+    });
+    std::vector<size_t> source;
+    const TreeOrder order = sortIntoTreeOrder(bricks, &source);
+    TilePlan plan; // every brick a leaf
+    plan.leaves = bricks.size();
+
+    StreamArchive archive;
+    // A level set is never zip-compressed (io::Archive::setGridCompression).
+    const uint32_t compression = archive.compression() & ~uint32_t(openvdb::io::COMPRESS_ZIP);
+    // signedFloodFill makes the background |background|, where the tree has a node (the root's fill does).
+    const float background = bricks.empty() ? f.background : std::abs(f.background);
+    const bool sizes = recordsCompressedSizes(compression);
+    std::vector<LeafCode> codes(bricks.size());
+    std::vector<std::array<float, 2>> ends(bricks.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        float values[FloatLeaf::SIZE];
+        std::ostringstream blob;
+        for (size_t i = r.begin(); i < r.end(); ++i)
+        {
+            const DistanceBrick& b = f.bricks[source[i]];
+            std::memcpy(values, b.value, sizeof values);
+            FloatLeaf::NodeMaskType mask;
+            for (openvdb::Index w = 0; w < FloatLeaf::NodeMaskType::WORD_COUNT; ++w)
+                mask.getWord<uint64_t>(w) = b.active[w];
+            encodeLeaf(values, mask, compression, sizes, background, blob, codes[i]);
+            ends[i] = {b.value[0], b.value[FloatLeaf::SIZE - 1]};
+        }
+    });
+    const LevelSetTiles tiles = levelSetTiles(bricks, order, ends, background);
+    const LeafStats stats = leafStats(bricks);
+
+    // The UUID's hash reads every value again, a chain of dependent multiplies a brick (~2 us): on a TBB worker while
+    // this thread writes the file, which is serial.
+    ContentHash hash;
+    tbb::task_group hashing;
+    hashing.run([&] { hash = levelSetHash(f, meta); });
+    const auto hashed = [&] {
+        hashing.wait();
+        return hash;
+    };
+    writeRecordsAtomically(path, hashed, archive, 1, compression, background, [&](std::ostream& os) {
+        const openvdb::FloatGrid::Ptr grid = gridShell(f.grid, meta, kLevelSetName, openvdb::GRID_LEVEL_SET,
+                                                       background);
+        writeGridRecord<openvdb::FloatTree>(os, *grid, bricks, order, plan, stats, compression, background, tiles,
+                                            [&](size_t i) -> const LeafCode& { return codes[i]; });
+    });
+}
+#endif // VOXELIZE_VDB_FAST_WRITER
 } // namespace
 
 void writeVdbLevelSet(const std::string& path, const DistanceField& field, const Metadata& meta)
+{
+#if VOXELIZE_VDB_FAST_WRITER
+    checkMetadataKeys(path, meta, reservedVdbKeys());
+    initOpenVdb();
+    writeVdbLevelSetBricks(path, field, meta);
+#else
+    writeVdbLevelSetPortable(path, field, meta);
+#endif
+}
+
+void writeVdbLevelSetPortable(const std::string& path, const DistanceField& field, const Metadata& meta)
 {
     checkMetadataKeys(path, meta, reservedVdbKeys());
     initOpenVdb();

@@ -104,7 +104,10 @@ void writeRaw(const std::string& path, const VoxelSet& set, const VoxelAttribute
 VoxelFile readRaw(const std::string& path);
 
 // The --sdf writers (writeDistance).
+// Through the writer the build picked (vdbFastWriterEnabled()), as writeVdb: the fast one writes, without building the
+// tree, the bytes the portable one gets from io::Archive for the FloatGrid level set (signedFloodFill's tiles).
 void writeVdbLevelSet(const std::string& path, const DistanceField& field, const Metadata& meta);
+void writeVdbLevelSetPortable(const std::string& path, const DistanceField& field, const Metadata& meta);
 void writeRawDistance(const std::string& path, const DistanceField& field, const Metadata& meta, uint64_t maxRawBytes);
 
 void writePly(const std::string& path, const VoxelSet& set, const VoxelAttributes& attrs, const Metadata& meta);
