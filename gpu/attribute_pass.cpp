@@ -78,13 +78,19 @@ Upload copyOf(Buffer& target, const void* data, size_t bytes)
     return {&target, bytes, [data, bytes](void* to) { std::memcpy(to, data, bytes); }};
 }
 
+// The mesh triangle of record r: source[r], or r itself where there is no map (null or empty).
+size_t meshTriangle(const std::vector<uint32_t>* source, size_t r)
+{
+    return source && !source->empty() ? (*source)[r] : r;
+}
+
 // The per-record data into `out` (one AttrTri a record), in parallel.
 void attrTris(const Mesh& mesh, const std::vector<TriSetup>& tris, const std::vector<uint32_t>* source,
               shader::AttrTri* out)
 {
     tbb::parallel_for(size_t(0), tris.size(), [&](size_t r) {
         const TriangleNormal n = triangleNormal(tris[r]);
-        const size_t tri = source && !source->empty() ? (*source)[r] : r;
+        const size_t tri = meshTriangle(source, r);
         shader::AttrTri& a = out[r];
         for (int k = 0; k < 3; ++k)
             a.normalQ[k] = int32_t(n.fixed[k]);
@@ -412,6 +418,8 @@ void AttributePass::recordsNear(const VoxelSet& set, const std::vector<TriSetup>
                                 std::vector<uint32_t>& nearSource) const
 {
     const auto& bricks = set.bricks(); // canonical: sorted by coordinate
+    // One search per brick column (x, y) of the record's box, for its first brick at z >= the box's: the work is
+    // the box's area in bricks, however many flagged bricks share its x or y.
     const auto meets = [&](const TriSetup& t)
     {
         Vec3i lo, hi;
@@ -422,11 +430,14 @@ void AttributePass::recordsNear(const VoxelSet& set, const std::vector<TriSetup>
             if (t.lo[a] > t.hi[a])
                 return false;
         }
-        const auto first = std::lower_bound(bricks.begin(), bricks.end(), lo,
-                                            [](const Brick& b, const Vec3i& c) { return b.coord < c; });
-        for (auto it = first; it != bricks.end() && it->coord[0] <= hi[0]; ++it)
-            if (it->coord[1] >= lo[1] && it->coord[1] <= hi[1] && it->coord[2] >= lo[2] && it->coord[2] <= hi[2])
-                return true;
+        for (int x = lo[0]; x <= hi[0]; ++x)
+            for (int y = lo[1]; y <= hi[1]; ++y)
+            {
+                const auto it = std::lower_bound(bricks.begin(), bricks.end(), Vec3i{x, y, lo[2]},
+                                                 [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+                if (it != bricks.end() && it->coord[0] == x && it->coord[1] == y && it->coord[2] <= hi[2])
+                    return true;
+            }
         return false;
     };
     std::vector<char> keep(tris.size(), 0);
@@ -438,7 +449,7 @@ void AttributePass::recordsNear(const VoxelSet& set, const std::vector<TriSetup>
         if (keep[i])
         {
             near.push_back(tris[i]);
-            nearSource.push_back(mInput.source && !mInput.source->empty() ? (*mInput.source)[i] : uint32_t(i));
+            nearSource.push_back(uint32_t(meshTriangle(mInput.source, i)));
         }
 }
 
