@@ -7,6 +7,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
@@ -389,12 +390,23 @@ inline int columnVote(int below, int total)
     return clampVote(-below) + clampVote(total - below);
 }
 
-// A column's code in a VoteSummary where its vote changes inside the tile (votes are in [-2, 2]).
-constexpr int8_t kVoteChanges = 64;
+// A column's code in a VoteSummary where its vote changes inside the tile (votes are in [-2, 2]). Codes are 4-bit
+// two's complement, two a byte.
+constexpr int kVoteChanges = -8;
+
+inline uint8_t voteNibble(int code)
+{
+    return uint8_t(code & 0xf);
+}
+inline int nibbleVote(uint8_t byte, int half)
+{
+    return int(int8_t(uint8_t(byte >> (4 * half) << 4)) >> 4);
+}
 
 // One column's summary (VoteSummary) over `tiles` tiles of kSolidTile voxels from voxel k0 along an axis of `dim`
-// voxels, from its sorted crossings [b, e): tile t's code at out[t * slab].
-void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, int dim, int8_t* out, size_t slab)
+// voxels, from its sorted crossings [b, e): tile t's code in nibble `half` of out[t * slab] (zero before).
+void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, int dim, uint8_t* out, int half,
+                     size_t slab)
 {
     int total = 0;
     for (const uint64_t* c = b; c != e; ++c)
@@ -416,30 +428,34 @@ void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, in
                 inside += crossingSign(*c++);
             changes = columnVote(inside, total) != start;
         }
-        out[size_t(t) * slab] = changes ? kVoteChanges : int8_t(start);
+        out[size_t(t) * slab] |= uint8_t(voteNibble(changes ? kVoteChanges : start) << (4 * half));
     }
 }
 
 // Per axis, per column of the tiles' box and per tile along the axis: the column's vote at the tile's first voxel,
 // or kVoteChanges where it changes inside the tile. One pass over each column's crossings; a tile then learns
-// whether an axis adds the same vote to all its voxels from n^2 bytes instead of its columns' crossings. Stored a
-// slab of tiles at a time, (u, v) with v fastest, so that a tile reads its n^2 codes as n runs of n bytes.
+// whether an axis adds the same vote to all its voxels from n^2 nibbles instead of its columns' crossings. Stored a
+// slab of tiles at a time, (u, v) with v fastest, each row of v padded to whole bytes, so that a tile (whose first v
+// lies a multiple of n from the box's) reads its n^2 codes as n runs of n / 2 bytes. Nibbles, not bytes: this is the
+// inside rule's largest array (40 MB at 1024^3 as bytes), and on the virtual machines we run on memory touched the
+// first time costs more than the arithmetic on it.
 
 struct VoteSummary
 {
     Vec3i first;        // the tiles' first voxel
     Vec3i count;        // tiles per axis
     int uEnd[3], vEnd[3]; // the columns: u in [first[ua], uEnd), v in [first[va], vEnd) (clipped to the grid)
-    std::vector<int8_t> code[3]; // [tile along a][u][v]
-    size_t slab[3];              // codes a slab: columns per axis
+    std::vector<uint8_t> code[3]; // [tile along a][u][v / 2], v even in the low nibble
+    size_t rowBytes[3];           // bytes a row of v
+    size_t slab[3];               // bytes a slab
 
-    // The code of column (u, v) along axis a in the tile holding voxel k; column (u, v + 1) follows it, (u + 1, v)
-    // comes vEnd - first[va] codes on.
-    const int8_t* column(int a, int u, int v, int k) const
+    // The byte holding the code of column (u, v) along axis a in the tile holding voxel k, v - first[va] even;
+    // row u + 1 comes rowBytes[a] bytes on.
+    const uint8_t* row(int a, int u, int v, int k) const
     {
         const int ua = (a + 1) % 3, va = (a + 2) % 3;
-        return code[a].data() + size_t((k - first[a]) / kSolidTile) * slab[a] +
-               size_t(u - first[ua]) * size_t(vEnd[a] - first[va]) + size_t(v - first[va]);
+        return code[a].data() + size_t((k - first[a]) / kSolidTile) * slab[a] + size_t(u - first[ua]) * rowBytes[a] +
+               size_t(v - first[va]) / 2;
     }
 };
 
@@ -454,26 +470,28 @@ VoteSummary summarizeVotes(const Crossings& cx, const GridSpec& grid, const Vec3
         const int ua = (a + 1) % 3, va = (a + 2) % 3;
         s.uEnd[a] = std::min(first[ua] + count[ua] * n, grid.dims[ua]);
         s.vEnd[a] = std::min(first[va] + count[va] * n, grid.dims[va]);
-        const size_t rowBytes = size_t(s.vEnd[a] - first[va]);
+        const size_t rowBytes = (size_t(s.vEnd[a] - first[va]) + 1) / 2;
+        s.rowBytes[a] = rowBytes;
         s.slab[a] = size_t(s.uEnd[a] - first[ua]) * rowBytes;
         s.code[a].resize(s.slab[a] * size_t(count[a]));
         const std::vector<uint64_t>& all = cx.axis[a];
         tbb::parallel_for(first[ua], s.uEnd[a],
                           [&](int u)
                           {
-                              int8_t* out = s.code[a].data() + size_t(u - first[ua]) * rowBytes;
+                              uint8_t* out = s.code[a].data() + size_t(u - first[ua]) * rowBytes;
                               const uint64_t rowKey = uint64_t(u) * uint64_t(grid.dims[va]);
                               const uint64_t* cursor = std::lower_bound(
                                   all.data() + cx.rowStart[a][size_t(u)], all.data() + cx.rowStart[a][size_t(u) + 1],
                                   (rowKey + uint64_t(first[va])) << (kDepthBits + 1));
                               const uint64_t* const end = all.data() + cx.rowStart[a][size_t(u) + 1];
-                              for (int v = first[va]; v < s.vEnd[a]; ++v, ++out)
+                              for (int v = first[va]; v < s.vEnd[a]; ++v)
                               {
                                   const uint64_t* b = cursor;
                                   while (cursor != end && crossingColumn(*cursor) == rowKey + uint64_t(v))
                                       ++cursor;
                                   if (b != cursor) // a column without crossings keeps its zeros
-                                      summarizeColumn(b, cursor, first[a], count[a], grid.dims[a], out, s.slab[a]);
+                                      summarizeColumn(b, cursor, first[a], count[a], grid.dims[a],
+                                                      out + size_t(v - first[va]) / 2, (v - first[va]) & 1, s.slab[a]);
                               }
                           });
         throwIfCancelled();
@@ -488,16 +506,19 @@ bool uniformAxisVote(const VoteSummary& s, const GridSpec& grid, const Tile& til
     const int ua = (a + 1) % 3, va = (a + 2) % 3;
     const int uEnd = std::min(tile.origin[ua] + kSolidTile, grid.dims[ua]);
     const int vEnd = std::min(tile.origin[va] + kSolidTile, grid.dims[va]);
-    const int8_t want = *s.column(a, tile.origin[ua], tile.origin[va], tile.origin[a]);
+    const int want = nibbleVote(*s.row(a, tile.origin[ua], tile.origin[va], tile.origin[a]), 0);
     if (want == kVoteChanges)
         return false;
     const int vCount = vEnd - tile.origin[va];
+    const uint8_t pair = uint8_t(voteNibble(want) * 0x11);
     for (int u = tile.origin[ua]; u < uEnd; ++u)
     {
-        const int8_t* c = s.column(a, u, tile.origin[va], tile.origin[a]);
+        const uint8_t* c = s.row(a, u, tile.origin[va], tile.origin[a]);
         bool same = true;
-        for (int v = 0; v < vCount; ++v) // no early exit: a loop GCC vectorizes
-            same &= c[v] == want;
+        for (int v = 0; v < vCount / 2; ++v) // no early exit: a loop GCC vectorizes
+            same &= c[v] == pair;
+        if (vCount & 1) // the last column alone in its byte
+            same &= (c[vCount / 2] & 0xf) == (pair & 0xf);
         if (!same)
             return false;
     }
@@ -523,24 +544,25 @@ void axisVoteDeltas(const Crossings& cx, const VoteSummary& summary, const GridS
     const std::vector<uint64_t>& all = cx.axis[a];
     for (int i = tile.origin[ua]; i < uEnd; ++i)
     {
-        const int8_t* codes = summary.column(a, i, tile.origin[va], tile.origin[a]);
+        const uint8_t* codes = summary.row(a, i, tile.origin[va], tile.origin[a]);
         const uint64_t* cursor = nullptr; // the row's crossings, found at its first changing column
         const uint64_t* const end = all.data() + cx.rowStart[a][size_t(i) + 1];
         const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
-        for (int j = tile.origin[va]; j < vEnd; ++j, ++codes)
+        for (int j = tile.origin[va]; j < vEnd; ++j)
         {
             int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
-            if (*codes != kVoteChanges)
+            const int code = nibbleVote(codes[(j - tile.origin[va]) / 2], (j - tile.origin[va]) & 1);
+            if (code != kVoteChanges)
             {
-                if (*codes == 0)
+                if (code == 0)
                     continue;
                 if (runs)
-                    std::fill(col, col + (kEnd - k0), *codes);
+                    std::fill(col, col + (kEnd - k0), int8_t(code));
                 else
                 {
-                    col[0] = *codes;
+                    col[0] = int8_t(code);
                     if (kEnd - k0 < n)
-                        col[(kEnd - k0) * stride[a]] = int8_t(-*codes);
+                        col[(kEnd - k0) * stride[a]] = int8_t(-code);
                 }
                 continue;
             }
@@ -699,17 +721,31 @@ void appendWholeTile(const GridSpec& grid, const Tile& tile, std::vector<Brick>&
             }
 }
 
-void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile,
+// Most tiles of the box hold no crossing whose vote changes within them (deep inside, or outside beside the mesh):
+// every voxel then has the same three votes, and the tile is whole or empty without a voxel's work.
+enum class TileKind : uint8_t
+{
+    Outside,
+    Inside,
+    Mixed
+};
+
+TileKind classifyTile(const VoteSummary& summary, const GridSpec& grid, const Tile& tile)
+{
+    int votes[3];
+    if (!uniformAxisVote(summary, grid, tile, 0, votes[0]) || !uniformAxisVote(summary, grid, tile, 1, votes[1]) ||
+        !uniformAxisVote(summary, grid, tile, 2, votes[2]))
+        return TileKind::Mixed;
+    const int sum = votes[0] + votes[1] + votes[2];
+    return sum >= 3 || sum <= -3 ? TileKind::Inside : TileKind::Outside;
+}
+
+void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, TileKind kind,
                 SolidScratch& scratch, std::vector<Brick>& out)
 {
-    // Most tiles of the box hold no crossing whose vote changes within them (deep inside, or outside beside the
-    // mesh): every voxel then has the same three votes, and the tile is whole or empty without a voxel's work.
-    int votes[3];
-    if (uniformAxisVote(summary, grid, tile, 0, votes[0]) && uniformAxisVote(summary, grid, tile, 1, votes[1]) &&
-        uniformAxisVote(summary, grid, tile, 2, votes[2]))
+    if (kind != TileKind::Mixed)
     {
-        const int sum = votes[0] + votes[1] + votes[2];
-        if (sum >= 3 || sum <= -3)
+        if (kind == TileKind::Inside)
             appendWholeTile(grid, tile, out);
         return;
     }
@@ -742,14 +778,15 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
     appendBricks(scratch.words.data(), tile, out);
 }
 
-// The tiles' bricks (each tile's in appendBricks' x-major order) placed in canonical order without a sort: the
-// tiles are boxTiles' x-major lattice of `count` tiles, so brick (x, y, z) comes from tile row (x, y) of tile
-// (x / 8, y / 8, z / 8), and the rows follow each other x, then y, then tile z.
-std::vector<Brick> canonicalBricks(const Vec3i& count, std::vector<std::vector<Brick>>& found)
+// One x slab of tiles' bricks (each tile's in appendBricks' x-major order) appended to `out` in canonical order
+// without a sort, then freed: the slab's tiles are boxTiles' (y, z) lattice of count[1] x count[2] tiles, so brick
+// (x, y, z) comes from tile row (x, y) of tile (y / 8, z / 8), and the rows follow each other x, then y, then tile z.
+void appendSlabCanonical(const Vec3i& count, std::vector<Brick>* found, std::vector<Brick>& out)
 {
     constexpr int kRows = kTileBricks * kTileBricks;
-    std::vector<std::array<size_t, kRows + 1>> rows(found.size()); // each tile's row starts in its bricks
-    tbb::parallel_for(size_t(0), found.size(),
+    const size_t tiles = size_t(count[1]) * size_t(count[2]);
+    std::vector<std::array<size_t, kRows + 1>> rows(tiles); // each tile's row starts in its bricks
+    tbb::parallel_for(size_t(0), tiles,
                       [&](size_t t)
                       {
                           std::array<size_t, kRows + 1>& r = rows[t];
@@ -759,21 +796,19 @@ std::vector<Brick> canonicalBricks(const Vec3i& count, std::vector<std::vector<B
                           for (int i = 0; i < kRows; ++i)
                               r[size_t(i) + 1] += r[size_t(i)];
                       });
-    std::vector<std::array<size_t, kRows>> dest(found.size()); // where each tile's rows go
-    size_t at = 0;
-    const auto tileIndex = [&](int i, int j, int k) { return (size_t(i) * size_t(count[1]) + size_t(j)) * count[2] + k; };
-    for (int i = 0; i < count[0]; ++i)
-        for (int bx = 0; bx < kTileBricks; ++bx)
-            for (int j = 0; j < count[1]; ++j)
-                for (int by = 0; by < kTileBricks; ++by)
-                    for (int k = 0; k < count[2]; ++k)
-                    {
-                        const size_t t = tileIndex(i, j, k), r = size_t(bx * kTileBricks + by);
-                        dest[t][r] = at;
-                        at += rows[t][r + 1] - rows[t][r];
-                    }
-    std::vector<Brick> out(at);
-    tbb::parallel_for(size_t(0), found.size(),
+    std::vector<std::array<size_t, kRows>> dest(tiles); // where each tile's rows go
+    size_t at = out.size();
+    for (int bx = 0; bx < kTileBricks; ++bx)
+        for (int j = 0; j < count[1]; ++j)
+            for (int by = 0; by < kTileBricks; ++by)
+                for (int k = 0; k < count[2]; ++k)
+                {
+                    const size_t t = size_t(j) * size_t(count[2]) + size_t(k), r = size_t(bx * kTileBricks + by);
+                    dest[t][r] = at;
+                    at += rows[t][r + 1] - rows[t][r];
+                }
+    out.resize(at); // within the reservation: no reallocation, no copy of the slabs before
+    tbb::parallel_for(size_t(0), tiles,
                       [&](size_t t)
                       {
                           for (int r = 0; r < kRows; ++r)
@@ -782,7 +817,6 @@ std::vector<Brick> canonicalBricks(const Vec3i& count, std::vector<std::vector<B
                                         out.begin() + std::ptrdiff_t(dest[t][size_t(r)]));
                           std::vector<Brick>().swap(found[t]);
                       });
-    return out;
 }
 
 // The union of two canonical brick lists, canonical, OR where both hold a brick: merged in parallel, a slab of
@@ -873,23 +907,47 @@ int bruteVote(const std::vector<SolidTri>& tris, const GridSpec& grid, const Vec
 VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid)
 {
     VoxelSet set(grid);
-    const std::vector<SolidTri> tris = solidTriangles(mesh, grid);
+    std::vector<SolidTri> tris = solidTriangles(mesh, grid);
     Vec3i lo, hi;
     if (tris.empty() || !meshVoxelBox(tris, grid, 0.0, lo, hi))
         return set;
     const Crossings cx = findCrossings(tris, grid);
+    std::vector<SolidTri>().swap(tris); // the tiles need only the crossings: its memory serves theirs
     Vec3i count;
     const std::vector<Tile> tiles = boxTiles(lo, hi, kSolidTile, count);
     const VoteSummary summary = summarizeVotes(cx, grid, tiles.front().origin, count);
+    // Each tile's kind, and from the kinds a bound on the set's bricks (a tile's 512 unless it is outside): the set
+    // is reserved to it once, so that each x slab of tiles appends its bricks in place, in canonical order, while the
+    // next slab runs, and the slab's own lists are freed (and their memory reused) instead of all being held until
+    // one copy at the end. A reservation touches no page; the bound exceeds the set by the mixed tiles' empty bricks.
+    std::vector<TileKind> kinds(tiles.size());
+    tbb::parallel_for(size_t(0), tiles.size(),
+                      [&](size_t i) { kinds[i] = classifyTile(summary, grid, tiles[i]); });
+    size_t bound = 0;
+    for (const TileKind k : kinds)
+        bound += k == TileKind::Outside ? 0 : size_t(kTileBricks * kTileBricks * kTileBricks);
+    std::vector<Brick>& out = set.mutableBricks();
+    out.reserve(bound);
     tbb::enumerable_thread_specific<SolidScratch> scratch;
     std::vector<std::vector<Brick>> found(tiles.size());
-    tbb::parallel_for(size_t(0), tiles.size(),
-                      [&](size_t i)
-                      {
-                          throwIfCancelled();
-                          insideTile(cx, summary, grid, tiles[i], scratch.local(), found[i]);
-                      });
-    set.mutableBricks() = canonicalBricks(count, found); // no brick is empty, none repeats
+    const size_t perSlab = size_t(count[1]) * size_t(count[2]);
+    for (int i = 0; i <= count[0]; ++i)
+        tbb::parallel_invoke(
+            [&]
+            {
+                if (i < count[0])
+                    tbb::parallel_for(size_t(i) * perSlab, size_t(i + 1) * perSlab,
+                                      [&](size_t t)
+                                      {
+                                          throwIfCancelled();
+                                          insideTile(cx, summary, grid, tiles[t], kinds[t], scratch.local(), found[t]);
+                                      });
+            },
+            [&]
+            {
+                if (i > 0) // no brick is empty, none repeats
+                    appendSlabCanonical(count, found.data() + size_t(i - 1) * perSlab, out);
+            });
     return set;
 }
 
