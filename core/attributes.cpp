@@ -150,64 +150,109 @@ struct Part
     P3 sample{};
 };
 
-// Clips triangle r (voxel units relative to the record's lo) to the closed box [b, b + 1]^3.
-Part clipToVoxel(const P3 r[3], const P3& unitNormal, const int b[3])
+// Clips triangle r (voxel units relative to the record's lo) to the closed box [b, b + 1]^3: the slab of x, then
+// of y, then of z, each plane only where the triangle crosses it (most parts of small triangles need no clipping
+// on some axis). The polygon after x depends only on b[0] and the one after y only on b[0] and b[1], so a
+// triangle's voxels visited in (x, y, z) order clip each x slab and each (x, y) column once: the same operations
+// on the same values as clipping every voxel from the triangle, so the same parts, bit for bit.
+class VoxelClipper
 {
-    P3 bufA[12], bufB[12];
-    int n = 3;
-    std::copy(r, r + 3, bufA);
-    P3* in = bufA;
-    P3* out = bufB;
-    for (int axis = 0; axis < 3 && n > 0; ++axis)
+public:
+    explicit VoxelClipper(const P3 r[3]) : mR(r)
     {
-        // Only the planes the triangle crosses: most parts of small triangles need no clipping on some axis.
-        const double lo = std::min({r[0].v[axis], r[1].v[axis], r[2].v[axis]});
-        const double hi = std::max({r[0].v[axis], r[1].v[axis], r[2].v[axis]});
+        for (int a = 0; a < 3; ++a)
+        {
+            mLo[a] = std::min({r[0].v[a], r[1].v[a], r[2].v[a]});
+            mHi[a] = std::max({r[0].v[a], r[1].v[a], r[2].v[a]});
+        }
+    }
+
+    Part part(const P3& unitNormal, const int b[3])
+    {
+        if (b[0] != mB[0] || !mValid[0])
+        {
+            mN[0] = clipSlab(mR, 3, mPoly[0], 0, b[0]);
+            mB[0] = b[0];
+            mValid[0] = true;
+            mValid[1] = false;
+        }
+        if (b[1] != mB[1] || !mValid[1])
+        {
+            mN[1] = mN[0] > 0 ? clipSlab(mPoly[0], mN[0], mPoly[1], 1, b[1]) : 0;
+            mB[1] = b[1];
+            mValid[1] = true;
+        }
+        P3 poly[12];
+        const int n = mN[1] > 0 ? clipSlab(mPoly[1], mN[1], poly, 2, b[2]) : 0;
+        return finish(poly, n, unitNormal, b);
+    }
+
+private:
+    // in (n vertices) clipped to b <= x[axis] <= b + 1 into out; returns out's vertex count.
+    int clipSlab(const P3* in, int n, P3* out, int axis, int b) const
+    {
+        P3 bufA[12], bufB[12];
+        std::copy(in, in + n, bufA);
+        P3* from = bufA;
+        P3* to = bufB;
         const auto clip = [&](double bound, bool keepAbove) {
-            const int m = clipPolygon(in, n, out, axis, bound, keepAbove);
+            const int m = clipPolygon(from, n, to, axis, bound, keepAbove);
             if (m >= 0)
             {
                 n = m;
-                std::swap(in, out);
+                std::swap(from, to);
             }
         };
-        if (lo < b[axis])
-            clip(double(b[axis]), true);
-        if (n > 0 && hi > b[axis] + 1)
-            clip(double(b[axis] + 1), false);
+        if (mLo[axis] < b)
+            clip(double(b), true);
+        if (n > 0 && mHi[axis] > b + 1)
+            clip(double(b + 1), false);
+        std::copy(from, from + n, out);
+        return n;
     }
-    Part part;
-    const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
-    if (n == 0)
+
+    // The part from the clipped polygon (n vertices; 0: the triangle only touches the box).
+    Part finish(const P3* in, int n, const P3& unitNormal, const int b[3]) const
     {
-        // overlaps() counts touching within float error; clipping in double may lose such a contact.
-        part.sample = closestPoint(r, centre);
+        Part part;
+        const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
+        if (n == 0)
+        {
+            // overlaps() counts touching within float error; clipping in double may lose such a contact.
+            part.sample = closestPoint(mR, centre);
+            return part;
+        }
+        double area2 = 0; // twice the area, projected on the plane's normal
+        P3 weighted{{0, 0, 0}};
+        for (int i = 1; i + 1 < n; ++i)
+        {
+            const double a = dot(cross(sub(in[i], in[0]), sub(in[i + 1], in[0])), unitNormal);
+            area2 += a;
+            for (int k = 0; k < 3; ++k)
+                weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]) / 3.0;
+        }
+        part.weight = roundToInt(std::fabs(area2) * 0.5 * kAreaQuantum);
+        if (part.weight > 0 && area2 != 0)
+        {
+            for (int k = 0; k < 3; ++k)
+                part.sample.v[k] = weighted.v[k] / area2;
+            return part;
+        }
+        part.weight = 0;
+        P3 mean{{0, 0, 0}};
+        for (int i = 0; i < n; ++i)
+            for (int k = 0; k < 3; ++k)
+                mean.v[k] += in[i].v[k] / n;
+        part.sample = mean;
         return part;
     }
-    double area2 = 0; // twice the area, projected on the plane's normal
-    P3 weighted{{0, 0, 0}};
-    for (int i = 1; i + 1 < n; ++i)
-    {
-        const double a = dot(cross(sub(in[i], in[0]), sub(in[i + 1], in[0])), unitNormal);
-        area2 += a;
-        for (int k = 0; k < 3; ++k)
-            weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]) / 3.0;
-    }
-    part.weight = roundToInt(std::fabs(area2) * 0.5 * kAreaQuantum);
-    if (part.weight > 0 && area2 != 0)
-    {
-        for (int k = 0; k < 3; ++k)
-            part.sample.v[k] = weighted.v[k] / area2;
-        return part;
-    }
-    part.weight = 0;
-    P3 mean{{0, 0, 0}};
-    for (int i = 0; i < n; ++i)
-        for (int k = 0; k < 3; ++k)
-            mean.v[k] += in[i].v[k] / n;
-    part.sample = mean;
-    return part;
-}
+
+    const P3* mR;
+    double mLo[3], mHi[3];
+    P3 mPoly[2][12];
+    int mN[2] = {0, 0}, mB[2] = {0, 0};
+    bool mValid[2] = {false, false};
+};
 
 // Barycentric coordinates of p (on the triangle's plane) in the projection that drops `dominant`.
 std::array<double, 3> barycentric(const P3 r[3], const P3& p, int dominant)
@@ -304,6 +349,7 @@ struct TileWork
 {
     std::vector<Sums> sums;
     std::vector<MaterialEntry> materials;
+    std::vector<Vec3i> voxels; // one triangle's in the tile
 };
 
 // normal: the triangle's unit normal in fixed point (kNormalQuantum).
@@ -486,19 +532,27 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const P3 normal{{tn.unit[0], tn.unit[1], tn.unit[2]}};
             const int64_t* normalQ = tn.fixed.data();
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
-            forEachOverlap(t, tile, grid, [&](int x, int y, int z) {
+            // The voxels in (x, y, z) order, for the clipper's reuse (the sums do not depend on the order).
+            work.voxels.clear();
+            forEachOverlap(t, tile, grid, [&](int x, int y, int z) { work.voxels.push_back({x, y, z}); });
+            if (t.lo[3] != 2) // visited along the dominant axis w last: (x, y, z) already where w = z
+                std::sort(work.voxels.begin(), work.voxels.end());
+            VoxelClipper clipper(verts);
+            for (const Vec3i& p : work.voxels)
+            {
+                const int x = p[0], y = p[1], z = p[2];
                 const int64_t slot = index.slot(set, x, y, z);
                 if (slot < 0)
-                    return; // not in the set: the caller gave another triangle set
+                    continue; // not in the set: the caller gave another triangle set
                 const int box[3] = {x - t.lo[0], y - t.lo[1], z - t.lo[2]};
-                const Part part = clipToVoxel(verts, normal, box);
+                const Part part = clipper.part(normal, box);
                 std::array<float, 4> color{1, 1, 1, 1};
                 if (mask & kAttrColor)
                     color = surfaceColor(mesh, tri, barycentric(verts, part.sample, t.lo[3]));
                 accumulate(work.sums[size_t(slot)], part, color, normalQ, mask);
                 if (mask & kAttrMaterial)
                     work.materials.push_back({uint32_t(slot), material, part.weight});
-            });
+            }
         }
         std::sort(work.materials.begin(), work.materials.end());
         const MaterialEntry* m = work.materials.data();
