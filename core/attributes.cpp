@@ -41,6 +41,8 @@ const std::array<float, 256>& srgbTable()
 
 int64_t wrapIndex(int64_t i, int64_t n, Wrap wrap)
 {
+    if (i >= 0 && i < n) // every mode's identity there; spares the common case two 64-bit divisions
+        return i;
     switch (wrap)
     {
     case Wrap::ClampToEdge:
