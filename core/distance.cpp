@@ -315,8 +315,14 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
         }
         for (int q = 0; q < count; ++q)
             row.d2[q] = row.h2[q] + planarDistance2(planar, row.s[q], row.t[q]);
+        // An unconditional store of the minimum: a store only where it is smaller was a branch mispredicted about
+        // every other candidate (a fifth of this function at 512^3).
         for (int q = 0; q < count; ++q)
-            best[row.index[q]] = std::min(best[row.index[q]], row.d2[q]);
+        {
+            double* at = best + row.index[q];
+            const double d = row.d2[q], was = *at;
+            *at = d < was ? d : was;
+        }
     }
 }
 
