@@ -347,22 +347,25 @@ uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
     return mask;
 }
 
-// A brick's values: where d2 < hw2 (the band) the distance in world units, negative where `inside` says inside
-// except a distance of zero (+0 on the surface), else the background, negative inside; false if no voxel is in the
-// band. `at` points at the brick's first voxel in a tile's `best` (x-major, kSdfTile^3), `inside` at the inside
-// set's 8 words of the brick (or zeros). Flat loops over the brick's 512 voxels in brickBit order, without branches,
-// so that they vectorize (sqrt needs -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes
-// (sqrt, the multiply and the conversion are exact IEEE operations, the sign a bit flip).
-__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) bool brickValues(const double* at,
-                                                                                     const uint64_t* inside,
-                                                                                     double hw2, double voxelSize,
-                                                                                     float background,
-                                                                                     DistanceBrick& out)
+// A brick's band: where d2 < hw2 the voxel is active, its value the distance in world units, negative where `inside`
+// says inside except a distance of zero (+0 on the surface); out gets the active and inside masks, `packed` the
+// active voxels' values in brickBit order. Returns the number of active voxels. `at` points at the brick's first
+// voxel in a tile's `best` (x-major, kSdfTile^3), `inside` at the inside set's 8 words of the brick (or zeros). Flat
+// loops over the brick's 512 voxels in brickBit order, without branches, so that they vectorize (sqrt needs
+// -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes (sqrt, the multiply and the
+// conversion are exact IEEE operations, the sign a bit flip).
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t brickValues(const double* at,
+                                                                                         const uint64_t* inside,
+                                                                                         double hw2,
+                                                                                         double voxelSize,
+                                                                                         DistanceBrick& out,
+                                                                                         float* packed)
 {
-    constexpr int kVoxels = kBrickDim * kBrickDim * kBrickDim;
+    constexpr int kVoxels = kBrickVoxels;
     alignas(64) double d2[kVoxels];
     alignas(64) uint32_t negative[kVoxels]; // the float sign bit where inside
     alignas(64) uint8_t band[kVoxels];
+    alignas(64) float value[kVoxels];
     for (int row = 0; row < kBrickDim * kBrickDim; ++row) // (x, y): kBrickDim contiguous z each
         std::memcpy(d2 + row * kBrickDim, at + ((row >> kBrickLog2) * kSdfTile + (row & 7)) * kSdfTile,
                     kBrickDim * sizeof(double));
@@ -372,12 +375,17 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) bool brickVa
     {
         // Non-short-circuit | and a select: no control flow in the loop.
         band[i] = d2[i] < hw2;
-        const float d = float(std::sqrt(d2[i]) * voxelSize), magnitude = band[i] ? d : background;
-        out.value[i] = std::bit_cast<float>(std::bit_cast<uint32_t>(magnitude) ^
-                                            (negative[i] & ((!band[i] | (d > 0)) ? ~0u : 0u)));
+        const float d = float(std::sqrt(d2[i]) * voxelSize);
+        value[i] = std::bit_cast<float>(std::bit_cast<uint32_t>(d) ^ (negative[i] & (d > 0 ? ~0u : 0u)));
+    }
+    // The band's values packed: a store at every voxel, the cursor moved past the active ones (no branch).
+    uint32_t count = 0;
+    for (int i = 0; i < kVoxels; ++i)
+    {
+        packed[count] = value[i];
+        count += band[i];
     }
     // Eight flags (bytes 0 or 1) to eight bits: the multiply adds each byte's bit into the top byte.
-    uint64_t any = 0;
     for (int x = 0; x < kBrickDim; ++x)
     {
         uint64_t active = 0;
@@ -388,25 +396,31 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) bool brickVa
             active |= ((flags * 0x0102040810204080ull) >> 56) << (y * kBrickDim);
         }
         out.active[x] = active;
-        any |= active;
+        out.inside[x] = inside[x];
     }
-    return any != 0;
+    return count;
 }
 
+// A thread's band bricks of one slab, unsorted; each brick's offset is into `values`.
+struct BandPart
+{
+    std::vector<DistanceBrick> bricks;
+    std::vector<float> values;
+};
+
 // Per thread: the running minimum of a tile (hw^2 between tiles: only touched bricks are reset), the row scratch
-// and the thread's unsigned bricks of two slabs of tiles, one being computed while the other is appended (reused
-// from slab to slab: fresh pages cost more than the copy on the machines this runs on).
+// and the thread's bricks of two slabs of tiles, one being computed while the other is appended (reused from slab
+// to slab: fresh pages cost more than the copy on the machines this runs on).
 struct TileScratch
 {
     std::vector<double> best;
     RowCandidates row;
-    std::vector<DistanceBrick> bricks[2];
+    BandPart parts[2];
 };
 
 // The tile's band bricks (brickValues), appended to `out`; resets the touched bricks of `best` to hw^2. The touched
 // bits run in canonical order, so the inside set is searched from the last brick found on.
-void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, double* best,
-                std::vector<DistanceBrick>& out)
+void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, double* best, BandPart& out)
 {
     const double hw2 = f.halfWidth * f.halfWidth;
     static constexpr uint64_t kOutside[kBrickDim]{};
@@ -420,12 +434,17 @@ void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, d
                           (origin[2] >> kBrickLog2) + bz};
         cursor = std::lower_bound(cursor, end, coord, [](const Brick& b, const Vec3i& c) { return b.coord < c; });
         double* at = best + tileIndex({0, 0, 0}, bx * kBrickDim, by * kBrickDim, bz * kBrickDim);
-        DistanceBrick& db = out.emplace_back();
-        if (brickValues(at, cursor != end && cursor->coord == coord ? cursor->bits : kOutside, hw2, f.grid.voxelSize,
-                        f.background, db))
-            db.coord = coord;
-        else
-            out.pop_back();
+        DistanceBrick db;
+        db.coord = coord;
+        db.offset = out.values.size();
+        float packed[kBrickVoxels];
+        const uint32_t count = brickValues(at, cursor != end && cursor->coord == coord ? cursor->bits : kOutside, hw2,
+                                           f.grid.voxelSize, db, packed);
+        if (count > 0)
+        {
+            out.bricks.push_back(db);
+            out.values.insert(out.values.end(), packed, packed + count);
+        }
         for (int x = 0; x < kBrickDim; ++x)
             for (int y = 0; y < kBrickDim; ++y)
                 std::fill_n(at + (x * kSdfTile + y) * kSdfTile, kBrickDim, hw2);
@@ -435,11 +454,26 @@ void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, d
 
 uint64_t DistanceField::activeCount() const
 {
-    uint64_t n = 0;
-    for (const DistanceBrick& b : bricks)
-        for (uint64_t w : b.active)
-            n += uint64_t(std::popcount(w));
-    return n;
+    return values.size();
+}
+
+float DistanceField::value(const DistanceBrick& b, uint32_t bit) const
+{
+    if ((b.active[bit >> 6] >> (bit & 63)) & 1u)
+        return values[b.offset + rankInBrick(b.active, bit)];
+    return (b.inside[bit >> 6] >> (bit & 63)) & 1u ? -background : background;
+}
+
+void DistanceField::expand(const DistanceBrick& b, float* out) const
+{
+    const float* v = values.data() + b.offset;
+    for (int w = 0; w < kBrickVoxels / 64; ++w)
+    {
+        for (int i = 0; i < 64; ++i)
+            out[w * 64 + i] = (b.inside[w] >> i) & 1u ? -background : background;
+        for (uint64_t a = b.active[w]; a; a &= a - 1)
+            out[w * 64 + std::countr_zero(a)] = *v++;
+    }
 }
 
 float DistanceField::at(int x, int y, int z) const
@@ -448,7 +482,7 @@ float DistanceField::at(int x, int y, int z) const
     const auto it = std::lower_bound(bricks.begin(), bricks.end(), coord,
                                      [](const DistanceBrick& b, const Vec3i& c) { return b.coord < c; });
     if (it != bricks.end() && it->coord == coord)
-        return it->value[brickBit(x, y, z)];
+        return value(*it, brickBit(x, y, z));
     return inside.contains(x, y, z) ? -background : background;
 }
 
@@ -492,13 +526,27 @@ BandTiles bandTiles(const std::vector<BandTri>& tris, const std::vector<uint64_t
     return t;
 }
 
-// Appends a slab's bricks (in any order) to f.bricks in canonical order.
-void appendSlab(DistanceField& f, std::vector<const DistanceBrick*>& order)
+// A brick of a slab and the part holding its values.
+struct SlabBrick
+{
+    const DistanceBrick* brick;
+    const float* values;
+};
+
+// Appends a slab's bricks (in any order) to f.bricks in canonical order, their values to f.values.
+void appendSlab(DistanceField& f, std::vector<SlabBrick>& order)
 {
     std::sort(order.begin(), order.end(),
-              [](const DistanceBrick* a, const DistanceBrick* b) { return a->coord < b->coord; });
-    for (const DistanceBrick* b : order)
-        f.bricks.push_back(*b);
+              [](const SlabBrick& a, const SlabBrick& b) { return a.brick->coord < b.brick->coord; });
+    for (const SlabBrick& b : order)
+    {
+        DistanceBrick& out = f.bricks.emplace_back(*b.brick);
+        out.offset = f.values.size();
+        uint32_t count = 0;
+        for (uint64_t w : out.active)
+            count += uint32_t(std::popcount(w));
+        f.values.insert(f.values.end(), b.values, b.values + count);
+    }
 }
 } // namespace
 
@@ -515,12 +563,13 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     const std::vector<uint64_t> pairs = binBand(tris, tiles);
     throwIfCancelled();
     const BandTiles t = bandTiles(tris, pairs, tiles);
-    // Every band brick is a touched one: room for them all at once, so that f.bricks is written once, in place (a
-    // reservation touches no page).
+    // Every band brick is a touched one: room for them all at once, so that f.bricks and f.values are written once, in
+    // place (a reservation touches no page; only the band's values are written).
     size_t bound = 0;
     for (uint64_t m : t.touched)
         bound += size_t(std::popcount(m));
     f.bricks.reserve(bound);
+    f.values.reserve(bound * kBrickVoxels);
     // A slab of tiles (whole tile rows in x) holds the bricks of whole brick rows in x, a contiguous part of canonical
     // order: its tiles run in parallel, then its bricks are sorted and appended, while the next slab's tiles run. A
     // slab has enough tiles to keep every thread busy; the output does not depend on where slabs end.
@@ -542,20 +591,21 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                               for (size_t p = t.starts[g]; p < t.starts[g + 1]; ++p)
                                   distanceTileTriangle(tris[uint32_t(pairs[p])], t.origin[g], halfWidth, s.best.data(),
                                                        s.row);
-                              bandBricks(f, t.origin[g], t.touched[g], s.best.data(), s.bricks[i & 1]);
+                              bandBricks(f, t.origin[g], t.touched[g], s.best.data(), s.parts[i & 1]);
                           });
     };
-    std::vector<const DistanceBrick*> order;
+    std::vector<SlabBrick> order;
     for (size_t i = 0; i < slabs.size(); ++i)
     {
         // Slab i - 1 is computed, slab i - 2 appended: gather the one, clear the other.
         order.clear();
         for (TileScratch& s : scratch)
         {
-            s.bricks[i & 1].clear();
+            s.parts[i & 1].bricks.clear();
+            s.parts[i & 1].values.clear();
             if (i > 0)
-                for (const DistanceBrick& b : s.bricks[(i - 1) & 1])
-                    order.push_back(&b);
+                for (const DistanceBrick& b : s.parts[(i - 1) & 1].bricks)
+                    order.push_back({&b, s.parts[(i - 1) & 1].values.data() + b.offset});
         }
         tbb::parallel_invoke(
             [&]

@@ -15,12 +15,20 @@ namespace vox
 constexpr double kMaxSdfHalfWidth = 64;
 constexpr double kDefaultSdfHalfWidth = 3;
 
-// One 8^3 brick of a narrow-band distance field, in the layout of an OpenVDB FloatTree leaf (brickBit order).
+// Voxels of an 8^3 brick (an OpenVDB leaf's SIZE).
+constexpr int kBrickVoxels = kBrickDim * kBrickDim * kBrickDim;
+
+// One 8^3 brick of a narrow-band distance field, an OpenVDB FloatTree leaf (brickBit order) held compactly: only
+// the band voxels' values are stored, in DistanceField::values; the other voxels are -background where the inside
+// rule says inside and +background elsewhere, so `inside` and the background give them. A band brick is a third
+// active at most on typical meshes (37% on the bunny at 1024^3), so this is ~150 bytes plus 4 an active voxel
+// against 2124 bytes a brick: the first-touched pages of the pool are the stage's main memory cost.
 struct DistanceBrick
 {
     Vec3i coord{0, 0, 0};
     uint64_t active[8]{}; // the band voxels: exact distance < half width
-    float value[512]{};   // world units, negative inside; inactive voxels hold -background inside, +background outside
+    uint64_t inside[8]{}; // the inside rule's bits (insideVoxels) in this brick: the sign of its inactive voxels
+    uint64_t offset = 0;  // its active voxels' values are values[offset, offset + popcount(active)), brickBit order
 };
 
 struct DistanceField
@@ -29,8 +37,14 @@ struct DistanceField
     double halfWidth = kDefaultSdfHalfWidth; // voxels
     float background = 0;                    // halfWidth * voxel size (world units)
     std::vector<DistanceBrick> bricks;       // canonical (x, y, z) brick order, each with at least one active voxel
+    std::vector<float> values;               // the bricks' active values (world units, negative inside), in order
     VoxelSet inside;                         // insideVoxels: the sign of every voxel, band or not
     uint64_t activeCount() const;
+    // The value at bit `bit` (brickBit order) of brick b: its band distance, else -background inside and +background
+    // outside.
+    float value(const DistanceBrick& b, uint32_t bit) const;
+    // All kBrickVoxels values of brick b in brickBit order into out: the buffer of the OpenVDB leaf it stands for.
+    void expand(const DistanceBrick& b, float* out) const;
     // The value a dense volume holds at voxel (x, y, z): the band's distance, else -background inside and
     // +background outside.
     float at(int x, int y, int z) const;

@@ -564,10 +564,12 @@ void writeRawDistance(const std::string& path, const DistanceField& field, const
         for (uint32_t i : bandLayers[bz])
         {
             const DistanceBrick& b = field.bricks[i];
+            float values[kBrickVoxels];
+            field.expand(b, values);
             for (int x = 0; x < kBrickDim; ++x)
                 for (int y = 0; y < kBrickDim; ++y)
                     for (int z = 0; z < kBrickDim; ++z)
-                        put(b.coord, x, y, z, b.value[brickBit(x, y, z)]);
+                        put(b.coord, x, y, z, values[brickBit(x, y, z)]);
         }
         const size_t layers = std::min<size_t>(kBrickDim, size_t(g.dims[2]) - bz * kBrickDim);
         const size_t bytes = layers * nx * ny * sizeof(float);

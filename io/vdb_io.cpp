@@ -1269,9 +1269,9 @@ openvdb::FloatGrid::Ptr levelSetOf(const DistanceField& f, const Metadata& meta)
             const DistanceBrick& b = f.bricks[i];
             auto leaf = std::make_unique<FloatLeaf>(
                 openvdb::Coord(b.coord[0] * kBrickDim, b.coord[1] * kBrickDim, b.coord[2] * kBrickDim), f.background);
-            // The brick is in the leaf's layout (brickBit order, 64-bit mask words): copied whole.
-            static_assert(sizeof(b.value) == FloatLeaf::SIZE * sizeof(float));
-            std::memcpy(leaf->buffer().data(), b.value, sizeof(b.value));
+            // The brick is in the leaf's layout (brickBit order, 64-bit mask words): expanded in place.
+            static_assert(kBrickVoxels == FloatLeaf::SIZE);
+            f.expand(b, leaf->buffer().data());
             FloatLeaf::NodeMaskType mask;
             for (openvdb::Index w = 0; w < FloatLeaf::NodeMaskType::WORD_COUNT; ++w)
                 mask.getWord<uint64_t>(w) = b.active[w];
@@ -1303,14 +1303,17 @@ ContentHash levelSetHash(const DistanceField& f, const Metadata& meta)
         {
             // A brick's hash is a chain of 523 dependent mixes (latency bound): kLanes bricks' chains side by side
             // keep the multiplier busy (2.5-2.9x faster on this machine), the same sums.
+            // Each brick's leaf values expanded first (the last brick's repeated in the lanes past the range's end).
             constexpr size_t kLanes = 4;
+            float values[kLanes][FloatLeaf::SIZE];
             for (size_t i = r.begin(); i < r.end(); i += kLanes)
             {
                 const size_t n = std::min(kLanes, r.end() - i);
                 uint64_t h[kLanes] = {};
-                for (size_t k = 0; k < n; ++k)
+                for (size_t k = 0; k < kLanes; ++k)
                 {
-                    const DistanceBrick& b = f.bricks[i + k];
+                    const DistanceBrick& b = f.bricks[i + std::min(k, n - 1)];
+                    f.expand(b, values[k]);
                     h[k] = mix64((uint64_t(uint32_t(b.coord[0])) << 32) ^ uint32_t(b.coord[1]));
                     h[k] = mix64(h[k] ^ uint32_t(b.coord[2]));
                     for (uint64_t w : b.active)
@@ -1318,7 +1321,7 @@ ContentHash levelSetHash(const DistanceField& f, const Metadata& meta)
                 }
                 for (size_t v = 0; v < FloatLeaf::SIZE; ++v)
                     for (size_t k = 0; k < kLanes; ++k)
-                        h[k] = mix64(h[k] ^ std::bit_cast<uint32_t>(f.bricks[i + std::min(k, n - 1)].value[v]));
+                        h[k] = mix64(h[k] ^ std::bit_cast<uint32_t>(values[k][v]));
                 for (size_t k = 0; k < n; ++k)
                     acc += h[k];
             }
@@ -1462,7 +1465,7 @@ LevelSetTiles levelSetTiles(const std::vector<Brick>& bricks, const TreeOrder& o
 
 // The file writeVdbLevelSetTree writes (levelSetOf through io::Archive), byte for byte, without the tree: the bricks'
 // masks sorted into tree order as writeVdbBricks sorts the density's, each leaf's values encoded in parallel by
-// OpenVDB's routines straight from its DistanceBrick (already in the leaf's layout), the tiles from LevelSetTiles.
+// OpenVDB's routines from its DistanceBrick expanded to the leaf's buffer, the tiles from LevelSetTiles.
 // Memory: the leaves' compressed bytes and 72 bytes a brick, against a FloatLeaf's ~2.1 KiB.
 void writeVdbLevelSetBricks(const std::string& path, const DistanceField& f, const Metadata& meta)
 {
@@ -1490,12 +1493,12 @@ void writeVdbLevelSetBricks(const std::string& path, const DistanceField& f, con
         for (size_t i = r.begin(); i < r.end(); ++i)
         {
             const DistanceBrick& b = f.bricks[source[i]];
-            std::memcpy(values, b.value, sizeof values);
+            f.expand(b, values);
+            ends[i] = {values[0], values[FloatLeaf::SIZE - 1]};
             FloatLeaf::NodeMaskType mask;
             for (openvdb::Index w = 0; w < FloatLeaf::NodeMaskType::WORD_COUNT; ++w)
                 mask.getWord<uint64_t>(w) = b.active[w];
             encodeLeaf(values, mask, compression, sizes, background, blob, codes[i]);
-            ends[i] = {b.value[0], b.value[FloatLeaf::SIZE - 1]};
         }
     });
     const LevelSetTiles tiles = levelSetTiles(bricks, order, ends, background);

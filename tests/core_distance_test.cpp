@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -106,8 +107,50 @@ TEST(SignedDistance, BytesDoNotDependOnTheThreadCount)
     ASSERT_EQ(one.bricks.size(), four.bricks.size());
     ASSERT_GT(one.bricks.size(), 100u);
     for (size_t i = 0; i < one.bricks.size(); ++i)
-        ASSERT_EQ(std::memcmp(&one.bricks[i], &four.bricks[i], sizeof(DistanceBrick)), 0) << i;
+    {
+        const DistanceBrick &a = one.bricks[i], &b = four.bricks[i];
+        ASSERT_EQ(a.coord, b.coord) << i;
+        ASSERT_TRUE(std::equal(std::begin(a.active), std::end(a.active), std::begin(b.active))) << i;
+        ASSERT_TRUE(std::equal(std::begin(a.inside), std::end(a.inside), std::begin(b.inside))) << i;
+        ASSERT_EQ(a.offset, b.offset) << i;
+    }
+    ASSERT_EQ(one.values.size(), four.values.size());
+    EXPECT_EQ(std::memcmp(one.values.data(), four.values.data(), one.values.size() * sizeof(float)), 0);
     EXPECT_EQ(one.inside.bricks().size(), four.inside.bricks().size());
+}
+
+// The compact bricks: offsets run through the pool brick after brick, the inside bits are the inside rule's, and each
+// brick's expanded leaf is the field's value at each of its voxels (in the band or not).
+TEST(SignedDistance, BricksExpandToTheirLeaves)
+{
+    GridSpec g = test::unitGrid(48);
+    g.dims[1] = 45; // partial bricks on the far y face
+    Mesh m = sphereMesh({23.7f, 22.2f, 24.4f}, 15.0f, 20);
+    sanitize(m);
+    const DistanceField f = signedDistance(m, g, 2.5);
+    ASSERT_GT(f.bricks.size(), 50u);
+    uint64_t offset = 0;
+    for (const DistanceBrick& b : f.bricks)
+    {
+        ASSERT_EQ(b.offset, offset);
+        float leaf[kBrickVoxels];
+        f.expand(b, leaf);
+        for (int x = 0; x < kBrickDim; ++x)
+            for (int y = 0; y < kBrickDim; ++y)
+                for (int z = 0; z < kBrickDim; ++z)
+                {
+                    const int gx = b.coord[0] * kBrickDim + x, gy = b.coord[1] * kBrickDim + y,
+                              gz = b.coord[2] * kBrickDim + z;
+                    const uint32_t bit = brickBit(x, y, z);
+                    ASSERT_EQ(bool((b.inside[bit >> 6] >> (bit & 63)) & 1u), f.inside.contains(gx, gy, gz));
+                    ASSERT_EQ(std::bit_cast<uint32_t>(leaf[bit]), std::bit_cast<uint32_t>(f.value(b, bit)));
+                    ASSERT_EQ(std::bit_cast<uint32_t>(leaf[bit]), std::bit_cast<uint32_t>(f.at(gx, gy, gz)));
+                }
+        for (uint64_t w : b.active)
+            offset += uint64_t(std::popcount(w));
+    }
+    EXPECT_EQ(offset, f.values.size());
+    EXPECT_EQ(f.activeCount(), f.values.size());
 }
 
 } // namespace

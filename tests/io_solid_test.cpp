@@ -179,25 +179,37 @@ TEST(VdbLevelSet, FastWriterGivesTheTreesRootTiles)
     f.grid.dims = {4200, 4200, 12808};
     f.halfWidth = 2;
     f.background = 1.0f;
+    // A brick of random values as its leaf holds them (inactive ones the signed background), stored compactly: the
+    // active values onto f.values, the inactive ones' signs as the inside bits.
     const auto brick = [&](int x, int y, int z, bool firstInside, bool lastInside) {
         DistanceBrick b;
         b.coord = {x, y, z};
+        b.offset = f.values.size();
+        float value[kBrickVoxels];
         uint64_t h = uint64_t(x * 73856093 ^ y * 19349663 ^ z * 83492791);
-        for (int i = 0; i < 512; ++i)
+        for (int i = 0; i < kBrickVoxels; ++i)
         {
             h = h * 6364136223846793005ull + 1442695040888963407ull;
             const bool on = (h >> 33) % 5 == 0;
             const float sign = (h >> 40) & 1 ? 1.0f : -1.0f;
-            b.value[i] = on ? sign * float((h >> 45) % 1000) / 1000.0f : sign * f.background;
+            value[i] = on ? sign * float((h >> 45) % 1000) / 1000.0f : sign * f.background;
             if (on)
                 b.active[i / 64] |= uint64_t(1) << (i % 64);
         }
         b.active[0] |= 1; // at least one active voxel
-        b.value[0] = firstInside ? -0.25f : 0.25f;
-        b.value[511] = lastInside ? -f.background : f.background;
+        value[0] = firstInside ? -0.25f : 0.25f;
+        value[511] = lastInside ? -f.background : f.background;
+        for (int i = 0; i < kBrickVoxels; ++i)
+            if ((b.active[i / 64] >> (i % 64)) & 1u)
+                f.values.push_back(value[i]);
+            else if (value[i] < 0)
+                b.inside[i / 64] |= uint64_t(1) << (i % 64);
+        float expanded[kBrickVoxels];
+        f.expand(b, expanded);
+        EXPECT_TRUE(std::equal(value, value + kBrickVoxels, expanded));
         return b;
     };
-    // Canonical (x, y, z) brick order.
+    // Canonical (x, y, z) brick order; their values pooled in that order (the list's elements run left to right).
     f.bricks = {brick(0, 0, 3, true, true),       brick(0, 0, 1600, true, false),    brick(0, 512, 5, false, false),
                 brick(0, 513, 1030, true, true),  brick(3, 0, 7, true, true),        brick(520, 0, 511, true, true),
                 brick(520, 0, 512, true, true),   brick(520, 7, 600, false, true)};
