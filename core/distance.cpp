@@ -464,16 +464,31 @@ float DistanceField::value(const DistanceBrick& b, uint32_t bit) const
     return (b.inside[bit >> 6] >> (bit & 63)) & 1u ? -background : background;
 }
 
-void DistanceField::expand(const DistanceBrick& b, float* out) const
+namespace
 {
-    const float* v = values.data() + b.offset;
-    for (int w = 0; w < kBrickVoxels / 64; ++w)
+// DistanceField::expand: the signed background first (the sign bit flipped where inside: -background exactly), in a
+// flat loop without branches that vectorizes, then the active values over it. The writers expand every brick twice
+// (leaf encoding, UUID hash): the scalar select this replaced was 5% of a 1024^3 bake's CPU time.
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) void expandBrick(const DistanceBrick& b,
+                                                                                     const float* v,
+                                                                                     float background, float* out)
+{
+    const uint32_t magnitude = std::bit_cast<uint32_t>(background);
+    for (int h = 0; h < kBrickVoxels / 32; ++h) // 32-bit halves of the mask words: shifts of 32-bit lanes
     {
-        for (int i = 0; i < 64; ++i)
-            out[w * 64 + i] = (b.inside[w] >> i) & 1u ? -background : background;
+        const uint32_t half = uint32_t(b.inside[h >> 1] >> ((h & 1) * 32));
+        for (uint32_t i = 0; i < 32; ++i)
+            out[h * 32 + i] = std::bit_cast<float>(magnitude ^ ((half >> i) << 31));
+    }
+    for (int w = 0; w < kBrickVoxels / 64; ++w)
         for (uint64_t a = b.active[w]; a; a &= a - 1)
             out[w * 64 + std::countr_zero(a)] = *v++;
-    }
+}
+} // namespace
+
+void DistanceField::expand(const DistanceBrick& b, float* out) const
+{
+    expandBrick(b, values.data() + b.offset, background, out);
 }
 
 float DistanceField::at(int x, int y, int z) const
