@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 
 namespace vox
@@ -171,18 +172,16 @@ public:
 
     Part part(const P3& unitNormal, const int b[3])
     {
-        if (b[0] != mB[0] || !mValid[0])
+        if (b[0] != mB[0])
         {
             mN[0] = clipSlab(mR, 3, mPoly[0], 0, b[0]);
             mB[0] = b[0];
-            mValid[0] = true;
-            mValid[1] = false;
+            mB[1] = kNone;
         }
-        if (b[1] != mB[1] || !mValid[1])
+        if (b[1] != mB[1])
         {
             mN[1] = mN[0] > 0 ? clipSlab(mPoly[0], mN[0], mPoly[1], 1, b[1]) : 0;
             mB[1] = b[1];
-            mValid[1] = true;
         }
         P3 poly[12];
         const int n = mN[1] > 0 ? clipSlab(mPoly[1], mN[1], poly, 2, b[2]) : 0;
@@ -193,16 +192,16 @@ private:
     // in (n vertices) clipped to b <= x[axis] <= b + 1 into out; returns out's vertex count.
     int clipSlab(const P3* in, int n, P3* out, int axis, int b) const
     {
-        P3 bufA[12], bufB[12];
-        std::copy(in, in + n, bufA);
-        P3* from = bufA;
-        P3* to = bufB;
+        P3 buf[2][12];
+        const P3* from = in; // read in place; each clip that cuts writes the next buffer
+        int next = 0;
         const auto clip = [&](double bound, bool keepAbove) {
-            const int m = clipPolygon(from, n, to, axis, bound, keepAbove);
+            const int m = clipPolygon(from, n, buf[next], axis, bound, keepAbove);
             if (m >= 0)
             {
                 n = m;
-                std::swap(from, to);
+                from = buf[next];
+                next ^= 1;
             }
         };
         if (mLo[axis] < b)
@@ -249,11 +248,11 @@ private:
         return part;
     }
 
+    static constexpr int kNone = INT_MIN; // no slab clipped yet (b is a voxel offset from the record's lo)
     const P3* mR;
     double mLo[3], mHi[3];
     P3 mPoly[2][12];
-    int mN[2] = {0, 0}, mB[2] = {0, 0};
-    bool mValid[2] = {false, false};
+    int mN[2] = {0, 0}, mB[2] = {kNone, kNone};
 };
 
 // Barycentric coordinates of p (on the triangle's plane) in the projection that drops `dominant`.
