@@ -267,8 +267,7 @@ public:
     void join(Mesh& mesh, VoxelSet& set, Result& r)
     {
         const auto t0 = Clock::now();
-        const VoxelSet inside = mFuture.get();
-        set = fillSolid(inside, set);
+        set = fillSolid(mFuture.get(), set);
         mesh = Mesh();
         r.ms.emplace_back("fill", msSince(t0));
         r.ms.emplace_back("fill_inside", mMs);

@@ -428,7 +428,16 @@ void summarizeColumn(const uint64_t* b, const uint64_t* e, int k0, int tiles, in
                 inside += crossingSign(*c++);
             changes = columnVote(inside, total) != start;
         }
-        out[size_t(t) * slab] |= uint8_t(voteNibble(changes ? kVoteChanges : start) << (4 * half));
+        // The tiles up to the one holding the next crossing (all of them past the last) keep this tile's vote: with
+        // vote 0 (outside a closed mesh) their zeros stand.
+        int last = t;
+        if (!changes)
+            last = std::max(t, next == e ? tiles - 1 : std::min(tiles, (crossingDepth(*next) - k0) / kSolidTile) - 1);
+        const uint8_t code = uint8_t(voteNibble(changes ? kVoteChanges : start) << (4 * half));
+        if (code != 0)
+            for (int u = t; u <= last; ++u)
+                out[size_t(u) * slab] |= code;
+        t = last;
     }
 }
 
@@ -526,19 +535,18 @@ bool uniformAxisVote(const VoteSummary& s, const GridSpec& grid, const Tile& til
     return true;
 }
 
-// Each column's clamped two-ray vote along axis a, as its changes: deltas[k] holds the vote at the tile's first
-// voxel and then the change at each crossing's voxel (and back to 0 past the grid), so that a prefix sum along a
-// gives the votes (the vote is constant between crossings). Along z (contiguous) the votes themselves, run by run.
-// `deltas` starts zeroed. Only the columns whose vote changes inside the tile (the summary says which) look at
-// their crossings; the others hold their one vote.
-void axisVoteDeltas(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, int a,
-                    int8_t* deltas)
+// Each column of the tile along axis a (tile-local u index i, v index j; columns past the grid are skipped): start(i,
+// j, vote) with its clamped two-ray vote at the tile's first voxel, then change(i, j, k, vote) at each tile-local
+// voxel k inside the grid, ascending, where the vote changes to `vote` (the vote is constant between crossings).
+// Columns whose vote is 0 throughout may call nothing. Only the columns whose vote changes inside the tile (the
+// summary says which) look at their crossings; the others hold their one vote.
+template <typename Start, typename Change>
+void tileColumnVotes(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, int a,
+                     Start&& start, Change&& change)
 {
     const int ua = (a + 1) % 3, va = (a + 2) % 3;
     const int n = kSolidTile;
-    const int stride[3] = {n * n, n, 1};
     const int k0 = tile.origin[a], kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
-    const bool runs = stride[a] == 1;
     const int uEnd = std::min(tile.origin[ua] + n, grid.dims[ua]);
     const int vEnd = std::min(tile.origin[va] + n, grid.dims[va]);
     const std::vector<uint64_t>& all = cx.axis[a];
@@ -548,22 +556,15 @@ void axisVoteDeltas(const Crossings& cx, const VoteSummary& summary, const GridS
         const uint64_t* cursor = nullptr; // the row's crossings, found at its first changing column
         const uint64_t* const end = all.data() + cx.rowStart[a][size_t(i) + 1];
         const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
+        const int li = i - tile.origin[ua];
         for (int j = tile.origin[va]; j < vEnd; ++j)
         {
-            int8_t* col = deltas + (i - tile.origin[ua]) * stride[ua] + (j - tile.origin[va]) * stride[va];
-            const int code = nibbleVote(codes[(j - tile.origin[va]) / 2], (j - tile.origin[va]) & 1);
+            const int lj = j - tile.origin[va];
+            const int code = nibbleVote(codes[lj / 2], lj & 1);
             if (code != kVoteChanges)
             {
-                if (code == 0)
-                    continue;
-                if (runs)
-                    std::fill(col, col + (kEnd - k0), int8_t(code));
-                else
-                {
-                    col[0] = int8_t(code);
-                    if (kEnd - k0 < n)
-                        col[(kEnd - k0) * stride[a]] = int8_t(-code);
-                }
+                if (code != 0)
+                    start(li, lj, code);
                 continue;
             }
             const uint64_t key = rowKey + uint64_t(j);
@@ -582,120 +583,84 @@ void axisVoteDeltas(const Crossings& cx, const VoteSummary& summary, const GridS
             while (next != e && crossingDepth(*next) <= k0)
                 below += crossingSign(*next++);
             int vote = columnVote(below, total);
-            int runStart = 0;
-            if (!runs)
-                col[0] = int8_t(vote);
+            start(li, lj, vote);
             while (next != e && crossingDepth(*next) < kEnd)
             {
                 const int k = crossingDepth(*next);
                 while (next != e && crossingDepth(*next) == k)
                     below += crossingSign(*next++);
                 const int now = columnVote(below, total);
-                if (runs)
-                {
-                    std::fill(col + runStart, col + (k - k0), int8_t(vote));
-                    runStart = k - k0;
-                }
-                else
-                    col[(k - k0) * stride[a]] += int8_t(now - vote);
+                if (now != vote)
+                    change(li, lj, k - k0, now);
                 vote = now;
             }
-            if (runs)
-                std::fill(col + runStart, col + (kEnd - k0), int8_t(vote));
-            else if (kEnd - k0 < n)
-                col[(kEnd - k0) * stride[a]] += int8_t(-vote);
         }
-    }
-}
-
-// In-place prefix sums of a tile's deltas along x (a = 0) or y (a = 1) (x-major, z fastest): rows of the faster axes
-// at once. This, the threshold below and the packing are a surface tile's voxel work, in byte-wide loops GCC
-// vectorizes; the AVX2 clone, where the CPU has it, does twice the bytes an instruction (integers: the same result).
-__attribute__((target_clones("avx2", "default"))) void prefixAlong(int a, int8_t* d)
-{
-    const int n = kSolidTile;
-    if (a == 0)
-    {
-        for (int x = 1; x < n; ++x)
-            for (int r = 0; r < n * n; ++r)
-                d[x * n * n + r] = int8_t(d[x * n * n + r] + d[(x - 1) * n * n + r]);
-    }
-    else
-    {
-        for (int x = 0; x < n; ++x)
-            for (int y = 1; y < n; ++y)
-                for (int z = 0; z < n; ++z)
-                    d[(x * n + y) * n + z] = int8_t(d[(x * n + y) * n + z] + d[(x * n + y - 1) * n + z]);
-    }
-}
-
-// vx[i] = whether |vx[i] + vy[i] + vz[i]| >= 3, the inside rule on a tile's three axis votes.
-__attribute__((target_clones("avx2", "default"))) void thresholdVotes(int8_t* vx, const int8_t* vy, const int8_t* vz,
-                                                                     size_t count)
-{
-    for (size_t v = 0; v < count; ++v)
-    {
-        const int sum = vx[v] + vy[v] + vz[v];
-        vx[v] = int8_t(sum >= 3 || sum <= -3);
     }
 }
 
 static_assert(kSolidTile == 64, "a tile row of z is one 64-bit mask");
 
-#if defined(__x86_64__)
-// The inside rule of a tile's rows (x, y) as 64-bit masks (bit z): compare and movemask, 32 voxels an instruction,
-// without storing the flags. Integers: the same masks as the portable path.
-__attribute__((target("avx2"))) void insideRowMasksAvx2(const int8_t* vx, const int8_t* vy, const int8_t* vz,
-                                                         uint64_t* masks, size_t rows)
+// A vote in [-2, 2] of 64 voxels along z, bit-sliced: vote + 2 in [0, 4], bit b of it in word b.
+struct SlicedVotes
 {
-    const __m256i two = _mm256_set1_epi8(2);
-    for (size_t r = 0; r < rows; ++r)
-    {
-        uint64_t m = 0;
-        for (size_t h = 0; h < 2; ++h)
-        {
-            const size_t o = r * kSolidTile + h * 32;
-            const __m256i x = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vx + o));
-            const __m256i y = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vy + o));
-            const __m256i z = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(vz + o));
-            const __m256i sum = _mm256_add_epi8(_mm256_add_epi8(x, y), z);
-            const __m256i inside = _mm256_cmpgt_epi8(_mm256_abs_epi8(sum), two); // votes sum to [-6, 6]: no overflow
-            m |= uint64_t(uint32_t(_mm256_movemask_epi8(inside))) << (32 * h);
-        }
-        masks[r] = m;
-    }
-}
-#endif
+    uint64_t w[3] = {0, ~uint64_t(0), 0}; // vote 0 everywhere
 
-// masks[r] = the inside rule along row r (bit z) of a tile's votes; vx is overwritten.
-void insideRowMasks(int8_t* vx, const int8_t* vy, const int8_t* vz, uint64_t* masks, size_t rows)
-{
-#if defined(__x86_64__)
-    if (__builtin_cpu_supports("avx2"))
-        return insideRowMasksAvx2(vx, vy, vz, masks, rows);
-#endif
-    thresholdVotes(vx, vy, vz, rows * kSolidTile);
-    for (size_t r = 0; r < rows; ++r)
+    void set(int z, int vote) { setRange(uint64_t(1) << z, vote); }
+    void setRange(uint64_t bits, int vote)
     {
-        uint64_t m = 0;
-        for (int bz = 0; bz < kSolidTile / kBrickDim; ++bz)
-        {
-            uint64_t flags;
-            std::memcpy(&flags, vx + r * kSolidTile + size_t(bz) * kBrickDim, 8);
-            static_assert(std::endian::native == std::endian::little, "byte z of the load is byte z in memory");
-            // Byte i (0 or 1) to bit i: every product lands on its own bit, so nothing carries into the top byte.
-            m |= ((flags * 0x0102040810204080ull) >> 56) << (bz * kBrickDim);
-        }
-        masks[r] = m;
+        const unsigned u = unsigned(vote + 2);
+        for (int b = 0; b < 3; ++b)
+            w[b] = (w[b] & ~bits) | ((u >> b) & 1 ? bits : 0);
     }
+};
+
+// The inside rule |vx + vy + vz| >= 3 on 64 voxels at once: the offset votes' sum s in [0, 12] with bit-sliced full
+// adders, then s >= 9 or s <= 3. Integers: the same voxels as summing the votes one by one.
+inline uint64_t insideMask(const SlicedVotes& x, const SlicedVotes& y, const SlicedVotes& z)
+{
+    const auto maj = [](uint64_t p, uint64_t q, uint64_t r) { return (p & q) | (r & (p ^ q)); };
+    // t = x + y (4 bits), then s = t + z.
+    const uint64_t t0 = x.w[0] ^ y.w[0], c0 = x.w[0] & y.w[0];
+    const uint64_t t1 = x.w[1] ^ y.w[1] ^ c0, c1 = maj(x.w[1], y.w[1], c0);
+    const uint64_t t2 = x.w[2] ^ y.w[2] ^ c1, t3 = maj(x.w[2], y.w[2], c1);
+    const uint64_t s0 = t0 ^ z.w[0], k0 = t0 & z.w[0];
+    const uint64_t s1 = t1 ^ z.w[1] ^ k0, k1 = maj(t1, z.w[1], k0);
+    const uint64_t s2 = t2 ^ z.w[2] ^ k1, k2 = maj(t2, z.w[2], k1);
+    const uint64_t s3 = t3 ^ k2; // no carry out: s <= 12
+    return (s3 & (s2 | s1 | s0)) | (~s3 & ~s2);
 }
+
+// A vote change inside a tile, bucketed by `key` (x for the x axis' columns, x * 64 + y for the y axis').
+struct VoteEvent
+{
+    uint16_t key;
+    uint8_t row; // y (x axis' columns)
+    uint8_t z;
+    int8_t vote;
+    bool operator<(const VoteEvent& o) const { return key < o.key; }
+};
 
 struct SolidScratch
 {
-    std::vector<int8_t> axis[3];
-    std::vector<uint64_t> masks; // a tile's rows (x, y): bit z inside
+    std::vector<SlicedVotes> zVotes; // row (x, y): the z axis' votes along it
+    std::vector<VoteEvent> xEvents, yEvents, sorted;
+    std::vector<uint32_t> starts;
     std::vector<uint64_t> words;
 };
+
+// A counting sort of events by key (< keys).
+void bucketByKey(std::vector<VoteEvent>& events, int keys, SolidScratch& s)
+{
+    s.starts.assign(size_t(keys) + 1, 0);
+    for (const VoteEvent& e : events)
+        ++s.starts[size_t(e.key) + 1];
+    for (int k = 0; k < keys; ++k)
+        s.starts[size_t(k) + 1] += s.starts[size_t(k)];
+    s.sorted.resize(events.size());
+    for (const VoteEvent& e : events)
+        s.sorted[s.starts[e.key]++] = e;
+    events.swap(s.sorted);
+}
 
 // The tile's voxels inside the grid as whole bricks (bits past the grid's end left clear), in appendBricks' order.
 void appendWholeTile(const GridSpec& grid, const Tile& tile, std::vector<Brick>& out)
@@ -749,24 +714,49 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
             appendWholeTile(grid, tile, out);
         return;
     }
+    // The three axes' votes of a row (x, y) of 64 voxels, bit-sliced along z: the z axis' from its column directly;
+    // the x axis' columns (y, z) as a state per y at the current x, and the y axis' columns (z, x) as one state at the
+    // current (x, y), each advanced by its columns' vote changes in the order the rows are visited. The work goes
+    // with the columns and their crossings, not with the tile's 64^3 voxels.
     const int n = kSolidTile;
-    for (int a = 0; a < 3; ++a)
-    {
-        scratch.axis[a].assign(size_t(n) * n * n, 0);
-        axisVoteDeltas(cx, summary, grid, tile, a, scratch.axis[a].data());
-    }
-    prefixAlong(0, scratch.axis[0].data()); // z holds the votes already
-    prefixAlong(1, scratch.axis[1].data());
+    SlicedVotes xState[kSolidTile], yStart[kSolidTile];
+    std::vector<SlicedVotes>& zVotes = scratch.zVotes;
+    zVotes.assign(size_t(n) * n, SlicedVotes{});
+    scratch.xEvents.clear();
+    scratch.yEvents.clear();
+    tileColumnVotes(
+        cx, summary, grid, tile, 0, [&](int y, int z, int v) { xState[y].set(z, v); },
+        [&](int y, int z, int x, int v) { scratch.xEvents.push_back({uint16_t(x), uint8_t(y), uint8_t(z), int8_t(v)}); });
+    tileColumnVotes(
+        cx, summary, grid, tile, 1, [&](int z, int x, int v) { yStart[x].set(z, v); },
+        [&](int z, int x, int y, int v) { scratch.yEvents.push_back({uint16_t(x * n + y), 0, uint8_t(z), int8_t(v)}); });
+    tileColumnVotes(
+        cx, summary, grid, tile, 2, [&](int x, int y, int v) { zVotes[size_t(x) * n + size_t(y)].setRange(~uint64_t(0), v); },
+        [&](int x, int y, int z, int v) { zVotes[size_t(x) * n + size_t(y)].setRange(~uint64_t(0) << z, v); });
+    // Events of one key in any order: they change different columns.
+    bucketByKey(scratch.xEvents, n, scratch);
+    bucketByKey(scratch.yEvents, n * n, scratch);
+    const int xEnd = std::min(n, grid.dims[0] - tile.origin[0]), yEnd = std::min(n, grid.dims[1] - tile.origin[1]);
+    const int zCount = std::min(n, grid.dims[2] - tile.origin[2]);
+    const uint64_t inGrid = zCount >= n ? ~uint64_t(0) : (uint64_t(1) << zCount) - 1;
     const Vec3i bd = tile.brickDims();
     scratch.words.assign(tile.brickCount() * 8, 0);
-    // The inside rule, a row's 64 voxels at a time, then each row's 8 bytes (8 voxels of z each) into their bricks.
-    scratch.masks.resize(size_t(n) * n);
-    insideRowMasks(scratch.axis[0].data(), scratch.axis[1].data(), scratch.axis[2].data(), scratch.masks.data(),
-                   size_t(n) * n);
-    for (int x = 0; x < n; ++x)
-        for (int y = 0; y < n; ++y)
+    const VoteEvent* xe = scratch.xEvents.data();
+    const VoteEvent* const xeEnd = xe + scratch.xEvents.size();
+    const VoteEvent* ye = scratch.yEvents.data();
+    const VoteEvent* const yeEnd = ye + scratch.yEvents.size();
+    for (int x = 0; x < xEnd; ++x)
+    {
+        for (; xe != xeEnd && xe->key == x; ++xe)
+            xState[xe->row].set(xe->z, xe->vote);
+        SlicedVotes yState = yStart[x];
+        for (; ye != yeEnd && ye->key < x * n; ++ye) // rows of x past the grid's y end
+            ;
+        for (int y = 0; y < yEnd; ++y)
         {
-            const uint64_t m = scratch.masks[size_t(x) * n + size_t(y)];
+            for (; ye != yeEnd && ye->key == x * n + y; ++ye)
+                yState.set(ye->z, ye->vote);
+            const uint64_t m = insideMask(xState[y], yState, zVotes[size_t(x) * n + size_t(y)]) & inGrid;
             if (m == 0)
                 continue;
             for (int bz = 0; bz < n / kBrickDim; ++bz)
@@ -775,6 +765,7 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
                 scratch.words[brick * 8 + size_t(x & 7)] |= ((m >> (bz * kBrickDim)) & 0xff) << ((y & 7) * 8);
             }
         }
+    }
     appendBricks(scratch.words.data(), tile, out);
 }
 
@@ -819,42 +810,29 @@ void appendSlabCanonical(const Vec3i& count, std::vector<Brick>* found, std::vec
                       });
 }
 
-// The union of two canonical brick lists, canonical, OR where both hold a brick: merged in parallel, a slab of
-// brick x coordinates a part (each part's merged size counted first, so that the parts write in place).
-std::vector<Brick> uniteCanonical(const std::vector<Brick>& a, const std::vector<Brick>& b)
+// The union of two canonical brick lists into the first, canonical, OR where both hold a brick, in a's own storage
+// (its reservation usually holds the union already): a slab of brick x coordinates a part, each part's merged size
+// counted in parallel, then the parts merged from the back, the last part first. A part's bricks only move towards
+// the end (part p lands at or after where it starts), so the back-to-front merge never overwrites a brick it has yet
+// to read. Memory written once instead of a second list: on the virtual machines we run on, fresh pages cost more
+// than the merge.
+void uniteInto(std::vector<Brick>& a, const std::vector<Brick>& b)
 {
     const auto less = [](const Brick& p, const Brick& q) { return p.coord < q.coord; };
-    // Merges a[i, iEnd) and b[j, jEnd), calling emit(brick) (or counting only).
-    const auto merge = [&](size_t i, size_t iEnd, size_t j, size_t jEnd, auto&& emit)
-    {
-        while (i < iEnd || j < jEnd)
-        {
-            if (j == jEnd || (i < iEnd && less(a[i], b[j])))
-                emit(a[i++]);
-            else if (i == iEnd || less(b[j], a[i]))
-                emit(b[j++]);
-            else
-            {
-                Brick m = a[i++];
-                for (int w = 0; w < 8; ++w)
-                    m.bits[w] |= b[j].bits[w];
-                ++j;
-                emit(m);
-            }
-        }
-    };
     int lo = INT32_MAX, hi = INT32_MIN;
-    for (const std::vector<Brick>* list : {&a, &b})
+    for (const std::vector<Brick>* list : {static_cast<const std::vector<Brick>*>(&a), &b})
         if (!list->empty())
         {
             lo = std::min(lo, list->front().coord[0]);
             hi = std::max(hi, list->back().coord[0]);
         }
     if (lo > hi)
-        return {};
+        return;
     const int parts = std::min(64, hi - lo + 1);
     const auto startOf = [&](const std::vector<Brick>& list, int p) // first brick of part p's x slab
     {
+        if (p == parts)
+            return list.size();
         const int x = lo + int(int64_t(hi - lo + 1) * p / parts);
         return size_t(std::lower_bound(list.begin(), list.end(), x,
                                        [](const Brick& k, int v) { return k.coord[0] < v; }) -
@@ -863,22 +841,49 @@ std::vector<Brick> uniteCanonical(const std::vector<Brick>& a, const std::vector
     std::vector<size_t> ia(size_t(parts) + 1), ib(size_t(parts) + 1), at(size_t(parts) + 1, 0);
     for (int p = 0; p <= parts; ++p)
     {
-        ia[size_t(p)] = p == parts ? a.size() : startOf(a, p);
-        ib[size_t(p)] = p == parts ? b.size() : startOf(b, p);
+        ia[size_t(p)] = startOf(a, p);
+        ib[size_t(p)] = startOf(b, p);
     }
     tbb::parallel_for(0, parts, [&](int p) {
-        size_t n = 0;
-        merge(ia[size_t(p)], ia[size_t(p) + 1], ib[size_t(p)], ib[size_t(p) + 1], [&](const Brick&) { ++n; });
-        at[size_t(p) + 1] = n;
+        size_t n = 0, i = ia[size_t(p)], j = ib[size_t(p)];
+        const size_t iEnd = ia[size_t(p) + 1], jEnd = ib[size_t(p) + 1];
+        while (i < iEnd && j < jEnd)
+        {
+            ++n;
+            if (less(a[i], b[j]))
+                ++i;
+            else if (less(b[j], a[i]))
+                ++j;
+            else
+                ++i, ++j;
+        }
+        at[size_t(p) + 1] = n + (iEnd - i) + (jEnd - j);
     });
     for (int p = 0; p < parts; ++p)
         at[size_t(p) + 1] += at[size_t(p)];
-    std::vector<Brick> out(at[size_t(parts)]);
-    tbb::parallel_for(0, parts, [&](int p) {
-        Brick* dst = out.data() + at[size_t(p)];
-        merge(ia[size_t(p)], ia[size_t(p) + 1], ib[size_t(p)], ib[size_t(p) + 1], [&](const Brick& k) { *dst++ = k; });
-    });
-    return out;
+    a.resize(at[size_t(parts)]);
+    for (int p = parts - 1; p >= 0; --p)
+    {
+        size_t i = ia[size_t(p) + 1], j = ib[size_t(p) + 1], k = at[size_t(p) + 1];
+        const size_t iBegin = ia[size_t(p)], jBegin = ib[size_t(p)];
+        while (j > jBegin)
+        {
+            if (i > iBegin && less(b[j - 1], a[i - 1]))
+                a[--k] = a[--i];
+            else if (i > iBegin && !less(a[i - 1], b[j - 1]))
+            {
+                Brick m = a[--i];
+                --j;
+                for (int w = 0; w < 8; ++w)
+                    m.bits[w] |= b[j].bits[w];
+                a[--k] = m;
+            }
+            else
+                a[--k] = b[--j];
+        }
+        for (; i > iBegin && k != i;) // the rest of a's part, shifted by the b-only bricks before it
+            a[--k] = a[--i];
+    }
 }
 
 // One point's vote by brute force over every triangle (the tests' oracle of the column machinery).
@@ -956,11 +961,10 @@ VoxelSet fillSolid(const Mesh& mesh, const VoxelSet& surface)
     return fillSolid(insideVoxels(mesh, surface.grid()), surface);
 }
 
-VoxelSet fillSolid(const VoxelSet& inside, const VoxelSet& surface)
+VoxelSet fillSolid(VoxelSet inside, const VoxelSet& surface)
 {
-    VoxelSet set(surface.grid());
-    set.mutableBricks() = uniteCanonical(inside.bricks(), surface.bricks());
-    return set;
+    uniteInto(inside.mutableBricks(), surface.bricks());
+    return inside;
 }
 
 int insideVote(const Mesh& mesh, const GridSpec& grid, const Vec3i& voxel)

@@ -37,8 +37,9 @@ VoxelSet insideVoxels(const Mesh& mesh, const GridSpec& grid);
 
 // --fill solid: the surface voxels of any mode together with insideVoxels.
 VoxelSet fillSolid(const Mesh& mesh, const VoxelSet& surface);
-// The same from insideVoxels computed already (a bake computes it beside the surface): their union, on one grid.
-VoxelSet fillSolid(const VoxelSet& inside, const VoxelSet& surface);
+// The same from insideVoxels computed already (a bake computes it beside the surface): their union, on one grid,
+// in inside's storage (move it in).
+VoxelSet fillSolid(VoxelSet inside, const VoxelSet& surface);
 
 // The six clamped ray counts of one point (voxel units of `grid`), by brute force over every triangle with the same
 // snapping and tie rules: the oracle of the tests. Returns v(p).
