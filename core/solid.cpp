@@ -15,6 +15,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <numeric>
 #include <tuple>
 
@@ -34,9 +35,15 @@ constexpr double kFixedScale = double(int64_t(1) << kFixedBits);
 constexpr double kFixedLimit = 2199023255552.0; // 2^41 voxels
 using Wide = __int128;
 
-// A column crossing, packed for sorting: column key (u * dims[v] + v, < 2^40), then depth voxel (< 2^21), then the
-// facing bit. Sorted, each column's crossings are contiguous and in depth order.
+// A column crossing, packed for sorting: column key (u << 20 | v, < 2^40: a row is a shift away, not a division),
+// then depth voxel (< 2^21), then the facing bit. Sorted, each column's crossings are contiguous and in depth order.
+constexpr int kColumnBits = 20;
+static_assert(kMaxGridDim <= 1 << kColumnBits, "a column index fits its field");
 constexpr int kDepthBits = 21;
+inline uint64_t columnKey(uint64_t u, uint64_t v)
+{
+    return u << kColumnBits | v;
+}
 inline uint64_t packCrossing(uint64_t column, int depth, int sign)
 {
     return column << (kDepthBits + 1) | uint64_t(depth) << 1 | uint64_t(sign > 0);
@@ -270,13 +277,53 @@ void sortRow(uint64_t* b, uint64_t* e, uint64_t rowKey, size_t columns, RowSortS
     std::copy(s.sorted.begin(), s.sorted.end(), b);
 }
 
+// One thread's crossings, in fixed chunks: appending never moves what is stored (a vector's doubling copies, and
+// touches about twice the memory; on the virtual machines we run on, fresh pages are most of this stage's cost), and
+// one axis' chunks serve the next.
+class CrossingChunks
+{
+public:
+    void push(uint64_t c)
+    {
+        if (mFill == kChunk)
+            next();
+        mChunks[mUsed - 1][mFill++] = c;
+    }
+    template <typename F> void forEach(F&& f) const
+    {
+        for (size_t i = 0; i < mUsed; ++i)
+        {
+            const uint64_t* c = mChunks[i].get();
+            for (const uint64_t* e = c + (i + 1 == mUsed ? mFill : kChunk); c != e; ++c)
+                f(*c);
+        }
+    }
+    void clear() // keeps the chunks
+    {
+        mUsed = 0;
+        mFill = kChunk;
+    }
+
+private:
+    void next()
+    {
+        if (mUsed == mChunks.size())
+            mChunks.push_back(std::make_unique_for_overwrite<uint64_t[]>(kChunk));
+        ++mUsed;
+        mFill = 0;
+    }
+    static constexpr size_t kChunk = size_t(1) << 16; // 512 KiB
+    std::vector<std::unique_ptr<uint64_t[]>> mChunks;
+    size_t mUsed = 0, mFill = kChunk;
+};
+
 Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
 {
     Crossings out;
+    tbb::enumerable_thread_specific<CrossingChunks> local;
     for (int a = 0; a < 3; ++a)
     {
         const int va = (a + 2) % 3;
-        tbb::enumerable_thread_specific<std::vector<uint64_t>> local;
         tbb::parallel_for(
             tbb::blocked_range<size_t>(0, tris.size(), 256),
             [&](const tbb::blocked_range<size_t>& r)
@@ -289,7 +336,7 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
                         continue;
                     forEachCrossing(p, grid.dims, a,
                                     [&](int64_t i, int64_t j, int k) {
-                                        mine.push_back(packCrossing(uint64_t(i) * uint64_t(grid.dims[va]) + uint64_t(j),
+                                        mine.push(packCrossing(columnKey(uint64_t(i), uint64_t(j)),
                                                                     k, p.sign));
                                     });
                 }
@@ -298,15 +345,14 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
         // cache), instead of one sort of all: the rows' starts are the counts' prefix sums. The values alone decide
         // the order, so which thread found a crossing does not matter.
         const int ua = (a + 1) % 3;
-        const auto rowOf = [&](uint64_t c) { return size_t(crossingColumn(c) / uint64_t(grid.dims[va])); };
-        std::vector<std::vector<uint64_t>*> parts;
+        const auto rowOf = [](uint64_t c) { return size_t(crossingColumn(c) >> kColumnBits); };
+        std::vector<CrossingChunks*> parts;
         for (auto& part : local)
             parts.push_back(&part);
         const size_t rowCount = size_t(grid.dims[ua]);
         std::vector<std::vector<size_t>> at(parts.size(), std::vector<size_t>(rowCount + 1, 0));
         tbb::parallel_for(size_t(0), parts.size(), [&](size_t p) {
-            for (const uint64_t c : *parts[p])
-                ++at[p][rowOf(c) + 1];
+            parts[p]->forEach([&](uint64_t c) { ++at[p][rowOf(c) + 1]; });
         });
         auto& rows = out.rowStart[a];
         rows.assign(rowCount + 1, 0);
@@ -323,16 +369,15 @@ Crossings findCrossings(const std::vector<SolidTri>& tris, const GridSpec& grid)
         }
         out.axis[a].resize(rows[rowCount]);
         tbb::parallel_for(size_t(0), parts.size(), [&](size_t p) {
-            for (const uint64_t c : *parts[p])
-                out.axis[a][at[p][rowOf(c)]++] = c;
-            std::vector<uint64_t>().swap(*parts[p]);
+            parts[p]->forEach([&](uint64_t c) { out.axis[a][at[p][rowOf(c)]++] = c; });
+            parts[p]->clear();
         });
         tbb::enumerable_thread_specific<RowSortScratch> sortScratch;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, rowCount, 16), [&](const tbb::blocked_range<size_t>& r) {
             RowSortScratch& s = sortScratch.local();
             for (size_t row = r.begin(); row < r.end(); ++row)
                 sortRow(out.axis[a].data() + rows[row], out.axis[a].data() + rows[row + 1],
-                        uint64_t(row) * uint64_t(grid.dims[va]), size_t(grid.dims[va]), s);
+                        columnKey(uint64_t(row), 0), size_t(grid.dims[va]), s);
         });
         throwIfCancelled();
     }
@@ -488,7 +533,7 @@ VoteSummary summarizeVotes(const Crossings& cx, const GridSpec& grid, const Vec3
                           [&](int u)
                           {
                               uint8_t* out = s.code[a].data() + size_t(u - first[ua]) * rowBytes;
-                              const uint64_t rowKey = uint64_t(u) * uint64_t(grid.dims[va]);
+                              const uint64_t rowKey = columnKey(uint64_t(u), 0);
                               const uint64_t* cursor = std::lower_bound(
                                   all.data() + cx.rowStart[a][size_t(u)], all.data() + cx.rowStart[a][size_t(u) + 1],
                                   (rowKey + uint64_t(first[va])) << (kDepthBits + 1));
@@ -555,7 +600,7 @@ void tileColumnVotes(const Crossings& cx, const VoteSummary& summary, const Grid
         const uint8_t* codes = summary.row(a, i, tile.origin[va], tile.origin[a]);
         const uint64_t* cursor = nullptr; // the row's crossings, found at its first changing column
         const uint64_t* const end = all.data() + cx.rowStart[a][size_t(i) + 1];
-        const uint64_t rowKey = uint64_t(i) * uint64_t(grid.dims[va]);
+        const uint64_t rowKey = columnKey(uint64_t(i), 0);
         const int li = i - tile.origin[ua];
         for (int j = tile.origin[va]; j < vEnd; ++j)
         {
