@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <climits>
 #include <cmath>
 
@@ -351,7 +352,40 @@ struct TileWork
     std::vector<Sums> sums;
     std::vector<MaterialEntry> materials;
     std::vector<Vec3i> voxels; // one triangle's in the tile
+    std::vector<uint64_t> bitmap;
 };
+
+// Distinct voxels into (x, y, z) order, as std::sort orders them: through a bitmap over their box when it is small
+// (a triangle's few dozen voxels: a fraction of the comparisons), else the sort.
+void sortVoxels(std::vector<Vec3i>& voxels, std::vector<uint64_t>& bitmap)
+{
+    if (voxels.size() < 2)
+        return;
+    Vec3i lo = voxels[0], hi = voxels[0];
+    for (const Vec3i& p : voxels)
+        for (int a = 0; a < 3; ++a)
+        {
+            lo[a] = std::min(lo[a], p[a]);
+            hi[a] = std::max(hi[a], p[a]);
+        }
+    const size_t ny = size_t(hi[1] - lo[1] + 1), nz = size_t(hi[2] - lo[2] + 1);
+    const size_t bits = size_t(hi[0] - lo[0] + 1) * ny * nz;
+    if (bits > 64 * voxels.size() + 4096)
+        return std::sort(voxels.begin(), voxels.end());
+    bitmap.assign((bits + 63) / 64, 0);
+    for (const Vec3i& p : voxels)
+    {
+        const size_t i = (size_t(p[0] - lo[0]) * ny + size_t(p[1] - lo[1])) * nz + size_t(p[2] - lo[2]);
+        bitmap[i >> 6] |= uint64_t(1) << (i & 63);
+    }
+    size_t n = 0;
+    for (size_t w = 0; w < bitmap.size(); ++w)
+        for (uint64_t m = bitmap[w]; m; m &= m - 1)
+        {
+            const size_t i = w * 64 + size_t(std::countr_zero(m));
+            voxels[n++] = {lo[0] + int(i / (ny * nz)), lo[1] + int(i / nz % ny), lo[2] + int(i % nz)};
+        }
+}
 
 // normal: the triangle's unit normal in fixed point (kNormalQuantum).
 void accumulate(Sums& s, const Part& part, const std::array<float, 4>& color, const int64_t normal[3], uint32_t mask)
@@ -434,7 +468,11 @@ TriangleNormal triangleNormal(const TriSetup& t)
     return out;
 }
 
-std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv)
+namespace
+{
+// sampleTexture with the sRGB table at hand (inlined into the per-part loop).
+inline std::array<float, 4> sampleTextureWith(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv,
+                                              const std::array<float, 256>& lut)
 {
     if (texture.width == 0 || texture.height == 0 || texture.rgba.size() < size_t(texture.width) * texture.height * 4)
         return {1, 1, 1, 1};
@@ -448,7 +486,6 @@ std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref
     const int64_t x1 = wrapIndex(int64_t(fx) + 1, texture.width, ref.wrapS);
     const int64_t y0 = wrapIndex(int64_t(fy), texture.height, ref.wrapT);
     const int64_t y1 = wrapIndex(int64_t(fy) + 1, texture.height, ref.wrapT);
-    const auto& lut = srgbTable();
     std::array<float, 4> result{};
     const auto texel = [&](int64_t tx, int64_t ty, double weight) {
         const uint8_t* p = &texture.rgba[(size_t(ty) * texture.width + size_t(tx)) * 4];
@@ -463,37 +500,72 @@ std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref
     return result;
 }
 
-std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary)
+// What surfaceColor reads of one mesh triangle, looked up once for all its parts.
+struct TriangleColor
 {
-    std::array<float, 4> color{1, 1, 1, 1};
-    const int32_t mi = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
-    if (mi >= 0 && size_t(mi) < mesh.materials.size())
+    std::array<float, 4> base{1, 1, 1, 1};
+    const Texture* texture = nullptr; // with `ref`
+    const TextureRef* ref = nullptr;
+    const std::array<float, 2>* uv = nullptr;    // its three corners, or none
+    const std::array<float, 4>* color = nullptr; // its three corners, or none
+
+    TriangleColor(const Mesh& mesh, size_t tri)
     {
-        const Material& material = mesh.materials[size_t(mi)];
-        color = material.baseColor;
-        const TextureRef& ref = material.baseColorTexture;
-        if (ref.texture >= 0 && size_t(ref.texture) < mesh.textures.size())
+        const int32_t mi = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
+        if (mi >= 0 && size_t(mi) < mesh.materials.size())
+        {
+            const Material& material = mesh.materials[size_t(mi)];
+            base = material.baseColor;
+            const TextureRef& r = material.baseColorTexture;
+            if (r.texture >= 0 && size_t(r.texture) < mesh.textures.size())
+            {
+                texture = &mesh.textures[size_t(r.texture)];
+                ref = &r;
+                if (!mesh.cornerUv.empty())
+                    uv = &mesh.cornerUv[tri * 3];
+            }
+        }
+        if (!mesh.cornerColor.empty())
+            color = &mesh.cornerColor[tri * 3];
+    }
+
+    // surfaceColor(mesh, tri, bary), the same operations in the same order.
+    std::array<float, 4> at(const std::array<double, 3>& bary, const std::array<float, 256>& lut) const
+    {
+        std::array<float, 4> c = base;
+        if (texture)
         {
             // A textured material without texture coordinates reads the texture at (0, 0).
-            std::array<float, 2> uv{0, 0};
-            if (!mesh.cornerUv.empty())
+            std::array<float, 2> st{0, 0};
+            if (uv)
                 for (int i = 0; i < 3; ++i)
                     for (int k = 0; k < 2; ++k)
-                        uv[k] += float(bary[i] * mesh.cornerUv[tri * 3 + i][k]);
-            const auto texel = sampleTexture(mesh.textures[size_t(ref.texture)], ref, uv);
-            for (int c = 0; c < 4; ++c)
-                color[c] *= texel[c];
+                        st[k] += float(bary[i] * uv[i][k]);
+            const auto texel = sampleTextureWith(*texture, *ref, st, lut);
+            for (int k = 0; k < 4; ++k)
+                c[k] *= texel[k];
         }
+        if (color)
+            for (int k = 0; k < 4; ++k)
+            {
+                double v = 0;
+                for (int i = 0; i < 3; ++i)
+                    v += bary[i] * color[i][k];
+                c[k] *= float(v);
+            }
+        return c;
     }
-    if (!mesh.cornerColor.empty())
-        for (int c = 0; c < 4; ++c)
-        {
-            double v = 0;
-            for (int i = 0; i < 3; ++i)
-                v += bary[i] * mesh.cornerColor[tri * 3 + i][c];
-            color[c] *= float(v);
-        }
-    return color;
+};
+} // namespace
+
+std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv)
+{
+    return sampleTextureWith(texture, ref, uv, srgbTable());
+}
+
+std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary)
+{
+    return TriangleColor(mesh, tri).at(bary, srgbTable());
 }
 
 VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>& records,
@@ -515,6 +587,7 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
     const std::vector<uint64_t> brickStart = brickStarts(set.bricks());
     const auto bins = binTriangles(records, planTiles(grid, {kReferenceTile, kReferenceTile, kReferenceTile}));
     tbb::enumerable_thread_specific<TileWork> scratch;
+    const std::array<float, 256>& lut = srgbTable();
     tbb::parallel_for(size_t(0), bins.size(), [&](size_t i) {
         throwIfCancelled();
         const Tile& tile = bins[i].tile;
@@ -533,11 +606,12 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const P3 normal{{tn.unit[0], tn.unit[1], tn.unit[2]}};
             const int64_t* normalQ = tn.fixed.data();
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
+            const TriangleColor surface(mesh, tri);
             // The voxels in (x, y, z) order, for the clipper's reuse (the sums do not depend on the order).
             work.voxels.clear();
             forEachOverlap(t, tile, grid, [&](int x, int y, int z) { work.voxels.push_back({x, y, z}); });
             if (t.lo[3] != 2) // visited along the dominant axis w last: (x, y, z) already where w = z
-                std::sort(work.voxels.begin(), work.voxels.end());
+                sortVoxels(work.voxels, work.bitmap);
             VoxelClipper clipper(verts);
             for (const Vec3i& p : work.voxels)
             {
@@ -549,7 +623,7 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
                 const Part part = clipper.part(normal, box);
                 std::array<float, 4> color{1, 1, 1, 1};
                 if (mask & kAttrColor)
-                    color = surfaceColor(mesh, tri, barycentric(verts, part.sample, t.lo[3]));
+                    color = surface.at(barycentric(verts, part.sample, t.lo[3]), lut);
                 accumulate(work.sums[size_t(slot)], part, color, normalQ, mask);
                 if (mask & kAttrMaterial)
                     work.materials.push_back({uint32_t(slot), material, part.weight});
