@@ -5,6 +5,7 @@
 
 #include "test_support.h"
 
+#include <bit>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -306,6 +307,45 @@ TEST(SolidFill, FillIsTheSurfaceAndTheInside)
     EXPECT_EQ(fill.count(), inside.count() + 2); // (5,5,5) is inside already
     EXPECT_TRUE(fill.contains(0, 0, 0) && fill.contains(15, 15, 15) && fill.contains(5, 5, 5));
     EXPECT_EQ(voxelHash(fillSolid(inside, surface)), voxelHash(fill)); // the bake's way: inside first, then the union
+}
+
+// The in-place union over many parts (brick x slabs): every voxel of either set and no other, in canonical order,
+// with surface bricks before, inside, between and after the inside set's (the merge runs back to front).
+TEST(SolidFill, UnionInPlaceIsTheVoxelUnion)
+{
+    const GridSpec g = unitGrid(200);
+    const Mesh m = boxMesh({20.5f, 30.5f, 40.5f}, {150.2f, 120.7f, 170.1f});
+    const VoxelSet inside = insideVoxels(m, g);
+    std::vector<Vec3i> points;
+    uint32_t state = 12345;
+    const auto next = [&] { return int((state = state * 1664525u + 1013904223u) >> 8) % 200; };
+    for (int i = 0; i < 20000; ++i)
+        points.push_back({next(), next(), next()});
+    for (int x = 0; x < 200; x += 3) // a sheet through the box's faces and beyond it
+        for (int y = 0; y < 200; y += 7)
+            points.push_back({x, y, 40});
+    const VoxelSet surface = VoxelSet::fromVoxels(g, points);
+    uint64_t added = 0;
+    for (const Brick& b : surface.bricks())
+        for (int w = 0; w < 8; ++w)
+            for (uint64_t bits = b.bits[w]; bits; bits &= bits - 1)
+            {
+                const int bit = w * 64 + std::countr_zero(bits);
+                const int x = b.coord[0] * 8 + w, y = b.coord[1] * 8 + (bit & 63) / 8, z = b.coord[2] * 8 + bit % 8;
+                ASSERT_TRUE(surface.contains(x, y, z));
+                added += !inside.contains(x, y, z);
+            }
+    const VoxelSet fill = fillSolid(inside, surface);
+    EXPECT_EQ(fill.count(), inside.count() + added);
+    for (size_t i = 1; i < fill.bricks().size(); ++i)
+        ASSERT_LT(fill.bricks()[i - 1].coord, fill.bricks()[i].coord);
+    for (const Vec3i& p : points)
+        ASSERT_TRUE(fill.contains(p[0], p[1], p[2]));
+    for (int i = 0; i < 20000; ++i)
+    {
+        const int x = next(), y = next(), z = next();
+        ASSERT_EQ(fill.contains(x, y, z), inside.contains(x, y, z) || surface.contains(x, y, z)) << x << " " << y << " " << z;
+    }
 }
 
 TEST(PointTriangleDistance, VoronoiRegions)
