@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cassert>
 #include <bit>
 #include <climits>
 #include <cmath>
@@ -385,6 +386,7 @@ void sortVoxels(std::vector<Vec3i>& voxels, std::vector<uint64_t>& bitmap)
             const size_t i = w * 64 + size_t(std::countr_zero(m));
             voxels[n++] = {lo[0] + int(i / (ny * nz)), lo[1] + int(i / nz % ny), lo[2] + int(i % nz)};
         }
+    assert(n == voxels.size()); // distinct voxels (forEachOverlap visits each once)
 }
 
 // normal: the triangle's unit normal in fixed point (kNormalQuantum).

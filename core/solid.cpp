@@ -12,16 +12,11 @@
 
 #include <algorithm>
 #include <array>
-#include <bit>
 #include <cmath>
-#include <cstring>
 #include <memory>
 #include <numeric>
+#include <stdexcept>
 #include <tuple>
-
-#if defined(__x86_64__)
-#include <immintrin.h>
-#endif
 
 namespace vox
 {
@@ -682,7 +677,6 @@ struct VoteEvent
     uint8_t row; // y (x axis' columns)
     uint8_t z;
     int8_t vote;
-    bool operator<(const VoteEvent& o) const { return key < o.key; }
 };
 
 struct SolidScratch
@@ -769,15 +763,19 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
     zVotes.assign(size_t(n) * n, SlicedVotes{});
     scratch.xEvents.clear();
     scratch.yEvents.clear();
+    using Events = std::vector<VoteEvent>;
+    const auto push = [](Events& events, int key, int row, int z, int v)
+    { events.push_back({uint16_t(key), uint8_t(row), uint8_t(z), int8_t(v)}); };
     tileColumnVotes(
         cx, summary, grid, tile, 0, [&](int y, int z, int v) { xState[y].set(z, v); },
-        [&](int y, int z, int x, int v) { scratch.xEvents.push_back({uint16_t(x), uint8_t(y), uint8_t(z), int8_t(v)}); });
+        [&](int y, int z, int x, int v) { push(scratch.xEvents, x, y, z, v); });
     tileColumnVotes(
         cx, summary, grid, tile, 1, [&](int z, int x, int v) { yStart[x].set(z, v); },
-        [&](int z, int x, int y, int v) { scratch.yEvents.push_back({uint16_t(x * n + y), 0, uint8_t(z), int8_t(v)}); });
+        [&](int z, int x, int y, int v) { push(scratch.yEvents, x * n + y, 0, z, v); });
+    const auto zRow = [&](int x, int y) -> SlicedVotes& { return zVotes[size_t(x) * n + size_t(y)]; };
     tileColumnVotes(
-        cx, summary, grid, tile, 2, [&](int x, int y, int v) { zVotes[size_t(x) * n + size_t(y)].setRange(~uint64_t(0), v); },
-        [&](int x, int y, int z, int v) { zVotes[size_t(x) * n + size_t(y)].setRange(~uint64_t(0) << z, v); });
+        cx, summary, grid, tile, 2, [&](int x, int y, int v) { zRow(x, y).setRange(~uint64_t(0), v); },
+        [&](int x, int y, int z, int v) { zRow(x, y).setRange(~uint64_t(0) << z, v); });
     // Events of one key in any order: they change different columns.
     bucketByKey(scratch.xEvents, n, scratch);
     bucketByKey(scratch.yEvents, n * n, scratch);
@@ -794,9 +792,7 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
     {
         for (; xe != xeEnd && xe->key == x; ++xe)
             xState[xe->row].set(xe->z, xe->vote);
-        SlicedVotes yState = yStart[x];
-        for (; ye != yeEnd && ye->key < x * n; ++ye) // rows of x past the grid's y end
-            ;
+        SlicedVotes yState = yStart[x]; // no event lies past the grid: changes are at voxels inside it
         for (int y = 0; y < yEnd; ++y)
         {
             for (; ye != yeEnd && ye->key == x * n + y; ++ye)
@@ -906,6 +902,7 @@ void uniteInto(std::vector<Brick>& a, const std::vector<Brick>& b)
     });
     for (int p = 0; p < parts; ++p)
         at[size_t(p) + 1] += at[size_t(p)];
+    a.reserve(at[size_t(parts)]); // exactly, where the reservation falls short
     a.resize(at[size_t(parts)]);
     for (int p = parts - 1; p >= 0; --p)
     {
@@ -1008,6 +1005,8 @@ VoxelSet fillSolid(const Mesh& mesh, const VoxelSet& surface)
 
 VoxelSet fillSolid(VoxelSet inside, const VoxelSet& surface)
 {
+    if (!(inside.grid() == surface.grid()))
+        throw std::invalid_argument("fillSolid: the inside set and the surface are on different grids");
     uniteInto(inside.mutableBricks(), surface.bricks());
     return inside;
 }

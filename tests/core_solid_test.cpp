@@ -344,7 +344,8 @@ TEST(SolidFill, UnionInPlaceIsTheVoxelUnion)
     for (int i = 0; i < 20000; ++i)
     {
         const int x = next(), y = next(), z = next();
-        ASSERT_EQ(fill.contains(x, y, z), inside.contains(x, y, z) || surface.contains(x, y, z)) << x << " " << y << " " << z;
+        ASSERT_EQ(fill.contains(x, y, z), inside.contains(x, y, z) || surface.contains(x, y, z))
+            << x << " " << y << " " << z;
     }
 }
 
