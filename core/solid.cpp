@@ -12,7 +12,9 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <numeric>
 #include <stdexcept>
@@ -575,41 +577,84 @@ bool uniformAxisVote(const VoteSummary& s, const GridSpec& grid, const Tile& til
     return true;
 }
 
-// Each column of the tile along axis a (tile-local u index i, v index j; columns past the grid are skipped): start(i,
-// j, vote) with its clamped two-ray vote at the tile's first voxel, then change(i, j, k, vote) at each tile-local
-// voxel k inside the grid, ascending, where the vote changes to `vote` (the vote is constant between crossings).
-// Columns whose vote is 0 throughout may call nothing. Only the columns whose vote changes inside the tile (the
-// summary says which) look at their crossings; the others hold their one vote.
-template <typename Start, typename Change>
+static_assert(kSolidTile == 64, "a tile row of codes is one 64-bit word per bit plane");
+
+// A tile row's 64 summary codes along an axis (the tile's columns v), as bit planes: bit j of plane[b] is bit b of
+// column j's vote + 2, bit j of `changes` whether column j's vote changes inside the tile (its planes then hold
+// nothing useful). Columns past the grid read as vote 0. Word arithmetic on 16 codes at a time instead of a decode,
+// a branch and a store per column.
+struct RowCodes
+{
+    uint64_t plane[3];
+    uint64_t changes;
+};
+
+// Bit 4k of x to bit k, k < 16.
+inline uint64_t gatherNibbleBits(uint64_t x)
+{
+    x &= 0x1111111111111111ull;
+    x = (x | (x >> 3)) & 0x0303030303030303ull;
+    x = (x | (x >> 6)) & 0x000F000F000F000Full;
+    x = (x | (x >> 12)) & 0x000000FF000000FFull;
+    return (x | (x >> 24)) & 0xFFFFull;
+}
+
+RowCodes rowCodes(const uint8_t* codes, int columns)
+{
+    uint8_t bytes[kSolidTile / 2] = {};
+    std::memcpy(bytes, codes, size_t(columns + 1) / 2);
+    RowCodes r{{0, 0, 0}, 0};
+    for (int q = 0; q < 4; ++q)
+    {
+        uint64_t w; // 16 codes, column 16 q + k in nibble k (two's complement in [-2, 2], or kVoteChanges = 0x8)
+        std::memcpy(&w, bytes + 8 * q, sizeof(w));
+        static_assert(std::endian::native == std::endian::little, "byte i of the load is byte i in memory");
+        // Each nibble plus 2 without a carry between nibbles: -2..2 become 0..4.
+        const uint64_t u = ((w & 0x7777777777777777ull) + 0x2222222222222222ull) ^ (w & 0x8888888888888888ull);
+        const uint64_t changes = (w >> 3) & ~(w | (w >> 1) | (w >> 2)); // nibble 0x8
+        for (int b = 0; b < 3; ++b)
+            r.plane[b] |= gatherNibbleBits(u >> b) << (16 * q);
+        r.changes |= gatherNibbleBits(changes) << (16 * q);
+    }
+    const uint64_t valid = columns >= kSolidTile ? ~uint64_t(0) : (uint64_t(1) << columns) - 1;
+    r.plane[0] &= valid;
+    r.plane[1] |= ~valid;
+    r.plane[2] &= valid;
+    r.changes &= valid;
+    return r;
+}
+
+// Each row of the tile along axis a (tile-local u index i; rows past the grid are skipped): row(i, codes) with its
+// columns' codes (RowCodes), then for each column j whose vote changes inside the tile, start(i, j, vote) with its
+// clamped two-ray vote at the tile's first voxel and change(i, j, k, vote) at each tile-local voxel k inside the
+// grid, ascending, where the vote changes to `vote` (the vote is constant between crossings). Only those columns
+// look at their crossings; the others hold the one vote their code gives.
+template <typename Row, typename Start, typename Change>
 void tileColumnVotes(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, int a,
-                     Start&& start, Change&& change)
+                     Row&& row, Start&& start, Change&& change)
 {
     const int ua = (a + 1) % 3, va = (a + 2) % 3;
     const int n = kSolidTile;
     const int k0 = tile.origin[a], kEnd = std::min(tile.origin[a] + n, grid.dims[a]);
     const int uEnd = std::min(tile.origin[ua] + n, grid.dims[ua]);
-    const int vEnd = std::min(tile.origin[va] + n, grid.dims[va]);
+    const int columns = std::min(tile.origin[va] + n, grid.dims[va]) - tile.origin[va];
     const std::vector<uint64_t>& all = cx.axis[a];
     for (int i = tile.origin[ua]; i < uEnd; ++i)
     {
-        const uint8_t* codes = summary.row(a, i, tile.origin[va], tile.origin[a]);
-        const uint64_t* cursor = nullptr; // the row's crossings, found at its first changing column
+        const RowCodes codes = rowCodes(summary.row(a, i, tile.origin[va], tile.origin[a]), columns);
+        const int li = i - tile.origin[ua];
+        row(li, codes);
+        if (codes.changes == 0)
+            continue;
         const uint64_t* const end = all.data() + cx.rowStart[a][size_t(i) + 1];
         const uint64_t rowKey = columnKey(uint64_t(i), 0);
-        const int li = i - tile.origin[ua];
-        for (int j = tile.origin[va]; j < vEnd; ++j)
+        const uint64_t* cursor = std::lower_bound(
+            all.data() + cx.rowStart[a][size_t(i)], end,
+            (rowKey + uint64_t(tile.origin[va] + std::countr_zero(codes.changes))) << (kDepthBits + 1));
+        for (uint64_t m = codes.changes; m; m &= m - 1)
         {
-            const int lj = j - tile.origin[va];
-            const int code = nibbleVote(codes[lj / 2], lj & 1);
-            if (code != kVoteChanges)
-            {
-                if (code != 0)
-                    start(li, lj, code);
-                continue;
-            }
-            const uint64_t key = rowKey + uint64_t(j);
-            if (!cursor)
-                cursor = std::lower_bound(all.data() + cx.rowStart[a][size_t(i)], end, key << (kDepthBits + 1));
+            const int lj = std::countr_zero(m);
+            const uint64_t key = rowKey + uint64_t(tile.origin[va] + lj);
             while (cursor != end && crossingColumn(*cursor) < key)
                 ++cursor;
             const uint64_t* b = cursor;
@@ -638,7 +683,19 @@ void tileColumnVotes(const Crossings& cx, const VoteSummary& summary, const Grid
     }
 }
 
-static_assert(kSolidTile == 64, "a tile row of z is one 64-bit mask");
+// out[x] bit z = in[z] bit x, in place (64 x 64 bits: halves, then quarters, ... swapped across the diagonal).
+void transpose64(uint64_t (&a)[64])
+{
+    uint64_t m = 0x00000000FFFFFFFFull;
+    for (int j = 32; j != 0; j >>= 1, m ^= m << j)
+        for (int k = 0; k < 64; k = ((k | j) + 1) & ~j)
+        {
+            const uint64_t t = ((a[k] >> j) ^ a[k | j]) & m;
+            a[k] ^= t << j;
+            a[k | j] ^= t;
+        }
+}
+
 
 // A vote in [-2, 2] of 64 voxels along z, bit-sliced: vote + 2 in [0, 4], bit b of it in word b.
 struct SlicedVotes
@@ -684,6 +741,7 @@ struct SolidScratch
     std::vector<SlicedVotes> zVotes; // row (x, y): the z axis' votes along it
     std::vector<VoteEvent> xEvents, yEvents, sorted;
     std::vector<uint32_t> starts;
+    std::vector<VoteEvent> yFirst; // the y axis' changing columns' votes at the tile's first voxel (key x, z)
     std::vector<uint64_t> words;
 };
 
@@ -766,15 +824,54 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
     using Events = std::vector<VoteEvent>;
     const auto push = [](Events& events, int key, int row, int z, int v)
     { events.push_back({uint16_t(key), uint8_t(row), uint8_t(z), int8_t(v)}); };
+    // x axis, rows y: a row's codes are its state's planes along z.
     tileColumnVotes(
-        cx, summary, grid, tile, 0, [&](int y, int z, int v) { xState[y].set(z, v); },
+        cx, summary, grid, tile, 0,
+        [&](int y, const RowCodes& c)
+        {
+            for (int b = 0; b < 3; ++b)
+                xState[y].w[b] = c.plane[b];
+        },
+        [&](int y, int z, int v) { xState[y].set(z, v); },
         [&](int y, int z, int x, int v) { push(scratch.xEvents, x, y, z, v); });
+    // y axis, rows z of columns x: the planes transposed give each x its state along z; the changing columns' votes
+    // after that.
+    uint64_t planes[3][kSolidTile];
+    for (int z = 0; z < n; ++z) // rows past the grid: vote 0
+    {
+        planes[0][z] = 0;
+        planes[1][z] = ~uint64_t(0);
+        planes[2][z] = 0;
+    }
+    scratch.yFirst.clear();
     tileColumnVotes(
-        cx, summary, grid, tile, 1, [&](int z, int x, int v) { yStart[x].set(z, v); },
+        cx, summary, grid, tile, 1,
+        [&](int z, const RowCodes& c)
+        {
+            for (int b = 0; b < 3; ++b)
+                planes[b][z] = c.plane[b];
+        },
+        [&](int z, int x, int v) { push(scratch.yFirst, x, 0, z, v); },
         [&](int z, int x, int y, int v) { push(scratch.yEvents, x * n + y, 0, z, v); });
+    for (int b = 0; b < 3; ++b)
+    {
+        transpose64(planes[b]);
+        for (int x = 0; x < n; ++x)
+            yStart[x].w[b] = planes[b][x];
+    }
+    for (const VoteEvent& e : scratch.yFirst)
+        yStart[e.key].set(e.z, e.vote);
+    // z axis, rows x of columns y: each column's plane bits spread over its whole row along z.
     const auto zRow = [&](int x, int y) -> SlicedVotes& { return zVotes[size_t(x) * n + size_t(y)]; };
     tileColumnVotes(
-        cx, summary, grid, tile, 2, [&](int x, int y, int v) { zRow(x, y).setRange(~uint64_t(0), v); },
+        cx, summary, grid, tile, 2,
+        [&](int x, const RowCodes& c)
+        {
+            for (int y = 0; y < n; ++y)
+                for (int b = 0; b < 3; ++b)
+                    zRow(x, y).w[b] = uint64_t(0) - ((c.plane[b] >> y) & 1);
+        },
+        [&](int x, int y, int v) { zRow(x, y).setRange(~uint64_t(0), v); },
         [&](int x, int y, int z, int v) { zRow(x, y).setRange(~uint64_t(0) << z, v); });
     // Events of one key in any order: they change different columns.
     bucketByKey(scratch.xEvents, n, scratch);
