@@ -802,21 +802,12 @@ TileKind classifyTile(const VoteSummary& summary, const GridSpec& grid, const Ti
     return sum >= 3 || sum <= -3 ? TileKind::Inside : TileKind::Outside;
 }
 
-void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, TileKind kind,
-                SolidScratch& scratch, std::vector<Brick>& out)
+// A surface tile's votes at its first x (and, for the y axis, at its first y of each x), the z axis' votes of every
+// row, and the x and y axes' vote changes bucketed in the order insideTile visits the rows.
+void tileVotes(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile,
+               SolidScratch& scratch, SlicedVotes (&xState)[kSolidTile], SlicedVotes (&yStart)[kSolidTile])
 {
-    if (kind != TileKind::Mixed)
-    {
-        if (kind == TileKind::Inside)
-            appendWholeTile(grid, tile, out);
-        return;
-    }
-    // The three axes' votes of a row (x, y) of 64 voxels, bit-sliced along z: the z axis' from its column directly;
-    // the x axis' columns (y, z) as a state per y at the current x, and the y axis' columns (z, x) as one state at the
-    // current (x, y), each advanced by its columns' vote changes in the order the rows are visited. The work goes
-    // with the columns and their crossings, not with the tile's 64^3 voxels.
     const int n = kSolidTile;
-    SlicedVotes xState[kSolidTile], yStart[kSolidTile];
     std::vector<SlicedVotes>& zVotes = scratch.zVotes;
     zVotes.assign(size_t(n) * n, SlicedVotes{});
     scratch.xEvents.clear();
@@ -876,6 +867,25 @@ void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec&
     // Events of one key in any order: they change different columns.
     bucketByKey(scratch.xEvents, n, scratch);
     bucketByKey(scratch.yEvents, n * n, scratch);
+}
+
+void insideTile(const Crossings& cx, const VoteSummary& summary, const GridSpec& grid, const Tile& tile, TileKind kind,
+                SolidScratch& scratch, std::vector<Brick>& out)
+{
+    if (kind != TileKind::Mixed)
+    {
+        if (kind == TileKind::Inside)
+            appendWholeTile(grid, tile, out);
+        return;
+    }
+    // The three axes' votes of a row (x, y) of 64 voxels, bit-sliced along z: the z axis' from its column directly;
+    // the x axis' columns (y, z) as a state per y at the current x, and the y axis' columns (z, x) as one state at the
+    // current (x, y), each advanced by its columns' vote changes in the order the rows are visited. The work goes
+    // with the columns and their crossings, not with the tile's 64^3 voxels.
+    const int n = kSolidTile;
+    SlicedVotes xState[kSolidTile], yStart[kSolidTile];
+    tileVotes(cx, summary, grid, tile, scratch, xState, yStart);
+    const std::vector<SlicedVotes>& zVotes = scratch.zVotes;
     const int xEnd = std::min(n, grid.dims[0] - tile.origin[0]), yEnd = std::min(n, grid.dims[1] - tile.origin[1]);
     const int zCount = std::min(n, grid.dims[2] - tile.origin[2]);
     const uint64_t inGrid = zCount >= n ? ~uint64_t(0) : (uint64_t(1) << zCount) - 1;
