@@ -8,8 +8,8 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <cassert>
 #include <bit>
+#include <cassert>
 #include <climits>
 #include <cmath>
 
