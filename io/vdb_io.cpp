@@ -21,6 +21,7 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/SignedFloodFill.h>
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/parallel_sort.h>
@@ -796,10 +797,78 @@ struct TreeOrder
     size_t rootChildren = 0, midNodes = 0;
 };
 
+void countNodes(TreeOrder& order)
+{
+    for (size_t i = 0; i < order.keys.size(); ++i)
+    {
+        order.rootChildren += i == 0 || (order.keys[i] >> kRootShift) != (order.keys[i - 1] >> kRootShift);
+        order.midNodes += i == 0 || (order.keys[i] >> kMidShift) != (order.keys[i - 1] >> kMidShift);
+    }
+}
+
+// Canonical bricks (sorted by coordinate) of a grid under 4096 voxels in y and z (one root child in y and z) into
+// tree order, in place. Tree order then sorts by x >> 4 first, as canonical order does, so each slab of 16 brick
+// layers in x stays where it is; within a slab it sorts by the 128^3 node (y >> 4, z >> 4), then x, y, z as canonical
+// order does: a stable counting sort of each slab by its node, through a buffer of one slab a thread. The same order
+// as sorting the keys, without a second copy of all the bricks (fresh memory is dear on the machines we run on).
+bool canonicalTreeOrder(std::vector<Brick>& bricks, TreeOrder& order)
+{
+    int yMax = 0, zMax = 0;
+    for (size_t i = 0; i < bricks.size(); ++i)
+    {
+        if (i > 0 && !(bricks[i - 1].coord < bricks[i].coord))
+            return false;
+        yMax = std::max(yMax, bricks[i].coord[1]);
+        zMax = std::max(zMax, bricks[i].coord[2]);
+    }
+    if (yMax >= 512 || zMax >= 512)
+        return false;
+    const int zNodes = zMax / 16 + 1;
+    const size_t nodes = size_t(yMax / 16 + 1) * size_t(zNodes);
+    std::vector<size_t> slabs; // slab i is bricks [slabs[i], slabs[i + 1])
+    for (size_t i = 0; i < bricks.size(); ++i)
+        if (i == 0 || (bricks[i].coord[0] >> 4) != (bricks[i - 1].coord[0] >> 4))
+            slabs.push_back(i);
+    slabs.push_back(bricks.size());
+    struct Scratch
+    {
+        std::vector<Brick> sorted;
+        std::vector<size_t> starts;
+    };
+    tbb::enumerable_thread_specific<Scratch> scratch;
+    tbb::parallel_for(size_t(0), slabs.size() - 1, [&](size_t k) {
+        Scratch& s = scratch.local();
+        const auto node = [&](const Brick& b)
+        { return size_t(b.coord[1] >> 4) * size_t(zNodes) + size_t(b.coord[2] >> 4); };
+        s.starts.assign(nodes + 1, 0);
+        for (size_t i = slabs[k]; i < slabs[k + 1]; ++i)
+            ++s.starts[node(bricks[i]) + 1];
+        for (size_t n = 0; n < nodes; ++n)
+            s.starts[n + 1] += s.starts[n];
+        s.sorted.resize(slabs[k + 1] - slabs[k]);
+        for (size_t i = slabs[k]; i < slabs[k + 1]; ++i)
+            s.sorted[s.starts[node(bricks[i])]++] = bricks[i];
+        std::copy(s.sorted.begin(), s.sorted.end(), bricks.begin() + std::ptrdiff_t(slabs[k]));
+    });
+    order.keys.resize(bricks.size());
+    tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { order.keys[i] = treeOrderKey(bricks[i].coord); });
+    return true;
+}
+
 // The (key, index) pairs sorted, then the bricks moved once (sorting the 72-byte bricks themselves by a key computed
-// at each comparison costs several times more). `source`, where given, receives each sorted brick's former index.
+// at each comparison costs several times more); canonical bricks of most grids are reordered in place instead
+// (canonicalTreeOrder). `source`, where given, receives each sorted brick's former index.
 TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks, std::vector<size_t>* source = nullptr)
 {
+    if (!source)
+    {
+        TreeOrder order;
+        if (canonicalTreeOrder(bricks, order))
+        {
+            countNodes(order);
+            return order;
+        }
+    }
     std::vector<std::pair<uint64_t, size_t>> pairs(bricks.size());
     tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { pairs[i] = {treeOrderKey(bricks[i].coord), i}; });
     tbb::parallel_sort(pairs.begin(), pairs.end());
@@ -816,11 +885,7 @@ TreeOrder sortIntoTreeOrder(std::vector<Brick>& bricks, std::vector<size_t>* sou
         source->resize(bricks.size());
         tbb::parallel_for(size_t(0), bricks.size(), [&](size_t i) { (*source)[i] = pairs[i].second; });
     }
-    for (size_t i = 0; i < bricks.size(); ++i)
-    {
-        order.rootChildren += i == 0 || (order.keys[i] >> kRootShift) != (order.keys[i - 1] >> kRootShift);
-        order.midNodes += i == 0 || (order.keys[i] >> kMidShift) != (order.keys[i - 1] >> kMidShift);
-    }
+    countNodes(order);
     return order;
 }
 
