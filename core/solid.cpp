@@ -808,8 +808,9 @@ void tileVotes(const Crossings& cx, const VoteSummary& summary, const GridSpec& 
                SolidScratch& scratch, SlicedVotes (&xState)[kSolidTile], SlicedVotes (&yStart)[kSolidTile])
 {
     const int n = kSolidTile;
+    // Every row inside the grid is written below (the z axis visits them all); insideTile reads no other.
     std::vector<SlicedVotes>& zVotes = scratch.zVotes;
-    zVotes.assign(size_t(n) * n, SlicedVotes{});
+    zVotes.resize(size_t(n) * n);
     scratch.xEvents.clear();
     scratch.yEvents.clear();
     using Events = std::vector<VoteEvent>;
