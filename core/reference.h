@@ -6,6 +6,7 @@
 #include "core/voxel_set.h"
 
 #include <algorithm>
+#include <type_traits>
 
 namespace vox
 {
@@ -22,33 +23,41 @@ constexpr float kReferenceSlack = 1.0f;
 template <typename Visit>
 void forEachOverlap(const TriSetup& t, const Tile& tile, const GridSpec& grid, Visit&& visit)
 {
-    const int w = t.lo[3];
-    int au, av;
-    projectionAxes(w, au, av);
-    const int u0 = std::max(t.lo[au], tile.origin[au]);
-    const int u1 = std::min({t.hi[au], tile.origin[au] + tile.dims[au] - 1, grid.dims[au] - 1});
-    const int v0 = std::max(t.lo[av], tile.origin[av]);
-    const int v1 = std::min({t.hi[av], tile.origin[av] + tile.dims[av] - 1, grid.dims[av] - 1});
-    const int wLo = tile.origin[w];
-    const int wHi = std::min(tile.origin[w] + tile.dims[w] - 1, grid.dims[w] - 1);
-    int p[3];
-    for (int u = u0; u <= u1; ++u)
-        for (int v = v0; v <= v1; ++v)
-        {
-            int k0, k1;
-            if (!depthRange(t, u, v, kReferenceSlack, k0, k1))
-                continue;
-            k0 = std::max(k0, wLo);
-            k1 = std::min(k1, wHi);
-            p[au] = u;
-            p[av] = v;
-            for (int k = k0; k <= k1; ++k)
+    // The dominant axis as a template argument: the voxel's coordinates then stay in registers (p[w] = k at a run-time
+    // index, read back as a whole, stalled every candidate on a failed store forwarding).
+    const auto along = [&]<int W>(std::integral_constant<int, W>) {
+        constexpr int au = (W + 1) % 3, av = (W + 2) % 3;
+        const int u0 = std::max(t.lo[au], tile.origin[au]);
+        const int u1 = std::min({t.hi[au], tile.origin[au] + tile.dims[au] - 1, grid.dims[au] - 1});
+        const int v0 = std::max(t.lo[av], tile.origin[av]);
+        const int v1 = std::min({t.hi[av], tile.origin[av] + tile.dims[av] - 1, grid.dims[av] - 1});
+        const int wLo = tile.origin[W];
+        const int wHi = std::min(tile.origin[W] + tile.dims[W] - 1, grid.dims[W] - 1);
+        for (int u = u0; u <= u1; ++u)
+            for (int v = v0; v <= v1; ++v)
             {
-                p[w] = k;
-                if (overlaps(t, p[0], p[1], p[2]))
-                    visit(p[0], p[1], p[2]);
+                int k0, k1;
+                if (!depthRange(t, u, v, kReferenceSlack, k0, k1))
+                    continue;
+                k0 = std::max(k0, wLo);
+                k1 = std::min(k1, wHi);
+                for (int k = k0; k <= k1; ++k)
+                {
+                    int p[3];
+                    p[au] = u;
+                    p[av] = v;
+                    p[W] = k;
+                    if (overlaps(t, p[0], p[1], p[2]))
+                        visit(p[0], p[1], p[2]);
+                }
             }
-        }
+    };
+    switch (t.lo[3])
+    {
+    case 0: return along(std::integral_constant<int, 0>{});
+    case 1: return along(std::integral_constant<int, 1>{});
+    default: return along(std::integral_constant<int, 2>{});
+    }
 }
 
 // Throws CancelledError when a cancellation is requested (core/cancel.h), polled between tiles.
