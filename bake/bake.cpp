@@ -10,6 +10,7 @@
 #include "core/reference.h"
 #include "core/solid.h"
 #include "core/triangle_setup.h"
+#include "gpu/distance_pass.h"
 #include "gpu/pipelines.h"
 #include "gpu/voxelizer.h"
 #include "io/mesh_loader.h"
@@ -130,6 +131,21 @@ private:
     std::future<std::unique_ptr<gpu::Context>> mFuture;
     std::unique_ptr<gpu::Context> mContext;
 };
+
+// Whether the machine shows a GPU to the kernel (an NVIDIA device node, or a DRM render node: AMD, Intel and others).
+// --sdf-on auto starts a device only then (or with --device): on a machine without one the device would be a CPU
+// driver such as lavapipe, which the distances do not use, and making it beside the field costs the field a third
+// more time on two cores.
+bool gpuNodePresent()
+{
+    std::error_code ec;
+    if (std::filesystem::exists("/dev/nvidia0", ec))
+        return true;
+    for (const auto& e : std::filesystem::directory_iterator("/dev/dri", ec))
+        if (e.path().filename().string().rfind("renderD", 0) == 0)
+            return true;
+    return false;
+}
 
 gpu::GpuOptions gpuOptions(const Settings& s, const Hooks& hooks)
 {
@@ -282,19 +298,100 @@ private:
     std::future<VoxelSet> mFuture;
 };
 
-// --sdf: the distance field on the CPU (core/distance.h).
-DistanceField bakeDistance(const Settings& s, Mesh& mesh, Result& r)
+// --sdf-on auto|gpu: the distance pass (gpu/distance_pass.h) on the run's device, asked for once the band is planned
+// (the context has been starting meanwhile, beside the load and the inside rule). Under auto a CPU device, or one the
+// pass cannot run on (warned), leaves the distances to the CPU; under gpu that is an error.
+class DeviceBand final : public BandDevice
+{
+public:
+    DeviceBand(detail::Device& device, AttributeDevice on, Result& r) : mDevice(device), mOn(on), mResult(r) {}
+    ~DeviceBand() override
+    {
+        if (mContext)
+            mDevice.release();
+    }
+    DeviceBand(const DeviceBand&) = delete;
+    DeviceBand& operator=(const DeviceBand&) = delete;
+
+    bool take(size_t triangles) override
+    {
+        try
+        {
+            mContext = &mDevice.acquire(mWaitMs);
+        }
+        catch (const Error& e)
+        {
+            if (mOn == AttributeDevice::Gpu)
+                throw;
+            spdlog::info("--sdf distances on the CPU (--sdf-on auto: no device: {})", e.what());
+            return false;
+        }
+        const gpu::DeviceInfo& info = mContext->info();
+        std::string why = info.type == "cpu" && mOn == AttributeDevice::Auto ? "cpu device" : "";
+        const std::string obstacle = why.empty() ? gpu::distancePassObstacle(info, triangles) : "";
+        if (!obstacle.empty() && mOn == AttributeDevice::Gpu)
+            throw UnsupportedError("--sdf-on gpu: '" + info.name + "': " + obstacle);
+        if (!obstacle.empty())
+            warn(mResult, "--sdf distances computed on the CPU: " + obstacle);
+        if (!why.empty())
+            spdlog::info("--sdf distances on the CPU (--sdf-on auto: '{}' is a CPU device)", info.name);
+        mTaken = why.empty() && obstacle.empty();
+        if (!mTaken)
+        {
+            mDevice.release();
+            mContext = nullptr;
+        }
+        return mTaken;
+    }
+    void run(const BandDeviceInput& in, const Done& done) override
+    {
+        gpu::DistancePass pass(*mContext);
+        pass.run(in, done);
+        mTimings = pass.timings();
+        if (const uint32_t errors = mContext->validationErrors())
+            throw RuntimeError(std::to_string(errors) + " Vulkan validation error(s)");
+        mResult.device = mContext->info().name;
+    }
+    bool taken() const { return mTaken; }
+    double waitMs() const { return mWaitMs; }
+    const gpu::DistancePass::Timings& timings() const { return mTimings; }
+
+private:
+    detail::Device& mDevice;
+    AttributeDevice mOn;
+    Result& mResult;
+    gpu::Context* mContext = nullptr;
+    double mWaitMs = 0;
+    bool mTaken = false;
+    gpu::DistancePass::Timings mTimings;
+};
+
+// --sdf: the distance field (core/distance.h), its distances on the device where --sdf-on takes one. "sdf" in
+// --stats json is the field's time less the wait for a device still starting ("startup").
+DistanceField bakeDistance(const Settings& s, Mesh& mesh, detail::Device* device, Result& r)
 {
     const auto t0 = Clock::now();
-    DistanceField field = signedDistance(mesh, r.grid, *s.sdfHalfWidth);
+    std::optional<DeviceBand> band;
+    if (device && s.sdfOn != AttributeDevice::Cpu)
+        band.emplace(*device, s.sdfOn, r);
+    DistanceField field = signedDistance(mesh, r.grid, *s.sdfHalfWidth, band ? &*band : nullptr);
     mesh = Mesh();
-    r.ms.emplace_back("sdf", msSince(t0));
+    const double waitMs = band ? band->waitMs() : 0;
+    r.ms.emplace_back("sdf", msSince(t0) - waitMs);
+    if (band)
+        r.ms.emplace_back("startup", waitMs);
+    if (band && band->taken())
+        r.ms.insert(r.ms.end(), {{"sdf_upload", band->timings().uploadMs},
+                                 {"sdf_device", band->timings().deviceMs},
+                                 {"sdf_bricks", band->timings().hostMs}});
     r.mode = "reference";
     r.fillOn = "cpu";
+    r.sdfOn = band && band->taken() ? "gpu" : "cpu";
     r.sdfActive = field.activeCount();
     r.occupied = field.inside.count();
     r.bricks = field.bricks.size();
-    spdlog::info("{} band voxels of half width {}, {} inside", r.sdfActive, shortestText(*s.sdfHalfWidth), r.occupied);
+    spdlog::info("{} band voxels of half width {}, {} inside (distances on the {})", r.sdfActive,
+                 shortestText(*s.sdfHalfWidth), r.occupied, r.sdfOn == "gpu" ? r.device : "CPU");
     return field;
 }
 
@@ -334,6 +431,10 @@ void validate(const Settings& s)
         throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
     if (s.attributesOn != AttributeDevice::Auto && !s.attributes)
         throw UsageError("--attributes-on applies to --attributes");
+    if (s.sdfOn != AttributeDevice::Auto && !s.sdfHalfWidth)
+        throw UsageError("--sdf-on applies to --sdf");
+    if (s.sdfOn == AttributeDevice::Gpu && s.reference)
+        throw UsageError("--sdf-on gpu needs a device; --reference computes everything on the CPU");
     if (s.attributesOn == AttributeDevice::Gpu && s.reference)
         throw UsageError("--attributes-on gpu needs a device; --reference computes everything on the CPU");
 }
@@ -417,7 +518,7 @@ Voxels voxelize(const Settings& s, const Hooks& hooks, Mesh&& mesh, Device* devi
     if (s.sdfHalfWidth)
     {
         Voxels v;
-        v.distance = bakeDistance(s, mesh, r);
+        v.distance = bakeDistance(s, mesh, device, r);
         throwIfCancelled();
         return v;
     }
@@ -492,7 +593,9 @@ Result bake(const Settings& s, const Hooks& hooks)
     Result r;
     detail::prepare(s, r);
     std::optional<PendingContext> pending;
-    if (!s.reference && !s.sdfHalfWidth)
+    const bool sdfDevice = s.sdfOn == AttributeDevice::Gpu ||
+                           (s.sdfOn == AttributeDevice::Auto && (!s.device.empty() || gpuNodePresent()));
+    if (!s.reference && (!s.sdfHalfWidth || sdfDevice))
         pending.emplace(gpu::contextOptions(gpuOptions(s, hooks)));
 
     Mesh mesh = detail::loadInputs(s, r);
@@ -564,6 +667,8 @@ std::string statsJson(const Settings& s, const Result& r)
         j["fill"] = toString(s.fill);
     if (!r.fillOn.empty())
         j["fill_on"] = r.fillOn;
+    if (!r.sdfOn.empty())
+        j["sdf_on"] = r.sdfOn;
     if (s.sdfHalfWidth)
         j["sdf"] = {{"half_width", *s.sdfHalfWidth}, {"active", r.sdfActive}, {"background", *s.sdfHalfWidth * g.voxelSize}};
     if (!r.device.empty())

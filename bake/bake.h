@@ -50,6 +50,7 @@ struct Result
     std::string attributesOn;    // where the attributes were computed ("cpu"); empty without --attributes
     std::string fillOn;          // where --fill solid's interior or --sdf's distances were computed ("cpu"); else empty
     uint64_t sdfActive = 0;      // --sdf: band voxels (active in the level set)
+    std::string sdfOn;           // --sdf: where the band's distances were computed ("gpu" or "cpu")
     // Milliseconds per stage, in pipeline order: load, setup, startup (startup_context, startup_pipelines), bin,
     // upload, voxelize, gpu, readback, write, total. GPU stages are absent for the reference.
     std::vector<std::pair<std::string, double>> ms;

@@ -365,7 +365,8 @@ template <class E> std::map<std::string, E> enumMap(std::initializer_list<E> val
 struct Options
 {
     Settings settings;
-    std::string formatName, modeName = "auto", surfaceName = "conservative", statsName, attributesOnName = "auto";
+    std::string formatName, modeName = "auto", surfaceName = "conservative", statsName, attributesOnName = "auto",
+                sdfOnName = "auto";
     std::vector<double> bounds;
     std::vector<std::string> attributeNames;
     std::string fillName = "surface", sdfText;
@@ -471,6 +472,11 @@ void addBakeOptions(CLI::App& app, Options& o)
                    "device such as lavapipe and with --reference), gpu, cpu; the same attributes either way")
         ->check(CLI::IsMember({"auto", "gpu", "cpu"}))
         ->capture_default_str();
+    app.add_option("--sdf-on", o.sdfOnName,
+                   "Where --sdf's distances are computed: auto (the GPU distance pass on a GPU, the CPU on a CPU "
+                   "device such as lavapipe and with --reference), gpu, cpu; the inside rule runs on the CPU")
+        ->check(CLI::IsMember({"auto", "gpu", "cpu"}))
+        ->capture_default_str();
     app.add_option("--small-triangles", s.smallTriangleArea,
                    "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "
                    "tile run in a compute pass instead of the rasterizer, with the same voxels; 0 rasterizes all "
@@ -560,9 +566,10 @@ Settings toSettings(Options& o)
         s.format = enumMap({Format::Vdb, Format::Raw, Format::Ply, Format::Binvox, Format::Vox, Format::Nvdb}).at(o.formatName);
     s.mode = enumMap({Mode::None, Mode::Msaa, Mode::Edge, Mode::Hw, Mode::Auto}).at(o.modeName);
     s.surface = o.surfaceName == "thin" ? Surface::Thin : Surface::Conservative;
-    s.attributesOn = o.attributesOnName == "gpu"   ? AttributeDevice::Gpu
-                     : o.attributesOnName == "cpu" ? AttributeDevice::Cpu
-                                                   : AttributeDevice::Auto;
+    const auto device = [](const std::string& name)
+    { return name == "gpu" ? AttributeDevice::Gpu : name == "cpu" ? AttributeDevice::Cpu : AttributeDevice::Auto; };
+    s.attributesOn = device(o.attributesOnName);
+    s.sdfOn = device(o.sdfOnName);
     for (const std::string& name : o.attributeNames)
         for (const auto& [bit, known] : kAttributeNames)
             if (name == known)

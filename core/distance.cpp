@@ -3,6 +3,7 @@
 #include "core/cancel.h"
 #include "core/solid.h"
 #include "core/triangle_setup.h"
+#include "shaders/interface.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -15,6 +16,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <future>
 
 namespace vox
 {
@@ -59,7 +61,12 @@ double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, co
 
 namespace
 {
-constexpr int kSdfTile = 32;
+constexpr int kSdfTile = kBandTile;
+static_assert(kBandTriDoubles == VOX_SDF_TRI_DOUBLES && kBandTriP == VOX_SDF_TRI_P && kBandTriA == VOX_SDF_TRI_A &&
+                  kBandTriAxis == VOX_SDF_TRI_AXIS && kBandTriPlanar == VOX_SDF_TRI_PLANAR &&
+                  kBandTriLo == VOX_SDF_TRI_LO && kBandTriHi == VOX_SDF_TRI_HI && kBandTriFlat == VOX_SDF_TRI_FLAT &&
+                  kBandTile == VOX_SDF_TILE,
+              "shaders/interface.h mirrors the device layout of the band");
 static_assert(kBrickDim == 8, "DistanceBrick is an 8^3 OpenVDB leaf");
 
 // A triangle for the distance pass, in voxel units. Its distance is taken in an orthonormal frame of its own (Jones
@@ -349,12 +356,12 @@ uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
 
 // A brick's band: where d2 < hw2 the voxel is active, its value the distance in world units, negative where `inside`
 // says inside except a distance of zero (+0 on the surface); out gets the active and inside masks, `packed` the
-// active voxels' values in brickBit order. Returns the number of active voxels. `at` points at the brick's first
-// voxel in a tile's `best` (x-major, kSdfTile^3), `inside` at the inside set's 8 words of the brick (or zeros). Flat
-// loops over the brick's 512 voxels in brickBit order, without branches, so that they vectorize (sqrt needs
-// -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes (sqrt, the multiply and the
-// conversion are exact IEEE operations, the sign a bit flip).
-__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t brickValues(const double* at,
+// active voxels' values in brickBit order. Returns the number of active voxels. `d2` holds the brick's squared
+// distances in brickBit order (anything not below hw2, NaN included, is outside the band), `inside` the inside set's
+// 8 words of the brick (or zeros). Flat loops over the brick's 512 voxels in brickBit order, without branches, so
+// that they vectorize (sqrt needs -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes
+// (sqrt, the multiply and the conversion are exact IEEE operations, the sign a bit flip).
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t brickValues(const double* d2,
                                                                                          const uint64_t* inside,
                                                                                          double hw2,
                                                                                          double voxelSize,
@@ -362,13 +369,9 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t bri
                                                                                          float* packed)
 {
     constexpr int kVoxels = kBrickVoxels;
-    alignas(64) double d2[kVoxels];
     alignas(64) uint32_t negative[kVoxels]; // the float sign bit where inside
     alignas(64) uint8_t band[kVoxels];
     alignas(64) float value[kVoxels];
-    for (int row = 0; row < kBrickDim * kBrickDim; ++row) // (x, y): kBrickDim contiguous z each
-        std::memcpy(d2 + row * kBrickDim, at + ((row >> kBrickLog2) * kSdfTile + (row & 7)) * kSdfTile,
-                    kBrickDim * sizeof(double));
     for (int i = 0; i < kVoxels; ++i)
         negative[i] = uint32_t((inside[i >> 6] >> (i & 63)) & 1u) << 31;
     for (int i = 0; i < kVoxels; ++i)
@@ -418,37 +421,51 @@ struct TileScratch
     BandPart parts[2];
 };
 
-// The tile's band bricks (brickValues), appended to `out`; resets the touched bricks of `best` to hw^2. The touched
-// bits run in canonical order, so the inside set is searched from the last brick found on.
-void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, double* best, BandPart& out)
+// The tile's band bricks (brickValues), appended to `out`: brickD2(bit, scratch) gives the squared distances of
+// touched brick `bit` (bit (bx * 4 + by) * 4 + bz of the tile) in brickBit order, in `scratch` or elsewhere. The
+// touched bits run in canonical order, so the inside set is searched from the last brick found on.
+template <typename BrickD2>
+void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, BrickD2&& brickD2, BandPart& out)
 {
     const double hw2 = f.halfWidth * f.halfWidth;
     static constexpr uint64_t kOutside[kBrickDim]{};
     auto cursor = f.inside.bricks().begin();
     const auto end = f.inside.bricks().end();
+    alignas(64) double scratch[kBrickVoxels];
     for (; touched; touched &= touched - 1)
     {
         const int bit = std::countr_zero(touched);
-        const int bx = bit >> 4, by = (bit >> 2) & 3, bz = bit & 3;
-        const Vec3i coord{(origin[0] >> kBrickLog2) + bx, (origin[1] >> kBrickLog2) + by,
-                          (origin[2] >> kBrickLog2) + bz};
+        const Vec3i coord{(origin[0] >> kBrickLog2) + (bit >> 4), (origin[1] >> kBrickLog2) + ((bit >> 2) & 3),
+                          (origin[2] >> kBrickLog2) + (bit & 3)};
         cursor = std::lower_bound(cursor, end, coord, [](const Brick& b, const Vec3i& c) { return b.coord < c; });
-        double* at = best + tileIndex({0, 0, 0}, bx * kBrickDim, by * kBrickDim, bz * kBrickDim);
         DistanceBrick db;
         db.coord = coord;
         db.offset = out.values.size();
         float packed[kBrickVoxels];
-        const uint32_t count = brickValues(at, cursor != end && cursor->coord == coord ? cursor->bits : kOutside, hw2,
-                                           f.grid.voxelSize, db, packed);
+        const uint32_t count =
+            brickValues(brickD2(bit, scratch), cursor != end && cursor->coord == coord ? cursor->bits : kOutside, hw2,
+                        f.grid.voxelSize, db, packed);
         if (count > 0)
         {
             out.bricks.push_back(db);
             out.values.insert(out.values.end(), packed, packed + count);
         }
-        for (int x = 0; x < kBrickDim; ++x)
-            for (int y = 0; y < kBrickDim; ++y)
-                std::fill_n(at + (x * kSdfTile + y) * kSdfTile, kBrickDim, hw2);
     }
+}
+
+// The CPU pass's brick of a tile's running minimum `best` (x-major, kSdfTile^3) into brickBit order, and that brick
+// of `best` reset to hw^2 for the next tile (only touched bricks are ever written).
+const double* takeTileBrick(double* best, int bit, double hw2, double* out)
+{
+    double* at =
+        best + tileIndex({0, 0, 0}, (bit >> 4) * kBrickDim, ((bit >> 2) & 3) * kBrickDim, (bit & 3) * kBrickDim);
+    for (int row = 0; row < kBrickDim * kBrickDim; ++row) // (x, y): kBrickDim contiguous z each
+    {
+        double* from = at + ((row >> kBrickLog2) * kSdfTile + (row & 7)) * kSdfTile;
+        std::memcpy(out + row * kBrickDim, from, kBrickDim * sizeof(double));
+        std::fill_n(from, kBrickDim, hw2);
+    }
+    return out;
 }
 } // namespace
 
@@ -563,15 +580,124 @@ void appendSlab(DistanceField& f, std::vector<SlabBrick>& order)
         f.values.insert(f.values.end(), b.values, b.values + count);
     }
 }
+// The band's work in the device's layout (BandDeviceInput).
+BandDeviceInput deviceInput(const std::vector<BandTri>& tris, const std::vector<uint64_t>& pairs, const BandTiles& t,
+                            double halfWidth)
+{
+    BandDeviceInput in;
+    in.halfWidth = halfWidth;
+    in.tris.resize(tris.size() * kBandTriDoubles);
+    tbb::parallel_for(size_t(0), tris.size(),
+                      [&](size_t i)
+                      {
+                          const BandTri& b = tris[i];
+                          double* o = in.tris.data() + i * kBandTriDoubles;
+                          for (int k = 0; k < 3; ++k)
+                          {
+                              for (int c = 0; c < 3; ++c)
+                              {
+                                  o[kBandTriP + k * 3 + c] = b.p[k][c];
+                                  o[kBandTriAxis + k * 3 + c] = b.flat ? b.axis[k][c] : 0.0;
+                              }
+                              o[kBandTriA + k] = b.flat ? b.a[k] : 0.0;
+                              o[kBandTriLo + k] = b.lo[k];
+                              o[kBandTriHi + k] = b.hi[k];
+                          }
+                          const PlanarTri& q = b.planar;
+                          const double* fields[5] = {q.su, q.sv, q.du, q.dv, q.len};
+                          for (int f = 0; f < 5; ++f)
+                              for (int k = 0; k < 3; ++k)
+                                  o[kBandTriPlanar + f * 3 + k] = b.flat ? fields[f][k] : 0.0;
+                          o[kBandTriFlat] = b.flat ? 1.0 : 0.0;
+                          o[kBandTriFlat + 1] = 0.0;
+                      });
+    in.pairs.resize(pairs.size() * 2);
+    for (size_t g = 0; g + 1 < t.starts.size(); ++g)
+        for (size_t p = t.starts[g]; p < t.starts[g + 1]; ++p)
+        {
+            in.pairs[p * 2] = uint32_t(pairs[p]);
+            in.pairs[p * 2 + 1] = uint32_t(g);
+        }
+    in.tilePairs = t.starts;
+    in.touched = t.touched;
+    in.tiles.resize(t.origin.size() * 4);
+    for (size_t g = 0; g < t.origin.size(); ++g)
+    {
+        for (int a = 0; a < 3; ++a)
+            in.tiles[g * 4 + a] = t.origin[g][a];
+        in.tiles[g * 4 + 3] = int32_t(in.bricks);
+        in.bricks += size_t(std::popcount(t.touched[g]));
+    }
+    return in;
+}
+
+// The band from a device's squared distances: each range of tiles it hands back is turned into bricks slab by slab
+// (the tiles in parallel), and a slab is appended once its last tile is in. The inside set is waited for first.
+void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::vector<uint64_t>& pairs,
+                const BandTiles& t, const std::vector<size_t>& slabs, BandDevice& device, std::future<VoxelSet>& inside)
+{
+    const BandDeviceInput in = deviceInput(tris, pairs, t, f.halfWidth);
+    tbb::enumerable_thread_specific<BandPart> parts;
+    std::vector<SlabBrick> order;
+    size_t slab = 0; // the slab being gathered: its tiles are [slabs[slab], slabs[slab + 1])
+    device.run(in,
+               [&](size_t begin, size_t end, const double* d2)
+               {
+                   if (inside.valid())
+                       f.inside = inside.get();
+                   throwIfCancelled();
+                   while (slab + 1 < slabs.size() && slabs[slab] < end)
+                   {
+                       const size_t from = std::max(begin, slabs[slab]), to = std::min(end, slabs[slab + 1]);
+                       tbb::parallel_for(from, to,
+                                         [&](size_t g)
+                                         {
+                                             const uint64_t touched = t.touched[g];
+                                             const double* tile =
+                                                 d2 + size_t(in.tiles[g * 4 + 3] - in.tiles[begin * 4 + 3]) *
+                                                          kBrickVoxels;
+                                             bandBricks(
+                                                 f, t.origin[g], touched,
+                                                 [&](int bit, double*)
+                                                 {
+                                                     const uint64_t below = touched & ((uint64_t(1) << bit) - 1);
+                                                     return tile + size_t(std::popcount(below)) * kBrickVoxels;
+                                                 },
+                                                 parts.local());
+                                         });
+                       if (to < slabs[slab + 1])
+                           break; // the slab goes on in the next range
+                       order.clear();
+                       for (BandPart& p : parts)
+                           for (const DistanceBrick& b : p.bricks)
+                               order.push_back({&b, p.values.data() + b.offset});
+                       appendSlab(f, order);
+                       for (BandPart& p : parts)
+                       {
+                           p.bricks.clear();
+                           p.values.clear();
+                       }
+                       ++slab;
+                   }
+               });
+    if (inside.valid()) // no band at all
+        f.inside = inside.get();
+}
 } // namespace
 
-DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth)
+DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth, BandDevice* device)
 {
     DistanceField f;
     f.grid = grid;
     f.halfWidth = halfWidth;
     f.background = float(halfWidth * grid.voxelSize);
-    f.inside = insideVoxels(mesh, grid);
+    // With a device the inside rule runs beside the band's set-up and the device's pass; it is waited for before the
+    // first bricks are made.
+    std::future<VoxelSet> inside;
+    if (device)
+        inside = std::async(std::launch::async, [&] { return insideVoxels(mesh, grid); });
+    else
+        f.inside = insideVoxels(mesh, grid);
     const std::vector<BandTri> tris = bandTriangles(mesh, grid, halfWidth);
     const Vec3i tiles{(grid.dims[0] + kSdfTile - 1) / kSdfTile, (grid.dims[1] + kSdfTile - 1) / kSdfTile,
                       (grid.dims[2] + kSdfTile - 1) / kSdfTile};
@@ -593,6 +719,13 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     for (size_t g = 1; g <= t.origin.size(); ++g)
         if (g == t.origin.size() || (t.origin[g][0] != t.origin[g - 1][0] && g - slabs.back() >= minTiles))
             slabs.push_back(g);
+    if (device && device->take(tris.size()))
+    {
+        deviceBand(f, tris, pairs, t, slabs, *device, inside);
+        return f;
+    }
+    if (inside.valid())
+        f.inside = inside.get();
     tbb::enumerable_thread_specific<TileScratch> scratch;
     const auto computeSlab = [&](size_t i)
     {
@@ -606,7 +739,11 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                               for (size_t p = t.starts[g]; p < t.starts[g + 1]; ++p)
                                   distanceTileTriangle(tris[uint32_t(pairs[p])], t.origin[g], halfWidth, s.best.data(),
                                                        s.row);
-                              bandBricks(f, t.origin[g], t.touched[g], s.best.data(), s.parts[i & 1]);
+                              const double hw2 = halfWidth * halfWidth;
+                              bandBricks(
+                                  f, t.origin[g], t.touched[g],
+                                  [&](int bit, double* out) { return takeTileBrick(s.best.data(), bit, hw2, out); },
+                                  s.parts[i & 1]);
                           });
     };
     std::vector<SlabBrick> order;

@@ -6,6 +6,7 @@
 #include "core/voxel_set.h"
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace vox
@@ -50,10 +51,50 @@ struct DistanceField
     float at(int x, int y, int z) const;
 };
 
+// Doubles of one triangle in BandDeviceInput::tris: its corners p0, p1, p2 (voxel units); its frame's origin a and
+// axes e0, e1, n; the planar triangle's edges su[3], sv[3], du[3], dv[3], len[3] (core/distance.cpp, PlanarTri); its
+// band box lo (3), hi (3) as exact integers; 1 where the frame is used (else 0: a sliver, Ericson's closest point).
+constexpr int kBandTriDoubles = 44;
+constexpr int kBandTriP = 0, kBandTriA = 9, kBandTriAxis = 12, kBandTriPlanar = 21, kBandTriLo = 36, kBandTriHi = 39,
+              kBandTriFlat = 42;
+// Side of the distance band's tiles, in voxels: a tile's 4^3 bricks are the bits of one word.
+constexpr int kBandTile = 32;
+
+// The distance band's work as a device pass (gpu/distance_pass.h) takes it: the triangles, the (tile, triangle)
+// pairs of the tiles their band boxes meet, and the tiles with the bricks those boxes touch.
+struct BandDeviceInput
+{
+    double halfWidth = 0;
+    std::vector<double> tris;         // kBandTriDoubles a triangle
+    std::vector<uint32_t> pairs;      // (triangle, tile) a pair, in tile order
+    std::vector<size_t> tilePairs;    // tile g's pairs are [tilePairs[g], tilePairs[g + 1])
+    std::vector<int32_t> tiles;       // 4 a tile: its origin (voxels) and its first brick among all touched ones
+    std::vector<uint64_t> touched;    // a tile's touched bricks: bit (bx * 4 + by) * 4 + bz, brick (bx, by, bz)
+    size_t bricks = 0;                // touched bricks of all tiles
+};
+
+// A device that computes the band's squared distances for signedDistance.
+class BandDevice
+{
+public:
+    virtual ~BandDevice() = default;
+    // Whether the device computes the band of `triangles` triangles (asked once the band is planned, so a device
+    // still starting has had that long; false: the CPU computes it).
+    virtual bool take(size_t triangles) = 0;
+    // For each touched brick (the tiles in order, a tile's bricks by bit) kBrickVoxels squared distances in brickBit
+    // order (voxel units): below halfWidth^2 the least over the tile's triangles, elsewhere anything not below it (NaN
+    // included). Calls done(tileBegin, tileEnd, d2) for consecutive ranges of tiles covering all of them, d2 at the
+    // range's first brick.
+    using Done = std::function<void(size_t, size_t, const double*)>;
+    virtual void run(const BandDeviceInput& in, const Done& done) = 0;
+};
+
 // The exact Euclidean distance from every voxel centre within halfWidth voxels of a triangle (of the mesh's
 // triangles, including those outside the grid) to the nearest triangle, times the voxel size, negative where
-// insideVoxels says inside. Throws CancelledError.
-DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth);
+// insideVoxels says inside. With a device, the squared distances come from it (the inside rule runs on the CPU
+// meanwhile) and the rest is the same; a device that declines (BandDevice::take) leaves them to the CPU. Throws
+// CancelledError.
+DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth, BandDevice* device = nullptr);
 
 // Squared distance from point p to triangle (a, b, c), exact in double (Ericson, "Real-Time Collision Detection",
 // 5.1.5, closest point by Voronoi regions); shared by signedDistance and the tests' brute force.

@@ -2,6 +2,7 @@
 
 #include "core/error.h"
 #include "gpu/commands.h"
+#include "gpu/upload.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -18,8 +19,6 @@ namespace vox::gpu
 
 namespace
 {
-constexpr VkBufferUsageFlags kStorage =
-    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
 
 uint64_t texelCount(const Mesh& mesh)
 {
@@ -27,55 +26,6 @@ uint64_t texelCount(const Mesh& mesh)
     for (const Texture& t : mesh.textures)
         n += uint64_t(t.width) * t.height;
     return n;
-}
-
-// Read-only storage buffers, each `bytes` long (at least 16) and written by `fill`: in place on a CPU device, else
-// through one staging buffer into device-local memory with one submit for all of them. The fills run in parallel.
-struct Upload
-{
-    Buffer* target;
-    size_t bytes;
-    std::function<void(void*)> fill;
-};
-
-void uploadAll(Context& ctx, bool direct, std::vector<Upload>& uploads)
-{
-    std::vector<VkDeviceSize> offset(uploads.size());
-    VkDeviceSize total = 0;
-    for (size_t i = 0; i < uploads.size(); ++i)
-    {
-        const VkDeviceSize size = std::max<VkDeviceSize>(16, (uploads[i].bytes + 15) / 16 * 16);
-        *uploads[i].target = Buffer(ctx, size, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
-        offset[i] = total;
-        total += size;
-    }
-    Buffer staging;
-    if (!direct)
-        staging = Buffer(ctx, std::max<VkDeviceSize>(total, 16), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
-    tbb::parallel_for(size_t(0), uploads.size(), [&](size_t i) {
-        if (uploads[i].bytes == 0)
-            return;
-        uploads[i].fill(direct ? uploads[i].target->mapped() : static_cast<char*>(staging.mapped()) + offset[i]);
-        if (direct)
-            uploads[i].target->flush();
-    });
-    if (direct)
-        return;
-    staging.flush();
-    ctx.submit([&](VkCommandBuffer cmd) {
-        for (size_t i = 0; i < uploads.size(); ++i)
-            if (uploads[i].bytes != 0)
-            {
-                const VkBufferCopy copy{offset[i], 0, uploads[i].bytes};
-                vkCmdCopyBuffer(cmd, staging.handle(), uploads[i].target->handle(), 1, &copy);
-            }
-    });
-}
-
-// An upload of `bytes` from `data` as they are.
-Upload copyOf(Buffer& target, const void* data, size_t bytes)
-{
-    return {&target, bytes, [data, bytes](void* to) { std::memcpy(to, data, bytes); }};
 }
 
 // The mesh triangle of record r: source[r], or r itself where there is no map (null or empty).
@@ -201,7 +151,7 @@ AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const Pas
         copyOf(mColors, mesh.cornerColor.data(), color ? mesh.cornerColor.size() * 16 : 0)};
     uploadAll(ctx, direct, uploads);
     const VkDeviceSize slotBytes = std::max<VkDeviceSize>(16, config.tileBytes / 64 * 4); // a word per brick
-    mSlots = Buffer(ctx, slotBytes, kStorage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
+    mSlots = Buffer(ctx, slotBytes, kStorageUsage, direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
     if (!direct)
         mSlotStaging = Buffer(ctx, slotBytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
 
@@ -233,8 +183,8 @@ const Buffer& AttributePass::accumFor(Context& ctx, uint64_t slots)
     const VkDeviceSize capped = std::min<VkDeviceSize>(size, mWindowSlots * kAttrAccumBytes);
     const VkDeviceSize accumBytes = std::max(capped, bytes);
     const VkDeviceSize finishedBytes = accumBytes / kAttrAccumBytes * kAttrFinishedBytes;
-    mAccum = Buffer(ctx, accumBytes, kStorage, MemoryIntent::DeviceLocal);
-    mFinished = Buffer(ctx, finishedBytes, kStorage,
+    mAccum = Buffer(ctx, accumBytes, kStorageUsage, MemoryIntent::DeviceLocal);
+    mFinished = Buffer(ctx, finishedBytes, kStorageUsage,
                        mConfig.cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
     if (!mConfig.cpuDevice)
         mFinishedReadback = Buffer(ctx, finishedBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);

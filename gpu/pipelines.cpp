@@ -3,6 +3,7 @@
 #include "gpu/pipeline_cache.h"
 
 #include "spirv/compact_comp.h"
+#include "spirv/distance_comp.h"
 #include "spirv/attributes_comp.h"
 #include "spirv/attributes_finish_comp.h"
 #include "spirv/voxelize_frag.h"
@@ -92,6 +93,25 @@ int shaderMode(Mode m)
     case Mode::Hw: return VOX_MODE_HW;
     default: return VOX_MODE_EDGE;
     }
+}
+
+ComputeProgram distanceProgram(Context& ctx)
+{
+    const VkDevice dev = ctx.device();
+    VkDescriptorType types[VOX_SDF_BINDINGS];
+    VkShaderStageFlags stages[VOX_SDF_BINDINGS];
+    for (int b = 0; b < VOX_SDF_BINDINGS; ++b)
+    {
+        types[b] = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        stages[b] = VK_SHADER_STAGE_COMPUTE_BIT;
+    }
+    ComputeProgram p;
+    createLayout(dev, types, stages, {VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(shader::SdfPushConstants)}, p.setLayout,
+                 p.layout);
+    PipelineCache cache(ctx);
+    p.pipeline = Pipeline({dev});
+    createCompute(dev, cache.handle(), k_distance_comp, p.layout.get(), p.pipeline);
+    return p;
 }
 
 Pipelines::Pipelines(Context& ctx, Mode mode, uint32_t samples, uint32_t viewport, PipelineSet build)

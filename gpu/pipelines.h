@@ -33,6 +33,18 @@ inline constexpr VkShaderStageFlags kTileStages =
 // Values of the VOX_SPEC_MODE specialization constant.
 int shaderMode(Mode mode);
 
+// A compute pipeline of its own: set 0 of storage buffers, one push-constant range.
+struct ComputeProgram
+{
+    SetLayout setLayout;
+    PipelineLayout layout;
+    Pipeline pipeline;
+};
+
+// The distance pass's program (shaders/distance.comp: VOX_SDF_BINDINGS buffers, shader::SdfPushConstants), built
+// through the persistent pipeline cache.
+ComputeProgram distanceProgram(Context& ctx);
+
 struct PipelineSet
 {
     bool raster = false;  // tiles with triangles for the rasterizer

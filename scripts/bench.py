@@ -191,29 +191,37 @@ def solid_section(a, meshes):
         print(f"\nSigned distance, half width {a.sdf_width} ({name}; medians of {a.reps}):\n")
         # Two ratios: meshToLevelSet's call against our sdf stage, and the peer's whole process (loading the mesh and
         # the call; it writes nothing) against ours (loading, the field, writing the .vdb).
-        cols = ["N", "--sdf process ms", "sdf stage ms", "band voxels", "meshToLevelSet ms", "peer process ms",
-                "its active", "OpenVDB / ours (stage)", "OpenVDB / ours (process)"]
+        # Each size twice: --sdf-on cpu, and auto (the GPU distance pass on a GPU; the CPU on lavapipe, where the row
+        # shows what starting the device beside it costs). The stage excludes the wait for the device ("startup").
+        cols = ["N", "--sdf-on", "sdf on", "--sdf process ms", "sdf stage ms", "startup wait ms", "band voxels",
+                "meshToLevelSet ms", "peer process ms", "its active", "OpenVDB / ours (stage)",
+                "OpenVDB / ours (process)"]
         print("| " + " | ".join(cols) + " |")
         print("|" + "---|" * len(cols))
         for n in a.solid_res.split():
-            proc, stage, peer, peerProc, band, active = [], [], [], [], 0, 0
+            rows = {on: ([], [], [], 0, "") for on in ("cpu", "auto")}
+            peer, peerProc, active = [], [], 0
             for _ in range(a.reps):
-                ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--sdf", a.sdf_width, "--stats", "json"])
-                proc.append(ms)
-                j = json.loads(text[text.index("{"):])
-                stage.append(j["ms"]["sdf"])
-                band = j["sdf"]["active"]
+                for on, (proc, stage, wait, _, _) in list(rows.items()):
+                    ms, text = wall_ms([a.bin, mesh, "-r", n, "-q", "-o", out, "--sdf", a.sdf_width, "--sdf-on", on,
+                                        "--stats", "json"])
+                    proc.append(ms)
+                    j = json.loads(text[text.index("{"):])
+                    stage.append(j["ms"]["sdf"])
+                    wait.append(j["ms"].get("startup", 0.0))
+                    rows[on] = (proc, stage, wait, j["sdf"]["active"], j.get("sdf_on", ""))
                 if a.sdf_peer:
                     pms, ptext = wall_ms([a.sdf_peer, mesh, "-r", n, a.sdf_width])
                     pj = json.loads(ptext[ptext.index("{"):])
                     peer.append(pj["ms"])
                     peerProc.append(pms)
                     active = pj["active"]
-            cells = [n, f"{med(proc):.0f}", f"{med(stage):.0f}", str(band),
-                     f"{med(peer):.0f}" if peer else "-", f"{med(peerProc):.0f}" if peer else "-",
-                     str(active) if peer else "-", f"{med(peer) / med(stage):.2f}" if peer else "-",
-                     f"{med(peerProc) / med(proc):.2f}" if peer else "-"]
-            print("| " + " | ".join(cells) + " |", flush=True)
+            for on, (proc, stage, wait, band, where) in rows.items():
+                cells = [n, on, where, f"{med(proc):.0f}", f"{med(stage):.0f}", f"{med(wait):.0f}", str(band),
+                         f"{med(peer):.0f}" if peer else "-", f"{med(peerProc):.0f}" if peer else "-",
+                         str(active) if peer else "-", f"{med(peer) / med(stage):.2f}" if peer else "-",
+                         f"{med(peerProc) / med(proc):.2f}" if peer else "-"]
+                print("| " + " | ".join(cells) + " |", flush=True)
         os.remove(out) if os.path.exists(out) else None
 
 

@@ -122,10 +122,20 @@ fi
 
 if has solid; then
     # Issue 10: --fill solid against the surface bake (bound 1.5x) and --sdf 3 against meshToLevelSet on this
-    # machine's CPU cores (bound 50x on an NVIDIA GPU). The interior and the distances run on the CPU today (fill_on).
+    # machine's CPU cores (bound 50x on an NVIDIA GPU). The interior runs on the CPU (fill_on); the distances on the
+    # GPU distance pass under --sdf-on auto (sdf_on), on the CPU under --sdf-on cpu.
+    echo "== solid: --sdf-on gpu against --sdf-on cpu (the .raw bytes; max |difference| where they differ)"
+    ls /dev/nvidia0 /dev/dri 2>&1 | head -2
+    for n in 128 512; do
+        $V "$bunny" -r $n -q --sdf 3 --sdf-on gpu -o /tmp/sg.nhdr && $V "$bunny" -r $n -q --sdf 3 --sdf-on cpu -o /tmp/sc.nhdr
+        python3 -c "
+import numpy as np; a=np.fromfile('/tmp/sg.raw','<f4'); b=np.fromfile('/tmp/sc.raw','<f4')
+d=a.view('<u4')!=b.view('<u4'); print('sdf $n: %d of %d values differ in bits, max |diff| %.3g' % (d.sum(), a.size, np.abs(a-b).max()))"
+    done 2>&1 | tee "$out/solid.md"
+    $V "$bunny" -r 1024 -q --sdf 3 -o /tmp/sg.vdb -vv --stats json 2>&1 | grep -E "distance pass|\"sdf|startup" | tee -a "$out/solid.md"
     echo "== solid: --fill solid and --sdf 3 (bunny; vdb_sdf = OpenVDB meshToLevelSet, same grid and half width)"
     timeout 400 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --sdf-peer /tmp/vox/vdb_sdf --solid \
-        --solid-res "${SOLID_RES:-512 1024}" --reps 3 "$bunny" 2>&1 | tee "$out/solid.md"
+        --solid-res "${SOLID_RES:-512 1024}" --reps 3 "$bunny" 2>&1 | tee -a "$out/solid.md"
 fi
 
 if has batch; then

@@ -42,6 +42,24 @@
 // AttrFinished::material of a voxel the host recomputes (only touched, or AttrAccum::flags set).
 #define VOX_ATTR_FLAGGED (-2)
 
+// ... and of set 0 for the distance pass (distance.comp; core/distance.h BandDeviceInput).
+#define VOX_BINDING_SDF_TRIS 0    // kBandTriDoubles doubles a triangle
+#define VOX_BINDING_SDF_PAIRS 1   // (triangle, tile) a pair
+#define VOX_BINDING_SDF_TILES 2   // ivec4 a tile: origin, its first touched brick
+#define VOX_BINDING_SDF_TOUCHED 3 // a tile's touched bricks, two 32-bit words (low first)
+#define VOX_BINDING_SDF_D2 4      // the window's squared distances: kBrickVoxels doubles (as bits) a touched brick
+#define VOX_SDF_BINDINGS 5
+// Must equal core/distance.h's kBandTriDoubles and its field offsets, and kBandTile (static_asserts there).
+#define VOX_SDF_TRI_DOUBLES 44
+#define VOX_SDF_TRI_P 0
+#define VOX_SDF_TRI_A 9
+#define VOX_SDF_TRI_AXIS 12
+#define VOX_SDF_TRI_PLANAR 21
+#define VOX_SDF_TRI_LO 36
+#define VOX_SDF_TRI_HI 39
+#define VOX_SDF_TRI_FLAT 42
+#define VOX_SDF_TILE 32
+
 // Invocations per workgroup of both compute passes (one per small triangle, one per brick).
 #define VOX_WORKGROUP_SIZE 64
 
@@ -132,7 +150,19 @@ struct CompactPushConstants
     uint capacity;   // slots that fit in the output buffer
 };
 
+// Push constants of the distance pass: one window of pairs and touched bricks.
+struct SdfPushConstants
+{
+    uint pairBegin; // the window's first pair
+    uint pairCount;
+    uint brickBase; // the window's first touched brick (slot 0 of the d2 binding)
+    uint groupsX;   // workgroups along x of the dispatch (pair = y * groupsX + x)
+    uint hw2Lo;     // halfWidth^2 as a double's bits
+    uint hw2Hi;
+};
+
 #ifdef __cplusplus
+static_assert(sizeof(SdfPushConstants) == 24);
 static_assert(sizeof(TriSetup) == 256);
 static_assert(offsetof(TriSetup, hi) == 16);
 static_assert(offsetof(TriSetup, normal) == 32);

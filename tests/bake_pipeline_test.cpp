@@ -308,6 +308,40 @@ TEST(BakeSolid, OptionRules)
     EXPECT_FALSE(std::filesystem::exists(s.output));
 }
 
+// --sdf-on gpu: the distance pass on the device (lavapipe here, which auto leaves to the CPU) gives the CPU's field;
+// bit for bit where the device's double arithmetic is IEEE, as lavapipe's is.
+TEST(BakeSolid, GpuDistancesAreTheCpus)
+{
+    const auto dir = test::scratchDir();
+    Settings s = torusSettings(dir, "cpu.nhdr");
+    s.sdfHalfWidth = 2.5;
+    s.sdfOn = AttributeDevice::Cpu;
+    const bake::Result cpu = bake::bake(s);
+    s.output = (dir / "gpu.nhdr").string();
+    s.sdfOn = AttributeDevice::Gpu;
+    const bake::Result gpu = bake::bake(s);
+    EXPECT_EQ(cpu.sdfOn, "cpu");
+    EXPECT_EQ(gpu.sdfOn, "gpu");
+    EXPECT_NE(bake::statsJson(s, gpu).find("\"sdf_on\": \"gpu\""), std::string::npos);
+    EXPECT_EQ(gpu.sdfActive, cpu.sdfActive);
+    EXPECT_EQ(gpu.occupied, cpu.occupied);
+    const std::string a = test::readBytes(dir / "cpu.raw"), b = test::readBytes(dir / "gpu.raw");
+    ASSERT_EQ(a.size(), b.size());
+    size_t differ = 0;
+    for (size_t i = 0; i < a.size(); i += 4)
+    {
+        float x, y;
+        std::memcpy(&x, a.data() + i, 4);
+        std::memcpy(&y, b.data() + i, 4);
+        differ += std::memcmp(&x, &y, 4) != 0;
+        ASSERT_NEAR(x, y, 1e-6 * gpu.grid.voxelSize) << i / 4;
+    }
+    if (gpu.device.find("llvmpipe") != std::string::npos)
+    {
+        EXPECT_EQ(differ, 0u);
+    }
+}
+
 TEST(BakeSolid, DistanceOutputsHoldTheField)
 {
     // The .raw holds field.at() at every voxel; the .vdb reads back (through OpenVDB in io_tests) elsewhere. Here:

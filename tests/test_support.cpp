@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <random>
 #include <sstream>
 
 namespace vox::test
@@ -65,6 +66,49 @@ Mesh boxMesh(const Vec3f& lo, const Vec3f& hi)
     {
         m.triangles.push_back({f[0], f[1], f[2]});
         m.triangles.push_back({f[0], f[2], f[3]});
+    }
+    return m;
+}
+
+Mesh randomSoup(uint32_t seed, int n, int count)
+{
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> pos(-2.0f, float(n) + 2.0f), small(-3.0f, 3.0f), tiny(-1e-4f, 1e-4f);
+    Mesh m;
+    for (int t = 0; t < count; ++t)
+    {
+        const Vec3f a{pos(rng), pos(rng), pos(rng)};
+        Vec3f b{a[0] + small(rng), a[1] + small(rng), a[2] + small(rng)};
+        Vec3f c{a[0] + small(rng), a[1] + small(rng), a[2] + small(rng)};
+        switch (t % 8)
+        {
+        case 0: // sliver: c just off the segment ab
+            for (int i = 0; i < 3; ++i)
+                c[i] = 0.5f * (a[i] + b[i]) + tiny(rng);
+            break;
+        case 1: // segment: c on ab exactly (its midpoint in float)
+            for (int i = 0; i < 3; ++i)
+                c[i] = 0.5f * (a[i] + b[i]);
+            break;
+        case 2: // point
+            b = a;
+            c = a;
+            break;
+        case 3: // two vertices equal
+            c = b;
+            break;
+        case 4: // large, across the grid
+            b = {pos(rng), pos(rng), pos(rng)};
+            c = {pos(rng), pos(rng), pos(rng)};
+            break;
+        default:
+            break;
+        }
+        const uint32_t base = uint32_t(m.positions.size());
+        m.positions.push_back(a);
+        m.positions.push_back(b);
+        m.positions.push_back(c);
+        m.triangles.push_back({base, base + 1, base + 2});
     }
     return m;
 }

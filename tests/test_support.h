@@ -45,6 +45,10 @@ Mesh sphereMesh(const Vec3f& centre, float radius, int rings);
 // the signed background; the band's size goes to `bandVoxels` when given.
 void expectDistanceBruteForce(const Mesh& m, const GridSpec& g, double hw, uint64_t* bandVoxels = nullptr);
 
+// Random triangles around the grid [0, n)^3 (world = voxel units + origin), a quarter of them degenerate: slivers,
+// segments, points, two equal vertices, and large ones across the grid.
+Mesh randomSoup(uint32_t seed, int n, int count);
+
 // A torus around the z axis.
 Mesh torusMesh(const Vec3f& centre, float major, float minor, int segments);
 

@@ -1,0 +1,42 @@
+#pragma once
+// The GPU distance pass (--sdf on a GPU, shaders/distance.comp): the band's squared distances of core/distance.cpp
+// computed on the device, one workgroup per (tile, triangle) pair with 64-bit atomicMin into the touched bricks, in
+// windows of touched bricks that fit one storage binding; the host makes the band's bricks from them as it does from
+// its own (signedDistance with a BandDevice), while the inside rule runs on the CPU.
+#include "core/distance.h"
+#include "gpu/context.h"
+#include "gpu/pipelines.h"
+
+#include <string>
+
+namespace vox::gpu
+{
+
+// Why the distance pass cannot run `in` on `info` ("" when it can): a missing device feature, or triangles or pairs
+// over one storage binding.
+std::string distancePassObstacle(const DeviceInfo& info, size_t triangles);
+
+// The pass on one context; run() is a BandDevice's run.
+class DistancePass
+{
+public:
+    // `maxWindowBricks`: touched bricks one window holds at most (0: as many as a binding and 1 GiB allow; tests
+    // set a few to split tiles and slabs over windows).
+    explicit DistancePass(Context& ctx, size_t maxWindowBricks = 0);
+    void run(const BandDeviceInput& in, const BandDevice::Done& done);
+
+    struct Timings
+    {
+        double uploadMs = 0, deviceMs = 0, hostMs = 0; // host: making the bricks (the done callbacks)
+        uint32_t windows = 0;
+    };
+    const Timings& timings() const { return mTimings; }
+
+private:
+    Context& mCtx;
+    size_t mMaxWindowBricks;
+    ComputeProgram mProgram;
+    Timings mTimings;
+};
+
+} // namespace vox::gpu
