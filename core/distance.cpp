@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstring>
 #include <future>
+#include <limits>
 
 namespace vox
 {
@@ -631,6 +632,17 @@ BandDeviceInput deviceInput(const std::vector<BandTri>& tris, const std::vector<
     return in;
 }
 
+// A device's packed brick (its band mask and band values) as kBrickVoxels squared distances in brickBit order, NaN
+// outside the band (brickValues' input).
+const double* expandPacked(const uint32_t* mask, const double* values, double* out)
+{
+    std::fill_n(out, kBrickVoxels, std::numeric_limits<double>::quiet_NaN());
+    for (int w = 0; w < kBrickVoxels / 32; ++w)
+        for (uint32_t m = mask[w]; m; m &= m - 1)
+            out[w * 32 + std::countr_zero(m)] = *values++;
+    return out;
+}
+
 // The band from a device's squared distances: each range of tiles it hands back is turned into bricks slab by slab
 // (the tiles in parallel), and a slab is appended once its last tile is in. The inside set is waited for first.
 void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::vector<uint64_t>& pairs,
@@ -641,32 +653,34 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
     std::vector<SlabBrick> order;
     size_t slab = 0; // the slab being gathered: its tiles are [slabs[slab], slabs[slab + 1])
     device.run(in,
-               [&](size_t begin, size_t end, const double* d2)
+               [&](const BandDevice::Window& w)
                {
                    if (inside.valid())
                        f.inside = inside.get();
                    throwIfCancelled();
-                   while (slab + 1 < slabs.size() && slabs[slab] < end)
+                   const size_t first = size_t(in.tiles[w.tileBegin * 4 + 3]);
+                   while (slab + 1 < slabs.size() && slabs[slab] < w.tileEnd)
                    {
-                       const size_t from = std::max(begin, slabs[slab]), to = std::min(end, slabs[slab + 1]);
+                       const size_t from = std::max(w.tileBegin, slabs[slab]);
+                       const size_t to = std::min(w.tileEnd, slabs[slab + 1]);
                        tbb::parallel_for(from, to,
                                          [&](size_t g)
                                          {
                                              const uint64_t touched = t.touched[g];
-                                             const double* tile =
-                                                 d2 + size_t(in.tiles[g * 4 + 3] - in.tiles[begin * 4 + 3]) *
-                                                          kBrickVoxels;
+                                             const size_t tile = size_t(in.tiles[g * 4 + 3]) - first;
                                              bandBricks(
                                                  f, t.origin[g], touched,
-                                                 [&](int bit, double*)
+                                                 [&](int bit, double* scratch)
                                                  {
                                                      const uint64_t below = touched & ((uint64_t(1) << bit) - 1);
-                                                     return tile + size_t(std::popcount(below)) * kBrickVoxels;
+                                                     const size_t b = tile + size_t(std::popcount(below));
+                                                     return expandPacked(w.masks + b * 16, w.values + w.offsets[b],
+                                                                         scratch);
                                                  },
                                                  parts.local());
                                          });
                        if (to < slabs[slab + 1])
-                           break; // the slab goes on in the next range
+                           break; // the slab goes on in the next window
                        order.clear();
                        for (BandPart& p : parts)
                            for (const DistanceBrick& b : p.bricks)

@@ -81,11 +81,18 @@ public:
     // Whether the device computes the band of `triangles` triangles (asked once the band is planned, so a device
     // still starting has had that long; false: the CPU computes it).
     virtual bool take(size_t triangles) = 0;
-    // For each touched brick (the tiles in order, a tile's bricks by bit) kBrickVoxels squared distances in brickBit
-    // order (voxel units): below halfWidth^2 the least over the tile's triangles, elsewhere anything not below it (NaN
-    // included). Calls done(tileBegin, tileEnd, d2) for consecutive ranges of tiles covering all of them, d2 at the
-    // range's first brick.
-    using Done = std::function<void(size_t, size_t, const double*)>;
+    // The band of a range of tiles: for each of their touched bricks (the tiles in order, a tile's bricks by bit) the
+    // voxels whose squared distance (voxel units; the least over the tile's triangles) is below halfWidth^2, as 16
+    // mask words in brickBit order, and those squared distances in brickBit order from values + offsets[brick].
+    struct Window
+    {
+        size_t tileBegin, tileEnd;
+        const uint32_t* masks;   // 16 a brick
+        const uint32_t* offsets; // one a brick
+        const double* values;
+    };
+    // Called for consecutive windows that cover every tile.
+    using Done = std::function<void(const Window&)>;
     virtual void run(const BandDeviceInput& in, const Done& done) = 0;
 };
 

@@ -72,9 +72,68 @@ std::string distancePassObstacle(const DeviceInfo& info, size_t triangles)
 }
 
 DistancePass::DistancePass(Context& ctx, size_t maxWindowBricks)
-    : mCtx(ctx), mMaxWindowBricks(maxWindowBricks), mProgram(distanceProgram(ctx))
+    : mCtx(ctx), mMaxWindowBricks(maxWindowBricks), mProgram(distanceProgram(ctx)), mPack(distancePackProgram(ctx))
 {
 }
+
+namespace
+{
+// One descriptor set of `program`'s layout over `buffers`, from its own pool.
+template <size_t N>
+VkDescriptorSet bindBuffers(VkDevice dev, const ComputeProgram& program, const Buffer* const (&buffers)[N],
+                            DescriptorPool& pool)
+{
+    const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, uint32_t(N)};
+    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    dpi.maxSets = 1;
+    dpi.poolSizeCount = 1;
+    dpi.pPoolSizes = &size;
+    pool = DescriptorPool({dev});
+    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, pool.out()));
+    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    dsa.descriptorPool = pool.get();
+    dsa.descriptorSetCount = 1;
+    const VkDescriptorSetLayout layout = program.setLayout.get();
+    dsa.pSetLayouts = &layout;
+    VkDescriptorSet set = VK_NULL_HANDLE;
+    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &set));
+    VkDescriptorType types[N];
+    VkDescriptorBufferInfo infos[N];
+    for (size_t i = 0; i < N; ++i)
+    {
+        types[i] = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        infos[i] = {buffers[i]->handle(), 0, VK_WHOLE_SIZE};
+    }
+    writeSet(dev, set, types, infos);
+    return set;
+}
+
+// Workgroups along x of a 2-D dispatch of `count` (within maxComputeWorkGroupCount), and the dispatch.
+uint32_t groupsAlongX(size_t count)
+{
+    return uint32_t(std::min<size_t>(std::max<size_t>(count, 1), kMaxGroupsX));
+}
+void dispatchGroups(VkCommandBuffer cmd, size_t count, uint32_t groupsX)
+{
+    if (count > 0)
+        vkCmdDispatch(cmd, groupsX, uint32_t((count + groupsX - 1) / groupsX), 1);
+}
+
+void computeToCompute(VkCommandBuffer cmd)
+{
+    memoryBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT | VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                  VK_ACCESS_TRANSFER_WRITE_BIT | VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                  VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
+}
+} // namespace
+
+// The window's buffers: its pairs, the squared distances of its touched bricks, and the packed band (masks, offsets,
+// values, their count); host-visible copies of what comes back unless the device's memory is the host's.
+struct DistancePass::Buffers
+{
+    Buffer tris, tiles, touched, pairs, pairStaging, d2, masks, offsets, packed, count;
+    Buffer masksBack, offsetsBack, countBack, packedBack;
+};
 
 void DistancePass::run(const BandDeviceInput& in, const BandDevice::Done& done)
 {
@@ -97,108 +156,130 @@ void DistancePass::run(const BandDeviceInput& in, const BandDevice::Done& done)
     }
 
     auto t0 = Clock::now();
-    Buffer tris, tiles, touched;
-    std::vector<Upload> uploads{copyOf(tris, in.tris.data(), in.tris.size() * sizeof(double)),
-                                copyOf(tiles, in.tiles.data(), in.tiles.size() * sizeof(int32_t)),
-                                copyOf(touched, in.touched.data(), in.touched.size() * sizeof(uint64_t))};
+    Buffers b;
+    std::vector<Upload> uploads{copyOf(b.tris, in.tris.data(), in.tris.size() * sizeof(double)),
+                                copyOf(b.tiles, in.tiles.data(), in.tiles.size() * sizeof(int32_t)),
+                                copyOf(b.touched, in.touched.data(), in.touched.size() * sizeof(uint64_t))};
     uploadAll(mCtx, direct, uploads);
     // The pairs go up a window at a time (they may exceed a binding where the bricks do not).
     const MemoryIntent work = direct ? MemoryIntent::Shared : MemoryIntent::DeviceLocal;
-    Buffer pairs(mCtx, std::max<VkDeviceSize>(16, maxPairs * kPairBytes), kStorageUsage, work);
-    Buffer pairStaging;
+    // A working buffer, and its host-visible copy (`back`) where the device's memory is not the host's.
+    const auto buffer = [&](Buffer& to, VkDeviceSize bytes, Buffer* back)
+    {
+        to = Buffer(mCtx, std::max<VkDeviceSize>(16, bytes), kStorageUsage, work);
+        if (back && !direct)
+            *back = Buffer(mCtx, to.size(), VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+    };
+    buffer(b.pairs, maxPairs * kPairBytes, nullptr);
     if (!direct)
-        pairStaging = Buffer(mCtx, pairs.size(), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
-    Buffer d2(mCtx, std::max<VkDeviceSize>(16, maxBricks * kBrickBytes), kStorageUsage, work);
-    Buffer readback;
-    if (!direct)
-        readback = Buffer(mCtx, d2.size(), VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+        b.pairStaging = Buffer(mCtx, b.pairs.size(), VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+    buffer(b.d2, maxBricks * kBrickBytes, nullptr);
+    buffer(b.masks, maxBricks * 64, &b.masksBack);
+    buffer(b.offsets, maxBricks * 4, &b.offsetsBack);
+    buffer(b.packed, maxBricks * kBrickBytes, nullptr);
+    buffer(b.count, 16, &b.countBack);
+    const VkDevice dev = mCtx.device();
+    DescriptorPool distancePool, packPool;
+    const Buffer* distanceBuffers[VOX_SDF_BINDINGS] = {&b.tris, &b.pairs, &b.tiles, &b.touched, &b.d2};
+    const Buffer* packBuffers[VOX_PACK_BINDINGS] = {&b.d2, &b.masks, &b.offsets, &b.packed, &b.count};
+    const VkDescriptorSet distanceSet = bindBuffers(dev, mProgram, distanceBuffers, distancePool);
+    const VkDescriptorSet packSet = bindBuffers(dev, mPack, packBuffers, packPool);
     mTimings.uploadMs += msSince(t0);
 
-    const VkDevice dev = mCtx.device();
-    const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VOX_SDF_BINDINGS};
-    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpi.maxSets = 1;
-    dpi.poolSizeCount = 1;
-    dpi.pPoolSizes = &size;
-    DescriptorPool pool({dev});
-    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, pool.out()));
-    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dsa.descriptorPool = pool.get();
-    dsa.descriptorSetCount = 1;
-    const VkDescriptorSetLayout layout = mProgram.setLayout.get();
-    dsa.pSetLayouts = &layout;
-    VkDescriptorSet set = VK_NULL_HANDLE;
-    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &set));
-    VkDescriptorType types[VOX_SDF_BINDINGS];
-    std::fill_n(types, VOX_SDF_BINDINGS, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER);
-    const VkDescriptorBufferInfo buffers[VOX_SDF_BINDINGS] = {{tris.handle(), 0, VK_WHOLE_SIZE},
-                                                             {pairs.handle(), 0, VK_WHOLE_SIZE},
-                                                             {tiles.handle(), 0, VK_WHOLE_SIZE},
-                                                             {touched.handle(), 0, VK_WHOLE_SIZE},
-                                                             {d2.handle(), 0, VK_WHOLE_SIZE}};
-    writeSet(dev, set, types, buffers);
+    for (size_t w = 0, begin = 0; w < ends.size(); begin = ends[w++])
+    {
+        t0 = Clock::now();
+        const uint32_t count = runWindow(in, begin, ends[w], direct, b, distanceSet, packSet);
+        const auto read = [&](const Buffer& device, const Buffer& back) -> const void*
+        { return direct ? device.mapped() : back.mapped(); };
+        mTimings.deviceMs += msSince(t0);
+        t0 = Clock::now();
+        done({begin, ends[w], static_cast<const uint32_t*>(read(b.masks, b.masksBack)),
+              static_cast<const uint32_t*>(read(b.offsets, b.offsetsBack)),
+              static_cast<const double*>(read(b.packed, b.packedBack))});
+        mTimings.hostMs += msSince(t0);
+        mTimings.values += count;
+        ++mTimings.windows;
+    }
+    spdlog::debug("distance pass: {} window(s), {} touched bricks, {} pairs, {} band values; set-up {:.1f} ms, device "
+                  "{:.1f} ms, bricks {:.1f} ms",
+                  mTimings.windows, in.bricks, in.tilePairs.back(), mTimings.values, mTimings.uploadMs,
+                  mTimings.deviceMs, mTimings.hostMs);
+}
 
+// One window: its pairs up, the distances and the packing in one submit with the masks, offsets and count back,
+// then (on a GPU) the packed values back in a second, only as many as there are. Returns their count.
+uint32_t DistancePass::runWindow(const BandDeviceInput& in, size_t begin, size_t end, bool direct, Buffers& b,
+                                 VkDescriptorSet distanceSet, VkDescriptorSet packSet)
+{
+    const size_t first = firstBrick(in, begin), bricks = firstBrick(in, end) - first;
+    const size_t pairBegin = in.tilePairs[begin], pairCount = in.tilePairs[end] - pairBegin;
+    std::memcpy(direct ? b.pairs.mapped() : b.pairStaging.mapped(), in.pairs.data() + pairBegin * 2,
+                pairCount * kPairBytes);
+    (direct ? b.pairs : b.pairStaging).flush();
     const double hw2 = in.halfWidth * in.halfWidth;
     uint64_t hw2Bits;
     std::memcpy(&hw2Bits, &hw2, sizeof hw2Bits);
-    for (size_t w = 0, begin = 0; w < ends.size(); begin = ends[w++])
-    {
-        const size_t end = ends[w];
-        const size_t first = firstBrick(in, begin), bricks = firstBrick(in, end) - first;
-        const size_t pairBegin = in.tilePairs[begin], pairCount = in.tilePairs[end] - pairBegin;
-        t0 = Clock::now();
-        void* pairTo = direct ? pairs.mapped() : pairStaging.mapped();
-        std::memcpy(pairTo, in.pairs.data() + pairBegin * 2, pairCount * kPairBytes);
-        (direct ? pairs : pairStaging).flush();
-        shader::SdfPushConstants pc{};
-        pc.pairBegin = 0; // the window's pairs are uploaded from its first
-        pc.pairCount = uint32_t(pairCount);
-        pc.brickBase = uint32_t(first);
-        pc.groupsX = uint32_t(std::min<size_t>(std::max<size_t>(pairCount, 1), kMaxGroupsX));
-        pc.hw2Lo = uint32_t(hw2Bits);
-        pc.hw2Hi = uint32_t(hw2Bits >> 32);
-        const uint32_t groupsY = uint32_t((pairCount + pc.groupsX - 1) / pc.groupsX);
-        const VkDeviceSize bytes = bricks * kBrickBytes;
-        mCtx.submit(
-            [&](VkCommandBuffer cmd)
+    shader::SdfPushConstants pc{};
+    pc.pairCount = uint32_t(pairCount); // pairBegin 0: the window's pairs are uploaded from its first
+    pc.brickBase = uint32_t(first);
+    pc.hw2Lo = uint32_t(hw2Bits);
+    pc.hw2Hi = uint32_t(hw2Bits >> 32);
+    shader::SdfPackPushConstants pk{};
+    pk.brickCount = uint32_t(bricks);
+    pk.hw2Lo = pc.hw2Lo;
+    pk.hw2Hi = pc.hw2Hi;
+    pc.groupsX = groupsAlongX(pairCount);
+    pk.groupsX = groupsAlongX(bricks);
+    mCtx.submit(
+        [&](VkCommandBuffer cmd)
+        {
+            if (!direct)
             {
-                if (!direct)
-                {
-                    const VkBufferCopy copy{0, 0, pairCount * kPairBytes};
-                    vkCmdCopyBuffer(cmd, pairStaging.handle(), pairs.handle(), 1, &copy);
-                }
-                vkCmdFillBuffer(cmd, d2.handle(), 0, bytes, 0xffffffffu); // NaN bits: above every squared distance
-                memoryBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
-                              VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                              VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT);
-                vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mProgram.pipeline.get());
-                vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mProgram.layout.get(), 0, 1, &set, 0,
-                                        nullptr);
-                vkCmdPushConstants(cmd, mProgram.layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pc, &pc);
-                if (pairCount > 0)
-                    vkCmdDispatch(cmd, pc.groupsX, groupsY, 1);
-                if (direct)
-                    memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-                                  VK_PIPELINE_STAGE_HOST_BIT, VK_ACCESS_HOST_READ_BIT);
-                else
-                {
-                    memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
-                                  VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_READ_BIT);
-                    copyToHost(cmd, d2.handle(), readback.handle(), {0, 0, bytes});
-                }
-            });
-        const Buffer& out = direct ? d2 : readback;
-        out.invalidate();
-        mTimings.deviceMs += msSince(t0);
-        t0 = Clock::now();
-        done(begin, end, static_cast<const double*>(out.mapped()));
-        mTimings.hostMs += msSince(t0);
-        ++mTimings.windows;
-    }
-    spdlog::debug("distance pass: {} window(s), {} touched bricks, {} pairs; upload {:.1f} ms, device {:.1f} ms, "
-                  "bricks {:.1f} ms",
-                  mTimings.windows, in.bricks, in.tilePairs.back(), mTimings.uploadMs, mTimings.deviceMs,
-                  mTimings.hostMs);
+                const VkBufferCopy copy{0, 0, std::max<VkDeviceSize>(16, pairCount * kPairBytes)};
+                vkCmdCopyBuffer(cmd, b.pairStaging.handle(), b.pairs.handle(), 1, &copy);
+            }
+            vkCmdFillBuffer(cmd, b.d2.handle(), 0, bricks * kBrickBytes, 0xffffffffu); // NaN: not in the band
+            vkCmdFillBuffer(cmd, b.count.handle(), 0, 16, 0);
+            computeToCompute(cmd);
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mProgram.pipeline.get());
+            vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mProgram.layout.get(), 0, 1, &distanceSet, 0,
+                                    nullptr);
+            vkCmdPushConstants(cmd, mProgram.layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pc, &pc);
+            dispatchGroups(cmd, pairCount, pc.groupsX);
+            computeToCompute(cmd);
+            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mPack.pipeline.get());
+            vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mPack.layout.get(), 0, 1, &packSet, 0,
+                                    nullptr);
+            vkCmdPushConstants(cmd, mPack.layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pk, &pk);
+            dispatchGroups(cmd, bricks, pk.groupsX);
+            if (direct)
+            {
+                memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                              VK_PIPELINE_STAGE_HOST_BIT, VK_ACCESS_HOST_READ_BIT);
+                return;
+            }
+            memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
+                          VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_READ_BIT);
+            const VkBufferCopy masks{0, 0, bricks * 64}, offsets{0, 0, bricks * 4};
+            vkCmdCopyBuffer(cmd, b.masks.handle(), b.masksBack.handle(), 1, &masks);
+            vkCmdCopyBuffer(cmd, b.offsets.handle(), b.offsetsBack.handle(), 1, &offsets);
+            copyToHost(cmd, b.count.handle(), b.countBack.handle(), {0, 0, 16});
+        });
+    const Buffer& countAt = direct ? b.count : b.countBack;
+    countAt.invalidate();
+    const uint32_t count = *static_cast<const uint32_t*>(countAt.mapped());
+    if (direct)
+        return count;
+    b.masksBack.invalidate();
+    b.offsetsBack.invalidate();
+    const VkDeviceSize bytes = std::max<VkDeviceSize>(16, VkDeviceSize(count) * sizeof(double));
+    if (b.packedBack.size() < bytes)
+        b.packedBack = Buffer(mCtx, bytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+    mCtx.submit([&](VkCommandBuffer cmd)
+                { copyToHost(cmd, b.packed.handle(), b.packedBack.handle(), {0, 0, bytes}); });
+    b.packedBack.invalidate();
+    return count;
 }
 
 } // namespace vox::gpu

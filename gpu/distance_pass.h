@@ -29,13 +29,18 @@ public:
     {
         double uploadMs = 0, deviceMs = 0, hostMs = 0; // host: making the bricks (the done callbacks)
         uint32_t windows = 0;
+        uint64_t values = 0; // band voxels packed
     };
     const Timings& timings() const { return mTimings; }
 
 private:
+    struct Buffers;
+    uint32_t runWindow(const BandDeviceInput& in, size_t begin, size_t end, bool direct, Buffers& b,
+                       VkDescriptorSet distanceSet, VkDescriptorSet packSet);
+
     Context& mCtx;
     size_t mMaxWindowBricks;
-    ComputeProgram mProgram;
+    ComputeProgram mProgram, mPack;
     Timings mTimings;
 };
 

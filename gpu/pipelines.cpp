@@ -4,6 +4,7 @@
 
 #include "spirv/compact_comp.h"
 #include "spirv/distance_comp.h"
+#include "spirv/distance_pack_comp.h"
 #include "spirv/attributes_comp.h"
 #include "spirv/attributes_finish_comp.h"
 #include "spirv/voxelize_frag.h"
@@ -95,23 +96,37 @@ int shaderMode(Mode m)
     }
 }
 
-ComputeProgram distanceProgram(Context& ctx)
+namespace
+{
+// A compute program of N storage buffers (bindings 0..N-1) and `pushBytes` of push constants.
+template <size_t N, size_t C>
+ComputeProgram computeProgram(Context& ctx, const uint32_t (&code)[C], uint32_t pushBytes)
 {
     const VkDevice dev = ctx.device();
-    VkDescriptorType types[VOX_SDF_BINDINGS];
-    VkShaderStageFlags stages[VOX_SDF_BINDINGS];
-    for (int b = 0; b < VOX_SDF_BINDINGS; ++b)
+    VkDescriptorType types[N];
+    VkShaderStageFlags stages[N];
+    for (size_t b = 0; b < N; ++b)
     {
         types[b] = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
         stages[b] = VK_SHADER_STAGE_COMPUTE_BIT;
     }
     ComputeProgram p;
-    createLayout(dev, types, stages, {VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof(shader::SdfPushConstants)}, p.setLayout,
-                 p.layout);
+    createLayout(dev, types, stages, {VK_SHADER_STAGE_COMPUTE_BIT, 0, pushBytes}, p.setLayout, p.layout);
     PipelineCache cache(ctx);
     p.pipeline = Pipeline({dev});
-    createCompute(dev, cache.handle(), k_distance_comp, p.layout.get(), p.pipeline);
+    createCompute(dev, cache.handle(), code, p.layout.get(), p.pipeline);
     return p;
+}
+} // namespace
+
+ComputeProgram distanceProgram(Context& ctx)
+{
+    return computeProgram<VOX_SDF_BINDINGS>(ctx, k_distance_comp, sizeof(shader::SdfPushConstants));
+}
+
+ComputeProgram distancePackProgram(Context& ctx)
+{
+    return computeProgram<VOX_PACK_BINDINGS>(ctx, k_distance_pack_comp, sizeof(shader::SdfPackPushConstants));
 }
 
 Pipelines::Pipelines(Context& ctx, Mode mode, uint32_t samples, uint32_t viewport, PipelineSet build)

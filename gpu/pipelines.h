@@ -41,9 +41,11 @@ struct ComputeProgram
     Pipeline pipeline;
 };
 
-// The distance pass's program (shaders/distance.comp: VOX_SDF_BINDINGS buffers, shader::SdfPushConstants), built
-// through the persistent pipeline cache.
+// The distance pass's programs, built through the persistent pipeline cache: shaders/distance.comp
+// (VOX_SDF_BINDINGS buffers, shader::SdfPushConstants) and shaders/distance_pack.comp (VOX_PACK_BINDINGS buffers,
+// shader::SdfPackPushConstants).
 ComputeProgram distanceProgram(Context& ctx);
+ComputeProgram distancePackProgram(Context& ctx);
 
 struct PipelineSet
 {

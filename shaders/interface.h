@@ -49,6 +49,13 @@
 #define VOX_BINDING_SDF_TOUCHED 3 // a tile's touched bricks, two 32-bit words (low first)
 #define VOX_BINDING_SDF_D2 4      // the window's squared distances: kBrickVoxels doubles (as bits) a touched brick
 #define VOX_SDF_BINDINGS 5
+// ... and of its packing step (distance_pack.comp).
+#define VOX_BINDING_PACK_D2 0      // the window's squared distances (as above)
+#define VOX_BINDING_PACK_MASKS 1   // a touched brick's band voxels: 16 words in brickBit order
+#define VOX_BINDING_PACK_OFFSETS 2 // a touched brick's first value in the packed values
+#define VOX_BINDING_PACK_VALUES 3  // the band voxels' squared distances (as bits), brick by brick
+#define VOX_BINDING_PACK_COUNT 4   // values packed so far (one word)
+#define VOX_PACK_BINDINGS 5
 // Must equal core/distance.h's kBandTriDoubles and its field offsets, and kBandTile (static_asserts there).
 #define VOX_SDF_TRI_DOUBLES 44
 #define VOX_SDF_TRI_P 0
@@ -161,8 +168,18 @@ struct SdfPushConstants
     uint hw2Hi;
 };
 
+// Push constants of the packing step: one window's touched bricks.
+struct SdfPackPushConstants
+{
+    uint brickCount;
+    uint groupsX; // workgroups along x of the dispatch (brick = y * groupsX + x)
+    uint hw2Lo;   // halfWidth^2 as a double's bits
+    uint hw2Hi;
+};
+
 #ifdef __cplusplus
 static_assert(sizeof(SdfPushConstants) == 24);
+static_assert(sizeof(SdfPackPushConstants) == 16);
 static_assert(sizeof(TriSetup) == 256);
 static_assert(offsetof(TriSetup, hi) == 16);
 static_assert(offsetof(TriSetup, normal) == 32);
