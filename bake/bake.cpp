@@ -132,21 +132,6 @@ private:
     std::unique_ptr<gpu::Context> mContext;
 };
 
-// Whether the machine shows a GPU to the kernel (an NVIDIA device node, or a DRM render node: AMD, Intel and others).
-// --sdf-on auto starts a device only then (or with --device): on a machine without one the device would be a CPU
-// driver such as lavapipe, which the distances do not use, and making it beside the field costs the field a third
-// more time on two cores.
-bool gpuNodePresent()
-{
-    std::error_code ec;
-    if (std::filesystem::exists("/dev/nvidia0", ec))
-        return true;
-    for (const auto& e : std::filesystem::directory_iterator("/dev/dri", ec))
-        if (e.path().filename().string().rfind("renderD", 0) == 0)
-            return true;
-    return false;
-}
-
 gpu::GpuOptions gpuOptions(const Settings& s, const Hooks& hooks)
 {
     gpu::GpuOptions go;
@@ -298,13 +283,14 @@ private:
     std::future<VoxelSet> mFuture;
 };
 
-// --sdf-on auto|gpu: the distance pass (gpu/distance_pass.h) on the run's device, asked for once the band is planned
-// (the context has been starting meanwhile, beside the load and the inside rule). Under auto a CPU device, or one the
-// pass cannot run on (warned), leaves the distances to the CPU; under gpu that is an error.
+// --sdf-on gpu: the distance pass (gpu/distance_pass.h) on the run's device, asked for once the band is planned (the
+// context has been starting meanwhile, beside the load and the inside rule). A device the pass cannot run on is an
+// error (exit 6), never a silent fall-back. Not the default: on the H100 measured the pass with the CPU's inside rule
+// beside it is no faster than the CPU distances on that machine's 16 cores (README, Performance).
 class DeviceBand final : public BandDevice
 {
 public:
-    DeviceBand(detail::Device& device, AttributeDevice on, Result& r) : mDevice(device), mOn(on), mResult(r) {}
+    DeviceBand(detail::Device& device, Result& r) : mDevice(device), mResult(r) {}
     ~DeviceBand() override
     {
         if (mContext)
@@ -315,33 +301,12 @@ public:
 
     bool take(size_t triangles) override
     {
-        try
-        {
-            mContext = &mDevice.acquire(mWaitMs);
-        }
-        catch (const Error& e)
-        {
-            if (mOn == AttributeDevice::Gpu)
-                throw;
-            spdlog::info("--sdf distances on the CPU (--sdf-on auto: no device: {})", e.what());
-            return false;
-        }
+        mContext = &mDevice.acquire(mWaitMs);
         const gpu::DeviceInfo& info = mContext->info();
-        std::string why = info.type == "cpu" && mOn == AttributeDevice::Auto ? "cpu device" : "";
-        const std::string obstacle = why.empty() ? gpu::distancePassObstacle(info, triangles) : "";
-        if (!obstacle.empty() && mOn == AttributeDevice::Gpu)
-            throw UnsupportedError("--sdf-on gpu: '" + info.name + "': " + obstacle);
+        const std::string obstacle = gpu::distancePassObstacle(info, triangles);
         if (!obstacle.empty())
-            warn(mResult, "--sdf distances computed on the CPU: " + obstacle);
-        if (!why.empty())
-            spdlog::info("--sdf distances on the CPU (--sdf-on auto: '{}' is a CPU device)", info.name);
-        mTaken = why.empty() && obstacle.empty();
-        if (!mTaken)
-        {
-            mDevice.release();
-            mContext = nullptr;
-        }
-        return mTaken;
+            throw UnsupportedError("--sdf-on gpu: '" + info.name + "': " + obstacle);
+        return true;
     }
     void run(const BandDeviceInput& in, const Done& done) override
     {
@@ -352,41 +317,38 @@ public:
             throw RuntimeError(std::to_string(errors) + " Vulkan validation error(s)");
         mResult.device = mContext->info().name;
     }
-    bool taken() const { return mTaken; }
     double waitMs() const { return mWaitMs; }
     const gpu::DistancePass::Timings& timings() const { return mTimings; }
 
 private:
     detail::Device& mDevice;
-    AttributeDevice mOn;
     Result& mResult;
     gpu::Context* mContext = nullptr;
     double mWaitMs = 0;
-    bool mTaken = false;
     gpu::DistancePass::Timings mTimings;
 };
 
-// --sdf: the distance field (core/distance.h), its distances on the device where --sdf-on takes one. "sdf" in
-// --stats json is the field's time less the wait for a device still starting ("startup").
+// --sdf: the distance field (core/distance.h), its distances on the device with --sdf-on gpu. "sdf" in --stats json
+// is the field's time less the wait for a device still starting ("startup").
 DistanceField bakeDistance(const Settings& s, Mesh& mesh, detail::Device* device, Result& r)
 {
     const auto t0 = Clock::now();
     std::optional<DeviceBand> band;
-    if (device && s.sdfOn != AttributeDevice::Cpu)
-        band.emplace(*device, s.sdfOn, r);
+    if (device && s.sdfOn == AttributeDevice::Gpu)
+        band.emplace(*device, r);
     DistanceField field = signedDistance(mesh, r.grid, *s.sdfHalfWidth, band ? &*band : nullptr);
     mesh = Mesh();
     const double waitMs = band ? band->waitMs() : 0;
     r.ms.emplace_back("sdf", msSince(t0) - waitMs);
     if (band)
-        r.ms.emplace_back("startup", waitMs);
-    if (band && band->taken())
-        r.ms.insert(r.ms.end(), {{"sdf_upload", band->timings().uploadMs},
+        r.ms.insert(r.ms.end(), {{"startup", waitMs},
+                                 {"sdf_setup", band->timings().uploadMs},
                                  {"sdf_device", band->timings().deviceMs},
-                                 {"sdf_bricks", band->timings().hostMs}});
+                                 {"sdf_bricks", band->timings().hostMs - band->insideWaitMs},
+                                 {"sdf_inside_wait", band->insideWaitMs}});
     r.mode = "reference";
     r.fillOn = "cpu";
-    r.sdfOn = band && band->taken() ? "gpu" : "cpu";
+    r.sdfOn = band ? "gpu" : "cpu";
     r.sdfActive = field.activeCount();
     r.occupied = field.inside.count();
     r.bricks = field.bricks.size();
@@ -431,7 +393,7 @@ void validate(const Settings& s)
         throw UsageError("--ignore-bad-textures applies to --attributes color; without it no texture is read");
     if (s.attributesOn != AttributeDevice::Auto && !s.attributes)
         throw UsageError("--attributes-on applies to --attributes");
-    if (s.sdfOn != AttributeDevice::Auto && !s.sdfHalfWidth)
+    if (s.sdfOn == AttributeDevice::Gpu && !s.sdfHalfWidth)
         throw UsageError("--sdf-on applies to --sdf");
     if (s.sdfOn == AttributeDevice::Gpu && s.reference)
         throw UsageError("--sdf-on gpu needs a device; --reference computes everything on the CPU");
@@ -593,9 +555,7 @@ Result bake(const Settings& s, const Hooks& hooks)
     Result r;
     detail::prepare(s, r);
     std::optional<PendingContext> pending;
-    const bool sdfDevice = s.sdfOn == AttributeDevice::Gpu ||
-                           (s.sdfOn == AttributeDevice::Auto && (!s.device.empty() || gpuNodePresent()));
-    if (!s.reference && (!s.sdfHalfWidth || sdfDevice))
+    if (!s.reference && (!s.sdfHalfWidth || s.sdfOn == AttributeDevice::Gpu))
         pending.emplace(gpu::contextOptions(gpuOptions(s, hooks)));
 
     Mesh mesh = detail::loadInputs(s, r);

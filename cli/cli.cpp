@@ -366,7 +366,7 @@ struct Options
 {
     Settings settings;
     std::string formatName, modeName = "auto", surfaceName = "conservative", statsName, attributesOnName = "auto",
-                sdfOnName = "auto";
+                sdfOnName = "cpu";
     std::vector<double> bounds;
     std::vector<std::string> attributeNames;
     std::string fillName = "surface", sdfText;
@@ -473,9 +473,9 @@ void addBakeOptions(CLI::App& app, Options& o)
         ->check(CLI::IsMember({"auto", "gpu", "cpu"}))
         ->capture_default_str();
     app.add_option("--sdf-on", o.sdfOnName,
-                   "Where --sdf's distances are computed: auto (the GPU distance pass on a GPU, the CPU on a CPU "
-                   "device such as lavapipe and with --reference), gpu, cpu; the inside rule runs on the CPU")
-        ->check(CLI::IsMember({"auto", "gpu", "cpu"}))
+                   "Where --sdf's distances are computed: cpu, or gpu (the GPU distance pass on the device, the same "
+                   "distances; the inside rule runs on the CPU either way)")
+        ->check(CLI::IsMember({"gpu", "cpu"}))
         ->capture_default_str();
     app.add_option("--small-triangles", s.smallTriangleArea,
                    "Hybrid pipeline (edge, hw): triangles whose projected bounding box covers at most PIXELS of a "

@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <future>
@@ -656,7 +657,12 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
                [&](const BandDevice::Window& w)
                {
                    if (inside.valid())
+                   {
+                       const auto t0 = std::chrono::steady_clock::now();
                        f.inside = inside.get();
+                       device.insideWaitMs =
+                           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+                   }
                    throwIfCancelled();
                    const size_t first = size_t(in.tiles[w.tileBegin * 4 + 3]);
                    while (slab + 1 < slabs.size() && slabs[slab] < w.tileEnd)

@@ -94,6 +94,8 @@ public:
     // Called for consecutive windows that cover every tile.
     using Done = std::function<void(const Window&)>;
     virtual void run(const BandDeviceInput& in, const Done& done) = 0;
+    // Set by signedDistance: how long the first window waited for the inside rule (running on the CPU meanwhile).
+    double insideWaitMs = 0;
 };
 
 // The exact Euclidean distance from every voxel centre within halfWidth voxels of a triangle (of the mesh's

@@ -94,10 +94,10 @@ struct Settings
     // --sdf HALF_WIDTH: write a narrow-band signed distance field (core/distance.h) of this half width in voxels instead
     // of occupancy.
     std::optional<double> sdfHalfWidth;
-    // Where --sdf's distances are computed (--sdf-on): Auto = the GPU distance pass on a GPU, the CPU on a CPU device
-    // and with --reference; Gpu = the pass, or an UnsupportedError where the device cannot take it; Cpu = the CPU.
-    // The inside rule runs on the CPU either way.
-    AttributeDevice sdfOn = AttributeDevice::Auto;
+    // Where --sdf's distances are computed (--sdf-on): Cpu, or Gpu = the GPU distance pass, or an UnsupportedError
+    // where the device cannot take it (Auto is not offered: it would be Cpu today). The inside rule runs on the CPU
+    // either way.
+    AttributeDevice sdfOn = AttributeDevice::Cpu;
     // With --attributes color: every voxel's colour is replaced by the nearest of at most 255 colours taken from the
     // inputs' texture texels (a median cut of them that keeps member colours), so an indexed output (.vox) holds only
     // colours the textures have (--palette-from-textures; core/palette.h texelPalette).

@@ -191,15 +191,15 @@ def solid_section(a, meshes):
         print(f"\nSigned distance, half width {a.sdf_width} ({name}; medians of {a.reps}):\n")
         # Two ratios: meshToLevelSet's call against our sdf stage, and the peer's whole process (loading the mesh and
         # the call; it writes nothing) against ours (loading, the field, writing the .vdb).
-        # Each size twice: --sdf-on cpu, and auto (the GPU distance pass on a GPU; the CPU on lavapipe, where the row
-        # shows what starting the device beside it costs). The stage excludes the wait for the device ("startup").
+        # Each size with --sdf-on cpu (the default) and, on a GPU, --sdf-on gpu (the GPU distance pass; lavapipe runs
+        # it far slower than the CPU code on the same cores). The stage excludes the wait for the device ("startup").
         cols = ["N", "--sdf-on", "sdf on", "--sdf process ms", "sdf stage ms", "startup wait ms", "band voxels",
                 "meshToLevelSet ms", "peer process ms", "its active", "OpenVDB / ours (stage)",
                 "OpenVDB / ours (process)"]
         print("| " + " | ".join(cols) + " |")
         print("|" + "---|" * len(cols))
         for n in a.solid_res.split():
-            rows = {on: ([], [], [], 0, "") for on in ("cpu", "auto")}
+            rows = {on: ([], [], [], 0, "") for on in (("cpu",) if a.cpu_device else ("cpu", "gpu"))}
             peer, peerProc, active = [], [], 0
             for _ in range(a.reps):
                 for on, (proc, stage, wait, _, _) in list(rows.items()):
@@ -377,6 +377,7 @@ def main():
         attribute_section(a, tmp)
         return
     if a.solid:
+        a.cpu_device = bool(dev) and "(cpu," in dev[0]
         solid_section(a, [m for m in meshes if m.endswith("stanford-bunny.obj")] or meshes[:1])
         return
     if not a.no_process:

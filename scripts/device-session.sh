@@ -132,7 +132,11 @@ if has solid; then
 import numpy as np; a=np.fromfile('/tmp/sg.raw','<f4'); b=np.fromfile('/tmp/sc.raw','<f4')
 d=a.view('<u4')!=b.view('<u4'); print('sdf $n: %d of %d values differ in bits, max |diff| %.3g' % (d.sum(), a.size, np.abs(a-b).max()))"
     done 2>&1 | tee "$out/solid.md"
-    $V "$bunny" -r 1024 -q --sdf 3 -o /tmp/sg.vdb -vv --stats json 2>&1 | grep -E "distance pass|\"sdf|startup" | tee -a "$out/solid.md"
+    for n in 512 1024; do
+        $V "$bunny" -r $n --sdf 3 --sdf-on gpu -o /tmp/sg.vdb -vv --stats json 2>/tmp/vv.txt >/tmp/st.json
+        grep -E "distance pass" /tmp/vv.txt
+        python3 -c "import json; print('sdf-on gpu $n:', ' '.join('%s %.1f' % kv for kv in json.load(open('/tmp/st.json'))['ms'].items()))"
+    done 2>&1 | tee -a "$out/solid.md"
     echo "== solid: --fill solid and --sdf 3 (bunny; vdb_sdf = OpenVDB meshToLevelSet, same grid and half width)"
     timeout 400 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --sdf-peer /tmp/vox/vdb_sdf --solid \
         --solid-res "${SOLID_RES:-512 1024}" --reps 3 "$bunny" 2>&1 | tee -a "$out/solid.md"
