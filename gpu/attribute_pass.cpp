@@ -155,19 +155,7 @@ AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const Pas
     if (!direct)
         mSlotStaging = Buffer(ctx, slotBytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
 
-    const VkDevice dev = ctx.device();
-    const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VOX_ATTR_BINDINGS};
-    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpi.maxSets = 1;
-    dpi.poolSizeCount = 1;
-    dpi.pPoolSizes = &size;
-    mPool = DescriptorPool({dev});
-    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, mPool.out()));
-    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dsa.descriptorPool = mPool.get();
-    dsa.descriptorSetCount = 1;
-    dsa.pSetLayouts = &mSetLayout;
-    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &mSet));
+    mSet = allocateSet(ctx.device(), mSetLayout, VOX_ATTR_BINDINGS, mPool);
     accumFor(ctx, std::min<uint64_t>(mWindowSlots, 1 << 16));
     mFlat.mask = input.mask;
 }

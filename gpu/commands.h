@@ -1,6 +1,7 @@
 #pragma once
 // Command-buffer helpers the GPU passes share.
 #include "gpu/vk.h"
+#include "gpu/vk_handle.h"
 
 #include <cstddef>
 
@@ -42,6 +43,25 @@ void writeSet(VkDevice dev, VkDescriptorSet set, const VkDescriptorType (&types)
         writes[b].pBufferInfo = &buffers[b];
     }
     vkUpdateDescriptorSets(dev, uint32_t(N), writes, 0, nullptr);
+}
+
+// One descriptor set of `layout` holding `buffers` storage buffers, from a pool of its own (into `pool`).
+inline VkDescriptorSet allocateSet(VkDevice dev, VkDescriptorSetLayout layout, uint32_t buffers, DescriptorPool& pool)
+{
+    const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, buffers};
+    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
+    dpi.maxSets = 1;
+    dpi.poolSizeCount = 1;
+    dpi.pPoolSizes = &size;
+    pool = DescriptorPool({dev});
+    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, pool.out()));
+    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
+    dsa.descriptorPool = pool.get();
+    dsa.descriptorSetCount = 1;
+    dsa.pSetLayouts = &layout;
+    VkDescriptorSet set = VK_NULL_HANDLE;
+    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &set));
+    return set;
 }
 
 } // namespace vox::gpu

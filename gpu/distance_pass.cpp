@@ -83,20 +83,7 @@ template <size_t N>
 VkDescriptorSet bindBuffers(VkDevice dev, const ComputeProgram& program, const Buffer* const (&buffers)[N],
                             DescriptorPool& pool)
 {
-    const VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, uint32_t(N)};
-    VkDescriptorPoolCreateInfo dpi{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
-    dpi.maxSets = 1;
-    dpi.poolSizeCount = 1;
-    dpi.pPoolSizes = &size;
-    pool = DescriptorPool({dev});
-    VOX_VK_CHECK(vkCreateDescriptorPool(dev, &dpi, nullptr, pool.out()));
-    VkDescriptorSetAllocateInfo dsa{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO};
-    dsa.descriptorPool = pool.get();
-    dsa.descriptorSetCount = 1;
-    const VkDescriptorSetLayout layout = program.setLayout.get();
-    dsa.pSetLayouts = &layout;
-    VkDescriptorSet set = VK_NULL_HANDLE;
-    VOX_VK_CHECK(vkAllocateDescriptorSets(dev, &dsa, &set));
+    const VkDescriptorSet set = allocateSet(dev, program.setLayout.get(), uint32_t(N), pool);
     VkDescriptorType types[N];
     VkDescriptorBufferInfo infos[N];
     for (size_t i = 0; i < N; ++i)
@@ -113,10 +100,16 @@ uint32_t groupsAlongX(size_t count)
 {
     return uint32_t(std::min<size_t>(std::max<size_t>(count, 1), kMaxGroupsX));
 }
-void dispatchGroups(VkCommandBuffer cmd, size_t count, uint32_t groupsX)
+// `program` over `set` with push constants `push` (their groupsX for `count` workgroups), dispatched.
+template <typename Push>
+void dispatchGroups(VkCommandBuffer cmd, const ComputeProgram& program, VkDescriptorSet set, const Push& push,
+                    size_t count)
 {
+    vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, program.pipeline.get());
+    vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, program.layout.get(), 0, 1, &set, 0, nullptr);
+    vkCmdPushConstants(cmd, program.layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof push, &push);
     if (count > 0)
-        vkCmdDispatch(cmd, groupsX, uint32_t((count + groupsX - 1) / groupsX), 1);
+        vkCmdDispatch(cmd, push.groupsX, uint32_t((count + push.groupsX - 1) / push.groupsX), 1);
 }
 
 void computeToCompute(VkCommandBuffer cmd)
@@ -242,17 +235,9 @@ uint32_t DistancePass::runWindow(const BandDeviceInput& in, size_t begin, size_t
             vkCmdFillBuffer(cmd, b.d2.handle(), 0, bricks * kBrickBytes, 0xffffffffu); // NaN: not in the band
             vkCmdFillBuffer(cmd, b.count.handle(), 0, 16, 0);
             computeToCompute(cmd);
-            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mProgram.pipeline.get());
-            vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mProgram.layout.get(), 0, 1, &distanceSet, 0,
-                                    nullptr);
-            vkCmdPushConstants(cmd, mProgram.layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pc, &pc);
-            dispatchGroups(cmd, pairCount, pc.groupsX);
+            dispatchGroups(cmd, mProgram, distanceSet, pc, pairCount);
             computeToCompute(cmd);
-            vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mPack.pipeline.get());
-            vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, mPack.layout.get(), 0, 1, &packSet, 0,
-                                    nullptr);
-            vkCmdPushConstants(cmd, mPack.layout.get(), VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pk, &pk);
-            dispatchGroups(cmd, bricks, pk.groupsX);
+            dispatchGroups(cmd, mPack, packSet, pk, bricks);
             if (direct)
             {
                 memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
