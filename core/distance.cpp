@@ -650,56 +650,70 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
                 const BandTiles& t, const std::vector<size_t>& slabs, BandDevice& device, std::future<VoxelSet>& inside)
 {
     const BandDeviceInput in = deviceInput(tris, pairs, t, f.halfWidth);
-    tbb::enumerable_thread_specific<BandPart> parts;
+    // Slab k's bricks go into parts[k & 1]; a finished slab is appended while the next one's bricks are made (the
+    // parts hold copies: a window's data is gone after its call).
+    tbb::enumerable_thread_specific<BandPart> parts[2];
     std::vector<SlabBrick> order;
-    size_t slab = 0; // the slab being gathered: its tiles are [slabs[slab], slabs[slab + 1])
-    device.run(in,
-               [&](const BandDevice::Window& w)
-               {
-                   if (inside.valid())
-                   {
-                       const auto t0 = std::chrono::steady_clock::now();
-                       f.inside = inside.get();
-                       device.insideWaitMs =
-                           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-                   }
-                   throwIfCancelled();
-                   const size_t first = size_t(in.tiles[w.tileBegin * 4 + 3]);
-                   while (slab + 1 < slabs.size() && slabs[slab] < w.tileEnd)
-                   {
-                       const size_t from = std::max(w.tileBegin, slabs[slab]);
-                       const size_t to = std::min(w.tileEnd, slabs[slab + 1]);
-                       tbb::parallel_for(from, to,
-                                         [&](size_t g)
-                                         {
-                                             const uint64_t touched = t.touched[g];
-                                             const size_t tile = size_t(in.tiles[g * 4 + 3]) - first;
-                                             bandBricks(
-                                                 f, t.origin[g], touched,
-                                                 [&](int bit, double* scratch)
-                                                 {
-                                                     const uint64_t below = touched & ((uint64_t(1) << bit) - 1);
-                                                     const size_t b = tile + size_t(std::popcount(below));
-                                                     return expandPacked(w.masks + b * 16, w.values + w.offsets[b],
-                                                                         scratch);
-                                                 },
-                                                 parts.local());
-                                         });
-                       if (to < slabs[slab + 1])
-                           break; // the slab goes on in the next window
-                       order.clear();
-                       for (BandPart& p : parts)
-                           for (const DistanceBrick& b : p.bricks)
-                               order.push_back({&b, p.values.data() + b.offset});
-                       appendSlab(f, order);
-                       for (BandPart& p : parts)
-                       {
-                           p.bricks.clear();
-                           p.values.clear();
-                       }
-                       ++slab;
-                   }
-               });
+    size_t slab = 0;      // the slab being made: its tiles are [slabs[slab], slabs[slab + 1])
+    bool pending = false; // slab - 1 is made and not yet appended
+    const auto append = [&](size_t k)
+    {
+        order.clear();
+        for (BandPart& p : parts[k & 1])
+            for (const DistanceBrick& b : p.bricks)
+                order.push_back({&b, p.values.data() + b.offset});
+        appendSlab(f, order);
+        for (BandPart& p : parts[k & 1])
+        {
+            p.bricks.clear();
+            p.values.clear();
+        }
+    };
+    const auto window = [&](const BandDevice::Window& w)
+    {
+        if (inside.valid())
+        {
+            const auto t0 = std::chrono::steady_clock::now();
+            f.inside = inside.get();
+            device.insideWaitMs =
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        }
+        throwIfCancelled();
+        const size_t first = size_t(in.tiles[w.tileBegin * 4 + 3]);
+        while (slab + 1 < slabs.size() && slabs[slab] < w.tileEnd)
+        {
+            const size_t from = std::max(w.tileBegin, slabs[slab]), to = std::min(w.tileEnd, slabs[slab + 1]);
+            auto& into = parts[slab & 1];
+            const auto make = [&]
+            {
+                tbb::parallel_for(from, to,
+                                  [&](size_t g)
+                                  {
+                                      const uint64_t touched = t.touched[g];
+                                      const size_t tile = size_t(in.tiles[g * 4 + 3]) - first;
+                                      const auto brickD2 = [&](int bit, double* scratch)
+                                      {
+                                          const uint64_t below = touched & ((uint64_t(1) << bit) - 1);
+                                          const size_t b = tile + size_t(std::popcount(below));
+                                          return expandPacked(w.masks + b * 16, w.values + w.offsets[b], scratch);
+                                      };
+                                      bandBricks(f, t.origin[g], touched, brickD2, into.local());
+                                  });
+            };
+            if (pending)
+                tbb::parallel_invoke(make, [&] { append(slab - 1); });
+            else
+                make();
+            pending = false;
+            if (to < slabs[slab + 1])
+                break; // the slab goes on in the next window
+            pending = true;
+            ++slab;
+        }
+    };
+    device.run(in, window);
+    if (pending)
+        append(slab - 1);
     if (inside.valid()) // no band at all
         f.inside = inside.get();
 }
