@@ -64,6 +64,8 @@ double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, co
 namespace
 {
 constexpr int kSdfTile = kBandTile;
+// Cores from which signedDistance runs the inside rule beside the band rather than before it.
+constexpr int kBesideCores = 8;
 static_assert(kBandTriDoubles == VOX_SDF_TRI_DOUBLES && kBandTriP == VOX_SDF_TRI_P && kBandTriA == VOX_SDF_TRI_A &&
                   kBandTriAxis == VOX_SDF_TRI_AXIS && kBandTriPlanar == VOX_SDF_TRI_PLANAR &&
                   kBandTriLo == VOX_SDF_TRI_LO && kBandTriHi == VOX_SDF_TRI_HI && kBandTriFlat == VOX_SDF_TRI_FLAT &&
@@ -357,7 +359,7 @@ uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
 }
 
 // A brick's band: where d2 < hw2 the voxel is active, its value the distance in world units, negative where `inside`
-// says inside except a distance of zero (+0 on the surface); out gets the active and inside masks, `packed` the
+// says inside except a distance of zero (+0 on the surface; zeros for `inside`: unsigned, for applySigns); out gets the active and inside masks, `packed` the
 // active voxels' values in brickBit order. Returns the number of active voxels. `d2` holds the brick's squared
 // distances in brickBit order (anything not below hw2, NaN included, is outside the band), `inside` the inside set's
 // 8 words of the brick (or zeros). Flat loops over the brick's 512 voxels in brickBit order, without branches, so
@@ -424,35 +426,71 @@ struct TileScratch
 };
 
 // The tile's band bricks (brickValues), appended to `out`: brickD2(bit, scratch) gives the squared distances of
-// touched brick `bit` (bit (bx * 4 + by) * 4 + bz of the tile) in brickBit order, in `scratch` or elsewhere. The
-// touched bits run in canonical order, so the inside set is searched from the last brick found on.
+// touched brick `bit` (bit (bx * 4 + by) * 4 + bz of the tile) in brickBit order, in `scratch` or elsewhere. Signed by
+// `inside` when given (the touched bits run in canonical order, so it is searched from the last brick found on), else
+// unsigned (applySigns).
 template <typename BrickD2>
-void bandBricks(const DistanceField& f, const Vec3i& origin, uint64_t touched, BrickD2&& brickD2, BandPart& out)
+void bandBricks(const DistanceField& f, const VoxelSet* inside, const Vec3i& origin, uint64_t touched,
+                BrickD2&& brickD2, BandPart& out)
 {
     const double hw2 = f.halfWidth * f.halfWidth;
     static constexpr uint64_t kOutside[kBrickDim]{};
-    auto cursor = f.inside.bricks().begin();
-    const auto end = f.inside.bricks().end();
+    static const std::vector<Brick> kNone;
+    const std::vector<Brick>& bricks = inside ? inside->bricks() : kNone;
+    auto cursor = bricks.begin();
     alignas(64) double scratch[kBrickVoxels];
     for (; touched; touched &= touched - 1)
     {
         const int bit = std::countr_zero(touched);
-        const Vec3i coord{(origin[0] >> kBrickLog2) + (bit >> 4), (origin[1] >> kBrickLog2) + ((bit >> 2) & 3),
-                          (origin[2] >> kBrickLog2) + (bit & 3)};
-        cursor = std::lower_bound(cursor, end, coord, [](const Brick& b, const Vec3i& c) { return b.coord < c; });
         DistanceBrick db;
-        db.coord = coord;
+        db.coord = {(origin[0] >> kBrickLog2) + (bit >> 4), (origin[1] >> kBrickLog2) + ((bit >> 2) & 3),
+                    (origin[2] >> kBrickLog2) + (bit & 3)};
         db.offset = out.values.size();
+        cursor = std::lower_bound(cursor, bricks.end(), db.coord,
+                                  [](const Brick& b, const Vec3i& c) { return b.coord < c; });
+        const uint64_t* bits = cursor != bricks.end() && cursor->coord == db.coord ? cursor->bits : kOutside;
         float packed[kBrickVoxels];
-        const uint32_t count =
-            brickValues(brickD2(bit, scratch), cursor != end && cursor->coord == coord ? cursor->bits : kOutside, hw2,
-                        f.grid.voxelSize, db, packed);
+        const uint32_t count = brickValues(brickD2(bit, scratch), bits, hw2, f.grid.voxelSize, db, packed);
         if (count > 0)
         {
             out.bricks.push_back(db);
             out.values.insert(out.values.end(), packed, packed + count);
         }
     }
+}
+
+// The inside rule's signs on the band made without them: each brick's inside bits, and its active values negated
+// where inside except a distance of zero (+0 on the surface). The inside set is searched from the last brick found on
+// (both run in canonical order).
+void applySigns(DistanceField& f)
+{
+    const auto& inside = f.inside.bricks();
+    const auto byCoord = [](const Brick& b, const Vec3i& c) { return b.coord < c; };
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, f.bricks.size(), 512),
+                      [&](const tbb::blocked_range<size_t>& r)
+                      {
+                          auto cursor = inside.begin();
+                          for (size_t i = r.begin(); i < r.end(); ++i)
+                          {
+                              DistanceBrick& b = f.bricks[i];
+                              cursor = std::lower_bound(cursor, inside.end(), b.coord, byCoord);
+                              if (cursor == inside.end() || cursor->coord != b.coord)
+                                  continue;
+                              uint32_t* v = reinterpret_cast<uint32_t*>(f.values.data() + b.offset);
+                              for (int w = 0; w < kBrickDim; ++w)
+                              {
+                                  const uint64_t in = cursor->bits[w];
+                                  b.inside[w] = in;
+                                  for (uint64_t a = b.active[w]; a; a &= a - 1)
+                                  {
+                                      // The sign bit where inside and the distance is not zero (a positive float's
+                                      // bits are nonzero).
+                                      const uint32_t flip = uint32_t((in >> std::countr_zero(a)) & 1u) & (*v != 0);
+                                      *v++ ^= flip << 31;
+                                  }
+                              }
+                          }
+                      });
 }
 
 // The CPU pass's brick of a tile's running minimum `best` (x-major, kSdfTile^3) into brickBit order, and that brick
@@ -647,7 +685,7 @@ const double* expandPacked(const uint32_t* mask, const double* values, double* o
 // The band from a device's squared distances: each range of tiles it hands back is turned into bricks slab by slab
 // (the tiles in parallel), and a slab is appended once its last tile is in. The inside set is waited for first.
 void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::vector<uint64_t>& pairs,
-                const BandTiles& t, const std::vector<size_t>& slabs, BandDevice& device, std::future<VoxelSet>& inside)
+                const BandTiles& t, const std::vector<size_t>& slabs, BandDevice& device)
 {
     const BandDeviceInput in = deviceInput(tris, pairs, t, f.halfWidth);
     // Slab k's bricks go into parts[k & 1]; a finished slab is appended while the next one's bricks are made (the
@@ -671,13 +709,6 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
     };
     const auto window = [&](const BandDevice::Window& w)
     {
-        if (inside.valid())
-        {
-            const auto t0 = std::chrono::steady_clock::now();
-            f.inside = inside.get();
-            device.insideWaitMs =
-                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-        }
         throwIfCancelled();
         const size_t first = size_t(in.tiles[w.tileBegin * 4 + 3]);
         while (slab + 1 < slabs.size() && slabs[slab] < w.tileEnd)
@@ -697,7 +728,7 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
                                           const size_t b = tile + size_t(std::popcount(below));
                                           return expandPacked(w.masks + b * 16, w.values + w.offsets[b], scratch);
                                       };
-                                      bandBricks(f, t.origin[g], touched, brickD2, into.local());
+                                      bandBricks(f, nullptr, t.origin[g], touched, brickD2, into.local());
                                   });
             };
             if (pending)
@@ -714,8 +745,6 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
     device.run(in, window);
     if (pending)
         append(slab - 1);
-    if (inside.valid()) // no band at all
-        f.inside = inside.get();
 }
 } // namespace
 
@@ -725,13 +754,26 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     f.grid = grid;
     f.halfWidth = halfWidth;
     f.background = float(halfWidth * grid.voxelSize);
-    // With a device the inside rule runs beside the band's set-up and the device's pass; it is waited for before the
-    // first bricks are made.
-    std::future<VoxelSet> inside;
-    if (device)
-        inside = std::async(std::launch::async, [&] { return insideVoxels(mesh, grid); });
-    else
-        f.inside = insideVoxels(mesh, grid);
+    // With a device, or on many cores (where the inside rule leaves most of them idle), the inside rule runs beside
+    // the band, which is made unsigned; the signs go on once both are done (applySigns). On a few cores both would
+    // only take turns: the inside rule first, and the bricks signed as they are made.
+    const bool beside = device || tbb::this_task_arena::max_concurrency() >= kBesideCores;
+    std::future<VoxelSet> inside =
+        std::async(beside ? std::launch::async : std::launch::deferred, [&] { return insideVoxels(mesh, grid); });
+    const bool signed_ = !beside;
+    if (signed_)
+        f.inside = inside.get();
+    const auto sign = [&]
+    {
+        if (signed_)
+            return;
+        const auto t0 = std::chrono::steady_clock::now();
+        f.inside = inside.get();
+        if (device)
+            device->insideWaitMs =
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        applySigns(f);
+    };
     const std::vector<BandTri> tris = bandTriangles(mesh, grid, halfWidth);
     const Vec3i tiles{(grid.dims[0] + kSdfTile - 1) / kSdfTile, (grid.dims[1] + kSdfTile - 1) / kSdfTile,
                       (grid.dims[2] + kSdfTile - 1) / kSdfTile};
@@ -755,11 +797,10 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
             slabs.push_back(g);
     if (device && device->take(tris.size()))
     {
-        deviceBand(f, tris, pairs, t, slabs, *device, inside);
+        deviceBand(f, tris, pairs, t, slabs, *device);
+        sign();
         return f;
     }
-    if (inside.valid())
-        f.inside = inside.get();
     tbb::enumerable_thread_specific<TileScratch> scratch;
     const auto computeSlab = [&](size_t i)
     {
@@ -775,7 +816,7 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                                                        s.row);
                               const double hw2 = halfWidth * halfWidth;
                               bandBricks(
-                                  f, t.origin[g], t.touched[g],
+                                  f, signed_ ? &f.inside : nullptr, t.origin[g], t.touched[g],
                                   [&](int bit, double* out) { return takeTileBrick(s.best.data(), bit, hw2, out); },
                                   s.parts[i & 1]);
                           });
@@ -801,6 +842,7 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
             },
             [&] { appendSlab(f, order); });
     }
+    sign();
     return f;
 }
 

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
+#include <tbb/task_arena.h>
 
 #include <bit>
 #include <cmath>
@@ -49,8 +50,8 @@ TEST(SignedDistance, AClosedMeshIsSignedByTheFill)
     test::expectDistanceBruteForce(m, g, 3);
 }
 
-// The same bytes with one thread as with several: each voxel's minimum is over a fixed set of triangles, and the
-// bricks are sorted by coordinate.
+// The same bytes with one thread as with several, and with the inside rule before the band or beside it: each voxel's
+// minimum is over a fixed set of triangles, and the bricks are sorted by coordinate.
 TEST(SignedDistance, BytesDoNotDependOnTheThreadCount)
 {
     GridSpec g = test::unitGrid(64);
@@ -61,20 +62,25 @@ TEST(SignedDistance, BytesDoNotDependOnTheThreadCount)
         tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
         return signedDistance(m, g, 3);
     };
-    const DistanceField one = run(1), four = run(4);
-    ASSERT_EQ(one.bricks.size(), four.bricks.size());
-    ASSERT_GT(one.bricks.size(), 100u);
-    for (size_t i = 0; i < one.bricks.size(); ++i)
+    // An arena of 16 threads takes the path of many cores: the inside rule beside the band, the signs applied after.
+    tbb::task_arena sixteen(16);
+    const DistanceField one = run(1), four = run(4), beside = sixteen.execute([&] { return signedDistance(m, g, 3); });
+    for (const DistanceField* other : {&four, &beside})
     {
-        const DistanceBrick &a = one.bricks[i], &b = four.bricks[i];
-        ASSERT_EQ(a.coord, b.coord) << i;
-        ASSERT_TRUE(std::equal(std::begin(a.active), std::end(a.active), std::begin(b.active))) << i;
-        ASSERT_TRUE(std::equal(std::begin(a.inside), std::end(a.inside), std::begin(b.inside))) << i;
-        ASSERT_EQ(a.offset, b.offset) << i;
+        ASSERT_EQ(one.bricks.size(), other->bricks.size());
+        ASSERT_GT(one.bricks.size(), 100u);
+        for (size_t i = 0; i < one.bricks.size(); ++i)
+        {
+            const DistanceBrick &a = one.bricks[i], &b = other->bricks[i];
+            ASSERT_EQ(a.coord, b.coord) << i;
+            ASSERT_TRUE(std::equal(std::begin(a.active), std::end(a.active), std::begin(b.active))) << i;
+            ASSERT_TRUE(std::equal(std::begin(a.inside), std::end(a.inside), std::begin(b.inside))) << i;
+            ASSERT_EQ(a.offset, b.offset) << i;
+        }
+        ASSERT_EQ(one.values.size(), other->values.size());
+        EXPECT_EQ(std::memcmp(one.values.data(), other->values.data(), one.values.size() * sizeof(float)), 0);
+        EXPECT_EQ(one.inside.bricks().size(), other->inside.bricks().size());
     }
-    ASSERT_EQ(one.values.size(), four.values.size());
-    EXPECT_EQ(std::memcmp(one.values.data(), four.values.data(), one.values.size() * sizeof(float)), 0);
-    EXPECT_EQ(one.inside.bricks().size(), four.inside.bricks().size());
 }
 
 // The compact bricks: offsets run through the pool brick after brick, the inside bits are the inside rule's, and each
