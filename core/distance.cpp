@@ -359,10 +359,10 @@ uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
 }
 
 // A brick's band: where d2 < hw2 the voxel is active, its value the distance in world units, negative where `inside`
-// says inside except a distance of zero (+0 on the surface; zeros for `inside`: unsigned, for applySigns); out gets the active and inside masks, `packed` the
+// says inside except a distance of zero (+0 on the surface); out gets the active and inside masks, `packed` the
 // active voxels' values in brickBit order. Returns the number of active voxels. `d2` holds the brick's squared
 // distances in brickBit order (anything not below hw2, NaN included, is outside the band), `inside` the inside set's
-// 8 words of the brick (or zeros). Flat loops over the brick's 512 voxels in brickBit order, without branches, so
+// 8 words of the brick (or zeros: unsigned values, for applySigns). Flat loops over the brick's 512 voxels in brickBit order, without branches, so
 // that they vectorize (sqrt needs -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes
 // (sqrt, the multiply and the conversion are exact IEEE operations, the sign a bit flip).
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t brickValues(const double* d2,
