@@ -82,6 +82,11 @@ std::string settingsText(const Settings& s)
     j["max_voxels"] = s.maxVoxels;
     j["attributes"] = s.attributes;
     j["ignore_bad_textures"] = s.ignoreBadTextures;
+    j["attributes_on"] = int(s.attributesOn);
+    j["fill"] = toString(s.fill);
+    j["sdf"] = s.sdfHalfWidth ? shortestText(*s.sdfHalfWidth) : "";
+    j["sdf_on"] = int(s.sdfOn);
+    j["palette_from_textures"] = s.paletteFromTextures;
     return j.dump();
 }
 
@@ -234,10 +239,24 @@ void fail(Item& item, std::exception_ptr error)
     item.voxels = detail::Voxels();
 }
 
-// The canonical digests 'voxelize info' prints of the output: "hash" of the occupancy, and of each attribute.
+// The canonical digests 'voxelize info' prints of the output: "hash" of the occupancy (of a distance field: its band,
+// the level set's active voxels, as info reads them), and of each attribute.
 Json voxelDigests(const detail::Voxels& v)
 {
     Json j;
+    if (v.distance)
+    {
+        VoxelSet band(v.distance->grid);
+        band.mutableBricks().reserve(v.distance->bricks.size());
+        for (const DistanceBrick& b : v.distance->bricks)
+        {
+            Brick& out = band.mutableBricks().emplace_back();
+            out.coord = b.coord;
+            std::copy(std::begin(b.active), std::end(b.active), out.bits);
+        }
+        j["hash"] = hex64(voxelHash(band)); // the bricks are canonical already: each has an active voxel
+        return j;
+    }
     j["hash"] = hex64(voxelHash(v.set));
     if (!v.attrs.empty())
     {

@@ -207,6 +207,32 @@ TEST(CliBatch, ResumeSkipsExactlyTheFinishedAssets)
     // A different default is a different option set: nothing is skipped.
     ASSERT_EQ(runCli({"batch", (dir / "m.jsonl").string(), "-r", "13", "-q", "--report", report, "--resume"}), 0);
     EXPECT_EQ(readReport(report).summary["skipped"], 1); // asset 0 sets its own resolution
+    // So is a different --fill: not even asset 0 is skipped.
+    ASSERT_EQ(runCli({"batch", (dir / "m.jsonl").string(), "-r", "13", "--fill", "solid", "-q", "--report", report,
+                      "--resume"}),
+              0);
+    EXPECT_EQ(readReport(report).summary["skipped"], 0);
+}
+
+// A distance field's digest is its band's, as 'voxelize info' reads the level set (its active voxels), the same with
+// the distances on the device.
+TEST(CliBatch, DistanceFieldsReportTheirBandsDigest)
+{
+    const auto dir = vox::test::scratchDir();
+    const fs::path mesh = torus(dir);
+    const fs::path manifest = writeManifest(dir / "m.jsonl", {line(mesh, dir / "cpu.vdb"),
+                                                              line(mesh, dir / "gpu.vdb", "\"sdf-on\": \"gpu\"")});
+    ASSERT_EQ(runCli({"batch", manifest.string(), "-r", "24", "--sdf", "2", "-q", "--report",
+                      (dir / "r.jsonl").string()}),
+              0);
+    const Report r = readReport(dir / "r.jsonl");
+    ASSERT_EQ(r.assets.size(), 2u);
+    const auto file = vox::io::readVoxels((dir / "cpu.vdb").string());
+    ASSERT_GT(file.set.count(), 1000u);
+    char hash[32];
+    std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(vox::voxelHash(file.set)));
+    EXPECT_EQ(r.assets[0]["digest"]["hash"], hash);
+    EXPECT_EQ(r.assets[1]["digest"]["hash"], hash);
 }
 
 TEST(CliBatch, ShardsPartitionTheManifest)
