@@ -344,7 +344,7 @@ DistanceField bakeDistance(const Settings& s, Mesh& mesh, detail::Device* device
         r.ms.insert(r.ms.end(), {{"startup", waitMs},
                                  {"sdf_setup", band->timings().uploadMs},
                                  {"sdf_device", band->timings().deviceMs},
-                                 {"sdf_bricks", band->timings().hostMs - band->insideWaitMs},
+                                 {"sdf_bricks", band->timings().hostMs},
                                  {"sdf_inside_wait", band->insideWaitMs}});
     r.mode = "reference";
     r.fillOn = "cpu";

@@ -11,13 +11,13 @@
 #include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <future>
 #include <limits>
 
 namespace vox
@@ -362,9 +362,9 @@ uint64_t brickMask(const int (&lo)[3], const int (&hi)[3], const Vec3i& origin)
 // says inside except a distance of zero (+0 on the surface); out gets the active and inside masks, `packed` the
 // active voxels' values in brickBit order. Returns the number of active voxels. `d2` holds the brick's squared
 // distances in brickBit order (anything not below hw2, NaN included, is outside the band), `inside` the inside set's
-// 8 words of the brick (or zeros: unsigned values, for applySigns). Flat loops over the brick's 512 voxels in brickBit order, without branches, so
-// that they vectorize (sqrt needs -fno-math-errno for that: core/CMakeLists.txt); every clone gives the same bytes
-// (sqrt, the multiply and the conversion are exact IEEE operations, the sign a bit flip).
+// 8 words of the brick (or zeros: unsigned values, for applySigns). Flat loops over the brick's 512 voxels in brickBit
+// order, without branches, so that they vectorize (sqrt needs -fno-math-errno for that: core/CMakeLists.txt); every
+// clone gives the same bytes (sqrt, the multiply and the conversion are exact IEEE operations, the sign a bit flip).
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t brickValues(const double* d2,
                                                                                          const uint64_t* inside,
                                                                                          double hw2,
@@ -683,7 +683,7 @@ const double* expandPacked(const uint32_t* mask, const double* values, double* o
 }
 
 // The band from a device's squared distances: each range of tiles it hands back is turned into bricks slab by slab
-// (the tiles in parallel), and a slab is appended once its last tile is in. The inside set is waited for first.
+// (the tiles in parallel), and a slab is appended once its last tile is in. The bricks are unsigned (applySigns).
 void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::vector<uint64_t>& pairs,
                 const BandTiles& t, const std::vector<size_t>& slabs, BandDevice& device)
 {
@@ -758,17 +758,21 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     // the band, which is made unsigned; the signs go on once both are done (applySigns). On a few cores both would
     // only take turns: the inside rule first, and the bricks signed as they are made.
     const bool beside = device || tbb::this_task_arena::max_concurrency() >= kBesideCores;
-    std::future<VoxelSet> inside =
-        std::async(beside ? std::launch::async : std::launch::deferred, [&] { return insideVoxels(mesh, grid); });
-    const bool signed_ = !beside;
-    if (signed_)
-        f.inside = inside.get();
+    // A task of the caller's arena (its thread limit holds); a thread blocked in the device's waits leaves it to the
+    // arena's workers.
+    VoxelSet insideSet;
+    tbb::task_group insideTask;
+    if (beside)
+        insideTask.run([&] { insideSet = insideVoxels(mesh, grid); });
+    else
+        f.inside = insideVoxels(mesh, grid);
     const auto sign = [&]
     {
-        if (signed_)
+        if (!beside)
             return;
         const auto t0 = std::chrono::steady_clock::now();
-        f.inside = inside.get();
+        insideTask.wait();
+        f.inside = std::move(insideSet);
         if (device)
             device->insideWaitMs =
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -816,7 +820,7 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                                                        s.row);
                               const double hw2 = halfWidth * halfWidth;
                               bandBricks(
-                                  f, signed_ ? &f.inside : nullptr, t.origin[g], t.touched[g],
+                                  f, beside ? nullptr : &f.inside, t.origin[g], t.touched[g],
                                   [&](int bit, double* out) { return takeTileBrick(s.best.data(), bit, hw2, out); },
                                   s.parts[i & 1]);
                           });

@@ -94,7 +94,7 @@ public:
     // Called for consecutive windows that cover every tile.
     using Done = std::function<void(const Window&)>;
     virtual void run(const BandDeviceInput& in, const Done& done) = 0;
-    // Set by signedDistance: how long the first window waited for the inside rule (running on the CPU meanwhile).
+    // Set by signedDistance: how long the finished band waited for the inside rule (running on the CPU meanwhile).
     double insideWaitMs = 0;
 };
 

@@ -20,7 +20,8 @@ double msSince(Clock::time_point t) { return std::chrono::duration<double, std::
 
 constexpr VkDeviceSize kBrickBytes = VkDeviceSize(kBrickVoxels) * sizeof(double);
 constexpr VkDeviceSize kPairBytes = 2 * sizeof(uint32_t);
-// A window's squared distances at most (the binding limit permitting): a few hundred MB of device memory at most.
+// A window's squared distances at most (the binding limit permitting); the packing's buffer is as large, and the
+// packed band's host copy at most so.
 constexpr VkDeviceSize kMaxWindowBytes = VkDeviceSize(1) << 30;
 constexpr uint32_t kMaxGroupsX = 65535; // maxComputeWorkGroupCount[0] is at least this
 
@@ -71,8 +72,9 @@ std::string distancePassObstacle(const DeviceInfo& info, size_t triangles)
     return "";
 }
 
-DistancePass::DistancePass(Context& ctx, size_t maxWindowBricks)
-    : mCtx(ctx), mMaxWindowBricks(maxWindowBricks), mProgram(distanceProgram(ctx)), mPack(distancePackProgram(ctx))
+DistancePass::DistancePass(Context& ctx, size_t maxWindowBricks, bool staged)
+    : mCtx(ctx), mMaxWindowBricks(maxWindowBricks), mStaged(staged), mProgram(distanceProgram(ctx)),
+      mPack(distancePackProgram(ctx))
 {
 }
 
@@ -135,7 +137,7 @@ void DistancePass::run(const BandDeviceInput& in, const BandDevice::Done& done)
     const std::string obstacle = distancePassObstacle(mCtx.info(), in.tris.size() / kBandTriDoubles);
     if (!obstacle.empty())
         throw UnsupportedError("--sdf-on gpu: " + obstacle);
-    const bool direct = mCtx.info().type == "cpu";
+    const bool direct = mCtx.info().type == "cpu" && !mStaged;
     const VkDeviceSize limit = bindingLimit(mCtx.info());
     VkDeviceSize brickCapacity = std::min(limit, kMaxWindowBytes) / kBrickBytes;
     if (mMaxWindowBricks)
@@ -210,18 +212,19 @@ uint32_t DistancePass::runWindow(const BandDeviceInput& in, size_t begin, size_t
     std::memcpy(direct ? b.pairs.mapped() : b.pairStaging.mapped(), in.pairs.data() + pairBegin * 2,
                 pairCount * kPairBytes);
     (direct ? b.pairs : b.pairStaging).flush();
-    const double hw2 = in.halfWidth * in.halfWidth;
-    uint64_t hw2Bits;
+    const double hw = in.halfWidth, hw2 = hw * hw;
+    uint64_t hwBits, hw2Bits;
+    std::memcpy(&hwBits, &hw, sizeof hwBits);
     std::memcpy(&hw2Bits, &hw2, sizeof hw2Bits);
     shader::SdfPushConstants pc{};
-    pc.pairCount = uint32_t(pairCount); // pairBegin 0: the window's pairs are uploaded from its first
+    pc.pairCount = uint32_t(pairCount);
     pc.brickBase = uint32_t(first);
-    pc.hw2Lo = uint32_t(hw2Bits);
-    pc.hw2Hi = uint32_t(hw2Bits >> 32);
+    pc.hwLo = uint32_t(hwBits);
+    pc.hwHi = uint32_t(hwBits >> 32);
     shader::SdfPackPushConstants pk{};
     pk.brickCount = uint32_t(bricks);
-    pk.hw2Lo = pc.hw2Lo;
-    pk.hw2Hi = pc.hw2Hi;
+    pk.hw2Lo = uint32_t(hw2Bits);
+    pk.hw2Hi = uint32_t(hw2Bits >> 32);
     pc.groupsX = groupsAlongX(pairCount);
     pk.groupsX = groupsAlongX(bricks);
     mCtx.submit(
@@ -255,7 +258,12 @@ uint32_t DistancePass::runWindow(const BandDeviceInput& in, size_t begin, size_t
     countAt.invalidate();
     const uint32_t count = *static_cast<const uint32_t*>(countAt.mapped());
     if (direct)
+    {
+        b.masks.invalidate();
+        b.offsets.invalidate();
+        b.packed.invalidate();
         return count;
+    }
     b.masksBack.invalidate();
     b.offsetsBack.invalidate();
     const VkDeviceSize bytes = std::max<VkDeviceSize>(16, VkDeviceSize(count) * sizeof(double));

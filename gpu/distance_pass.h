@@ -1,8 +1,9 @@
 #pragma once
-// The GPU distance pass (--sdf on a GPU, shaders/distance.comp): the band's squared distances of core/distance.cpp
-// computed on the device, one workgroup per (tile, triangle) pair with 64-bit atomicMin into the touched bricks, in
-// windows of touched bricks that fit one storage binding; the host makes the band's bricks from them as it does from
-// its own (signedDistance with a BandDevice), while the inside rule runs on the CPU.
+// The GPU distance pass (--sdf-on gpu, shaders/distance.comp): the band's squared distances of core/distance.cpp
+// computed on the device, one workgroup per (tile, triangle) pair with 64-bit atomicMin into the touched bricks, then
+// packed to the band's voxels (distance_pack.comp), in windows of touched bricks that fit one storage binding; the
+// host makes the band's bricks from them as from its own (signedDistance with a BandDevice), while the inside rule
+// runs on the CPU.
 #include "core/distance.h"
 #include "gpu/context.h"
 #include "gpu/pipelines.h"
@@ -21,8 +22,9 @@ class DistancePass
 {
 public:
     // `maxWindowBricks`: touched bricks one window holds at most (0: as many as a binding and 1 GiB allow; tests
-    // set a few to split tiles and slabs over windows).
-    explicit DistancePass(Context& ctx, size_t maxWindowBricks = 0);
+    // set a few to split slabs over windows). `staged`: go through device-local memory, staging and read-back
+    // buffers even on a CPU device, whose memory is the host's (tests run a GPU's path on lavapipe so).
+    explicit DistancePass(Context& ctx, size_t maxWindowBricks = 0, bool staged = false);
     void run(const BandDeviceInput& in, const BandDevice::Done& done);
 
     struct Timings
@@ -40,6 +42,7 @@ private:
 
     Context& mCtx;
     size_t mMaxWindowBricks;
+    bool mStaged;
     ComputeProgram mProgram, mPack;
     Timings mTimings;
 };

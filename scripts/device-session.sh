@@ -123,19 +123,23 @@ fi
 if has solid; then
     # Issue 10: --fill solid against the surface bake (bound 1.5x) and --sdf 3 against meshToLevelSet on this
     # machine's CPU cores (bound 50x on an NVIDIA GPU). The interior runs on the CPU (fill_on); the distances on the
-    # GPU distance pass under --sdf-on auto (sdf_on), on the CPU under --sdf-on cpu.
-    echo "== solid: --sdf-on gpu against --sdf-on cpu (the .raw bytes; max |difference| where they differ)"
-    ls /dev/nvidia0 /dev/dri 2>&1 | head -2
+    # GPU distance pass under --sdf-on gpu (sdf_on), on the CPU under --sdf-on cpu (the default).
+    echo "== solid: --sdf-on gpu against --sdf-on cpu (the .raw bits, max |difference|; the .vdb band's info hash)"
     for n in 128 512; do
-        $V "$bunny" -r $n -q --sdf 3 --sdf-on gpu -o /tmp/sg.nhdr && $V "$bunny" -r $n -q --sdf 3 --sdf-on cpu -o /tmp/sc.nhdr
+        for on in gpu cpu; do
+            $V "$bunny" -r $n -q --sdf 3 --sdf-on $on -o /tmp/s$on.nhdr && $V "$bunny" -r $n -q --sdf 3 --sdf-on $on \
+                -o /tmp/s$on.vdb
+        done
         python3 -c "
-import numpy as np; a=np.fromfile('/tmp/sg.raw','<f4'); b=np.fromfile('/tmp/sc.raw','<f4')
-d=a.view('<u4')!=b.view('<u4'); print('sdf $n: %d of %d values differ in bits, max |diff| %.3g' % (d.sum(), a.size, np.abs(a-b).max()))"
+import numpy as np; a=np.fromfile('/tmp/sgpu.raw','<f4'); b=np.fromfile('/tmp/scpu.raw','<f4'); d=a.view('<u4')!=b.view('<u4')
+print('sdf $n: %d of %d values differ in bits, max |diff| %.3g' % (d.sum(), a.size, np.abs(a-b).max()))"
+        echo "  band hashes: gpu $($V info /tmp/sgpu.vdb | grep hash:) cpu $($V info /tmp/scpu.vdb | grep hash:)"
     done 2>&1 | tee "$out/solid.md"
     for n in 512 1024; do
         $V "$bunny" -r $n --sdf 3 --sdf-on gpu -o /tmp/sg.vdb -vv --stats json 2>/tmp/vv.txt >/tmp/st.json
         grep -E "distance pass" /tmp/vv.txt
-        python3 -c "import json; print('sdf-on gpu $n:', ' '.join('%s %.1f' % kv for kv in json.load(open('/tmp/st.json'))['ms'].items()))"
+        python3 -c "import json; m=json.load(open('/tmp/st.json'))['ms']
+print('sdf-on gpu $n:', ' '.join('%s %.1f' % kv for kv in m.items()))"
     done 2>&1 | tee -a "$out/solid.md"
     echo "== solid: --fill solid and --sdf 3 (bunny; vdb_sdf = OpenVDB meshToLevelSet, same grid and half width)"
     timeout 400 python3 scripts/bench.py --bin $V --peer /tmp/vox/vdb_udf --sdf-peer /tmp/vox/vdb_sdf --solid \

@@ -22,8 +22,8 @@ function(voxshader src var)
         VERBATIM)
     set(SHADER_HEADERS ${SHADER_HEADERS} ${out} PARENT_SCOPE)
 endfunction()
-foreach(src voxelize.vert voxelize.geom voxelize.frag voxelize_small.comp compact.comp attributes.comp attributes_finish.comp
-        distance.comp distance_pack.comp)
+foreach(src voxelize.vert voxelize.geom voxelize.frag voxelize_small.comp compact.comp attributes.comp
+        attributes_finish.comp distance.comp distance_pack.comp)
     string(REPLACE "." "_" var ${src})
     voxshader(${src} ${var})
 endforeach()

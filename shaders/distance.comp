@@ -9,8 +9,8 @@
 // whose bits order as their values). Every expression is the CPU's (core/distance.cpp: the triangle's frame for a
 // flat one, Ericson's closest point for a sliver), in the CPU's order and in double precision, "precise" (no fused
 // multiply-adds), so the squared distances are the CPU's bit for bit where the device's double arithmetic is IEEE.
-// The CPU visits only the depths a column's bound lets through; here every voxel of the box is taken, which
-// changes nothing below hw^2 (the bound drops only candidates at or beyond it), and only those are stored.
+// A flat triangle's voxels are also those the CPU visits: the depths its column's bound lets through (columnReach),
+// since a centre the bound drops may lie within rounding of the band's edge and still compute below hw^2.
 layout(local_size_x = VOX_WORKGROUP_SIZE) in;
 
 layout(std430, set = 0, binding = VOX_BINDING_SDF_TRIS) readonly buffer Tris { double tri[]; };
@@ -94,24 +94,67 @@ double pointTriangleDistance2(dvec3 p, dvec3 a, dvec3 b, dvec3 c)
     return dist2(p, q);
 }
 
+// A flat triangle's frame and its dominant axis w (u, v the others), as distanceTileTriangle takes them.
+struct Frame
+{
+    dvec3 a, e0, e1, n;
+    int w, u, v;
+};
+
+Frame loadFrame(uint base)
+{
+    Frame f;
+    f.a = at3(base, VOX_SDF_TRI_A);
+    f.e0 = at3(base, VOX_SDF_TRI_AXIS);
+    f.e1 = at3(base, VOX_SDF_TRI_AXIS + 3);
+    f.n = at3(base, VOX_SDF_TRI_AXIS + 6);
+    const dvec3 n = f.n;
+    f.w = abs(n[0]) >= abs(n[1]) && abs(n[0]) >= abs(n[2]) ? 0 : (abs(n[1]) >= abs(n[2]) ? 1 : 2);
+    f.u = (f.w + 1) % 3;
+    f.v = (f.w + 2) % 3;
+    return f;
+}
+
+// The depths [first, last] of column i (its u, v) that distanceTileTriangle visits in the box [lo, hi] (the band box
+// within the tile): the centres within the reach of the column's point on the plane, none where the column stays
+// beyond the half width. Its expressions in its order.
+ivec2 columnReach(uint base, Frame f, ivec3 i, ivec3 lo, ivec3 hi, double hw)
+{
+    const int w = f.w, u = f.u, v = f.v;
+    precise double nw = abs(f.n[w]);
+    precise double m = sqrt(max(0.0lf, 1.0lf - nw * nw));
+    precise double toPlane = -1.0lf / f.n[w];
+    precise double ru = double(i[u]) + 0.5lf - f.a[u];
+    precise double rv = double(i[v]) + 0.5lf - f.a[v];
+    precise double bs = f.e0[u] * ru + f.e0[v] * rv - f.e0[w] * f.a[w];
+    precise double bt = f.e1[u] * ru + f.e1[v] * rv - f.e1[w] * f.a[w];
+    precise double bh = f.n[u] * ru + f.n[v] * rv - f.n[w] * f.a[w];
+    precise double onPlane = bh * toPlane;
+    precise double g2 = planarDistance2(base, bs + f.e0[w] * onPlane, bt + f.e1[w] * onPlane);
+    precise double g = sqrt(g2);
+    precise double slanted = g * m + sqrt(max(0.0lf, hw * hw - g2 * nw * nw));
+    precise double reach = g >= m * hw / nw ? slanted : hw / nw;
+    const double k0 = min(max(ceil(onPlane - reach - 0.5lf), double(lo[w])), double(hi[w]) + 1.0lf);
+    const double k1 = min(max(floor(onPlane + reach - 0.5lf), double(lo[w]) - 1.0lf), double(hi[w]));
+    precise double beyond = g2 * nw * nw;
+    precise double hw2 = hw * hw;
+    return ivec2(int(k0), beyond >= hw2 ? int(k0) - 1 : int(k1));
+}
+
 // The squared distance from the centre of voxel i (grid indices) to a flat triangle, as the CPU's column loop
 // takes it: the column's frame coordinates at depth 0 (bs, bt, bh), then those at the centre's depth.
-double flatDistance2(uint base, ivec3 i)
+double flatDistance2(uint base, Frame f, ivec3 i)
 {
-    const dvec3 a = at3(base, VOX_SDF_TRI_A);
-    const dvec3 e0 = at3(base, VOX_SDF_TRI_AXIS), e1 = at3(base, VOX_SDF_TRI_AXIS + 3);
-    const dvec3 n = at3(base, VOX_SDF_TRI_AXIS + 6);
-    const int w = abs(n[0]) >= abs(n[1]) && abs(n[0]) >= abs(n[2]) ? 0 : (abs(n[1]) >= abs(n[2]) ? 1 : 2);
-    const int u = (w + 1) % 3, v = (w + 2) % 3;
-    precise double ru = double(i[u]) + 0.5lf - a[u];
-    precise double rv = double(i[v]) + 0.5lf - a[v];
-    precise double bs = e0[u] * ru + e0[v] * rv - e0[w] * a[w];
-    precise double bt = e1[u] * ru + e1[v] * rv - e1[w] * a[w];
-    precise double bh = n[u] * ru + n[v] * rv - n[w] * a[w];
+    const int w = f.w, u = f.u, v = f.v;
+    precise double ru = double(i[u]) + 0.5lf - f.a[u];
+    precise double rv = double(i[v]) + 0.5lf - f.a[v];
+    precise double bs = f.e0[u] * ru + f.e0[v] * rv - f.e0[w] * f.a[w];
+    precise double bt = f.e1[u] * ru + f.e1[v] * rv - f.e1[w] * f.a[w];
+    precise double bh = f.n[u] * ru + f.n[v] * rv - f.n[w] * f.a[w];
     precise double c = double(i[w]) + 0.5lf;
-    precise double h = bh + n[w] * c;
-    precise double s = bs + e0[w] * c;
-    precise double t = bt + e1[w] * c;
+    precise double h = bh + f.n[w] * c;
+    precise double s = bs + f.e0[w] * c;
+    precise double t = bt + f.e1[w] * c;
     precise double h2 = h * h;
     precise double d = h2 + planarDistance2(base, s, t);
     return d;
@@ -122,7 +165,7 @@ void main()
     const uint pair = gl_WorkGroupID.y * pc.groupsX + gl_WorkGroupID.x;
     if (pair >= pc.pairCount)
         return;
-    const uint p = pc.pairBegin + pair;
+    const uint p = pair;
     const uint base = pairs[p * 2u] * uint(VOX_SDF_TRI_DOUBLES);
     const uint tile = pairs[p * 2u + 1u];
     const ivec4 origin = tiles[tile];
@@ -136,7 +179,11 @@ void main()
     if (any(greaterThan(lo, hi)))
         return;
     const bool planar = at(base, VOX_SDF_TRI_FLAT) != 0.0lf;
-    const double hw2 = packDouble2x32(uvec2(pc.hw2Lo, pc.hw2Hi));
+    const double hw = packDouble2x32(uvec2(pc.hwLo, pc.hwHi));
+    precise double hw2 = hw * hw;
+    Frame frame;
+    if (planar)
+        frame = loadFrame(base);
     const ivec3 ext = hi - lo + 1;
     const uint count = uint(ext.x * ext.y * ext.z);
     for (uint idx = gl_LocalInvocationID.x; idx < count; idx += gl_WorkGroupSize.x)
@@ -146,7 +193,12 @@ void main()
         const ivec3 i = lo + ivec3(x, y, z);
         double d;
         if (planar)
-            d = flatDistance2(base, i);
+        {
+            const ivec2 reach = columnReach(base, frame, i, lo, hi, hw);
+            if (i[frame.w] < reach.x || i[frame.w] > reach.y)
+                continue;
+            d = flatDistance2(base, frame, i);
+        }
         else
             d = pointTriangleDistance2(dvec3(i) + 0.5lf, at3(base, VOX_SDF_TRI_P), at3(base, VOX_SDF_TRI_P + 3),
                                        at3(base, VOX_SDF_TRI_P + 6));

@@ -160,12 +160,11 @@ struct CompactPushConstants
 // Push constants of the distance pass: one window of pairs and touched bricks.
 struct SdfPushConstants
 {
-    uint pairBegin; // the window's first pair
-    uint pairCount;
+    uint pairCount; // the window's pairs (uploaded from its first)
     uint brickBase; // the window's first touched brick (slot 0 of the d2 binding)
     uint groupsX;   // workgroups along x of the dispatch (pair = y * groupsX + x)
-    uint hw2Lo;     // halfWidth^2 as a double's bits
-    uint hw2Hi;
+    uint hwLo;      // the half width (voxels) as a double's bits
+    uint hwHi;
 };
 
 // Push constants of the packing step: one window's touched bricks.
@@ -178,7 +177,7 @@ struct SdfPackPushConstants
 };
 
 #ifdef __cplusplus
-static_assert(sizeof(SdfPushConstants) == 24);
+static_assert(sizeof(SdfPushConstants) == 20);
 static_assert(sizeof(SdfPackPushConstants) == 16);
 static_assert(sizeof(TriSetup) == 256);
 static_assert(offsetof(TriSetup, hi) == 16);

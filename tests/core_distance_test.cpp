@@ -57,6 +57,7 @@ TEST(SignedDistance, BytesDoNotDependOnTheThreadCount)
     GridSpec g = test::unitGrid(64);
     Mesh m = sphereMesh({31.7f, 32.2f, 30.9f}, 24.0f, 24);
     m.append(randomSoup(5, 64, 200));
+    m.append(test::boxMesh({40.5f, 40.5f, 40.5f}, {60.5f, 58.5f, 61.5f})); // centres on its faces: distance 0, +0
     const auto run = [&](int threads)
     {
         tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
