@@ -299,13 +299,9 @@ public:
     DeviceBand(const DeviceBand&) = delete;
     DeviceBand& operator=(const DeviceBand&) = delete;
 
-    bool take(size_t triangles) override
+    bool take(size_t) override
     {
-        mContext = &mDevice.acquire(mWaitMs);
-        const gpu::DeviceInfo& info = mContext->info();
-        const std::string obstacle = gpu::distancePassObstacle(info, triangles);
-        if (!obstacle.empty())
-            throw UnsupportedError("--sdf-on gpu: '" + info.name + "': " + obstacle);
+        mContext = &mDevice.acquire(mWaitMs); // the pass itself refuses a device it cannot run on
         return true;
     }
     void run(const BandDeviceInput& in, const Done& done) override

@@ -136,7 +136,7 @@ void DistancePass::run(const BandDeviceInput& in, const BandDevice::Done& done)
         return;
     const std::string obstacle = distancePassObstacle(mCtx.info(), in.tris.size() / kBandTriDoubles);
     if (!obstacle.empty())
-        throw UnsupportedError("--sdf-on gpu: " + obstacle);
+        throw UnsupportedError("--sdf-on gpu: '" + mCtx.info().name + "': " + obstacle);
     const bool direct = mCtx.info().type == "cpu" && !mStaged;
     const VkDeviceSize limit = bindingLimit(mCtx.info());
     VkDeviceSize brickCapacity = std::min(limit, kMaxWindowBytes) / kBrickBytes;

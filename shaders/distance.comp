@@ -94,11 +94,13 @@ double pointTriangleDistance2(dvec3 p, dvec3 a, dvec3 b, dvec3 c)
     return dist2(p, q);
 }
 
-// A flat triangle's frame and its dominant axis w (u, v the others), as distanceTileTriangle takes them.
+// A flat triangle's frame, its dominant axis w (u, v the others) and the constants of its column bound, as
+// distanceTileTriangle takes them.
 struct Frame
 {
     dvec3 a, e0, e1, n;
     int w, u, v;
+    double nw, m, toPlane; // |n_w|, how fast a column moves along the plane, -1 / n_w
 };
 
 Frame loadFrame(uint base)
@@ -112,25 +114,41 @@ Frame loadFrame(uint base)
     f.w = abs(n[0]) >= abs(n[1]) && abs(n[0]) >= abs(n[2]) ? 0 : (abs(n[1]) >= abs(n[2]) ? 1 : 2);
     f.u = (f.w + 1) % 3;
     f.v = (f.w + 2) % 3;
+    precise double nw = abs(n[f.w]);
+    precise double m = sqrt(max(0.0lf, 1.0lf - nw * nw));
+    precise double toPlane = -1.0lf / n[f.w];
+    f.nw = nw;
+    f.m = m;
+    f.toPlane = toPlane;
     return f;
 }
 
-// The depths [first, last] of column i (its u, v) that distanceTileTriangle visits in the box [lo, hi] (the band box
-// within the tile): the centres within the reach of the column's point on the plane, none where the column stays
-// beyond the half width. Its expressions in its order.
-ivec2 columnReach(uint base, Frame f, ivec3 i, ivec3 lo, ivec3 hi, double hw)
+// Column i's (its u, v) frame coordinates at depth coordinate 0.
+struct Column
+{
+    double bs, bt, bh;
+};
+
+Column columnAt(Frame f, ivec3 i)
 {
     const int w = f.w, u = f.u, v = f.v;
-    precise double nw = abs(f.n[w]);
-    precise double m = sqrt(max(0.0lf, 1.0lf - nw * nw));
-    precise double toPlane = -1.0lf / f.n[w];
     precise double ru = double(i[u]) + 0.5lf - f.a[u];
     precise double rv = double(i[v]) + 0.5lf - f.a[v];
     precise double bs = f.e0[u] * ru + f.e0[v] * rv - f.e0[w] * f.a[w];
     precise double bt = f.e1[u] * ru + f.e1[v] * rv - f.e1[w] * f.a[w];
     precise double bh = f.n[u] * ru + f.n[v] * rv - f.n[w] * f.a[w];
-    precise double onPlane = bh * toPlane;
-    precise double g2 = planarDistance2(base, bs + f.e0[w] * onPlane, bt + f.e1[w] * onPlane);
+    return Column(bs, bt, bh);
+}
+
+// The depths [first, last] of a column that distanceTileTriangle visits in the box [lo, hi] (the band box within the
+// tile): the centres within the reach of the column's point on the plane, none where the column stays beyond the
+// half width. Its expressions in its order.
+ivec2 columnReach(uint base, Frame f, Column c, ivec3 lo, ivec3 hi, double hw)
+{
+    const int w = f.w;
+    const double nw = f.nw, m = f.m;
+    precise double onPlane = c.bh * f.toPlane;
+    precise double g2 = planarDistance2(base, c.bs + f.e0[w] * onPlane, c.bt + f.e1[w] * onPlane);
     precise double g = sqrt(g2);
     precise double slanted = g * m + sqrt(max(0.0lf, hw * hw - g2 * nw * nw));
     precise double reach = g >= m * hw / nw ? slanted : hw / nw;
@@ -141,20 +159,13 @@ ivec2 columnReach(uint base, Frame f, ivec3 i, ivec3 lo, ivec3 hi, double hw)
     return ivec2(int(k0), beyond >= hw2 ? int(k0) - 1 : int(k1));
 }
 
-// The squared distance from the centre of voxel i (grid indices) to a flat triangle, as the CPU's column loop
-// takes it: the column's frame coordinates at depth 0 (bs, bt, bh), then those at the centre's depth.
-double flatDistance2(uint base, Frame f, ivec3 i)
+// The squared distance from the centre at depth k of a column to a flat triangle, as the CPU's column loop takes it.
+double flatDistance2(uint base, Frame f, Column col, int k)
 {
-    const int w = f.w, u = f.u, v = f.v;
-    precise double ru = double(i[u]) + 0.5lf - f.a[u];
-    precise double rv = double(i[v]) + 0.5lf - f.a[v];
-    precise double bs = f.e0[u] * ru + f.e0[v] * rv - f.e0[w] * f.a[w];
-    precise double bt = f.e1[u] * ru + f.e1[v] * rv - f.e1[w] * f.a[w];
-    precise double bh = f.n[u] * ru + f.n[v] * rv - f.n[w] * f.a[w];
-    precise double c = double(i[w]) + 0.5lf;
-    precise double h = bh + f.n[w] * c;
-    precise double s = bs + f.e0[w] * c;
-    precise double t = bt + f.e1[w] * c;
+    precise double c = double(k) + 0.5lf;
+    precise double h = col.bh + f.n[f.w] * c;
+    precise double s = col.bs + f.e0[f.w] * c;
+    precise double t = col.bt + f.e1[f.w] * c;
     precise double h2 = h * h;
     precise double d = h2 + planarDistance2(base, s, t);
     return d;
@@ -165,9 +176,8 @@ void main()
     const uint pair = gl_WorkGroupID.y * pc.groupsX + gl_WorkGroupID.x;
     if (pair >= pc.pairCount)
         return;
-    const uint p = pair;
-    const uint base = pairs[p * 2u] * uint(VOX_SDF_TRI_DOUBLES);
-    const uint tile = pairs[p * 2u + 1u];
+    const uint base = pairs[pair * 2u] * uint(VOX_SDF_TRI_DOUBLES);
+    const uint tile = pairs[pair * 2u + 1u];
     const ivec4 origin = tiles[tile];
     const uvec2 mask = touched[tile];
     ivec3 lo, hi;
@@ -194,10 +204,11 @@ void main()
         double d;
         if (planar)
         {
-            const ivec2 reach = columnReach(base, frame, i, lo, hi, hw);
+            const Column column = columnAt(frame, i);
+            const ivec2 reach = columnReach(base, frame, column, lo, hi, hw);
             if (i[frame.w] < reach.x || i[frame.w] > reach.y)
                 continue;
-            d = flatDistance2(base, frame, i);
+            d = flatDistance2(base, frame, column, i[frame.w]);
         }
         else
             d = pointTriangleDistance2(dvec3(i) + 0.5lf, at3(base, VOX_SDF_TRI_P), at3(base, VOX_SDF_TRI_P + 3),
