@@ -242,11 +242,19 @@ void distanceTileSliver(const BandTri& b, const int (&lo)[3], const int (&hi)[3]
             }
 }
 
-// One row's candidates (at most a tile's columns times its depths), as structure of arrays for the vectorized loop.
+// Lanes of the widest vector a clone of distanceTileTriangle uses (AVX-512: 8 doubles). Its vectorized loops run
+// over whole multiples of it, so that no clone has a scalar remainder (which had been a sixth of the function's time
+// on rows of 8 columns and 30 candidates); the lanes past the end compute values nobody reads.
+constexpr int kLanes = 8;
+static_assert(kSdfTile % kLanes == 0, "a row's columns, padded, fit the tile's");
+
+// One row's candidates (at most a tile's columns times its depths), as structure of arrays for the vectorized loop,
+// with room for the lanes past the last candidate (zeros at first: every lane's arithmetic is on finite values).
 struct RowCandidates
 {
-    double s[kSdfTile * kSdfTile], t[kSdfTile * kSdfTile], h2[kSdfTile * kSdfTile], d2[kSdfTile * kSdfTile];
-    uint32_t index[kSdfTile * kSdfTile];
+    static constexpr int kSize = kSdfTile * kSdfTile + kLanes - 1;
+    double s[kSize]{}, t[kSize]{}, h2[kSize]{}, d2[kSize]{};
+    uint32_t index[kSize]{};
 };
 
 // One triangle's candidates in one tile, into the running minimum `best` (squared voxels, starting at hw^2, so that
@@ -255,12 +263,15 @@ struct RowCandidates
 // at least g - m |L| (m = sqrt(1 - n_w^2), how fast the column moves along the plane), so the squared distance is at
 // least n_w^2 L^2 + (g - m |L|)^2 while m |L| < g: never below (g n_w)^2, so a column with g n_w >= hw is skipped,
 // and below hw^2 only for |L| < g m + sqrt(hw^2 - g^2 n_w^2) (when g >= m hw / n_w; else |L| < hw / n_w, where
-// |h| < hw). A row of columns at a time: their g (vectorized), then the depths in each reach listed, their
-// distances (vectorized), the minimum. The loops have no branches, so GCC vectorizes them; an AVX2 clone where the
-// CPU has it runs the same arithmetic (-ffp-contract=off keeps it free of fused multiply-adds): the same bytes.
-__attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(const BandTri& b, const Vec3i& origin,
-                                                                              double hw, double* best,
-                                                                              RowCandidates& row)
+// |h| < hw). A row of columns at a time: their g (vectorized), then the depths in each reach listed (kLanes at a
+// time, each column's written over the previous one's extra lanes), their distances (vectorized), the minimum. The
+// loops have no branches, so GCC vectorizes them; the AVX-512 and AVX2 clones, where the CPU has them, run the same
+// arithmetic (-ffp-contract=off keeps it free of fused multiply-adds): the same bytes.
+__attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) void distanceTileTriangle(const BandTri& b,
+                                                                                              const Vec3i& origin,
+                                                                                              double hw,
+                                                                                              double* best,
+                                                                                              RowCandidates& row)
 {
     int lo[3], hi[3];
     if (!clipToTile(b.lo, b.hi, origin, lo, hi))
@@ -284,14 +295,16 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
     projectionAxes(w, u, v);
     const double nw = std::abs(n[w]), m = std::sqrt(std::max(0.0, 1 - nw * nw)), toPlane = -1 / n[w];
     const int stride[3] = {kSdfTile * kSdfTile, kSdfTile, 1};
-    const int columns = hi[v] - lo[v] + 1;
+    const int columns = hi[v] - lo[v] + 1, lanes = (columns + kLanes - 1) / kLanes * kLanes;
     double bs[kSdfTile], bt[kSdfTile], bh[kSdfTile], first[kSdfTile], last[kSdfTile];
     for (int i = lo[u]; i <= hi[u]; ++i)
     {
         const double ru = i + 0.5 - a[u];
         // Frame coordinates at depth coordinate c_w = 0 (then c = base + axis[w] c_w), the on-plane distance and the
         // depths within the reach (vectorized; a skipped column gets first > last).
-        for (int j = 0; j < columns; ++j)
+        if (lanes % kLanes != 0)
+            __builtin_unreachable(); // tells GCC: no remainder loop
+        for (int j = 0; j < lanes; ++j)
         {
             const double rv = lo[v] + j + 0.5 - a[v];
             bs[j] = e0[u] * ru + e0[v] * rv - e0[w] * a[w];
@@ -314,17 +327,21 @@ __attribute__((target_clones("avx2", "default"))) void distanceTileTriangle(cons
             const int k0 = int(first[j]), depths = int(last[j]) - k0 + 1;
             const int base = (i - origin[u]) * stride[u] + (lo[v] + j - origin[v]) * stride[v] +
                              (k0 - origin[w]) * stride[w];
-            for (int q = 0; q < depths; ++q)
-            {
-                const double c = (k0 + q) + 0.5, h = bh[j] + n[w] * c;
-                row.s[count + q] = bs[j] + e0[w] * c;
-                row.t[count + q] = bt[j] + e1[w] * c;
-                row.h2[count + q] = h * h;
-                row.index[count + q] = uint32_t(base + q * stride[w]);
-            }
+            for (int q0 = 0; q0 < depths; q0 += kLanes)
+                for (int q = q0; q < q0 + kLanes; ++q)
+                {
+                    const double c = (k0 + q) + 0.5, h = bh[j] + n[w] * c;
+                    row.s[count + q] = bs[j] + e0[w] * c;
+                    row.t[count + q] = bt[j] + e1[w] * c;
+                    row.h2[count + q] = h * h;
+                    row.index[count + q] = uint32_t(base + q * stride[w]);
+                }
             count += std::max(depths, 0);
         }
-        for (int q = 0; q < count; ++q)
+        const int padded = (count + kLanes - 1) / kLanes * kLanes;
+        if (padded % kLanes != 0)
+            __builtin_unreachable();
+        for (int q = 0; q < padded; ++q)
             row.d2[q] = row.h2[q] + planarDistance2(planar, row.s[q], row.t[q]);
         // An unconditional store of the minimum: a store only where it is smaller was a branch mispredicted about
         // every other candidate (a fifth of this function at 512^3).
@@ -816,8 +833,16 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                               if (s.best.empty())
                                   s.best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
                               for (size_t p = t.starts[g]; p < t.starts[g + 1]; ++p)
+                              {
+                                  if (p + 1 < t.starts[g + 1]) // the next triangle's record on its way
+                                  {
+                                      const char* next = reinterpret_cast<const char*>(&tris[uint32_t(pairs[p + 1])]);
+                                      for (size_t o = 0; o < sizeof(BandTri); o += 64)
+                                          __builtin_prefetch(next + o);
+                                  }
                                   distanceTileTriangle(tris[uint32_t(pairs[p])], t.origin[g], halfWidth, s.best.data(),
                                                        s.row);
+                              }
                               const double hw2 = halfWidth * halfWidth;
                               bandBricks(
                                   f, beside ? nullptr : &f.inside, t.origin[g], t.touched[g],
