@@ -15,7 +15,7 @@ namespace vox
 // enough independent work.
 constexpr int kReferenceTile = 128;
 
-// Wider than any float error of depthRange: the enumeration must be a superset of the exact set.
+// Wider than any float error of ColumnDepths: the enumeration must be a superset of the exact set.
 constexpr float kReferenceSlack = 1.0f;
 
 // Calls visit(x, y, z) for every voxel of `tile` (absolute grid indices) that the record overlaps (overlaps()),
@@ -33,11 +33,12 @@ void forEachOverlap(const TriSetup& t, const Tile& tile, const GridSpec& grid, V
         const int v1 = std::min({t.hi[av], tile.origin[av] + tile.dims[av] - 1, grid.dims[av] - 1});
         const int wLo = tile.origin[W];
         const int wHi = std::min(tile.origin[W] + tile.dims[W] - 1, grid.dims[W] - 1);
+        const ColumnDepths depths(t, au, av, W);
         for (int u = u0; u <= u1; ++u)
             for (int v = v0; v <= v1; ++v)
             {
                 int k0, k1;
-                if (!depthRange(t, u, v, kReferenceSlack, k0, k1))
+                if (!depths.range<au, av, W>(t, u, v, kReferenceSlack, k0, k1))
                     continue;
                 k0 = std::max(k0, wLo);
                 k1 = std::min(k1, wHi);

@@ -171,19 +171,4 @@ void planeDepthExtent(const TriSetup& t, double pu0, double pu1, double pv0, dou
         }
 }
 
-bool depthRange(const TriSetup& t, int u, int v, float slack, int& k0, int& k1)
-{
-    const int w = t.lo[3];
-    int au, av;
-    projectionAxes(w, au, av);
-    const double pu = double(u - t.lo[au]), pv = double(v - t.lo[av]);
-    double lo, hi;
-    planeDepthExtent(t, pu, pu + 1, pv, pv + 1, lo, hi);
-    lo -= slack;
-    hi += slack;
-    k0 = std::max(t.lo[w], t.lo[w] + int(std::floor(std::max(lo, -1.0))));
-    k1 = std::min(t.hi[w], t.lo[w] + int(std::floor(std::min(hi, double(t.hi[w] - t.lo[w] + 1)))));
-    return k0 <= k1;
-}
-
 } // namespace vox

@@ -17,6 +17,8 @@
 #include "core/settings.h"
 #include "shaders/interface.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -69,10 +71,48 @@ inline bool overlaps(const TriSetup& t, int x, int y, int z)
 // rectangle [pu0, pu1] x [pv0, pv1] of the dominant projection (relative to lo).
 void planeDepthExtent(const TriSetup& t, double pu0, double pu1, double pv0, double pv1, double& lo, double& hi);
 
-// Range of depth voxels [k0, k1] (absolute, clamped to the record's box) that the triangle's plane can
-// cross in the column of pixel (u, v) of its dominant projection; a superset (margin `slack` voxels) of
-// the voxels that can pass overlaps(). Returns false when empty.
-bool depthRange(const TriSetup& t, int u, int v, float slack, int& k0, int& k1);
+// The plane's depth range in the columns of one record: range() gives the depth voxels [k0, k1] (absolute, clamped
+// to the record's box) that the triangle's plane can cross in the column of pixel (u, v) of its dominant projection
+// (axes u, v, w: template arguments, as in forEachOverlap), a superset (margin `slack` voxels) of the voxels that
+// can pass overlaps(); false when empty. The depth at the pixel's four corners is (plane[1] - n_u u - n_v v) / n_w,
+// and n_w is +-1 (setupTriangles scales n by 1 / |n_w|, exactly 1 once rounded to float): dividing by +-1 is
+// multiplying by it, exactly, so the corners need no division (four a column had been the reference enumeration's
+// largest cost). A record from elsewhere divides.
+struct ColumnDepths
+{
+    double nu = 0, nv = 0, nw = 1, offset = 0;
+    bool unit = true;
+
+    // The record's columns along axis w, its projection's axes u and v.
+    ColumnDepths(const TriSetup& t, int u, int v, int w)
+    {
+        nu = t.normal[u];
+        nv = t.normal[v];
+        nw = t.normal[w];
+        offset = t.plane[1];
+        unit = nw == 1.0 || nw == -1.0;
+    }
+
+    template <int U, int V, int W>
+    bool range(const TriSetup& t, int u, int v, float slack, int& k0, int& k1) const
+    {
+        const double pu = double(u - t.lo[U]), pv = double(v - t.lo[V]);
+        double lo = INFINITY, hi = -INFINITY;
+        for (const double cu : {pu, pu + 1})
+            for (const double cv : {pv, pv + 1})
+            {
+                const double e = offset - nu * cu - nv * cv;
+                const double d = unit ? e * nw : e / nw;
+                lo = std::min(lo, d);
+                hi = std::max(hi, d);
+            }
+        lo -= slack;
+        hi += slack;
+        k0 = std::max(t.lo[W], t.lo[W] + int(std::floor(std::max(lo, -1.0))));
+        k1 = std::min(t.hi[W], t.lo[W] + int(std::floor(std::min(hi, double(t.hi[W] - t.lo[W] + 1)))));
+        return k0 <= k1;
+    }
+};
 
 // Axis permutation of a dominant axis w: (u, v, w), so that (u, v) is the projection plane.
 inline void projectionAxes(int w, int& u, int& v)
