@@ -488,18 +488,23 @@ inline std::array<float, 4> sampleTextureWith(const Texture& texture, const Text
     const int64_t x1 = wrapIndex(int64_t(fx) + 1, texture.width, ref.wrapS);
     const int64_t y0 = wrapIndex(int64_t(fy), texture.height, ref.wrapT);
     const int64_t y1 = wrapIndex(int64_t(fy) + 1, texture.height, ref.wrapT);
-    std::array<float, 4> result{};
+    // A texel's four channels at once (GCC vector types: the same IEEE operations per lane as one channel at a time,
+    // so the same bits): weight * linear colour for RGB, weight * alpha / 255 for A (the RGB lanes divided by 1,
+    // exactly), rounded to float and added.
+    typedef double Double4 __attribute__((vector_size(32)));
+    typedef float Float4 __attribute__((vector_size(16)));
+    constexpr Double4 kDivisor{1.0, 1.0, 1.0, 255.0};
+    Float4 result{};
     const auto texel = [&](int64_t tx, int64_t ty, double weight) {
         const uint8_t* p = &texture.rgba[(size_t(ty) * texture.width + size_t(tx)) * 4];
-        for (int c = 0; c < 3; ++c)
-            result[c] += float(weight * lut[p[c]]);
-        result[3] += float(weight * p[3] / 255.0);
+        const Double4 channels{lut[p[0]], lut[p[1]], lut[p[2]], double(p[3])};
+        result += __builtin_convertvector(weight * channels / kDivisor, Float4);
     };
     texel(x0, y0, (1 - ax) * (1 - ay));
     texel(x1, y0, ax * (1 - ay));
     texel(x0, y1, (1 - ax) * ay);
     texel(x1, y1, ax * ay);
-    return result;
+    return {result[0], result[1], result[2], result[3]};
 }
 
 // What surfaceColor reads of one mesh triangle, looked up once for all its parts.
