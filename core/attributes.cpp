@@ -489,8 +489,8 @@ inline std::array<float, 4> sampleTextureWith(const Texture& texture, const Text
     const int64_t y0 = wrapIndex(int64_t(fy), texture.height, ref.wrapT);
     const int64_t y1 = wrapIndex(int64_t(fy) + 1, texture.height, ref.wrapT);
     // A texel's four channels at once (GCC vector types: the same IEEE operations per lane as one channel at a time,
-    // so the same bits): weight * linear colour for RGB, weight * alpha / 255 for A (the RGB lanes divided by 1,
-    // exactly), rounded to float and added.
+    // so the same bits for the finite weights and table values this gets): weight * linear colour for RGB, weight *
+    // alpha / 255 for A (the RGB lanes divided by 1, exactly), rounded to float and added.
     typedef double Double4 __attribute__((vector_size(32)));
     typedef float Float4 __attribute__((vector_size(16)));
     constexpr Double4 kDivisor{1.0, 1.0, 1.0, 255.0};

@@ -249,7 +249,7 @@ constexpr int kLanes = 8;
 static_assert(kSdfTile % kLanes == 0, "a row's columns, padded, fit the tile's");
 
 // One row's candidates (at most a tile's columns times its depths), as structure of arrays for the vectorized loop,
-// with room for the lanes past the last candidate (zeros at first: every lane's arithmetic is on finite values).
+// with room for the lanes past the last candidate (zeros at first, then earlier rows' values: nothing reads them).
 struct RowCandidates
 {
     static constexpr int kSize = kSdfTile * kSdfTile + kLanes - 1;
@@ -615,6 +615,15 @@ BandTiles bandTiles(const std::vector<BandTri>& tris, const std::vector<uint64_t
     return t;
 }
 
+// The next pair's triangle record on its way to the cache while this pair's distances are taken (a record is five
+// cache lines, read from anywhere in the triangles' array).
+void prefetchRecord(const BandTri& b)
+{
+    const char* at = reinterpret_cast<const char*>(&b);
+    for (size_t o = 0; o < sizeof(BandTri); o += 64)
+        __builtin_prefetch(at + o);
+}
+
 // A brick of a slab and the part holding its values.
 struct SlabBrick
 {
@@ -834,12 +843,8 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
                                   s.best.assign(size_t(kSdfTile) * kSdfTile * kSdfTile, halfWidth * halfWidth);
                               for (size_t p = t.starts[g]; p < t.starts[g + 1]; ++p)
                               {
-                                  if (p + 1 < t.starts[g + 1]) // the next triangle's record on its way
-                                  {
-                                      const char* next = reinterpret_cast<const char*>(&tris[uint32_t(pairs[p + 1])]);
-                                      for (size_t o = 0; o < sizeof(BandTri); o += 64)
-                                          __builtin_prefetch(next + o);
-                                  }
+                                  if (p + 1 < t.starts[g + 1])
+                                      prefetchRecord(tris[uint32_t(pairs[p + 1])]);
                                   distanceTileTriangle(tris[uint32_t(pairs[p])], t.origin[g], halfWidth, s.best.data(),
                                                        s.row);
                               }

@@ -33,12 +33,12 @@ void forEachOverlap(const TriSetup& t, const Tile& tile, const GridSpec& grid, V
         const int v1 = std::min({t.hi[av], tile.origin[av] + tile.dims[av] - 1, grid.dims[av] - 1});
         const int wLo = tile.origin[W];
         const int wHi = std::min(tile.origin[W] + tile.dims[W] - 1, grid.dims[W] - 1);
-        const ColumnDepths depths(t, au, av, W);
+        const ColumnDepths<W> depths(t);
         for (int u = u0; u <= u1; ++u)
             for (int v = v0; v <= v1; ++v)
             {
                 int k0, k1;
-                if (!depths.range<au, av, W>(t, u, v, kReferenceSlack, k0, k1))
+                if (!depths.range(t, u, v, kReferenceSlack, k0, k1))
                     continue;
                 k0 = std::max(k0, wLo);
                 k1 = std::min(k1, wHi);

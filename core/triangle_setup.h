@@ -71,29 +71,24 @@ inline bool overlaps(const TriSetup& t, int x, int y, int z)
 // rectangle [pu0, pu1] x [pv0, pv1] of the dominant projection (relative to lo).
 void planeDepthExtent(const TriSetup& t, double pu0, double pu1, double pv0, double pv1, double& lo, double& hi);
 
-// The plane's depth range in the columns of one record: range() gives the depth voxels [k0, k1] (absolute, clamped
-// to the record's box) that the triangle's plane can cross in the column of pixel (u, v) of its dominant projection
-// (axes u, v, w: template arguments, as in forEachOverlap), a superset (margin `slack` voxels) of the voxels that
-// can pass overlaps(); false when empty. The depth at the pixel's four corners is (plane[1] - n_u u - n_v v) / n_w,
-// and n_w is +-1 (setupTriangles scales n by 1 / |n_w|, exactly 1 once rounded to float): dividing by +-1 is
+// The plane's depth range in the columns of one record along its dominant axis W (a template argument, as in
+// forEachOverlap; U and V follow it): range() gives the depth voxels [k0, k1] (absolute, clamped to the record's box)
+// that the triangle's plane can cross in the column of pixel (u, v), a superset (margin `slack` voxels) of the voxels
+// that can pass overlaps(); false when empty. The depth at the pixel's four corners is (plane[1] - n_u u - n_v v) /
+// n_w, and n_w is +-1 (setupTriangles scales n by 1 / |n_w|, exactly 1 once rounded to float): dividing by +-1 is
 // multiplying by it, exactly, so the corners need no division (four a column had been the reference enumeration's
 // largest cost). A record from elsewhere divides.
-struct ColumnDepths
+template <int W> struct ColumnDepths
 {
-    double nu = 0, nv = 0, nw = 1, offset = 0;
-    bool unit = true;
+    static constexpr int U = (W + 1) % 3, V = (W + 2) % 3; // projectionAxes(W)
+    double nu, nv, nw, offset;
+    bool unit;
 
-    // The record's columns along axis w, its projection's axes u and v.
-    ColumnDepths(const TriSetup& t, int u, int v, int w)
+    explicit ColumnDepths(const TriSetup& t)
+        : nu(t.normal[U]), nv(t.normal[V]), nw(t.normal[W]), offset(t.plane[1]), unit(nw == 1.0 || nw == -1.0)
     {
-        nu = t.normal[u];
-        nv = t.normal[v];
-        nw = t.normal[w];
-        offset = t.plane[1];
-        unit = nw == 1.0 || nw == -1.0;
     }
 
-    template <int U, int V, int W>
     bool range(const TriSetup& t, int u, int v, float slack, int& k0, int& k1) const
     {
         const double pu = double(u - t.lo[U]), pv = double(v - t.lo[V]);
