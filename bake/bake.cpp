@@ -299,13 +299,9 @@ public:
     DeviceBand(const DeviceBand&) = delete;
     DeviceBand& operator=(const DeviceBand&) = delete;
 
-    bool take(size_t) override
-    {
-        mContext = &mDevice.acquire(mWaitMs); // the pass itself refuses a device it cannot run on
-        return true;
-    }
     void run(const BandDeviceInput& in, const Done& done) override
     {
+        mContext = &mDevice.acquire(mWaitMs); // the pass itself refuses a device it cannot run on
         gpu::DistancePass pass(*mContext);
         pass.run(in, done);
         mTimings = pass.timings();

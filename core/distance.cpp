@@ -426,10 +426,29 @@ __attribute__((target_clones("arch=x86-64-v4", "avx2", "default"))) uint32_t bri
 }
 
 // A thread's band bricks of one slab, unsorted; each brick's offset is into `values`.
+// A brick of a slab and the part holding its values.
+struct SlabBrick
+{
+    const DistanceBrick* brick;
+    const float* values;
+};
+
 struct BandPart
 {
     std::vector<DistanceBrick> bricks;
     std::vector<float> values;
+
+    // Its bricks, for appendSlab.
+    void listInto(std::vector<SlabBrick>& order) const
+    {
+        for (const DistanceBrick& b : bricks)
+            order.push_back({&b, values.data() + b.offset});
+    }
+    void clear()
+    {
+        bricks.clear();
+        values.clear();
+    }
 };
 
 // Per thread: the running minimum of a tile (hw^2 between tiles: only touched bricks are reset), the row scratch
@@ -624,13 +643,6 @@ void prefetchRecord(const BandTri& b)
         __builtin_prefetch(at + o);
 }
 
-// A brick of a slab and the part holding its values.
-struct SlabBrick
-{
-    const DistanceBrick* brick;
-    const float* values;
-};
-
 // Appends a slab's bricks (in any order) to f.bricks in canonical order, their values to f.values.
 void appendSlab(DistanceField& f, std::vector<SlabBrick>& order)
 {
@@ -723,15 +735,11 @@ void deviceBand(DistanceField& f, const std::vector<BandTri>& tris, const std::v
     const auto append = [&](size_t k)
     {
         order.clear();
-        for (BandPart& p : parts[k & 1])
-            for (const DistanceBrick& b : p.bricks)
-                order.push_back({&b, p.values.data() + b.offset});
+        for (const BandPart& p : parts[k & 1])
+            p.listInto(order);
         appendSlab(f, order);
         for (BandPart& p : parts[k & 1])
-        {
-            p.bricks.clear();
-            p.values.clear();
-        }
+            p.clear();
     };
     const auto window = [&](const BandDevice::Window& w)
     {
@@ -825,7 +833,7 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
     for (size_t g = 1; g <= t.origin.size(); ++g)
         if (g == t.origin.size() || (t.origin[g][0] != t.origin[g - 1][0] && g - slabs.back() >= minTiles))
             slabs.push_back(g);
-    if (device && device->take(tris.size()))
+    if (device)
     {
         deviceBand(f, tris, pairs, t, slabs, *device);
         sign();
@@ -862,11 +870,9 @@ DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double half
         order.clear();
         for (TileScratch& s : scratch)
         {
-            s.parts[i & 1].bricks.clear();
-            s.parts[i & 1].values.clear();
+            s.parts[i & 1].clear();
             if (i > 0)
-                for (const DistanceBrick& b : s.parts[(i - 1) & 1].bricks)
-                    order.push_back({&b, s.parts[(i - 1) & 1].values.data() + b.offset});
+                s.parts[(i - 1) & 1].listInto(order);
         }
         tbb::parallel_invoke(
             [&]

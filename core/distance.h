@@ -78,9 +78,6 @@ class BandDevice
 {
 public:
     virtual ~BandDevice() = default;
-    // Whether the device computes the band of `triangles` triangles (asked once the band is planned, so a device
-    // still starting has had that long; false: the CPU computes it).
-    virtual bool take(size_t triangles) = 0;
     // The band of a range of tiles: for each of their touched bricks (the tiles in order, a tile's bricks by bit) the
     // voxels whose squared distance (voxel units; the least over the tile's triangles) is below halfWidth^2, as 16
     // mask words in brickBit order, and those squared distances in brickBit order from values + offsets[brick].
@@ -91,7 +88,8 @@ public:
         const uint32_t* offsets; // one a brick
         const double* values;
     };
-    // Called for consecutive windows that cover every tile.
+    // Called for consecutive windows that cover every tile. run() is called once the band is planned, so a device
+    // still starting has had that long.
     using Done = std::function<void(const Window&)>;
     virtual void run(const BandDeviceInput& in, const Done& done) = 0;
     // Set by signedDistance: how long the finished band waited for the inside rule (running on the CPU meanwhile).
@@ -101,8 +99,7 @@ public:
 // The exact Euclidean distance from every voxel centre within halfWidth voxels of a triangle (of the mesh's
 // triangles, including those outside the grid) to the nearest triangle, times the voxel size, negative where
 // insideVoxels says inside. With a device, the squared distances come from it (the inside rule runs on the CPU
-// meanwhile) and the rest is the same; a device that declines (BandDevice::take) leaves them to the CPU. Throws
-// CancelledError.
+// meanwhile) and the rest is the same. Throws CancelledError.
 DistanceField signedDistance(const Mesh& mesh, const GridSpec& grid, double halfWidth, BandDevice* device = nullptr);
 
 // Squared distance from point p to triangle (a, b, c), exact in double (Ericson, "Real-Time Collision Detection",

@@ -22,7 +22,6 @@ class PassDevice final : public BandDevice
 {
 public:
     PassDevice(gpu::Context& ctx, size_t window, bool staged) : mCtx(ctx), mWindow(window), mStaged(staged) {}
-    bool take(size_t) override { return true; }
     void run(const BandDeviceInput& in, const Done& done) override
     {
         gpu::DistancePass pass(mCtx, mWindow, mStaged);
