@@ -139,6 +139,10 @@ template <typename ValueT> void checkLayout(const std::string& path, const nanov
     const auto* grid = reinterpret_cast<const GridT*>(data);
     if (!grid->isValid() || grid->gridSize() != size || !grid->isBreadthFirst())
         fail("bad grid header (magic, size or node order)");
+    // The grid's own type, which the handle checks, against the one its segment header gave (which chose ValueT).
+    const GridT* typed = h.template grid<ValueT>();
+    if (!typed)
+        fail("grid's value type differs from its segment header's");
     const auto* tree = reinterpret_cast<const typename TreeT::DataType*>(data + GridT::memUsage());
     const uint64_t treeAt = GridT::memUsage();
     const uint64_t nodeBytes[3] = {sizeof(typename TreeT::LeafNodeType), sizeof(typename TreeT::Node1),
@@ -157,7 +161,7 @@ template <typename ValueT> void checkLayout(const std::string& path, const nanov
     if (root->mTableSize > (size - treeAt - rootAt) / sizeof(typename RootT::Tile) ||
         RootT::memUsage(root->mTableSize) > size - treeAt - rootAt)
         fail("root table outside the grid");
-    if (!nanovdb::isValid(*h.template grid<ValueT>(), true, false))
+    if (!nanovdb::isValid(*typed, true, false))
         fail("grid fails NanoVDB's validation (checksum)");
     if (tree->mTileCount[0] + tree->mTileCount[1] + tree->mTileCount[2] != 0)
         throw InputError(path + ": .nvdb grid '" + printable(grid->shortGridName(), 100) +

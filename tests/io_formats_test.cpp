@@ -371,6 +371,16 @@ TEST(NvdbTest, MalformedFilesAreInputErrors)
     }
 }
 
+// fuzz_nvdb: a grid whose own value type differs from the one its segment header gives (which chose how the reader
+// reads it) had NanoVDB's handle return no grid, which the checksum's validation then dereferenced
+// (tests/fuzz/regressions/nvdb/ubsan-grid-type-differs-from-segment).
+TEST(NvdbTest, GridTypeUnlikeItsSegmentHeaderIsAnInputError)
+{
+    const std::string path = VOXELIZE_SOURCE_DIR "/tests/fuzz/regressions/nvdb/ubsan-grid-type-differs-from-segment";
+    const std::string what = expectThrows<InputError>([&] { (void)io::readVoxels(path); });
+    EXPECT_EQ(what, path + ": malformed .nvdb: grid's value type differs from its segment header's");
+}
+
 TEST(FormatsTest, FailedWritesLeaveNoFile)
 {
     const auto dir = vox::test::scratchDir();
