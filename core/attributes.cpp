@@ -155,15 +155,16 @@ struct Part
     P3 sample{};
 };
 
-// Clips triangle r (voxel units relative to the record's lo) to the closed box [b, b + 1]^3: the slab of x, then
-// of y, then of z, each plane only where the triangle crosses it (most parts of small triangles need no clipping
-// on some axis). The polygon after x depends only on b[0] and the one after y only on b[0] and b[1], so a
-// triangle's voxels visited in (x, y, z) order clip each x slab and each (x, y) column once: the same operations
-// on the same values as clipping every voxel from the triangle, so the same parts, bit for bit.
+// Clips triangle r (voxel units relative to the record's lo) to the closed box [b, b + 1]^3: the slab of the
+// record's projection axis u, then of v, then of its dominant axis w (projectionAxes), each plane only where the
+// triangle crosses it (most parts of small triangles need no clipping on some axis). The polygon after u depends
+// only on b[u] and the one after v only on b[u] and b[v], so voxels visited as forEachOverlap visits them (column
+// by column of the projection, along w inside a column) clip each u slab and each (u, v) column once: the same
+// operations on the same values as clipping every voxel from the triangle, so the same parts, bit for bit.
 class VoxelClipper
 {
 public:
-    explicit VoxelClipper(const P3 r[3]) : mR(r)
+    VoxelClipper(const P3 r[3], int dominant) : mR(r), mAxis{(dominant + 1) % 3, (dominant + 2) % 3, dominant}
     {
         for (int a = 0; a < 3; ++a)
         {
@@ -174,27 +175,31 @@ public:
 
     Part part(const P3& unitNormal, const int b[3])
     {
-        if (b[0] != mB[0])
+        const int u = mAxis[0], v = mAxis[1], w = mAxis[2];
+        if (b[u] != mB[0])
         {
-            mN[0] = clipSlab(mR, 3, mPoly[0], 0, b[0]);
-            mB[0] = b[0];
+            mPoly[0] = clipSlab(mR, 3, mBuf[0], u, b[u], mN[0]);
+            mB[0] = b[u];
             mB[1] = kNone;
         }
-        if (b[1] != mB[1])
+        if (b[v] != mB[1])
         {
-            mN[1] = mN[0] > 0 ? clipSlab(mPoly[0], mN[0], mPoly[1], 1, b[1]) : 0;
-            mB[1] = b[1];
+            mN[1] = 0;
+            if (mN[0] > 0)
+                mPoly[1] = clipSlab(mPoly[0], mN[0], mBuf[1], v, b[v], mN[1]);
+            mB[1] = b[v];
         }
-        P3 poly[12];
-        const int n = mN[1] > 0 ? clipSlab(mPoly[1], mN[1], poly, 2, b[2]) : 0;
+        P3 buf[2][12];
+        int n = 0;
+        const P3* poly = mN[1] > 0 ? clipSlab(mPoly[1], mN[1], buf, w, b[w], n) : nullptr;
         return finish(poly, n, unitNormal, b);
     }
 
 private:
-    // in (n vertices) clipped to b <= x[axis] <= b + 1 into out; returns out's vertex count.
-    int clipSlab(const P3* in, int n, P3* out, int axis, int b) const
+    // in (n vertices) clipped to b <= x[axis] <= b + 1, into one of `buf`: returns where the result is (`in` itself
+    // when neither plane cuts it, so that nothing is copied) and its vertex count in `outN`.
+    const P3* clipSlab(const P3* in, int n, P3 (*buf)[12], int axis, int b, int& outN) const
     {
-        P3 buf[2][12];
         const P3* from = in; // read in place; each clip that cuts writes the next buffer
         int next = 0;
         const auto clip = [&](double bound, bool keepAbove) {
@@ -210,8 +215,8 @@ private:
             clip(double(b), true);
         if (n > 0 && mHi[axis] > b + 1)
             clip(double(b + 1), false);
-        std::copy(from, from + n, out);
-        return n;
+        outN = n;
+        return from;
     }
 
     // The part from the clipped polygon (n vertices; 0: the triangle only touches the box).
@@ -226,19 +231,21 @@ private:
             return part;
         }
         double area2 = 0; // twice the area, projected on the plane's normal
-        P3 weighted{{0, 0, 0}};
+        P3 weighted{{0, 0, 0}}; // 3 x the fan triangles' centroids weighted by their areas
         for (int i = 1; i + 1 < n; ++i)
         {
             const double a = dot(cross(sub(in[i], in[0]), sub(in[i + 1], in[0])), unitNormal);
             area2 += a;
             for (int k = 0; k < 3; ++k)
-                weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]) / 3.0;
+                weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]);
         }
         part.weight = roundToInt(std::fabs(area2) * 0.5 * kAreaQuantum);
         if (part.weight > 0 && area2 != 0)
         {
+            // One division a part, not one a fan triangle and coordinate: divisions had bounded the rule's speed.
+            const double scale = 1.0 / (3.0 * area2);
             for (int k = 0; k < 3; ++k)
-                part.sample.v[k] = weighted.v[k] / area2;
+                part.sample.v[k] = weighted.v[k] * scale;
             return part;
         }
         part.weight = 0;
@@ -252,25 +259,40 @@ private:
 
     static constexpr int kNone = INT_MIN; // no slab clipped yet (b is a voxel offset from the record's lo)
     const P3* mR;
+    int mAxis[3]; // u, v, w: the clipping order
     double mLo[3], mHi[3];
-    P3 mPoly[2][12];
+    P3 mBuf[2][2][12];                 // the x slab's and the (x, y) column's clips
+    const P3* mPoly[2] = {mR, mR};     // the polygons after them (in mBuf, or mR where no plane cut)
     int mN[2] = {0, 0}, mB[2] = {kNone, kNone};
 };
 
-// Barycentric coordinates of p (on the triangle's plane) in the projection that drops `dominant`.
-std::array<double, 3> barycentric(const P3 r[3], const P3& p, int dominant)
+// Barycentric coordinates of points p (on the triangle's plane) in the projection that drops `dominant`; the
+// triangle's own projected area computed once for all its parts.
+class Barycentric
 {
-    const int a = (dominant + 1) % 3, b = (dominant + 2) % 3;
-    const auto area = [&](const P3& p0, const P3& p1, const P3& p2) {
-        return (p1.v[a] - p0.v[a]) * (p2.v[b] - p0.v[b]) - (p2.v[a] - p0.v[a]) * (p1.v[b] - p0.v[b]);
-    };
-    const double total = area(r[0], r[1], r[2]);
-    if (!(std::fabs(total) > 0)) // collapsed in float voxel units: no preferred corner
-        return {1.0 / 3, 1.0 / 3, 1.0 / 3};
-    std::array<double, 3> w{area(p, r[1], r[2]) / total, area(r[0], p, r[2]) / total, 0};
-    w[2] = 1.0 - w[0] - w[1];
-    return w;
-}
+public:
+    Barycentric(const P3 r[3], int dominant)
+        : mR(r), mA((dominant + 1) % 3), mB((dominant + 2) % 3), mTotal(area(r[0], r[1], r[2])), mInverse(1.0 / mTotal)
+    {
+    }
+    std::array<double, 3> operator()(const P3& p) const
+    {
+        if (!(std::fabs(mTotal) > 0)) // collapsed in float voxel units: no preferred corner
+            return {1.0 / 3, 1.0 / 3, 1.0 / 3};
+        std::array<double, 3> w{area(p, mR[1], mR[2]) * mInverse, area(mR[0], p, mR[2]) * mInverse, 0};
+        w[2] = 1.0 - w[0] - w[1];
+        return w;
+    }
+
+private:
+    double area(const P3& p0, const P3& p1, const P3& p2) const
+    {
+        return (p1.v[mA] - p0.v[mA]) * (p2.v[mB] - p0.v[mB]) - (p2.v[mA] - p0.v[mA]) * (p1.v[mB] - p0.v[mB]);
+    }
+    const P3* mR;
+    int mA, mB;
+    double mTotal, mInverse;
+};
 
 // The running sums of one voxel: area-weighted, and (used only when no part has area) touch-weighted.
 struct Sums
@@ -352,42 +374,8 @@ struct TileWork
 {
     std::vector<Sums> sums;
     std::vector<MaterialEntry> materials;
-    std::vector<Vec3i> voxels; // one triangle's in the tile
-    std::vector<uint64_t> bitmap;
+    std::vector<std::pair<uint32_t, Part>> parts; // one triangle's in the tile, by local slot
 };
-
-// Distinct voxels into (x, y, z) order, as std::sort orders them: through a bitmap over their box when it is small
-// (a triangle's few dozen voxels: a fraction of the comparisons), else the sort.
-void sortVoxels(std::vector<Vec3i>& voxels, std::vector<uint64_t>& bitmap)
-{
-    if (voxels.size() < 2)
-        return;
-    Vec3i lo = voxels[0], hi = voxels[0];
-    for (const Vec3i& p : voxels)
-        for (int a = 0; a < 3; ++a)
-        {
-            lo[a] = std::min(lo[a], p[a]);
-            hi[a] = std::max(hi[a], p[a]);
-        }
-    const size_t ny = size_t(hi[1] - lo[1] + 1), nz = size_t(hi[2] - lo[2] + 1);
-    const size_t bits = size_t(hi[0] - lo[0] + 1) * ny * nz;
-    if (bits > 64 * voxels.size() + 4096)
-        return std::sort(voxels.begin(), voxels.end());
-    bitmap.assign((bits + 63) / 64, 0);
-    for (const Vec3i& p : voxels)
-    {
-        const size_t i = (size_t(p[0] - lo[0]) * ny + size_t(p[1] - lo[1])) * nz + size_t(p[2] - lo[2]);
-        bitmap[i >> 6] |= uint64_t(1) << (i & 63);
-    }
-    size_t n = 0;
-    for (size_t w = 0; w < bitmap.size(); ++w)
-        for (uint64_t m = bitmap[w]; m; m &= m - 1)
-        {
-            const size_t i = w * 64 + size_t(std::countr_zero(m));
-            voxels[n++] = {lo[0] + int(i / (ny * nz)), lo[1] + int(i / nz % ny), lo[2] + int(i % nz)};
-        }
-    assert(n == voxels.size()); // distinct voxels (forEachOverlap visits each once)
-}
 
 // normal: the triangle's unit normal in fixed point (kNormalQuantum).
 void accumulate(Sums& s, const Part& part, const std::array<float, 4>& color, const int64_t normal[3], uint32_t mask)
@@ -439,9 +427,12 @@ void finishVoxel(const Sums& s, uint32_t mask, VoxelAttributes& out, uint64_t in
 
 std::array<float, 4> finishColor(const int64_t color[4], int64_t weight)
 {
+    // One division a voxel: sum * (1 / (weight * quantum)) is within 2 ulps of the exact quotient, and a quotient
+    // q / 65535 (one colour) lies 2^-41 or more from any float's rounding boundary, so it rounds to what it did.
     std::array<float, 4> out{};
+    const double scale = weight > 0 ? 1.0 / (double(weight) * kColorQuantum) : 0.0;
     for (int k = 0; k < 4; ++k)
-        out[k] = weight > 0 ? float(double(color[k]) / double(weight) / kColorQuantum) : 1.0f;
+        out[k] = weight > 0 ? float(double(color[k]) * scale) : 1.0f;
     return out;
 }
 
@@ -449,8 +440,9 @@ std::array<float, 3> finishNormal(const int64_t n[3])
 {
     const double len = std::sqrt(double(n[0]) * n[0] + double(n[1]) * n[1] + double(n[2]) * n[2]);
     std::array<float, 3> out{};
+    const double scale = len > 0 ? 1.0 / len : 0.0;
     for (int k = 0; k < 3; ++k)
-        out[k] = len > 0 ? float(double(n[k]) / len) : 0.0f;
+        out[k] = len > 0 ? float(double(n[k]) * scale) : 0.0f;
     return out;
 }
 
@@ -490,15 +482,15 @@ inline std::array<float, 4> sampleTextureWith(const Texture& texture, const Text
     const int64_t y1 = wrapIndex(int64_t(fy) + 1, texture.height, ref.wrapT);
     // A texel's four channels at once (GCC vector types: the same IEEE operations per lane as one channel at a time,
     // so the same bits for the finite weights and table values this gets): weight * linear colour for RGB, weight *
-    // alpha / 255 for A (the RGB lanes divided by 1, exactly), rounded to float and added.
+    // alpha * (1 / 255) for A, rounded to float and added.
     typedef double Double4 __attribute__((vector_size(32)));
     typedef float Float4 __attribute__((vector_size(16)));
-    constexpr Double4 kDivisor{1.0, 1.0, 1.0, 255.0};
+    constexpr Double4 kScale{1.0, 1.0, 1.0, 1.0 / 255.0};
     Float4 result{};
     const auto texel = [&](int64_t tx, int64_t ty, double weight) {
         const uint8_t* p = &texture.rgba[(size_t(ty) * texture.width + size_t(tx)) * 4];
         const Double4 channels{lut[p[0]], lut[p[1]], lut[p[2]], double(p[3])};
-        result += __builtin_convertvector(weight * channels / kDivisor, Float4);
+        result += __builtin_convertvector(weight * channels * kScale, Float4);
     };
     texel(x0, y0, (1 - ax) * (1 - ay));
     texel(x1, y0, ax * (1 - ay));
@@ -614,26 +606,27 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const int64_t* normalQ = tn.fixed.data();
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
             const TriangleColor surface(mesh, tri);
-            // The voxels in (x, y, z) order, for the clipper's reuse (the sums do not depend on the order).
-            work.voxels.clear();
-            forEachOverlap(t, tile, grid, [&](int x, int y, int z) { work.voxels.push_back({x, y, z}); });
-            if (t.lo[3] != 2) // visited along the dominant axis w last: (x, y, z) already where w = z
-                sortVoxels(work.voxels, work.bitmap);
-            VoxelClipper clipper(verts);
-            for (const Vec3i& p : work.voxels)
-            {
-                const int x = p[0], y = p[1], z = p[2];
+            VoxelClipper clipper(verts, t.lo[3]);
+            const Barycentric barycentric(verts, t.lo[3]);
+            // Two passes over the triangle's voxels: the parts (clipping, its branches hard to predict), then their
+            // colours and sums (one long chain of dependent arithmetic a part, without such branches, so that the
+            // processor overlaps consecutive parts' chains).
+            work.parts.clear();
+            forEachOverlap(t, tile, grid, [&](int x, int y, int z) {
                 const int64_t slot = index.slot(set, x, y, z);
                 if (slot < 0)
-                    continue; // not in the set: the caller gave another triangle set
+                    return; // not in the set: the caller gave another triangle set
                 const int box[3] = {x - t.lo[0], y - t.lo[1], z - t.lo[2]};
-                const Part part = clipper.part(normal, box);
+                work.parts.push_back({uint32_t(slot), clipper.part(normal, box)});
+            });
+            for (const auto& [slot, part] : work.parts)
+            {
                 std::array<float, 4> color{1, 1, 1, 1};
                 if (mask & kAttrColor)
-                    color = surface.at(barycentric(verts, part.sample, t.lo[3]), lut);
-                accumulate(work.sums[size_t(slot)], part, color, normalQ, mask);
+                    color = surface.at(barycentric(part.sample), lut);
+                accumulate(work.sums[slot], part, color, normalQ, mask);
                 if (mask & kAttrMaterial)
-                    work.materials.push_back({uint32_t(slot), material, part.weight});
+                    work.materials.push_back({slot, material, part.weight});
             }
         }
         std::sort(work.materials.begin(), work.materials.end());

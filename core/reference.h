@@ -34,9 +34,18 @@ void forEachOverlap(const TriSetup& t, const Tile& tile, const GridSpec& grid, V
         const int wLo = tile.origin[W];
         const int wHi = std::min(tile.origin[W] + tile.dims[W] - 1, grid.dims[W] - 1);
         const ColumnDepths<W> depths(t);
+        // overlaps()'s edge tests in the projection along W (its projection index au: axes (au, av)) read only u and
+        // v, so a column that fails one of them holds no overlapping voxel: tested once a column, the same float
+        // expressions as overlaps(), so the same voxels (most of a triangle's box is outside the triangle).
+        const auto& e = t.edge;
+        constexpr int p = au * 3;
         for (int u = u0; u <= u1; ++u)
             for (int v = v0; v <= v1; ++v)
             {
+                const float qu = float(u - t.lo[au]), qv = float(v - t.lo[av]);
+                const auto fails = [&](int i) { return e[p + i][0] * qu + e[p + i][1] * qv + e[p + i][2] < 0.0f; };
+                if (fails(0) || fails(1) || fails(2))
+                    continue;
                 int k0, k1;
                 if (!depths.range(t, u, v, kReferenceSlack, k0, k1))
                     continue;

@@ -69,12 +69,17 @@ uint64_t attributeWindowSlots(const DeviceInfo& info)
 
 // With the attribute pass, tiles small enough that a surface through one (a few times its side squared voxels)
 // fits one window, so each tile's draws run once more, not once per window.
-// On a CPU device also at most 512: llvmpipe ends an invocation's loop after 65535 iterations, and the pass's
-// invocations (attributes.comp, 8 a workgroup there) stride over a triangle's box of up to side^2 pixels.
+// On a CPU device 32: llvmpipe ends a loop of an invocation once that loop has run 65535 iterations in it, counted
+// over all the times the invocation enters it, and the pass's invocations (attributes.comp, 8 a workgroup there)
+// stride over a triangle's box of up to side^2 pixels, each pixel's voxels running the clip's vertex loops up to
+// some 160 times (up to 3 voxels, 6 planes, 9 vertices): side^2 / 8 * 160 stays under 65535 for a side of 32.
+// With tiles of 128 a face of a 113^3 cube lost the parts of its last pixels (GpuAttributes.LargeTriangles...).
 int attributeTileCap(const DeviceInfo& info)
 {
+    if (info.type == "cpu")
+        return 32;
     int side = 64;
-    const int most = info.type == "cpu" ? 512 : 1 << 14;
+    const int most = 1 << 14;
     while (3 * uint64_t(2 * side) * uint64_t(2 * side) <= attributeWindowSlots(info) && side < most)
         side *= 2;
     return side;

@@ -400,20 +400,30 @@ ContentHash contentHash(const BrickSum& sum, size_t leafCount, const GridSpec& s
         hash.add(value);
     }
     // Only with attributes, so that a file without them keeps the UUID it had before they existed. The values
-    // stored (RGB, not alpha), a multiply a 32-bit word: this runs over every voxel.
+    // stored (RGB, not alpha), a multiply a 32-bit word: this runs over every voxel, so in chunks of a fixed size in
+    // parallel (FNV-1a each), their digests then folded in order: the same value for any thread count.
     if (!attrs.empty())
     {
-        uint64_t h = 0x84222325cbf29ce4ull ^ attrs.mask;
-        const auto add = [&](uint32_t word) { h = (h ^ word) * 0x100000001b3ull; };
-        for (const auto& c : attrs.color)
-            for (int i = 0; i < 3; ++i)
-                add(std::bit_cast<uint32_t>(c[size_t(i)]));
-        for (const auto& n : attrs.normal)
-            for (const float v : n)
-                add(std::bit_cast<uint32_t>(v));
-        for (const int32_t m : attrs.material)
-            add(uint32_t(m));
-        hash.add(h);
+        constexpr size_t kChunk = size_t(1) << 16;
+        const size_t n = std::max({attrs.color.size(), attrs.normal.size(), attrs.material.size()});
+        std::vector<uint64_t> digests((n + kChunk - 1) / kChunk);
+        tbb::parallel_for(size_t(0), digests.size(), [&](size_t chunk) {
+            uint64_t h = 0x84222325cbf29ce4ull ^ attrs.mask;
+            const auto add = [&](uint32_t word) { h = (h ^ word) * 0x100000001b3ull; };
+            const size_t begin = chunk * kChunk, end = std::min(n, begin + kChunk);
+            for (size_t i = begin; i < end && i < attrs.color.size(); ++i)
+                for (int k = 0; k < 3; ++k)
+                    add(std::bit_cast<uint32_t>(attrs.color[i][size_t(k)]));
+            for (size_t i = begin; i < end && i < attrs.normal.size(); ++i)
+                for (const float v : attrs.normal[i])
+                    add(std::bit_cast<uint32_t>(v));
+            for (size_t i = begin; i < end && i < attrs.material.size(); ++i)
+                add(uint32_t(attrs.material[i]));
+            digests[chunk] = h;
+        });
+        hash.add(uint64_t(attrs.mask));
+        for (const uint64_t d : digests)
+            hash.add(d);
     }
     return hash;
 }
@@ -1076,7 +1086,13 @@ std::vector<LeafCode> attributeLeafCodes(const std::vector<Brick>& bricks, const
                                          uint32_t compression, bool sizes, const Value& background, F&& value)
 {
     using Mask = openvdb::util::NodeMask<kBrickLog2>;
+    namespace io = openvdb::io;
     constexpr openvdb::Index kSize = Mask::SIZE;
+    // With active-mask compression and every inactive value the background, MaskCompress gives
+    // NO_MASK_OR_INACTIVE_VALS and writeCompressedValues writes that code, then the active values in mask order
+    // through writeData: with Blosc, written so here from the values as they come, without the leaf's 512 values,
+    // its scan of the inactive ones and its copy of the active ones (a third of the colour grid's write).
+    const bool direct = (compression & io::COMPRESS_ACTIVE_MASK) && (compression & io::COMPRESS_BLOSC);
     std::vector<LeafCode> codes(bricks.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<Value> values(kSize);
@@ -1084,6 +1100,21 @@ std::vector<LeafCode> attributeLeafCodes(const std::vector<Brick>& bricks, const
         for (size_t i = r.begin(); i < r.end(); ++i)
         {
             const Brick& b = bricks[i];
+            if (direct)
+            {
+                const uint32_t n = b.count();
+                for (uint32_t j = 0; j < n; ++j)
+                    values[j] = value(first[i] + j);
+                static const std::string kEmpty;
+                blob.str(kEmpty);
+                const int8_t code = io::NO_MASK_OR_INACTIVE_VALS;
+                blob.write(reinterpret_cast<const char*>(&code), 1);
+                io::writeData(blob, values.data(), n, compression);
+                codes[i].bytes = blob.view();
+                codes[i].metadata = code;
+                codes[i].delayedSize = sizes ? bloscBlockSize<Value, Mask>(codes[i].bytes, compression) : 0;
+                continue;
+            }
             Mask mask;
             std::fill(values.begin(), values.end(), background);
             uint64_t k = first[i];

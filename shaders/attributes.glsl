@@ -101,9 +101,9 @@ int clipPolygon(inout dvec3 poly[24], int inBase, int n, int outBase, int axis, 
     return m;
 }
 
-// clipToVoxel of core/attributes.cpp: the part's fixed-point area (0: it only touches the box) and, when it has
+// VoxelClipper::part of core/attributes.cpp: the part's fixed-point area (0: it only touches the box) and, when it has
 // area, its partCentre.
-int64_t clipPart(dvec3 r[3], dvec3 unitNormal, ivec3 b, out dvec3 partCentre)
+int64_t clipPart(dvec3 r[3], dvec3 unitNormal, ivec3 b, int dominant, out dvec3 partCentre)
 {
     dvec3 poly[24];
     poly[0] = r[0];
@@ -111,11 +111,12 @@ int64_t clipPart(dvec3 r[3], dvec3 unitNormal, ivec3 b, out dvec3 partCentre)
     poly[2] = r[2];
     int inBase = 0, outBase = 12, n = 3;
     partCentre = dvec3(0.0lf);
-    // The six planes in the CPU's order (x low, x high, y low, ...), only those the triangle crosses, through one
-    // call site: the shader compiler inlines every call, and six copies of the clip cost a CPU driver seconds of JIT.
+    // The six planes in the CPU's order (u low, u high, v low, ..., w the dominant axis), only those the triangle
+    // crosses, through one call site: the shader compiler inlines every call, and six copies of the clip cost a CPU
+    // driver seconds of JIT.
     for (int plane = 0; plane < 6 && n > 0; ++plane)
     {
-        const int axis = plane >> 1;
+        const int axis = (dominant + 1 + (plane >> 1)) % 3;
         const bool upper = (plane & 1) != 0;
         const double bound = double(b[axis] + (upper ? 1 : 0));
         const bool crosses = upper ? max(max(r[0][axis], r[1][axis]), r[2][axis]) > bound
@@ -141,15 +142,16 @@ int64_t clipPart(dvec3 r[3], dvec3 unitNormal, ivec3 b, out dvec3 partCentre)
         precise double a = dot3(cross3(sub3(p1, p0), sub3(p2, p0)), unitNormal);
         area2 += a;
         for (int k = 0; k < 3; ++k)
-            weighted[k] += a * (p0[k] + p1[k] + p2[k]) / 3.0lf;
+            weighted[k] += a * (p0[k] + p1[k] + p2[k]);
     }
     precise double scaled = abs(area2) * 0.5lf * kAreaQuantum;
     const int64_t weight = roundToInt(scaled);
     if (weight <= 0 || area2 == 0.0lf)
         return 0;
+    precise double scale = 1.0lf / (3.0lf * area2);
     for (int k = 0; k < 3; ++k)
     {
-        precise double c = weighted[k] / area2;
+        precise double c = weighted[k] * scale;
         partCentre[k] = c;
     }
     return weight;
@@ -168,8 +170,9 @@ dvec3 barycentric(dvec3 r[3], dvec3 p, int dominant)
     const double total = projectedArea(r[0], r[1], r[2], a, b);
     if (!(abs(total) > 0.0lf))
         return dvec3(1.0lf / 3.0lf);
-    precise double w0 = projectedArea(p, r[1], r[2], a, b) / total;
-    precise double w1 = projectedArea(r[0], p, r[2], a, b) / total;
+    precise double inverse = 1.0lf / total;
+    precise double w0 = projectedArea(p, r[1], r[2], a, b) * inverse;
+    precise double w1 = projectedArea(r[0], p, r[2], a, b) * inverse;
     precise double w2 = 1.0lf - w0 - w1;
     return dvec3(w0, w1, w2);
 }
@@ -225,7 +228,7 @@ vec4 sampleTexture(in AttrMaterial m, vec2 uv)
             const uint texel = texels[uint(m.texture.x) + uint(iy[j]) * width + uint(ix[i])];
             for (int c = 0; c < 3; ++c)
                 result[c] += float(weight * double(srgbLut[(texel >> (8 * c)) & 255u]));
-            result[3] += float(weight * double(texel >> 24) / 255.0lf);
+            result[3] += float(weight * double(texel >> 24) * (1.0lf / 255.0lf));
         }
     return result;
 }
@@ -287,7 +290,7 @@ void emitVoxel(in ExactTri T, ivec3 p)
     const dvec3 n = dvec3(packDouble2x32(uvec2(A.normalBits.xy)), packDouble2x32(uvec2(A.normalBits.zw)),
                           packDouble2x32(uvec2(A.extra.xy)));
     dvec3 partCentre;
-    const int64_t weight = clipPart(r, n, p - T.lo.xyz, partCentre);
+    const int64_t weight = clipPart(r, n, p - T.lo.xyz, T.lo.w, partCentre);
     if (weight == 0)
     {
         atomicAdd(accum[local].touches, 1u);

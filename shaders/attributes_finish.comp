@@ -58,9 +58,10 @@ void main()
         return;
     }
     const double weight = double(int64_t(a.weight));
+    precise const double scale = 1.0lf / (weight * kColorQuantum);
     for (int k = 0; k < 4; ++k)
     {
-        precise const double c = double(int64_t(a.color[k])) / weight / kColorQuantum;
+        precise const double c = double(int64_t(a.color[k])) * scale;
         f.color[k] = float(c);
     }
     const double n0 = double(a.normal[0]), n1 = double(a.normal[1]), n2 = double(a.normal[2]);
@@ -68,7 +69,8 @@ void main()
     const double len = sqrt(len2);
     if (len > 0.0lf)
     {
-        precise const double x = n0 / len, y = n1 / len, z = n2 / len;
+        precise const double scale = 1.0lf / len;
+        precise const double x = n0 * scale, y = n1 * scale, z = n2 * scale;
         f.normalX = float(x);
         f.normalY = float(y);
         f.normalZ = float(z);

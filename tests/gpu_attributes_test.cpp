@@ -223,6 +223,24 @@ TEST(GpuAttributesPass, TouchOnlyAndManyMaterialVoxelsAreRecomputedByTheRule)
     EXPECT_GT(recomputed, 0u);
 }
 
+TEST(GpuAttributesPass, LargeTrianglesKeepEveryPart)
+{
+    // A vertex-coloured box whose twelve triangles each cover ~7000 voxels of one tile at the pass's default tile
+    // size: with tiles of 120, llvmpipe's loop limit (65535 iterations of a loop in one invocation) had cut the clip
+    // short on the last pixels of each triangle's box, so their voxels lost those parts (0 area: recomputed; or a
+    // colour off by up to 50 steps). Every voxel has a part of area, so the pass finishes all of them itself.
+    Case c{test::boxMesh({0.5f, 0.5f, 0.5f}, {119.5f, 119.5f, 119.5f}), test::unitGrid(120)};
+    for (const auto& tri : c.mesh.triangles)
+        for (uint32_t v : tri)
+        {
+            const auto& p = c.mesh.positions[v];
+            c.mesh.cornerColor.push_back({p[0] / 120, p[1] / 120, p[2] / 120, 1.0f});
+        }
+    uint64_t recomputed = 1;
+    expectPassEqualsReference(c, Path::Raster, kAttrColor | kAttrNormal, &recomputed);
+    EXPECT_EQ(recomputed, 0u);
+}
+
 TEST(GpuAttributesPass, AutoLeavesACpuDeviceToTheRule)
 {
     const Case c = sixColourBox();
