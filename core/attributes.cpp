@@ -8,8 +8,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <bit>
-#include <cassert>
 #include <climits>
 #include <cmath>
 

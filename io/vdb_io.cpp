@@ -691,6 +691,13 @@ template <typename Value, typename Mask> int64_t bloscBlockSize(const std::strin
     return head + sizeof n + length == bytes.size() ? int64_t(sizeof n + length) : -1;
 }
 
+// Empties a leaf's scratch stream; assigned, not moved in: the buffer keeps its capacity from leaf to leaf.
+void clearBlob(std::ostringstream& blob)
+{
+    static const std::string kEmpty;
+    blob.str(kEmpty);
+}
+
 // What LeafNode::writeBuffers writes after a leaf's value mask (the MaskCompress code, then io::writeCompressedValues)
 // for `values` under `mask`, and the delayed-load entries io::Archive records for it (the size where `sizes`).
 // `blob` is scratch, reused between leaves.
@@ -698,8 +705,7 @@ template <typename Value, typename Mask>
 void encodeLeaf(Value* values, const Mask& mask, uint32_t compression, bool sizes, const Value& background,
                 std::ostringstream& blob, LeafCode& code)
 {
-    static const std::string kEmpty;
-    blob.str(kEmpty); // assigned, not moved in: the buffer keeps its capacity from leaf to leaf
+    clearBlob(blob);
     tagStream(blob, compression, &background);
     openvdb::io::writeCompressedValues(blob, values, Mask::SIZE, mask, Mask(), false);
     code.bytes = blob.view();
@@ -715,6 +721,23 @@ void encodeLeaf(Value* values, const Mask& mask, uint32_t compression, bool size
         code.delayedSize = int64_t(openvdb::io::writeCompressedValuesSize(values, Mask::SIZE, mask,
                                                                           uint8_t(code.metadata), false, compression)) +
                            8;
+}
+
+// encodeLeaf for a leaf whose inactive values are all the background, from its `n` active values in mask order,
+// with active-mask compression and Blosc: MaskCompress gives NO_MASK_OR_INACTIVE_VALS, and writeCompressedValues
+// writes that code, then the active values through writeData. The same bytes without the leaf's 512 values, the
+// scan of its inactive ones and the copy of its active ones (a third of the colour grid's write).
+template <typename Value, typename Mask>
+void encodeActiveLeaf(const Value* active, uint32_t n, uint32_t compression, bool sizes, std::ostringstream& blob,
+                      LeafCode& code)
+{
+    namespace io = openvdb::io;
+    clearBlob(blob);
+    code.metadata = io::NO_MASK_OR_INACTIVE_VALS;
+    blob.write(reinterpret_cast<const char*>(&code.metadata), 1);
+    io::writeData(blob, active, n, compression);
+    code.bytes = blob.view();
+    code.delayedSize = sizes ? bloscBlockSize<Value, Mask>(code.bytes, compression) : 0;
 }
 
 // codes[n] for each count n of active voxels some brick has; `sizes`: the delayed-load sizes are recorded.
@@ -1088,10 +1111,6 @@ std::vector<LeafCode> attributeLeafCodes(const std::vector<Brick>& bricks, const
     using Mask = openvdb::util::NodeMask<kBrickLog2>;
     namespace io = openvdb::io;
     constexpr openvdb::Index kSize = Mask::SIZE;
-    // With active-mask compression and every inactive value the background, MaskCompress gives
-    // NO_MASK_OR_INACTIVE_VALS and writeCompressedValues writes that code, then the active values in mask order
-    // through writeData: with Blosc, written so here from the values as they come, without the leaf's 512 values,
-    // its scan of the inactive ones and its copy of the active ones (a third of the colour grid's write).
     const bool direct = (compression & io::COMPRESS_ACTIVE_MASK) && (compression & io::COMPRESS_BLOSC);
     std::vector<LeafCode> codes(bricks.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, bricks.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
@@ -1100,19 +1119,12 @@ std::vector<LeafCode> attributeLeafCodes(const std::vector<Brick>& bricks, const
         for (size_t i = r.begin(); i < r.end(); ++i)
         {
             const Brick& b = bricks[i];
-            if (direct)
+            if (direct) // the values in canonical order are the active ones in mask order
             {
                 const uint32_t n = b.count();
                 for (uint32_t j = 0; j < n; ++j)
                     values[j] = value(first[i] + j);
-                static const std::string kEmpty;
-                blob.str(kEmpty);
-                const int8_t code = io::NO_MASK_OR_INACTIVE_VALS;
-                blob.write(reinterpret_cast<const char*>(&code), 1);
-                io::writeData(blob, values.data(), n, compression);
-                codes[i].bytes = blob.view();
-                codes[i].metadata = code;
-                codes[i].delayedSize = sizes ? bloscBlockSize<Value, Mask>(codes[i].bytes, compression) : 0;
+                encodeActiveLeaf<Value, Mask>(values.data(), n, compression, sizes, blob, codes[i]);
                 continue;
             }
             Mask mask;
