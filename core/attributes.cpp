@@ -162,7 +162,10 @@ struct Part
 class VoxelClipper
 {
 public:
-    VoxelClipper(const P3 r[3], int dominant) : mR(r), mAxis{(dominant + 1) % 3, (dominant + 2) % 3, dominant}
+    // unitNormal: the triangle's (triangleNormal); a part's area is its projected area over |unitNormal[dominant]|.
+    VoxelClipper(const P3 r[3], int dominant, const P3& unitNormal)
+        : mR(r), mAxis{(dominant + 1) % 3, (dominant + 2) % 3, dominant},
+          mAreaScale(areaScale(std::fabs(unitNormal.v[dominant])))
     {
         for (int a = 0; a < 3; ++a)
         {
@@ -171,7 +174,7 @@ public:
         }
     }
 
-    Part part(const P3& unitNormal, const int b[3])
+    Part part(const int b[3])
     {
         const int u = mAxis[0], v = mAxis[1], w = mAxis[2];
         if (b[u] != mB[0])
@@ -190,7 +193,7 @@ public:
         P3 buf[2][12];
         int n = 0;
         const P3* poly = mN[1] > 0 ? clipSlab(mPoly[1], mN[1], buf, w, b[w], n) : nullptr;
-        return finish(poly, n, unitNormal, b);
+        return finish(poly, n, b);
     }
 
 private:
@@ -217,33 +220,36 @@ private:
         return from;
     }
 
-    // The part from the clipped polygon (n vertices; 0: the triangle only touches the box).
-    Part finish(const P3* in, int n, const P3& unitNormal, const int b[3]) const
+    // The part from the clipped polygon (n vertices; 0: the triangle only touches the box). Its area and centroid are
+    // those of its projection along the dominant axis (the projection preserves centroids and scales areas by
+    // |unitNormal[dominant]|): only the sample's u and v are set, all that the colour reads.
+    Part finish(const P3* in, int n, const int b[3]) const
     {
         Part part;
-        const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
         if (n == 0)
         {
             // overlaps() counts touching within float error; clipping in double may lose such a contact.
+            const P3 centre{{b[0] + 0.5, b[1] + 0.5, b[2] + 0.5}};
             part.sample = closestPoint(mR, centre);
             return part;
         }
-        double area2 = 0; // twice the area, projected on the plane's normal
-        P3 weighted{{0, 0, 0}}; // 3 x the fan triangles' centroids weighted by their areas
+        const int u = mAxis[0], v = mAxis[1];
+        double area2 = 0, weightedU = 0, weightedV = 0; // twice the projected area; 3 x the fan's weighted centroids
+        const double u0 = in[0].v[u], v0 = in[0].v[v];
         for (int i = 1; i + 1 < n; ++i)
         {
-            const double a = dot(cross(sub(in[i], in[0]), sub(in[i + 1], in[0])), unitNormal);
+            const double a = (in[i].v[u] - u0) * (in[i + 1].v[v] - v0) - (in[i + 1].v[u] - u0) * (in[i].v[v] - v0);
             area2 += a;
-            for (int k = 0; k < 3; ++k)
-                weighted.v[k] += a * (in[0].v[k] + in[i].v[k] + in[i + 1].v[k]);
+            weightedU += a * (u0 + in[i].v[u] + in[i + 1].v[u]);
+            weightedV += a * (v0 + in[i].v[v] + in[i + 1].v[v]);
         }
-        part.weight = roundToInt(std::fabs(area2) * 0.5 * kAreaQuantum);
+        part.weight = roundToInt(std::fabs(area2) * mAreaScale);
         if (part.weight > 0 && area2 != 0)
         {
             // One division a part, not one a fan triangle and coordinate: divisions had bounded the rule's speed.
             const double scale = 1.0 / (3.0 * area2);
-            for (int k = 0; k < 3; ++k)
-                part.sample.v[k] = weighted.v[k] * scale;
+            part.sample.v[u] = weightedU * scale;
+            part.sample.v[v] = weightedV * scale;
             return part;
         }
         part.weight = 0;
@@ -255,41 +261,18 @@ private:
         return part;
     }
 
+    // 0.5 * kAreaQuantum / |n_w|, so that |twice the projected area| * it is the part's area in fixed point; 0 for a
+    // triangle without a normal (collapsed in float voxel units: its parts have no area).
+    static double areaScale(double nw) { return nw > 0 ? 0.5 * kAreaQuantum / nw : 0.0; }
+
     static constexpr int kNone = INT_MIN; // no slab clipped yet (b is a voxel offset from the record's lo)
     const P3* mR;
     int mAxis[3]; // u, v, w: the clipping order
+    double mAreaScale; // 0.5 * kAreaQuantum / |unitNormal[w]|: fixed-point area from twice the projected area
     double mLo[3], mHi[3];
     P3 mBuf[2][2][12];                 // the x slab's and the (x, y) column's clips
     const P3* mPoly[2] = {mR, mR};     // the polygons after them (in mBuf, or mR where no plane cut)
     int mN[2] = {0, 0}, mB[2] = {kNone, kNone};
-};
-
-// Barycentric coordinates of points p (on the triangle's plane) in the projection that drops `dominant`; the
-// triangle's own projected area computed once for all its parts.
-class Barycentric
-{
-public:
-    Barycentric(const P3 r[3], int dominant)
-        : mR(r), mA((dominant + 1) % 3), mB((dominant + 2) % 3), mTotal(area(r[0], r[1], r[2])), mInverse(1.0 / mTotal)
-    {
-    }
-    std::array<double, 3> operator()(const P3& p) const
-    {
-        if (!(std::fabs(mTotal) > 0)) // collapsed in float voxel units: no preferred corner
-            return {1.0 / 3, 1.0 / 3, 1.0 / 3};
-        std::array<double, 3> w{area(p, mR[1], mR[2]) * mInverse, area(mR[0], p, mR[2]) * mInverse, 0};
-        w[2] = 1.0 - w[0] - w[1];
-        return w;
-    }
-
-private:
-    double area(const P3& p0, const P3& p1, const P3& p2) const
-    {
-        return (p1.v[mA] - p0.v[mA]) * (p2.v[mB] - p0.v[mB]) - (p2.v[mA] - p0.v[mA]) * (p1.v[mB] - p0.v[mB]);
-    }
-    const P3* mR;
-    int mA, mB;
-    double mTotal, mInverse;
 };
 
 // The running sums of one voxel: area-weighted, and (used only when no part has area) touch-weighted.
@@ -462,15 +445,12 @@ TriangleNormal triangleNormal(const TriSetup& t)
 
 namespace
 {
-// sampleTexture with the sRGB table at hand (inlined into the per-part loop).
-inline std::array<float, 4> sampleTextureWith(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv,
+// The bilinear sample at (u, v), texture coordinates after ref.transform.
+inline std::array<float, 4> sampleTransformed(const Texture& texture, const TextureRef& ref, double u, double v,
                                               const std::array<float, 256>& lut)
 {
     if (texture.width == 0 || texture.height == 0 || texture.rgba.size() < size_t(texture.width) * texture.height * 4)
         return {1, 1, 1, 1};
-    const auto& m = ref.transform;
-    const double u = double(m[0]) * uv[0] + double(m[1]) * uv[1] + m[2];
-    const double v = double(m[3]) * uv[0] + double(m[4]) * uv[1] + m[5];
     const double x = texelCoordinate(u, texture.width), y = texelCoordinate(v, texture.height);
     const double fx = std::floor(x), fy = std::floor(y);
     const double ax = x - fx, ay = y - fy;
@@ -497,7 +477,7 @@ inline std::array<float, 4> sampleTextureWith(const Texture& texture, const Text
     return {result[0], result[1], result[2], result[3]};
 }
 
-// What surfaceColor reads of one mesh triangle, looked up once for all its parts.
+// What the colour reads of one mesh triangle, looked up once for all its parts.
 struct TriangleColor
 {
     std::array<float, 4> base{1, 1, 1, 1};
@@ -526,43 +506,91 @@ struct TriangleColor
             color = &mesh.cornerColor[tri * 3];
     }
 
-    // surfaceColor(mesh, tri, bary), the same operations in the same order.
-    std::array<float, 4> at(const std::array<double, 3>& bary, const std::array<float, 256>& lut) const
+    // The surface's colour as an affine function of a point's projection coordinates (the rule samples parts at
+    // their centroids): barycentric coordinates, and so the texture coordinate (after the texture transform) and the
+    // corner colours they interpolate, are affine in (p_a, p_b), a = (dominant + 1) % 3, b = (dominant + 2) % 3.
+    // Set up once a triangle; at() costs a part two multiply-adds a coordinate or channel.
+    void prepare(const P3 r[3], int dominant)
     {
-        std::array<float, 4> c = base;
+        mA = (dominant + 1) % 3;
+        mB = (dominant + 2) % 3;
+        mOrigin[0] = r[2].v[mA];
+        mOrigin[1] = r[2].v[mB];
+        const double e0a = r[0].v[mA] - mOrigin[0], e0b = r[0].v[mB] - mOrigin[1];
+        const double e1a = r[1].v[mA] - mOrigin[0], e1b = r[1].v[mB] - mOrigin[1];
+        const double total = e0a * e1b - e1a * e0b; // twice the projected area
+        // Relative to r[2] (q = p - r[2]): b0 = (q_a e1b - q_b e1a) / total, b1 = (e0a q_b - e0b q_a) / total,
+        // b2 = 1 - b0 - b1; a triangle collapsed in float voxel units has no preferred corner (1/3 each).
+        double b0[3] = {0, 0, 1.0 / 3}, b1[3] = {0, 0, 1.0 / 3}; // d/dq_a, d/dq_b, constant
+        if (std::fabs(total) > 0)
+        {
+            const double inverse = 1.0 / total;
+            b0[0] = e1b * inverse;
+            b0[1] = -e1a * inverse;
+            b1[0] = -e0b * inverse;
+            b1[1] = e0a * inverse;
+            b1[2] = b0[2] = 0;
+        }
+        // c2 + b0 (c0 - c2) + b1 (c1 - c2) for corner values c0, c1, c2, as (slope a, slope b, constant).
+        const auto affine = [&](double c0, double c1, double c2, double out[3]) {
+            const double d0 = c0 - c2, d1 = c1 - c2;
+            out[0] = b0[0] * d0 + b1[0] * d1;
+            out[1] = b0[1] * d0 + b1[1] * d1;
+            out[2] = c2 + b0[2] * d0 + b1[2] * d1;
+        };
         if (texture)
         {
             // A textured material without texture coordinates reads the texture at (0, 0).
-            std::array<float, 2> st{0, 0};
+            double st[2][3] = {{0, 0, 0}, {0, 0, 0}};
             if (uv)
-                for (int i = 0; i < 3; ++i)
-                    for (int k = 0; k < 2; ++k)
-                        st[k] += float(bary[i] * uv[i][k]);
-            const auto texel = sampleTextureWith(*texture, *ref, st, lut);
+                for (int k = 0; k < 2; ++k)
+                    affine(uv[0][k], uv[1][k], uv[2][k], st[k]);
+            const auto& m = ref->transform;
+            for (int row = 0; row < 2; ++row)
+            {
+                const double m0 = m[size_t(row) * 3], m1 = m[size_t(row) * 3 + 1], m2 = m[size_t(row) * 3 + 2];
+                for (int k = 0; k < 2; ++k)
+                    mTex[row][k] = m0 * st[0][k] + m1 * st[1][k];
+                mTex[row][2] = m0 * st[0][2] + m1 * st[1][2] + m2;
+            }
+        }
+        if (color)
+            for (int k = 0; k < 4; ++k)
+                affine(color[0][k], color[1][k], color[2][k], mColor[k]);
+    }
+
+    // The colour at point p (its projection coordinates; prepare() first).
+    std::array<float, 4> at(const P3& p, const std::array<float, 256>& lut) const
+    {
+        const double qa = p.v[mA] - mOrigin[0], qb = p.v[mB] - mOrigin[1];
+        const auto value = [&](const double f[3]) { return f[2] + f[0] * qa + f[1] * qb; };
+        std::array<float, 4> c = base;
+        if (texture)
+        {
+            const auto texel = sampleTransformed(*texture, *ref, value(mTex[0]), value(mTex[1]), lut);
             for (int k = 0; k < 4; ++k)
                 c[k] *= texel[k];
         }
         if (color)
             for (int k = 0; k < 4; ++k)
-            {
-                double v = 0;
-                for (int i = 0; i < 3; ++i)
-                    v += bary[i] * color[i][k];
-                c[k] *= float(v);
-            }
+                c[k] *= float(value(mColor[k]));
         return c;
     }
+
+private:
+    int mA = 1, mB = 2;
+    double mOrigin[2]{};
+    double mTex[2][3]{};   // u', v' (after the texture transform)
+    double mColor[4][3]{}; // the corner colours' RGBA
 };
 } // namespace
 
 std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv)
 {
-    return sampleTextureWith(texture, ref, uv, srgbTable());
-}
-
-std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary)
-{
-    return TriangleColor(mesh, tri).at(bary, srgbTable());
+    const auto& m = ref.transform;
+    const double u = double(m[0]) * uv[0] + double(m[1]) * uv[1] + m[2];
+    const double v = double(m[3]) * uv[0] + double(m[4]) * uv[1] + m[5];
+    return sampleTransformed(texture, ref, u, v, srgbTable());
 }
 
 VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>& records,
@@ -603,9 +631,10 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const P3 normal{{tn.unit[0], tn.unit[1], tn.unit[2]}};
             const int64_t* normalQ = tn.fixed.data();
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
-            const TriangleColor surface(mesh, tri);
-            VoxelClipper clipper(verts, t.lo[3]);
-            const Barycentric barycentric(verts, t.lo[3]);
+            TriangleColor surface(mesh, tri);
+            if (mask & kAttrColor)
+                surface.prepare(verts, t.lo[3]);
+            VoxelClipper clipper(verts, t.lo[3], normal);
             // Two passes over the triangle's voxels: the parts (clipping, its branches hard to predict), then their
             // colours and sums (one long chain of dependent arithmetic a part, without such branches, so that the
             // processor overlaps consecutive parts' chains).
@@ -615,13 +644,13 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
                 if (slot < 0)
                     return; // not in the set: the caller gave another triangle set
                 const int box[3] = {x - t.lo[0], y - t.lo[1], z - t.lo[2]};
-                work.parts.push_back({uint32_t(slot), clipper.part(normal, box)});
+                work.parts.push_back({uint32_t(slot), clipper.part(box)});
             });
             for (const auto& [slot, part] : work.parts)
             {
                 std::array<float, 4> color{1, 1, 1, 1};
                 if (mask & kAttrColor)
-                    color = surface.at(barycentric(part.sample), lut);
+                    color = surface.at(part.sample, lut);
                 accumulate(work.sums[slot], part, color, normalQ, mask);
                 if (mask & kAttrMaterial)
                     work.materials.push_back({slot, material, part.weight});

@@ -56,10 +56,6 @@ uint8_t linearToSrgb8(float linear);
 // to linear before the blend. Linear RGBA.
 std::array<float, 4> sampleTexture(const Texture& texture, const TextureRef& ref, std::array<float, 2> uv);
 
-// The colour of the surface of mesh triangle `tri` at barycentric coordinates (b0, b1, b2):
-// material baseColor x baseColorTexture(uv) x interpolated corner colour, linear RGBA. White without a material.
-std::array<float, 4> surfaceColor(const Mesh& mesh, size_t tri, const std::array<double, 3>& bary);
-
 // The unit geometric normal of record `t` (its float vertices, in double) and that normal in the rule's fixed point
 // (1/32767): the weights every path gives a triangle's normal. The GPU pass uploads these.
 struct TriangleNormal
@@ -78,7 +74,8 @@ std::array<float, 3> finishNormal(const int64_t normal[3]);
 // The reference attribute rule. For every voxel of `set` and every triangle whose record overlaps it
 // (overlaps() in triangle_setup.h, so exactly the triangles that made the voxel), the triangle is clipped to the
 // voxel's closed box; the part's area is its weight and the part's centroid its sample point. Then
-//   colour   = sum(weight * surfaceColor(centroid)) / sum(weight),
+//   colour   = sum(weight * colour at the centroid) / sum(weight), the colour being material baseColor x
+//              baseColorTexture(uv) x corner colour, uv and the corner colour interpolated barycentrically,
 //   normal   = normalize(sum(weight * unit geometric normal)),
 //   material = the material with the largest summed weight, ties to the lowest index (-1 lowest).
 // Triangles that only touch the voxel (a part of zero area) count only when no part has area: then each has

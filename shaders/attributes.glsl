@@ -52,24 +52,6 @@ bool attrSlot(ivec3 p, out uint local)
     return true;
 }
 
-dvec3 sub3(dvec3 a, dvec3 b)
-{
-    precise dvec3 r = dvec3(a.x - b.x, a.y - b.y, a.z - b.z);
-    return r;
-}
-
-dvec3 cross3(dvec3 a, dvec3 b)
-{
-    precise dvec3 r = dvec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
-    return r;
-}
-
-double dot3(dvec3 a, dvec3 b)
-{
-    precise double r = a.x * b.x + a.y * b.y + a.z * b.z;
-    return r;
-}
-
 // clipPolygon of core/attributes.cpp on poly[inBase, inBase + n) into poly[outBase, ...).
 int clipPolygon(inout dvec3 poly[24], int inBase, int n, int outBase, int axis, double bound, bool keepAbove)
 {
@@ -102,7 +84,7 @@ int clipPolygon(inout dvec3 poly[24], int inBase, int n, int outBase, int axis, 
 }
 
 // VoxelClipper::part of core/attributes.cpp: the part's fixed-point area (0: it only touches the box) and, when it has
-// area, its partCentre.
+// area, its partCentre's projection coordinates (a = dominant + 1, b = dominant + 2; all that the colour reads).
 int64_t clipPart(dvec3 r[3], dvec3 unitNormal, ivec3 b, int dominant, out dvec3 partCentre)
 {
     dvec3 poly[24];
@@ -134,47 +116,83 @@ int64_t clipPart(dvec3 r[3], dvec3 unitNormal, ivec3 b, int dominant, out dvec3 
     }
     if (n == 0)
         return 0;
+    // The projection along the dominant axis: its area over |unitNormal[dominant]| is the part's.
+    const int u = (dominant + 1) % 3, v = (dominant + 2) % 3;
+    const double nw = abs(unitNormal[dominant]);
+    precise double areaScale = nw > 0.0lf ? 0.5lf * kAreaQuantum / nw : 0.0lf;
     precise double area2 = 0.0lf;
-    precise dvec3 weighted = dvec3(0.0lf);
+    precise double weightedU = 0.0lf;
+    precise double weightedV = 0.0lf;
+    const double u0 = poly[inBase][u], v0 = poly[inBase][v];
     for (int i = 1; i + 1 < n; ++i)
     {
-        const dvec3 p0 = poly[inBase], p1 = poly[inBase + i], p2 = poly[inBase + i + 1];
-        precise double a = dot3(cross3(sub3(p1, p0), sub3(p2, p0)), unitNormal);
+        const dvec3 p1 = poly[inBase + i], p2 = poly[inBase + i + 1];
+        precise double a = (p1[u] - u0) * (p2[v] - v0) - (p2[u] - u0) * (p1[v] - v0);
         area2 += a;
-        for (int k = 0; k < 3; ++k)
-            weighted[k] += a * (p0[k] + p1[k] + p2[k]);
+        weightedU += a * (u0 + p1[u] + p2[u]);
+        weightedV += a * (v0 + p1[v] + p2[v]);
     }
-    precise double scaled = abs(area2) * 0.5lf * kAreaQuantum;
+    precise double scaled = abs(area2) * areaScale;
     const int64_t weight = roundToInt(scaled);
     if (weight <= 0 || area2 == 0.0lf)
         return 0;
     precise double scale = 1.0lf / (3.0lf * area2);
-    for (int k = 0; k < 3; ++k)
-    {
-        precise double c = weighted[k] * scale;
-        partCentre[k] = c;
-    }
+    precise double cu = weightedU * scale;
+    precise double cv = weightedV * scale;
+    partCentre[u] = cu;
+    partCentre[v] = cv;
     return weight;
 }
 
-// barycentric() of core/attributes.cpp, in the projection that drops `dominant`.
-double projectedArea(dvec3 p0, dvec3 p1, dvec3 p2, int a, int b)
+// TriangleColor::prepare of core/attributes.cpp: barycentric coordinates as affine functions of a point's projection
+// coordinates relative to r[2] (q = p - r[2], a = dominant + 1, b = dominant + 2), as (slope a, slope b, constant).
+struct Affine
 {
-    precise double r = (p1[a] - p0[a]) * (p2[b] - p0[b]) - (p2[a] - p0[a]) * (p1[b] - p0[b]);
-    return r;
-}
+    double origin[2];
+    dvec3 b0, b1;
+};
 
-dvec3 barycentric(dvec3 r[3], dvec3 p, int dominant)
+Affine prepareAffine(dvec3 r[3], int dominant)
 {
     const int a = (dominant + 1) % 3, b = (dominant + 2) % 3;
-    const double total = projectedArea(r[0], r[1], r[2], a, b);
-    if (!(abs(total) > 0.0lf))
-        return dvec3(1.0lf / 3.0lf);
-    precise double inverse = 1.0lf / total;
-    precise double w0 = projectedArea(p, r[1], r[2], a, b) * inverse;
-    precise double w1 = projectedArea(r[0], p, r[2], a, b) * inverse;
-    precise double w2 = 1.0lf - w0 - w1;
-    return dvec3(w0, w1, w2);
+    Affine f;
+    f.origin[0] = r[2][a];
+    f.origin[1] = r[2][b];
+    precise double e0a = r[0][a] - f.origin[0];
+    precise double e0b = r[0][b] - f.origin[1];
+    precise double e1a = r[1][a] - f.origin[0];
+    precise double e1b = r[1][b] - f.origin[1];
+    precise double total = e0a * e1b - e1a * e0b;
+    f.b0 = dvec3(0.0lf, 0.0lf, 1.0lf / 3.0lf);
+    f.b1 = dvec3(0.0lf, 0.0lf, 1.0lf / 3.0lf);
+    if (abs(total) > 0.0lf)
+    {
+        precise double inverse = 1.0lf / total;
+        precise double s0a = e1b * inverse;
+        precise double s0b = -e1a * inverse;
+        precise double s1a = -e0b * inverse;
+        precise double s1b = e0a * inverse;
+        f.b0 = dvec3(s0a, s0b, 0.0lf);
+        f.b1 = dvec3(s1a, s1b, 0.0lf);
+    }
+    return f;
+}
+
+// The affine form (slope a, slope b, constant) of corner values c0, c1, c2.
+dvec3 affineOf(in Affine f, double c0, double c1, double c2)
+{
+    precise double d0 = c0 - c2;
+    precise double d1 = c1 - c2;
+    precise double ka = f.b0.x * d0 + f.b1.x * d1;
+    precise double kb = f.b0.y * d0 + f.b1.y * d1;
+    precise double k = c2 + f.b0.z * d0 + f.b1.z * d1;
+    return dvec3(ka, kb, k);
+}
+
+double affineAt(dvec3 form, double qa, double qb)
+{
+    precise double r = form.z + form.x * qa + form.y * qb;
+    return r;
 }
 
 // i mod n in [0, n) for any sign of i (GLSL leaves % of negative operands undefined).
@@ -203,14 +221,10 @@ double texelCoordinate(double t, uint size)
     return r;
 }
 
-// sampleTexture() of core/attributes.cpp.
-vec4 sampleTexture(in AttrMaterial m, vec2 uv)
+// sampleTransformed() of core/attributes.cpp: the bilinear sample at (u, v), after the texture transform.
+vec4 sampleTransformed(in AttrMaterial m, double u, double v)
 {
     const uint width = uint(m.texture.y), height = uint(m.texture.z);
-    precise double u = double(m.transform0.x) * double(uv.x) + double(m.transform0.y) * double(uv.y) +
-                       double(m.transform0.z);
-    precise double v = double(m.transform1.x) * double(uv.x) + double(m.transform1.y) * double(uv.y) +
-                       double(m.transform1.z);
     const double x = texelCoordinate(u, width), y = texelCoordinate(v, height);
     const double fx = floor(x), fy = floor(y);
     precise double ax = x - fx;
@@ -233,8 +247,9 @@ vec4 sampleTexture(in AttrMaterial m, vec2 uv)
     return result;
 }
 
-// surfaceColor() of core/attributes.cpp for mesh triangle `tri`.
-vec4 surfaceColor(uint tri, int material, dvec3 bary)
+// TriangleColor::at of core/attributes.cpp for mesh triangle `tri` at the point whose projection coordinates
+// relative to r[2] are (qa, qb).
+vec4 surfaceColor(uint tri, int material, in Affine f, double qa, double qb)
 {
     precise vec4 color = vec4(1.0);
     if (material >= 0 && uint(material) < materials.length())
@@ -243,12 +258,23 @@ vec4 surfaceColor(uint tri, int material, dvec3 bary)
         color = m.baseColor;
         if (m.texture.x >= 0)
         {
-            precise vec2 uv = vec2(0.0);
+            // st as affine forms (a textured material without texture coordinates reads the texture at (0, 0)),
+            // then through the texture transform.
+            dvec3 st[2] = dvec3[](dvec3(0.0lf), dvec3(0.0lf));
             if ((apc.flags & 1u) != 0u)
-                for (int i = 0; i < 3; ++i)
-                    for (int k = 0; k < 2; ++k)
-                        uv[k] += float(bary[i] * double(cornerUv[tri * 6u + uint(i * 2 + k)]));
-            const vec4 texel = sampleTexture(m, uv);
+                for (int k = 0; k < 2; ++k)
+                    st[k] = affineOf(f, double(cornerUv[tri * 6u + uint(k)]), double(cornerUv[tri * 6u + uint(2 + k)]),
+                                     double(cornerUv[tri * 6u + uint(4 + k)]));
+            const dvec3 rows[2] = dvec3[](dvec3(m.transform0.xyz), dvec3(m.transform1.xyz));
+            double at[2];
+            for (int row = 0; row < 2; ++row)
+            {
+                precise double ka = rows[row].x * st[0].x + rows[row].y * st[1].x;
+                precise double kb = rows[row].x * st[0].y + rows[row].y * st[1].y;
+                precise double k = rows[row].x * st[0].z + rows[row].y * st[1].z + rows[row].z;
+                at[row] = affineAt(dvec3(ka, kb, k), qa, qb);
+            }
+            const vec4 texel = sampleTransformed(m, at[0], at[1]);
             for (int c = 0; c < 4; ++c)
                 color[c] *= texel[c];
         }
@@ -256,10 +282,10 @@ vec4 surfaceColor(uint tri, int material, dvec3 bary)
     if ((apc.flags & 2u) != 0u)
         for (int c = 0; c < 4; ++c)
         {
-            precise double v = 0.0lf;
-            for (int i = 0; i < 3; ++i)
-                v += bary[i] * double(cornerColor[tri * 12u + uint(i * 4 + c)]);
-            color[c] *= float(v);
+            const dvec3 form = affineOf(f, double(cornerColor[tri * 12u + uint(c)]),
+                                        double(cornerColor[tri * 12u + uint(4 + c)]),
+                                        double(cornerColor[tri * 12u + uint(8 + c)]));
+            color[c] *= float(affineAt(form, qa, qb));
         }
     return color;
 }
@@ -299,7 +325,10 @@ void emitVoxel(in ExactTri T, ivec3 p)
     atomicAdd(accum[local].weight, uint64_t(weight));
     if ((apc.mask & 1u) != 0u)
     {
-        const vec4 color = surfaceColor(uint(A.extra.z), A.normalQ.w, barycentric(r, partCentre, T.lo.w));
+        const Affine f = prepareAffine(r, T.lo.w);
+        precise double qa = partCentre[(T.lo.w + 1) % 3] - f.origin[0];
+        precise double qb = partCentre[(T.lo.w + 2) % 3] - f.origin[1];
+        const vec4 color = surfaceColor(uint(A.extra.z), A.normalQ.w, f, qa, qb);
         for (int c = 0; c < 4; ++c)
         {
             precise double q = clamp(double(color[c]), 0.0lf, 1.0lf) * kColorQuantum;
