@@ -146,7 +146,8 @@ P3 closestPoint(const P3 r[3], const P3& p)
              r[0].v[2] + ab.v[2] * v + ac.v[2] * w}};
 }
 
-// One triangle's part in one voxel: its area (fixed point; 0 when it only touches the voxel) and sample point.
+// One triangle's part in one voxel: its area (fixed point; 0 when it only touches the voxel) and where it is sampled
+// (for a part with area, only the centroid's projection coordinates u and v are set: all that the colour reads).
 struct Part
 {
     int64_t weight = 0;
@@ -261,8 +262,10 @@ private:
         return part;
     }
 
-    // 0.5 * kAreaQuantum / |n_w|, so that |twice the projected area| * it is the part's area in fixed point; 0 for a
-    // triangle without a normal (collapsed in float voxel units: its parts have no area).
+    // 0.5 * kAreaQuantum / |n_w|, so that |twice the projected area| * it is the part's area in fixed point. 0 where
+    // the unit normal of the record's float vertices has no w component: a triangle collapsed in float voxel units,
+    // or a sliver whose float normal lost w (the dominant axis is chosen in double); its projection has no area
+    // either, and its parts count as touches.
     static double areaScale(double nw) { return nw > 0 ? 0.5 * kAreaQuantum / nw : 0.0; }
 
     static constexpr int kNone = INT_MIN; // no slab clipped yet (b is a voxel offset from the record's lo)
@@ -270,7 +273,7 @@ private:
     int mAxis[3]; // u, v, w: the clipping order
     double mAreaScale; // 0.5 * kAreaQuantum / |unitNormal[w]|: fixed-point area from twice the projected area
     double mLo[3], mHi[3];
-    P3 mBuf[2][2][12];                 // the x slab's and the (x, y) column's clips
+    P3 mBuf[2][2][12];                 // the u slab's and the (u, v) column's clips
     const P3* mPoly[2] = {mR, mR};     // the polygons after them (in mBuf, or mR where no plane cut)
     int mN[2] = {0, 0}, mB[2] = {kNone, kNone};
 };
@@ -540,7 +543,8 @@ struct TriangleColor
         };
         if (texture)
         {
-            // A textured material without texture coordinates reads the texture at (0, 0).
+            // A textured material without texture coordinates reads the texture at texture coordinate (0, 0), which
+            // the transform takes to (m[2], m[5]).
             double st[2][3] = {{0, 0, 0}, {0, 0, 0}};
             if (uv)
                 for (int k = 0; k < 2; ++k)

@@ -247,8 +247,9 @@ vec4 sampleTransformed(in AttrMaterial m, double u, double v)
     return result;
 }
 
-// TriangleColor::at of core/attributes.cpp for mesh triangle `tri` at the point whose projection coordinates
-// relative to r[2] are (qa, qb).
+// TriangleColor::prepare's texture coordinate and colour forms (from the barycentric forms `f`) and
+// TriangleColor::at of core/attributes.cpp, for mesh triangle `tri` at the point whose projection coordinates
+// relative to r[2] are (qa, qb). The pass builds them for each part rather than once a triangle.
 vec4 surfaceColor(uint tri, int material, in Affine f, double qa, double qb)
 {
     precise vec4 color = vec4(1.0);
@@ -258,8 +259,8 @@ vec4 surfaceColor(uint tri, int material, in Affine f, double qa, double qb)
         color = m.baseColor;
         if (m.texture.x >= 0)
         {
-            // st as affine forms (a textured material without texture coordinates reads the texture at (0, 0)),
-            // then through the texture transform.
+            // st as affine forms (a textured material without texture coordinates reads the texture at texture
+            // coordinate (0, 0)), then through the texture transform.
             dvec3 st[2] = dvec3[](dvec3(0.0lf), dvec3(0.0lf));
             if ((apc.flags & 1u) != 0u)
                 for (int k = 0; k < 2; ++k)
