@@ -49,6 +49,28 @@ std::string otherFormat(const unsigned char* bytes, size_t size)
     return {};
 }
 
+// A PNG whose chunks claim more bytes than the file holds: the chunk and what it claims, else empty. stb_image grows
+// its buffer for the image data (IDAT) to a chunk's declared length, up to 2^30 bytes, before it reads a byte of it,
+// so a corrupt length in a file of a few hundred bytes asked for a GiB (fuzz_obj finding, 2026-12-25).
+std::string overlongPngChunk(const unsigned char* bytes, size_t size)
+{
+    size_t at = 8; // past the signature
+    while (size - at >= 8)
+    {
+        const uint64_t length = uint64_t(bytes[at]) << 24 | uint64_t(bytes[at + 1]) << 16 |
+                                uint64_t(bytes[at + 2]) << 8 | uint64_t(bytes[at + 3]);
+        const std::string type(reinterpret_cast<const char*>(bytes + at + 4), 4);
+        const uint64_t left = size - at - 8; // the chunk's data and its CRC must fit
+        if (length + 4 > left)
+            return "its '" + printable(type, 8) + "' chunk claims " + std::to_string(length) + " bytes, more than the " +
+                   std::to_string(left < 4 ? 0 : left - 4) + " left in the file";
+        if (type == "IEND")
+            break;
+        at += 8 + size_t(length) + 4;
+    }
+    return {};
+}
+
 } // namespace
 
 bool decodeTexture(const std::string& path, const std::string& source, const unsigned char* bytes, size_t size,
@@ -90,6 +112,8 @@ bool decodeTexture(const std::string& path, const std::string& source, const uns
                            " bytes of RGBA, which would take the input to " +
                            std::to_string(context.bytesRead + decoded) + " bytes",
                        options.maxInputBytes, "--max-input-bytes");
+    if (png && !(problem = overlongPngChunk(bytes, size)).empty())
+        return false;
     int decodedWidth = 0, decodedHeight = 0;
     std::unique_ptr<stbi_uc, decltype(&stbi_image_free)> texels(
         stbi_load_from_memory(data, int(size), &decodedWidth, &decodedHeight, &channels, 4), &stbi_image_free);

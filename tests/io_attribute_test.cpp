@@ -789,6 +789,13 @@ TEST(GltfAttributes, BadTexturesAreUnsupportedUnlessIgnored)
     vox::test::writeFile(dir / "t.webp", kWebp);
     vox::test::writeFile(dir / "t.ktx2", kKtx2);
     vox::test::writeFile(dir / "corrupt.png", "\x89PNG\r\n\x1A\n garbage");
+    // A valid header, then an image-data chunk whose length claims 2^30 + 23 bytes: stb_image had grown its buffer
+    // to that before reading (fuzz_obj finding); refused before it decodes.
+    std::string overlong = png(2, 2, kTexels);
+    const size_t idat = overlong.find("IDAT");
+    ASSERT_NE(idat, std::string::npos);
+    overlong[idat - 4] = '\x40';
+    vox::test::writeFile(dir / "overlong.png", overlong);
     const QuadDoc doc;
     const std::string factor = "[0.5,0.25,1,1]";
     struct Case
@@ -812,6 +819,8 @@ TEST(GltfAttributes, BadTexturesAreUnsupportedUnlessIgnored)
          "(KHR_texture_basisu) and no PNG or JPEG fallback"},
         {"corrupt.gltf", texturedMaterial(R"({"uri":"corrupt.png"})", "", factor),
          "texture 'corrupt.png' cannot be used: its header is corrupt"},
+        {"overlong.gltf", texturedMaterial(R"({"uri":"overlong.png"})", "", factor),
+         "texture 'overlong.png' cannot be used: its 'IDAT' chunk claims 1073741"},
         {"mime.gltf", texturedMaterial(R"({"uri":"t.webp","mimeType":"image/x-unknown"})", "", factor),
          "it is a WebP image"},
     };
