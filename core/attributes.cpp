@@ -165,9 +165,10 @@ class VoxelClipper
 public:
     // unitNormal: the triangle's (triangleNormal); a part's area is its projected area over |unitNormal[dominant]|.
     VoxelClipper(const P3 r[3], int dominant, const P3& unitNormal)
-        : mR(r), mAxis{(dominant + 1) % 3, (dominant + 2) % 3, dominant},
-          mAreaScale(areaScale(std::fabs(unitNormal.v[dominant])))
+        : mR(r), mAreaScale(areaScale(std::fabs(unitNormal.v[dominant])))
     {
+        projectionAxes(dominant, mAxis[0], mAxis[1]);
+        mAxis[2] = dominant;
         for (int a = 0; a < 3; ++a)
         {
             mLo[a] = std::min({r[0].v[a], r[1].v[a], r[2].v[a]});
@@ -270,7 +271,7 @@ private:
 
     static constexpr int kNone = INT_MIN; // no slab clipped yet (b is a voxel offset from the record's lo)
     const P3* mR;
-    int mAxis[3]; // u, v, w: the clipping order
+    int mAxis[3]; // u, v, w (projectionAxes, then the dominant axis): the clipping order
     double mAreaScale; // 0.5 * kAreaQuantum / |unitNormal[w]|: fixed-point area from twice the projected area
     double mLo[3], mHi[3];
     P3 mBuf[2][2][12];                 // the u slab's and the (u, v) column's clips
@@ -489,7 +490,8 @@ struct TriangleColor
     const std::array<float, 2>* uv = nullptr;    // its three corners, or none
     const std::array<float, 4>* color = nullptr; // its three corners, or none
 
-    TriangleColor(const Mesh& mesh, size_t tri)
+    // r: the record's vertices (voxel units, as the clipper reads them), `dominant` its projection's dropped axis.
+    TriangleColor(const Mesh& mesh, size_t tri, const P3 r[3], int dominant)
     {
         const int32_t mi = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
         if (mi >= 0 && size_t(mi) < mesh.materials.size())
@@ -507,7 +509,28 @@ struct TriangleColor
         }
         if (!mesh.cornerColor.empty())
             color = &mesh.cornerColor[tri * 3];
+        prepare(r, dominant);
     }
+
+    // The colour at point p (its projection coordinates).
+    std::array<float, 4> at(const P3& p, const std::array<float, 256>& lut) const
+    {
+        const double qa = p.v[mA] - mOrigin[0], qb = p.v[mB] - mOrigin[1];
+        const auto value = [&](const double f[3]) { return f[2] + f[0] * qa + f[1] * qb; };
+        std::array<float, 4> c = base;
+        if (texture)
+        {
+            const auto texel = sampleTransformed(*texture, *ref, value(mTex[0]), value(mTex[1]), lut);
+            for (int k = 0; k < 4; ++k)
+                c[k] *= texel[k];
+        }
+        if (color)
+            for (int k = 0; k < 4; ++k)
+                c[k] *= float(value(mColor[k]));
+        return c;
+    }
+
+private:
 
     // The surface's colour as an affine function of a point's projection coordinates (the rule samples parts at
     // their centroids): barycentric coordinates, and so the texture coordinate (after the texture transform) and the
@@ -515,8 +538,7 @@ struct TriangleColor
     // Set up once a triangle; at() costs a part two multiply-adds a coordinate or channel.
     void prepare(const P3 r[3], int dominant)
     {
-        mA = (dominant + 1) % 3;
-        mB = (dominant + 2) % 3;
+        projectionAxes(dominant, mA, mB);
         mOrigin[0] = r[2].v[mA];
         mOrigin[1] = r[2].v[mB];
         const double e0a = r[0].v[mA] - mOrigin[0], e0b = r[0].v[mB] - mOrigin[1];
@@ -563,25 +585,6 @@ struct TriangleColor
                 affine(color[0][k], color[1][k], color[2][k], mColor[k]);
     }
 
-    // The colour at point p (its projection coordinates; prepare() first).
-    std::array<float, 4> at(const P3& p, const std::array<float, 256>& lut) const
-    {
-        const double qa = p.v[mA] - mOrigin[0], qb = p.v[mB] - mOrigin[1];
-        const auto value = [&](const double f[3]) { return f[2] + f[0] * qa + f[1] * qb; };
-        std::array<float, 4> c = base;
-        if (texture)
-        {
-            const auto texel = sampleTransformed(*texture, *ref, value(mTex[0]), value(mTex[1]), lut);
-            for (int k = 0; k < 4; ++k)
-                c[k] *= texel[k];
-        }
-        if (color)
-            for (int k = 0; k < 4; ++k)
-                c[k] *= float(value(mColor[k]));
-        return c;
-    }
-
-private:
     int mA = 1, mB = 2;
     double mOrigin[2]{};
     double mTex[2][3]{};   // u', v' (after the texture transform)
@@ -635,9 +638,7 @@ VoxelAttributes computeAttributes(const Mesh& mesh, const std::vector<TriSetup>&
             const P3 normal{{tn.unit[0], tn.unit[1], tn.unit[2]}};
             const int64_t* normalQ = tn.fixed.data();
             const int32_t material = mesh.triangleMaterial.empty() ? -1 : mesh.triangleMaterial[tri];
-            TriangleColor surface(mesh, tri);
-            if (mask & kAttrColor)
-                surface.prepare(verts, t.lo[3]);
+            const TriangleColor surface(mesh, tri, verts, t.lo[3]);
             VoxelClipper clipper(verts, t.lo[3], normal);
             // Two passes over the triangle's voxels: the parts (clipping, its branches hard to predict), then their
             // colours and sums (one long chain of dependent arithmetic a part, without such branches, so that the
