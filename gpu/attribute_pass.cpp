@@ -108,6 +108,28 @@ void packTexels(const Mesh& mesh, void* out)
 
 } // namespace
 
+AttrGroups attributeGroups(const TilePlan& plan, const std::vector<uint32_t>& list, const std::vector<TriSetup>& tris,
+                           uint32_t pixels)
+{
+    AttrGroups g;
+    g.runStart.push_back(0);
+    for (const auto* runs : {&plan.dispatches, &plan.draws})
+        for (const DrawRun& d : *runs)
+        {
+            for (uint32_t e = d.listBase; e < d.listBase + d.count; ++e)
+            {
+                const uint64_t area = clippedArea(tris[list[e]], plan.tile);
+                for (uint64_t first = 0; first < area; first += pixels)
+                {
+                    g.words.push_back(e);
+                    g.words.push_back(uint32_t(first));
+                }
+            }
+            g.runStart.push_back(uint32_t(g.words.size() / 2));
+        }
+    return g;
+}
+
 std::string attributePassObstacle(const DeviceInfo& info, const AttributeInput& input,
                                   size_t records)
 {
@@ -135,7 +157,7 @@ AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const Pas
       mLayout(pipelines.attrLayout())
 {
     const Mesh& mesh = *input.mesh;
-    const bool direct = config.cpuDevice;
+    const bool direct = !config.attrStaged;
     const std::vector<shader::AttrMaterial> materials = attrMaterials(mesh);
     std::vector<float> lut(256);
     for (int i = 0; i < 256; ++i)
@@ -156,6 +178,7 @@ AttributePass::AttributePass(Context& ctx, const Pipelines& pipelines, const Pas
         mSlotStaging = Buffer(ctx, slotBytes, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
 
     mSet = allocateSet(ctx.device(), mSetLayout, VOX_ATTR_BINDINGS, mPool);
+    growGroups(ctx, 8);
     accumFor(ctx, std::min<uint64_t>(mWindowSlots, 1 << 16));
     mFlat.mask = input.mask;
 }
@@ -173,14 +196,47 @@ const Buffer& AttributePass::accumFor(Context& ctx, uint64_t slots)
     const VkDeviceSize finishedBytes = accumBytes / kAttrAccumBytes * kAttrFinishedBytes;
     mAccum = Buffer(ctx, accumBytes, kStorageUsage, MemoryIntent::DeviceLocal);
     mFinished = Buffer(ctx, finishedBytes, kStorageUsage,
-                       mConfig.cpuDevice ? MemoryIntent::Shared : MemoryIntent::DeviceLocal);
-    if (!mConfig.cpuDevice)
-        mFinishedReadback = Buffer(ctx, finishedBytes, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
-    const auto info = [](const Buffer& b) { return VkDescriptorBufferInfo{b.handle(), 0, VK_WHOLE_SIZE}; };
-    writeSet(ctx.device(), mSet, kAttrBindings,
-             {info(mSlots), info(mTris), info(mMaterials), info(mLut), info(mTexels), info(mUv), info(mColors),
-              info(mAccum), info(mFinished)});
+                       mConfig.attrStaged ? MemoryIntent::DeviceLocal : MemoryIntent::Shared);
+    // Staged, the finished values come back through a readback buffer of at most attrReadbackBytes, a chunk at a
+    // time (readFinished).
+    const VkDeviceSize chunk = std::min<VkDeviceSize>(
+        finishedBytes, std::max<VkDeviceSize>(mConfig.attrReadbackBytes / kAttrFinishedBytes, 1) * kAttrFinishedBytes);
+    if (mConfig.attrStaged && mFinishedReadback.size() < chunk)
+        mFinishedReadback = Buffer(ctx, chunk, VK_BUFFER_USAGE_TRANSFER_DST_BIT, MemoryIntent::Readback);
+    writeDescriptors(ctx.device());
     return mAccum;
+}
+
+void AttributePass::writeDescriptors(VkDevice dev)
+{
+    const auto info = [](const Buffer& b) { return VkDescriptorBufferInfo{b.handle(), 0, VK_WHOLE_SIZE}; };
+    writeSet(dev, mSet, kAttrBindings,
+             {info(mSlots), info(mTris), info(mMaterials), info(mLut), info(mTexels), info(mUv), info(mColors),
+              info(mAccum), info(mFinished), info(mGroups)});
+}
+
+// Room for `bytes` of workgroup table; whether the buffers were replaced (the descriptor set must then follow).
+bool AttributePass::growGroups(Context& ctx, VkDeviceSize bytes)
+{
+    if (mGroups.handle() && mGroups.size() >= bytes)
+        return false;
+    const VkDeviceSize size = std::max(bytes, mGroups.size() * 2);
+    mGroups = Buffer(ctx, size, kStorageUsage, mConfig.attrStaged ? MemoryIntent::DeviceLocal : MemoryIntent::Shared);
+    if (mConfig.attrStaged)
+        mGroupStaging = Buffer(ctx, size, VK_BUFFER_USAGE_TRANSFER_SRC_BIT, MemoryIntent::Upload);
+    return true;
+}
+
+// The tile's workgroup table where the pass reads it. On a GPU the staging copy goes to the device in the tile's
+// first submit.
+void AttributePass::uploadGroups(Context& ctx, const AttrGroups& groups)
+{
+    if (growGroups(ctx, std::max<size_t>(groups.words.size(), 2) * 4))
+        writeDescriptors(ctx.device());
+    Buffer& host = mConfig.attrStaged ? mGroupStaging : mGroups;
+    if (!groups.words.empty())
+        std::memcpy(host.mapped(), groups.words.data(), groups.words.size() * 4);
+    host.flush();
 }
 
 // attributes_finish.comp over the window's slots: a 2-D grid of workgroups, as a window can need more than the
@@ -197,12 +253,14 @@ void AttributePass::recordFinish(VkCommandBuffer cmd, const shader::AttrPushCons
 }
 
 void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::iterator first,
-                            std::vector<Brick>::iterator last, const RecordDraws& draw)
+                            std::vector<Brick>::iterator last, const AttrGroups& groups, const RecordDraws& draw)
 {
+    uploadGroups(ctx, groups);
+    const auto tSetUp = std::chrono::steady_clock::now();
     std::sort(first, last, [](const Brick& a, const Brick& b) { return a.coord < b.coord; });
     const Vec3i bd = tile.brickDims();
     const Vec3i b0{tile.origin[0] / kBrickDim, tile.origin[1] / kBrickDim, tile.origin[2] / kBrickDim};
-    auto* starts = static_cast<uint32_t*>(mConfig.cpuDevice ? mSlots.mapped() : mSlotStaging.mapped());
+    auto* starts = static_cast<uint32_t*>(mConfig.attrStaged ? mSlotStaging.mapped() : mSlots.mapped());
     std::fill(starts, starts + tile.brickCount(), VOX_NO_SLOT);
     const uint64_t tileBase = mFlat.mask & kAttrColor ? mFlat.color.size()
                               : mFlat.mask & kAttrNormal ? mFlat.normal.size()
@@ -221,16 +279,19 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
         mEntries.push_back(mTileBricks.back());
         slots += n;
     }
-    if (mConfig.cpuDevice)
-        mSlots.flush();
-    else
+    if (mConfig.attrStaged)
         mSlotStaging.flush();
+    else
+        mSlots.flush();
     if (mFlat.mask & kAttrColor)
         mFlat.color.resize(tileBase + slots);
     if (mFlat.mask & kAttrNormal)
         mFlat.normal.resize(tileBase + slots);
     if (mFlat.mask & kAttrMaterial)
         mFlat.material.resize(tileBase + slots);
+    spdlog::debug("attribute tile: {} voxels, {} workgroups; numbering, table and flat arrays {:.1f} ms", slots,
+                  groups.runStart.back(),
+                  std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tSetUp).count());
     uint32_t flags = 0;
     if (!mInput.mesh->cornerUv.empty())
         flags |= 1;
@@ -245,10 +306,12 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
         const VkDeviceSize bytes = count * kAttrAccumBytes;
         const shader::AttrPushConstants apc{uint32_t(begin), uint32_t(count), mInput.mask, flags};
         ctx.submit([&](VkCommandBuffer cmd) {
-            if (!mConfig.cpuDevice && begin == 0)
+            if (mConfig.attrStaged && begin == 0)
             {
                 const VkBufferCopy copy{0, 0, tile.brickCount() * 4};
                 vkCmdCopyBuffer(cmd, mSlotStaging.handle(), mSlots.handle(), 1, &copy);
+                const VkBufferCopy table{0, 0, std::max<VkDeviceSize>(groups.words.size(), 2) * 4};
+                vkCmdCopyBuffer(cmd, mGroupStaging.handle(), mGroups.handle(), 1, &table);
             }
             vkCmdFillBuffer(cmd, accum.handle(), 0, bytes, 0);
             memoryBarrier(cmd, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_WRITE_BIT,
@@ -258,7 +321,7 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
             memoryBarrier(cmd, kWriters, VK_ACCESS_SHADER_WRITE_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
                           VK_ACCESS_SHADER_READ_BIT);
             recordFinish(cmd, apc);
-            if (mConfig.cpuDevice)
+            if (!mConfig.attrStaged)
             {
                 memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                               VK_PIPELINE_STAGE_HOST_BIT, VK_ACCESS_HOST_READ_BIT);
@@ -266,19 +329,47 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
             }
             memoryBarrier(cmd, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_ACCESS_SHADER_WRITE_BIT,
                           VK_PIPELINE_STAGE_TRANSFER_BIT, VK_ACCESS_TRANSFER_READ_BIT);
-            copyToHost(cmd, mFinished.handle(), mFinishedReadback.handle(),
-                       VkBufferCopy{0, 0, count * kAttrFinishedBytes});
+            copyToHost(cmd, mFinished.handle(), mFinishedReadback.handle(), finishedChunk(0, count));
         });
         const auto t2 = std::chrono::steady_clock::now();
-        const Buffer& host = mConfig.cpuDevice ? mFinished : mFinishedReadback;
-        host.invalidate();
-        finishWindow(static_cast<const shader::AttrFinished*>(host.mapped()), begin, count);
+        if (!mConfig.attrStaged)
+        {
+            mFinished.invalidate();
+            finishWindow(static_cast<const shader::AttrFinished*>(mFinished.mapped()), begin, count);
+        }
+        else
+            readFinished(ctx, begin, count);
         ++mWindows;
         // Where a window's time goes (-vv), for tuning the pass.
         const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
-        spdlog::debug("attribute window: {} voxels; sums' buffers {:.1f} ms, device (clear, pass, copy) {:.1f} ms, "
-                      "host copy {:.1f} ms",
+        spdlog::debug("attribute window: {} voxels; sums' buffers {:.1f} ms, device (clear, pass, first copy) "
+                      "{:.1f} ms, read back {:.1f} ms",
                       count, ms(t0, t1), ms(t1, t2), ms(t2, std::chrono::steady_clock::now()));
+    }
+}
+
+// The copy of the window's finished values [at, at + the readback buffer's slots) into the readback buffer.
+VkBufferCopy AttributePass::finishedChunk(uint64_t at, uint64_t count) const
+{
+    const uint64_t slots = std::min(count - at, mFinishedReadback.size() / kAttrFinishedBytes);
+    return VkBufferCopy{at * kAttrFinishedBytes, 0, slots * kAttrFinishedBytes};
+}
+
+// A GPU window's finished values onto the flat arrays, chunk by chunk: the first chunk is already in the readback
+// buffer (copied in the window's submit), each further one is copied after the host has read the one before.
+void AttributePass::readFinished(Context& ctx, uint64_t begin, uint64_t count)
+{
+    for (uint64_t at = 0; at < count;)
+    {
+        const VkBufferCopy chunk = finishedChunk(at, count);
+        if (at > 0)
+            ctx.submit([&](VkCommandBuffer cmd) {
+                copyToHost(cmd, mFinished.handle(), mFinishedReadback.handle(), chunk);
+            });
+        mFinishedReadback.invalidate();
+        const uint64_t slots = chunk.size / kAttrFinishedBytes;
+        finishWindow(static_cast<const shader::AttrFinished*>(mFinishedReadback.mapped()), begin + at, slots);
+        at += slots;
     }
 }
 

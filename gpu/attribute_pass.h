@@ -8,6 +8,7 @@
 // back to the host (32 bytes a voxel instead of the 128 of its sums); voxels the GPU flags (only touched, more
 // materials than a voxel's sums hold) are recomputed by the CPU rule.
 #include "core/attributes.h"
+#include "core/draw_plan.h"
 #include "core/mesh.h"
 #include "core/tiling.h"
 #include "gpu/context.h"
@@ -31,6 +32,18 @@ inline constexpr uint64_t kAttrFinishedBytes = sizeof(shader::AttrFinished);
 std::string attributePassObstacle(const DeviceInfo& info, const AttributeInput& input,
                                   size_t records);
 
+// The attribute pass's workgroups over one tile's entries (attributes.comp): each a piece of at most `pixels` pixels
+// of an entry's pixel box within the tile (clippedArea), as (tile list index, first pixel), run by run in the order the
+// pass dispatches them (the compute pass's runs, then the rasterizer's); run r's workgroups begin at runStart[r],
+// runStart.back() is their number.
+struct AttrGroups
+{
+    std::vector<uint32_t> words; // 2 a workgroup
+    std::vector<uint32_t> runStart;
+};
+AttrGroups attributeGroups(const TilePlan& plan, const std::vector<uint32_t>& list, const std::vector<TriSetup>& tris,
+                           uint32_t pixels);
+
 class AttributePass
 {
 public:
@@ -42,9 +55,9 @@ public:
     // Draws of one tile through the attribute variants, with these push constants after TilePushConstants.
     using RecordDraws = std::function<void(VkCommandBuffer, const shader::AttrPushConstants&, VkDescriptorSet)>;
     // The tile's bricks are [first, last) of the occupancy pass's output (sorted here by coordinate); the tile's bits
-    // are still in the occupancy buffer the draws read.
+    // are still in the occupancy buffer the draws read; `groups` the tile's workgroups the draws dispatch.
     void runTile(Context& ctx, const Tile& tile, std::vector<Brick>::iterator first, std::vector<Brick>::iterator last,
-                 const RecordDraws& draw);
+                 const AttrGroups& groups, const RecordDraws& draw);
 
     // The attributes of `set` (every tile run), in its canonical order; flagged voxels recomputed on the CPU.
     VoxelAttributes finish(const VoxelSet& set, const std::vector<TriSetup>& tris, const GridSpec& grid);
@@ -53,8 +66,13 @@ public:
 
 private:
     void finishWindow(const shader::AttrFinished* done, uint64_t slotBegin, uint64_t count);
+    VkBufferCopy finishedChunk(uint64_t at, uint64_t count) const;
+    void readFinished(Context& ctx, uint64_t begin, uint64_t count);
     void recordFinish(VkCommandBuffer cmd, const shader::AttrPushConstants& apc) const;
     const Buffer& accumFor(Context& ctx, uint64_t slots);
+    bool growGroups(Context& ctx, VkDeviceSize bytes);
+    void uploadGroups(Context& ctx, const AttrGroups& groups);
+    void writeDescriptors(VkDevice dev);
     std::vector<uint64_t> reorder(VoxelAttributes& out) const;
     void recordsNear(const VoxelSet& set, const std::vector<TriSetup>& tris, std::vector<TriSetup>& near,
                      std::vector<uint32_t>& nearSource) const;
@@ -71,6 +89,7 @@ private:
     uint64_t mWindows = 0;
     Buffer mTris, mMaterials, mLut, mTexels, mUv, mColors;
     Buffer mSlots, mSlotStaging;
+    Buffer mGroups, mGroupStaging; // the tile's AttrGroups words (staged on a GPU)
     Buffer mAccum, mFinished, mFinishedReadback;
     DescriptorPool mPool;
     VkDescriptorSet mSet = VK_NULL_HANDLE; // freed with the pool

@@ -26,6 +26,8 @@ struct PassConfig
     bool scanInPlace = false;           // the host reads the bits where the device wrote them
     uint64_t compactCapacity = 0;       // bricks compact.comp may list; a fuller tile comes back whole
     uint64_t initialReadbackBricks = 1; // compacted bricks the host readback holds at first
+    bool attrStaged = false;            // the attribute pass stages its uploads and reads back in chunks (GPUs)
+    uint64_t attrReadbackBytes = 0;     // bytes of the attribute pass's finished values read back at once
 };
 
 class TileBuffers

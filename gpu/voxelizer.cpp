@@ -31,6 +31,9 @@ constexpr uint32_t kMaxDispatchGroups = 65535u;
 // Device-side working set kept well under lavapipe's 2 GiB so tiles, records and lists fit together.
 constexpr uint64_t kTileBudgetBytes = uint64_t(512) << 20;
 constexpr VkDeviceSize kSlotBytes = VOX_COMPACT_SLOT_WORDS * 4;
+// The most bytes of the attribute pass's finished values read back at once on a GPU (a million voxels): host-visible
+// memory is pinned there, and pinning a whole window's (160 MB for 5 M voxels) cost more than the chunks' submits.
+constexpr uint64_t kAttrReadbackBytes = uint64_t(32) << 20;
 // Device memory the attribute pass's sums of one window may take.
 constexpr uint64_t kAttrBudgetBytes = uint64_t(1) << 30;
 
@@ -69,20 +72,24 @@ uint64_t attributeWindowSlots(const DeviceInfo& info)
 
 // With the attribute pass, tiles small enough that a surface through one (a few times its side squared voxels)
 // fits one window, so each tile's draws run once more, not once per window.
-// On a CPU device 32: llvmpipe ends a loop of an invocation once that loop has run 65535 iterations in it, counted
-// over all the times the invocation enters it, and the pass's invocations (attributes.comp, 8 a workgroup there)
-// stride over a triangle's box of up to side^2 pixels, each pixel's voxels running the clip's vertex loops up to
-// some 160 times (up to 3 voxels, 6 planes, 9 vertices): side^2 / 8 * 160 stays under 65535 for a side of 32.
-// With tiles of 128 a face of a 113^3 cube lost the parts of its last pixels (GpuAttributes.LargeTriangles...).
 int attributeTileCap(const DeviceInfo& info)
 {
-    if (info.type == "cpu")
-        return 32;
     int side = 64;
     const int most = 1 << 14;
     while (3 * uint64_t(2 * side) * uint64_t(2 * side) <= attributeWindowSlots(info) && side < most)
         side *= 2;
     return side;
+}
+
+// Pixels of an entry's box one workgroup of the attribute pass takes (attributeGroups): 4 an invocation on a GPU, so
+// that a large triangle spreads over many workgroups; 64 on a CPU device, whose workgroups (8 invocations) run one
+// after another anyway. That bound matters there: llvmpipe ends an invocation's loop once it has run 65535
+// iterations, counted over all the times the invocation enters it, and each pixel's voxels run the clip's vertex
+// loops up to some 160 times (up to 3 voxels, 6 planes, 9 vertices): 64 * 160 stays well under it. (With whole
+// boxes a workgroup, tiles of 128 lost the parts of a 113^3 cube's last pixels: GpuAttributesPass.LargeTriangles...)
+uint32_t attributeGroupPixels(const DeviceInfo& info, const Pipelines& pipelines)
+{
+    return pipelines.attrGroupSize() * (info.type == "cpu" ? 64u : 4u);
 }
 
 PassConfig configurePass(const DeviceInfo& info, const GridSpec& grid, uint64_t triCount, const GpuOptions& options,
@@ -118,6 +125,8 @@ PassConfig configurePass(const DeviceInfo& info, const GridSpec& grid, uint64_t 
     if (options.maxCompactBricks > 0)
         c.compactCapacity = std::min(c.compactCapacity, options.maxCompactBricks);
     c.initialReadbackBricks = options.initialReadbackBricks;
+    c.attrStaged = !c.cpuDevice || options.attributeStaging;
+    c.attrReadbackBytes = options.attributeReadbackBytes > 0 ? options.attributeReadbackBytes : kAttrReadbackBytes;
     return c;
 }
 
@@ -151,7 +160,8 @@ struct TileRecording
 
     void record(VkCommandBuffer cmd) const;
     void voxelize(VkCommandBuffer cmd) const;
-    void attributes(VkCommandBuffer cmd, const shader::AttrPushConstants& attr, VkDescriptorSet attrSet) const;
+    void attributes(VkCommandBuffer cmd, const shader::AttrPushConstants& attr, VkDescriptorSet attrSet,
+                    const AttrGroups& groups, uint32_t groupPixels) const;
 };
 
 void TileRecording::record(VkCommandBuffer cmd) const
@@ -243,31 +253,37 @@ void TileRecording::voxelize(VkCommandBuffer cmd) const
 }
 
 // The attribute pass over every (tile, triangle) entry of the tile, the compute pass's and the rasterizer's alike:
-// a workgroup per entry (attributes.comp), each run bound to its record batch.
-void TileRecording::attributes(VkCommandBuffer cmd, const shader::AttrPushConstants& attr, VkDescriptorSet attrSet) const
+// `groups`' workgroups (attributes.comp), each run's bound to its record batch.
+void TileRecording::attributes(VkCommandBuffer cmd, const shader::AttrPushConstants& attr, VkDescriptorSet attrSet,
+                               const AttrGroups& groups, uint32_t groupPixels) const
 {
     const Tile& tile = plan.tile;
     const VkDescriptorSet sets[2] = {buffers.tileSet(), attrSet};
     const VkPipelineLayout layout = pipelines.attrLayout();
     vkCmdBindPipeline(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, pipelines.attributes());
+    size_t run = 0;
     for (const auto* runs : {&plan.dispatches, &plan.draws})
         for (const DrawRun& d : *runs)
         {
+            const uint32_t begin = groups.runStart[run], end = groups.runStart[run + 1];
+            ++run;
+            if (begin == end)
+                continue;
             const auto offset = uint32_t(uint64_t(d.batch) * config.batchTris * sizeof(TriSetup));
             vkCmdBindDescriptorSets(cmd, VK_PIPELINE_BIND_POINT_COMPUTE, layout, 0, 2, sets, 1, &offset);
-            for (uint32_t first = 0; first < d.count; first += kMaxDispatchGroups)
+            for (uint32_t first = begin; first < end; first += kMaxDispatchGroups)
             {
-                const uint32_t count = std::min(d.count - first, kMaxDispatchGroups);
+                const uint32_t count = std::min(end - first, kMaxDispatchGroups);
                 const struct
                 {
                     shader::TilePushConstants tile;
                     shader::AttrPushConstants attr;
                 } pc{{{tile.origin[0], tile.origin[1], tile.origin[2], 0},
                       {tile.dims[0], tile.dims[1], tile.dims[2], int32_t(pipelines.viewport())},
-                      d.listBase + first,
+                      first,
                       uint32_t(uint64_t(d.batch) * config.batchTris),
                       count,
-                      0},
+                      groupPixels},
                      attr};
                 vkCmdPushConstants(cmd, layout, VK_SHADER_STAGE_COMPUTE_BIT, 0, sizeof pc, &pc);
                 vkCmdDispatch(cmd, count, 1, 1);
@@ -304,9 +320,9 @@ void readTile(Context& ctx, const Tile& tile, const PassConfig& config, TileBuff
         appendCompacted(static_cast<const uint32_t*>(dst.mapped()), found, tile, bricks);
 }
 // Every planned tile: its occupancy pass, readback, then its attribute pass. Polls for cancellation between tiles.
-void drawTiles(Context& ctx, const DrawPlan& plan, const PassConfig& config, const Pipelines& pipelines,
-               TileBuffers& buffers, VkQueryPool queries, AttributePass* attrPass, const GpuOptions& options,
-               GpuResult& result)
+void drawTiles(Context& ctx, const std::vector<TriSetup>& tris, const DrawPlan& plan, const PassConfig& config,
+               const Pipelines& pipelines, TileBuffers& buffers, VkQueryPool queries, AttributePass* attrPass,
+               const GpuOptions& options, GpuResult& result)
 {
     const DeviceInfo& info = ctx.info();
     auto& bricks = result.set.mutableBricks();
@@ -336,9 +352,11 @@ void drawTiles(Context& ctx, const DrawPlan& plan, const PassConfig& config, con
         if (attrPass)
         {
             const auto tAttr = Clock::now();
-            attrPass->runTile(ctx, tile.tile, bricks.begin() + std::ptrdiff_t(tileFirst), bricks.end(),
+            const uint32_t pixels = attributeGroupPixels(info, pipelines);
+            const AttrGroups groups = attributeGroups(tile, plan.list, tris, pixels);
+            attrPass->runTile(ctx, tile.tile, bricks.begin() + std::ptrdiff_t(tileFirst), bricks.end(), groups,
                               [&](VkCommandBuffer cmd, const shader::AttrPushConstants& apc, VkDescriptorSet set) {
-                                  recording.attributes(cmd, apc, set);
+                                  recording.attributes(cmd, apc, set, groups, pixels);
                               });
             result.timings.attributesMs += msSince(tAttr);
         }
@@ -473,7 +491,8 @@ GpuResult voxelize(Context& ctx, const std::vector<TriSetup>& tris, const GridSp
     }
 
     result.set = VoxelSet(grid);
-    drawTiles(ctx, plan, config, pipelines, buffers, queries.get(), attrPass ? &*attrPass : nullptr, options, result);
+    drawTiles(ctx, tris, plan, config, pipelines, buffers, queries.get(), attrPass ? &*attrPass : nullptr, options,
+              result);
     const auto tRead = Clock::now();
     result.set.canonicalize();
     result.timings.readbackMs += msSince(tRead);

@@ -66,6 +66,11 @@ struct GpuOptions
     // Voxels one attribute pass accumulates at most (0: as many as one storage binding holds). Tests use small
     // values to run a tile's draws over several windows.
     uint64_t maxAttributeSlots = 0;
+    // The attribute pass as on a GPU on any device: uploads through staging buffers, finished values read back
+    // through a readback buffer of attributeReadbackBytes (0: 32 MiB), a chunk at a time. Tests run that path on
+    // lavapipe, with a small chunk.
+    bool attributeStaging = false;
+    uint64_t attributeReadbackBytes = 0;
     // Pipelines kept across calls on the same Context (a batch, bake/batch.h); null: built for this call alone.
     // The voxels are the same either way.
     PipelinePool* pipelinePool = nullptr;

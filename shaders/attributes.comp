@@ -5,20 +5,22 @@
 #include "voxelize_exact.glsl"
 #include "attributes.glsl"
 
-// The attribute pass: one workgroup per (tile, triangle) entry of the tile's lists, whichever path (rasterizer or
-// compute pass) drew the triangle's voxels; its invocations stride over the pixels of the triangle's
-// dominant-projection bounding box within the tile and run the exact per-pixel work (voxelize_exact.glsl), whose
-// emitVoxel here adds the triangle's part to each voxel's sums (attributes.glsl). A compute pass rather than a
-// fragment-stage variant: the per-voxel clipping in double precision ran ~70x slower as a fragment shader on
-// lavapipe, and a workgroup per triangle spreads large triangles over many invocations on a GPU.
+// The attribute pass over every (tile, triangle) entry of the tile's lists, whichever path (rasterizer or compute
+// pass) drew the triangle's voxels: the entry's pixels of its dominant-projection bounding box within the tile, in
+// pieces of at most pc.groupPixels, one workgroup a piece (the host's table, gpu/attribute_pass.cpp
+// attributeGroups), its invocations striding over the piece and running the exact per-pixel work
+// (voxelize_exact.glsl), whose emitVoxel here adds the triangle's part to each voxel's sums (attributes.glsl). Pieces
+// spread a large triangle over many workgroups, and bound each invocation's pixels (a CPU driver ends an
+// invocation's loop after 65535 iterations). A compute pass rather than a fragment-stage variant: the per-voxel
+// clipping in double precision ran ~70x slower as a fragment shader on lavapipe.
 layout(local_size_x_id = VOX_SPEC_ATTR_GROUP) in;
 
 void main()
 {
-    const uint entry = gl_WorkGroupID.x;
-    if (entry >= pc.listCount)
+    if (gl_WorkGroupID.x >= pc.listCount)
         return;
-    const uint t = tileList[pc.listBase + entry] - pc.triBase;
+    const uvec2 group = attrGroups[pc.listBase + gl_WorkGroupID.x];
+    const uint t = tileList[group.x] - pc.triBase;
     const ExactTri T = loadExactTri(t);
     const int au = (T.lo.w + 1) % 3;
     const int av = (T.lo.w + 2) % 3;
@@ -30,6 +32,7 @@ void main()
         return;
     const uint height = uint(v1 - v0 + 1);
     const uint area = uint(u1 - u0 + 1) * height;
-    for (uint i = gl_LocalInvocationID.x; i < area; i += gl_WorkGroupSize.x)
+    const uint end = min(area, group.y + pc.groupPixels);
+    for (uint i = group.y + gl_LocalInvocationID.x; i < end; i += gl_WorkGroupSize.x)
         voxelizeExactPixel(T, u0 + int(i / height), v0 + int(i % height));
 }

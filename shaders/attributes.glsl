@@ -15,6 +15,7 @@ layout(std430, set = 1, binding = VOX_BINDING_ATTR_TEXELS) readonly buffer Texel
 layout(std430, set = 1, binding = VOX_BINDING_ATTR_UV) readonly buffer CornerUv { float cornerUv[]; };
 layout(std430, set = 1, binding = VOX_BINDING_ATTR_COLORS) readonly buffer CornerColor { float cornerColor[]; };
 layout(std430, set = 1, binding = VOX_BINDING_ATTR_ACCUM) buffer Accum { AttrAccum accum[]; };
+layout(std430, set = 1, binding = VOX_BINDING_ATTR_GROUPS) readonly buffer Groups { uvec2 attrGroups[]; };
 
 const double kAreaQuantum = 16777216.0;
 const double kColorQuantum = 65535.0;

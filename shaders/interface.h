@@ -34,7 +34,8 @@
 #define VOX_BINDING_ATTR_COLORS 6    // per mesh triangle: 3 corners x linear RGBA floats
 #define VOX_BINDING_ATTR_ACCUM 7     // AttrAccum of the pass's slot window
 #define VOX_BINDING_ATTR_FINISHED 8  // AttrFinished of the window's slots (attributes_finish.comp)
-#define VOX_ATTR_BINDINGS 9
+#define VOX_BINDING_ATTR_GROUPS 9    // the tile's workgroups: (tile list index, first pixel) each (attributeGroups)
+#define VOX_ATTR_BINDINGS 10
 #define VOX_NO_SLOT 0xffffffffu
 // AttrAccum::flags: the voxel had more materials than AttrAccum holds; the host recomputes it.
 #define VOX_ATTR_MATERIAL_OVERFLOW 1u
@@ -117,10 +118,10 @@ struct TilePushConstants
 {
     ivec4 tileOrigin; // xyz: first voxel of the tile
     ivec4 tileDims;   // xyz: voxels (multiples of 8); w: viewport size in pixels
-    uint listBase;    // first entry of this draw in the tile list
+    uint listBase;    // first entry of this draw in the tile list (the attribute pass: its first workgroup's)
     uint triBase;     // index of the bound batch's first record in the whole mesh
-    uint listCount;   // entries of this dispatch (compute pass only)
-    uint reserved;    // std430 rounds the struct to 16 bytes
+    uint listCount;   // entries of this dispatch (compute pass; the attribute pass: workgroups)
+    uint groupPixels; // the attribute pass: pixels of an entry's box one workgroup takes at most; 0 elsewhere
 };
 
 // The attribute pass's per-record data, built on the host (gpu/attribute_pass.cpp) with the CPU reference's

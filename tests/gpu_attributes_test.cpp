@@ -5,6 +5,7 @@
 #include "core/attribute_diff.h"
 #include "core/attributes.h"
 #include "core/reference.h"
+#include "gpu/attribute_pass.h"
 #include "gpu/voxelizer.h"
 #include "test_support.h"
 
@@ -23,6 +24,7 @@ enum class Path
     Hybrid,
     Tiled,   // 16^3 tiles
     Windows, // 100 voxels a window: a tile's pass runs several times
+    Staged,  // as on a GPU on any device: uploads through staging buffers, 100 voxels read back at a time
 };
 
 const char* name(Path p)
@@ -34,6 +36,7 @@ const char* name(Path p)
     case Path::Hybrid: return "hybrid";
     case Path::Tiled: return "tiled";
     case Path::Windows: return "windows";
+    case Path::Staged: return "staged";
     }
     return "?";
 }
@@ -61,6 +64,8 @@ void expectPassEqualsReference(const Case& c, Path path, uint32_t mask = kAttrCo
     o.smallTriangleArea = path == Path::Raster ? 0 : path == Path::Compute ? kMaxSmallArea : -1;
     o.maxTileDim = path == Path::Tiled ? 16 : 0;
     o.maxAttributeSlots = path == Path::Windows ? 100 : 0;
+    o.attributeStaging = path == Path::Staged;
+    o.attributeReadbackBytes = path == Path::Staged ? 100 * sizeof(shader::AttrFinished) : 0;
     const gpu::GpuResult r = gpu::voxelize(setup.tris, c.grid, o);
     EXPECT_EQ(r.validationErrors, 0u);
     ASSERT_EQ(diff(ref, r.set).onlyA + diff(ref, r.set).onlyB, 0u);
@@ -191,7 +196,8 @@ TEST_P(GpuAttributes, VertexColouredTorusEqualsReference)
 }
 
 INSTANTIATE_TEST_SUITE_P(Paths, GpuAttributes,
-                         ::testing::Values(Path::Raster, Path::Compute, Path::Hybrid, Path::Tiled, Path::Windows),
+                         ::testing::Values(Path::Raster, Path::Compute, Path::Hybrid, Path::Tiled, Path::Windows,
+                                           Path::Staged),
                          [](const auto& info) { return std::string(name(info.param)); });
 
 TEST(GpuAttributesPass, TouchOnlyAndManyMaterialVoxelsAreRecomputedByTheRule)
@@ -223,12 +229,36 @@ TEST(GpuAttributesPass, TouchOnlyAndManyMaterialVoxelsAreRecomputedByTheRule)
     EXPECT_GT(recomputed, 0u);
 }
 
+TEST(GpuAttributesPass, GroupsCutEachBoxIntoPiecesInOrder)
+{
+    // Three records projected along z (boxes in x and y) on a tile of 64^3 at (64, 0, 0): a 10 x 10 box (one piece
+    // of 100 pixels), a 30 x 10 box (three), and a box reaching past the tile's end (only its part inside counts).
+    std::vector<TriSetup> tris(4);
+    const auto box = [&](int r, Vec3i lo, Vec3i hi) {
+        tris[size_t(r)].lo = {lo[0], lo[1], lo[2], 2};
+        tris[size_t(r)].hi = {hi[0], hi[1], hi[2], 0};
+    };
+    box(0, {64, 0, 0}, {73, 9, 3});
+    box(1, {70, 20, 5}, {99, 29, 5});
+    box(2, {120, 60, 0}, {140, 70, 9}); // x 120..127, y 60..63 inside: 32 pixels
+    box(3, {0, 0, 0}, {9, 9, 0});       // not in the lists
+    TilePlan plan;
+    plan.tile = Tile{{64, 0, 0}, {64, 64, 64}};
+    plan.dispatches = {{0, 2, 0}};
+    plan.draws = {{2, 1, 0}};
+    const std::vector<uint32_t> list = {1, 0, 2};
+    const gpu::AttrGroups g = gpu::attributeGroups(plan, list, tris, 100);
+    EXPECT_EQ(g.runStart, (std::vector<uint32_t>{0, 4, 5}));
+    EXPECT_EQ(g.words, (std::vector<uint32_t>{0, 0, 0, 100, 0, 200, 1, 0, 2, 0}));
+}
+
 TEST(GpuAttributesPass, LargeTrianglesKeepEveryPart)
 {
-    // A vertex-coloured box whose twelve triangles each cover ~7000 voxels of one tile at the pass's default tile
-    // size: with tiles of 120, llvmpipe's loop limit (65535 iterations of a loop in one invocation) had cut the clip
-    // short on the last pixels of each triangle's box, so their voxels lost those parts (0 area: recomputed; or a
-    // colour off by up to 50 steps). Every voxel has a part of area, so the pass finishes all of them itself.
+    // A vertex-coloured box whose twelve triangles each cover ~7000 voxels of one tile: when one workgroup walked a
+    // triangle's whole box, llvmpipe's loop limit (65535 iterations of a loop in one invocation) cut the clip short
+    // on the last pixels of each box in tiles of 120 or more, so their voxels lost those parts (0 area: recomputed;
+    // or a colour off by up to 50 steps). The boxes now come in pieces of a few pixels an invocation (attributeGroups)
+    // on tiles of 128. Every voxel has a part of area, so the pass finishes all of them itself.
     Case c{test::boxMesh({0.5f, 0.5f, 0.5f}, {119.5f, 119.5f, 119.5f}), test::unitGrid(120)};
     for (const auto& tri : c.mesh.triangles)
         for (uint32_t v : tri)
