@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cstring>
 #include <functional>
+#include <future>
 
 namespace vox::gpu
 {
@@ -283,15 +284,18 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
         mSlotStaging.flush();
     else
         mSlots.flush();
-    if (mFlat.mask & kAttrColor)
-        mFlat.color.resize(tileBase + slots);
-    if (mFlat.mask & kAttrNormal)
-        mFlat.normal.resize(tileBase + slots);
-    if (mFlat.mask & kAttrMaterial)
-        mFlat.material.resize(tileBase + slots);
-    spdlog::debug("attribute tile: {} voxels, {} workgroups; numbering, table and flat arrays {:.1f} ms", slots,
-                  groups.runStart.back(),
+    spdlog::debug("attribute tile: {} voxels, {} workgroups; numbering {:.1f} ms", slots, groups.runStart.back(),
                   std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tSetUp).count());
+    // The flat arrays grow (fresh memory, zeroed: dear on the machines we run on) while the device runs the first
+    // window; the values are copied in once both are done.
+    std::future<void> grown = std::async(std::launch::async, [this, size = tileBase + slots] {
+        if (mFlat.mask & kAttrColor)
+            mFlat.color.resize(size);
+        if (mFlat.mask & kAttrNormal)
+            mFlat.normal.resize(size);
+        if (mFlat.mask & kAttrMaterial)
+            mFlat.material.resize(size);
+    });
     uint32_t flags = 0;
     if (!mInput.mesh->cornerUv.empty())
         flags |= 1;
@@ -332,6 +336,8 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
             copyToHost(cmd, mFinished.handle(), mFinishedReadback.handle(), finishedChunk(0, count));
         });
         const auto t2 = std::chrono::steady_clock::now();
+        if (grown.valid())
+            grown.get();
         if (!mConfig.attrStaged)
         {
             mFinished.invalidate();
@@ -343,7 +349,7 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
         // Where a window's time goes (-vv), for tuning the pass.
         const auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
         spdlog::debug("attribute window: {} voxels; sums' buffers {:.1f} ms, device (clear, pass, first copy) "
-                      "{:.1f} ms, read back {:.1f} ms",
+                      "{:.1f} ms, flat arrays and read back {:.1f} ms",
                       count, ms(t0, t1), ms(t1, t2), ms(t2, std::chrono::steady_clock::now()));
     }
 }
