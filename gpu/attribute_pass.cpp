@@ -21,6 +21,17 @@ namespace vox::gpu
 namespace
 {
 
+// The arrays of a's attributes (its mask) to n voxels each.
+void resizeArrays(VoxelAttributes& a, uint64_t n)
+{
+    if (a.mask & kAttrColor)
+        a.color.resize(n);
+    if (a.mask & kAttrNormal)
+        a.normal.resize(n);
+    if (a.mask & kAttrMaterial)
+        a.material.resize(n);
+}
+
 uint64_t texelCount(const Mesh& mesh)
 {
     uint64_t n = 0;
@@ -288,14 +299,8 @@ void AttributePass::runTile(Context& ctx, const Tile& tile, std::vector<Brick>::
                   std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - tSetUp).count());
     // The flat arrays grow (fresh memory, zeroed: dear on the machines we run on) while the device runs the first
     // window; the values are copied in once both are done.
-    std::future<void> grown = std::async(std::launch::async, [this, size = tileBase + slots] {
-        if (mFlat.mask & kAttrColor)
-            mFlat.color.resize(size);
-        if (mFlat.mask & kAttrNormal)
-            mFlat.normal.resize(size);
-        if (mFlat.mask & kAttrMaterial)
-            mFlat.material.resize(size);
-    });
+    std::future<void> grown =
+        std::async(std::launch::async, [this, size = tileBase + slots] { resizeArrays(mFlat, size); });
     uint32_t flags = 0;
     if (!mInput.mesh->cornerUv.empty())
         flags |= 1;
@@ -417,12 +422,7 @@ std::vector<uint64_t> AttributePass::reorder(VoxelAttributes& out) const
     uint64_t total = 0;
     for (const BrickEntry& e : mEntries)
         total += e.count;
-    if (out.mask & kAttrColor)
-        out.color.resize(total);
-    if (out.mask & kAttrNormal)
-        out.normal.resize(total);
-    if (out.mask & kAttrMaterial)
-        out.material.resize(total);
+    resizeArrays(out, total);
     std::vector<uint64_t> canonical(total);
     uint64_t at = 0;
     for (const BrickEntry& e : mEntries) // sorted into the set's brick order
