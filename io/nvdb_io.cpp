@@ -133,12 +133,17 @@ template <typename ValueT> void checkLayout(const std::string& path, const nanov
     using TreeT = typename GridT::TreeType;
     const uint64_t size = h.size();
     const auto* data = reinterpret_cast<const uint8_t*>(h.data());
-    const auto fail = [&](const char* what) { throw InputError(path + ": malformed .nvdb: " + what); };
+    const auto fail = [&](const std::string& what) { throw InputError(path + ": malformed .nvdb: " + what); };
     if (size < GridT::memUsage() + TreeT::memUsage())
         fail("grid smaller than its header");
     const auto* grid = reinterpret_cast<const GridT*>(data);
     if (!grid->isValid() || grid->gridSize() != size || !grid->isBreadthFirst())
         fail("bad grid header (magic, size or node order)");
+    // Each grid is read into a buffer of its own: as the first of its buffer (NanoVDB's lookup of grid n walks the
+    // buffer from its first grid to the one whose index is n, past the end for any other index).
+    if (grid->gridIndex() != 0)
+        fail("grid index " + std::to_string(grid->gridIndex()) + " of " + std::to_string(grid->gridCount()) +
+             " in its buffer; only single grids (index 0) are read");
     // The grid's own type, which the handle checks, against the one its segment header gave (which chose ValueT).
     const GridT* typed = h.template grid<ValueT>();
     if (!typed)

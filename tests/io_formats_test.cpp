@@ -381,6 +381,24 @@ TEST(NvdbTest, GridTypeUnlikeItsSegmentHeaderIsAnInputError)
     EXPECT_EQ(what, path + ": malformed .nvdb: grid's value type differs from its segment header's");
 }
 
+// fuzz_nvdb: a grid whose index in its buffer is not 0 had NanoVDB's lookup of the reader's grid walk past the end
+// of the buffer the grid was read into (tests/fuzz/regressions/nvdb/asan-grid-index-past-buffer).
+TEST(NvdbTest, GridIndexPastItsBufferIsAnInputError)
+{
+    const auto dir = vox::test::scratchDir();
+    io::writeVoxels((dir / "ok.nvdb").string(), Format::Nvdb, randomSet(grid({9, 9, 9}), 30), Metadata());
+    std::string bad = readBytes(dir / "ok.nvdb");
+    const size_t first = bad.find("NanoVDB0", 8); // the first grid (the file starts with its segment's header)
+    ASSERT_NE(first, std::string::npos);
+    bad[first + 24] = 1; // GridData::mGridIndex
+    const auto p = vox::test::writeFile(dir / "i.nvdb", bad);
+    const std::string what = expectThrows<InputError>([&] { (void)io::readVoxels(p.string()); });
+    EXPECT_EQ(what, p.string() + ": malformed .nvdb: grid index 1 of 1 in its buffer; only single grids (index 0) are "
+                                 "read");
+    const std::string path = VOXELIZE_SOURCE_DIR "/tests/fuzz/regressions/nvdb/asan-grid-index-past-buffer";
+    expectThrows<InputError>([&] { (void)io::readVoxels(path); });
+}
+
 TEST(FormatsTest, FailedWritesLeaveNoFile)
 {
     const auto dir = vox::test::scratchDir();
