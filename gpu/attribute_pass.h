@@ -1,9 +1,9 @@
 #pragma once
 // The GPU attribute pass (--attributes). Once a tile's occupancy is read back, the host numbers the tile's occupied
-// voxels (a slot per voxel, in the set's canonical order within the tile), and the tile's draws run again through
-// the attribute variants of the same stages (shaders/attributes.glsl): the rasterizer and the compute pass visit
-// exactly the (triangle, voxel) pairs that made the voxels, and add each triangle's part to its voxel's fixed-point
-// sums with 64-bit integer atomics. A second compute pass (attributes_finish.comp) turns the sums into values by the
+// voxels (a slot per voxel, in the set's canonical order within the tile), and a compute pass (attributes.comp) runs
+// over every (tile, triangle) entry of the tile's draws, whichever path drew it, in pieces of its pixel box
+// (attributeGroups): the same exact per-pixel work as the voxelization visits exactly the (triangle, voxel) pairs
+// that made the voxels, and adds each triangle's part to its voxel's fixed-point sums with 64-bit integer atomics. A second compute pass (attributes_finish.comp) turns the sums into values by the
 // CPU reference's own expressions (core/attributes.h), so both give the same attributes, and only those values come
 // back to the host (32 bytes a voxel instead of the 128 of its sums); voxels the GPU flags (only touched, more
 // materials than a voxel's sums hold) are recomputed by the CPU rule.
