@@ -124,6 +124,7 @@ AttrGroups attributeGroups(const TilePlan& plan, const std::vector<uint32_t>& li
                            uint32_t pixels)
 {
     AttrGroups g;
+    pixels = std::max(pixels, 1u);
     g.runStart.push_back(0);
     for (const auto* runs : {&plan.dispatches, &plan.draws})
         for (const DrawRun& d : *runs)
