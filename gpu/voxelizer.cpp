@@ -325,6 +325,7 @@ void drawTiles(Context& ctx, const std::vector<TriSetup>& tris, const DrawPlan& 
                const GpuOptions& options, GpuResult& result)
 {
     const DeviceInfo& info = ctx.info();
+    const uint32_t groupPixels = attributeGroupPixels(info, pipelines);
     auto& bricks = result.set.mutableBricks();
     result.tilesDrawn = uint32_t(plan.tiles.size()); // the plan keeps only tiles some triangle touches
     for (size_t i = 0; i < plan.tiles.size(); ++i)
@@ -352,11 +353,10 @@ void drawTiles(Context& ctx, const std::vector<TriSetup>& tris, const DrawPlan& 
         if (attrPass)
         {
             const auto tAttr = Clock::now();
-            const uint32_t pixels = attributeGroupPixels(info, pipelines);
-            const AttrGroups groups = attributeGroups(tile, plan.list, tris, pixels);
+            const AttrGroups groups = attributeGroups(tile, plan.list, tris, groupPixels);
             attrPass->runTile(ctx, tile.tile, bricks.begin() + std::ptrdiff_t(tileFirst), bricks.end(), groups,
                               [&](VkCommandBuffer cmd, const shader::AttrPushConstants& apc, VkDescriptorSet set) {
-                                  recording.attributes(cmd, apc, set, groups, pixels);
+                                  recording.attributes(cmd, apc, set, groups, groupPixels);
                               });
             result.timings.attributesMs += msSince(tAttr);
         }
